@@ -1,0 +1,28 @@
+// glTF 2.0 importer (.gltf and .glb, through tinygltf): skins -> Skeleton, animations -> Clips.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/asset/clip.h"
+#include "core/asset/skeleton.h"
+#include "core/base/diagnostics.h"
+
+namespace posecast {
+
+struct GltfImportOptions {
+  int skin = 0;  // which skin becomes the skeleton
+};
+
+struct GltfAsset {
+  Skeleton skeleton;        // joint order = the skin's `joints` array (re-ordered only if a
+                            // parent would follow its child; see docs/gltf-import.md)
+  std::vector<Clip> clips;  // one per animation; tracks named after the joint nodes
+  std::vector<std::string> unbound;  // animation channels whose node is not a joint of the skin
+};
+
+// On error, `out` is left untouched and every problem is in diag (file + glTF index).
+bool import_gltf(const std::string& path, const GltfImportOptions& options, GltfAsset& out,
+                 Diagnostics& diag);
+
+}  // namespace posecast

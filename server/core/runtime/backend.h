@@ -1,0 +1,26 @@
+// Backend: runs one tick of the whole pipeline over WorldData. Two implementations: the CPU
+// reference (runtime/cpu) and Vulkan (server/vulkan). They read the same baked buffers and
+// must agree exactly on discrete results (spec §17).
+#pragma once
+
+#include <string_view>
+
+#include "core/runtime/world_data.h"
+
+namespace posecast {
+
+class Backend {
+ public:
+  virtual ~Backend() = default;
+  virtual std::string_view name() const = 0;
+
+  // One update of every unit (U1): apply pending writes, state machines, sampling, blending,
+  // hierarchy, skinning; fills `fired` with what happened. dt >= 0 seconds.
+  virtual void tick(WorldData& world, float dt) = 0;
+
+  // Called after units were added, removed or moved between slots, and before the first tick
+  // after a switch to this backend, so a backend holding copies (the GPU) can resynchronise.
+  virtual void on_world_changed(WorldData& /*world*/) {}
+};
+
+}  // namespace posecast

@@ -1,0 +1,24 @@
+// CpuBackend: the reference implementation of the tick. Work is split into chunks of units that
+// worker threads take in turn; nothing is allocated per tick.
+#pragma once
+
+#include <memory>
+
+#include "core/runtime/backend.h"
+
+namespace posecast {
+
+class ThreadPool;
+
+class CpuBackend final : public Backend {
+ public:
+  explicit CpuBackend(unsigned threads = 0);  // 0 = hardware concurrency
+  ~CpuBackend() override;
+  std::string_view name() const override { return "cpu"; }
+  void tick(WorldData& world, float dt) override;
+
+ private:
+  std::unique_ptr<ThreadPool> pool_;
+};
+
+}  // namespace posecast

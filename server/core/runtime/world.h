@@ -1,0 +1,131 @@
+// World: the host-facing API of the animation runtime. It hosts units of baked rigs, queues
+// parameter writes, ticks through a Backend and exposes poses, events and debug views.
+// Not thread-safe: one thread drives a world (the backend may use worker threads inside tick).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "core/bake/baked_rig.h"
+#include "core/runtime/backend.h"
+#include "core/runtime/world_data.h"
+
+namespace posecast {
+
+using UnitId = std::uint32_t;  // stable for the unit's life; never reused within a world
+using RigId = std::uint32_t;   // index of the rig in the world
+inline constexpr UnitId kInvalidUnit = 0xFFFFFFFFu;
+
+// A parameter value as the host writes it.
+struct ParameterValue {
+  enum class Kind : std::uint8_t { kFloat, kInt, kBool } kind = Kind::kFloat;
+  float f = 0.0f;
+  std::int32_t i = 0;
+  bool b = false;
+  static ParameterValue from_float(float v) { return {Kind::kFloat, v, 0, false}; }
+  static ParameterValue from_int(std::int32_t v) { return {Kind::kInt, 0.0f, v, false}; }
+  static ParameterValue from_bool(bool v) { return {Kind::kBool, 0.0f, 0, v}; }
+};
+
+// A debug view of one layer of one unit (what the Unity Animator window shows).
+struct LayerDebugView {
+  std::string layer;
+  float weight = 1.0f;
+  std::string current_state;       // full path; "" while blending from a frozen pose (I9)
+  float normalized_time = 0.0f;    // tau of the current state
+  std::string transition;          // "" if none; else "Src -> Dst" or the transition's name
+  std::string next_state;
+  float transition_progress = 0.0f;
+  float next_normalized_time = 0.0f;
+  struct ClipWeight { std::string clip; float time = 0.0f; float weight = 0.0f; };
+  std::vector<ClipWeight> clips;   // the contributors of the last tick
+};
+
+struct UnitDebugView {
+  UnitId unit = kInvalidUnit;
+  std::string rig;
+  std::uint64_t tick = 0;
+  std::vector<LayerDebugView> layers;
+};
+
+// An event of the last tick, resolved to names.
+struct WorldEvent {
+  UnitId unit = kInvalidUnit;
+  enum class Kind : std::uint8_t { kAnimationEvent, kStateEnter, kStateExit } kind = Kind::kAnimationEvent;
+  std::uint32_t layer = 0;
+  std::string_view state;   // full path
+  std::string_view clip;    // animation events only
+  std::string_view name;    // event function name (animation events only)
+  const baked::BakedEvent* payload = nullptr;  // animation events only
+  float weight = 0.0f;
+  float layer_weight = 0.0f;
+};
+
+struct WorldOptions {
+  std::string backend = "cpu";   // "cpu" (or "vulkan" once available, see make_backend)
+  unsigned threads = 0;          // worker threads for the CPU backend; 0 = hardware concurrency
+};
+
+class World {
+ public:
+  explicit World(WorldOptions options = {});
+  ~World();
+  World(const World&) = delete;
+  World& operator=(const World&) = delete;
+
+  RigId add_rig(std::shared_ptr<const BakedRig> rig);
+  std::size_t rig_count() const { return data_.rigs.size(); }
+  const BakedRig& rig(RigId id) const { return *data_.rigs.at(id).rig; }
+
+  UnitId create_unit(RigId rig);
+  bool destroy_unit(UnitId unit);
+  bool alive(UnitId unit) const;
+  std::size_t unit_count() const;
+
+  // Parameter writes are queued and applied at the start of the next tick (P8: last write wins).
+  // Return false (and change nothing) for an unknown unit, parameter or a non-finite value.
+  bool set_parameter(UnitId unit, std::uint32_t parameter, ParameterValue value);
+  bool set_parameter(UnitId unit, std::string_view parameter, ParameterValue value);
+  bool set_trigger(UnitId unit, std::string_view parameter);
+  bool reset_trigger(UnitId unit, std::string_view parameter);
+  bool set_layer_weight(UnitId unit, std::uint32_t layer, float weight);
+  bool set_root_transform(UnitId unit, const baked::Mat3x4& root);
+  // Current (already applied) value word of a parameter.
+  std::optional<std::uint32_t> parameter_bits(UnitId unit, std::uint32_t parameter) const;
+
+  void tick(float dt);
+  std::uint64_t tick_count() const { return data_.tick; }
+
+  // Poses of the last tick (spans stay valid until the next tick or unit change).
+  std::span<const baked::PoseTransform> local_pose(UnitId unit) const;
+  std::span<const baked::Mat3x4> model_pose(UnitId unit) const;
+  std::span<const baked::Mat3x4> skinning_matrices(UnitId unit) const;
+  std::span<const float> float_curves(UnitId unit) const;
+
+  std::optional<UnitDebugView> debug_view(UnitId unit) const;
+  std::vector<WorldEvent> events() const;  // what fired in the last tick, in spec order (E6)
+
+  // Backend selection; switching keeps all unit state (the simulation continues as if it never
+  // switched).
+  std::string_view backend_name() const;
+  bool set_backend(std::unique_ptr<Backend> backend);
+
+  const WorldData& data() const { return data_; }
+
+ private:
+  struct UnitLocation { RigId rig = 0; std::uint32_t slot = 0; bool alive = false; };
+  const UnitLocation* locate(UnitId unit) const;
+
+  WorldOptions options_;
+  WorldData data_;
+  std::unique_ptr<Backend> backend_;
+  std::vector<UnitLocation> units_;                 // by UnitId
+  std::vector<std::vector<UnitId>> slot_to_unit_;   // per rig, by slot
+};
+
+}  // namespace posecast

@@ -1,0 +1,15 @@
+// Subcommands of the `posecast` tool. Each registers itself on the CLI11 app; the callback it
+// sets stores an exit code in `exit_code`.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace posecast::tool {
+
+void add_inspect_command(CLI::App& app, int& exit_code);
+void add_validate_command(CLI::App& app, int& exit_code);
+void add_sample_command(CLI::App& app, int& exit_code);
+void add_simulate_command(CLI::App& app, int& exit_code);
+void add_bench_command(CLI::App& app, int& exit_code);
+
+}  // namespace posecast::tool
