@@ -147,6 +147,15 @@ struct BakedCondition {
   uint param_type; // copy of the parameter's type, so evaluation needs one load
 };
 
+// Runtime bounds (fixed-size stacks and scratch arrays in the state-machine stage; the baker
+// rejects controllers that exceed them).
+PC_CONST BLEND_MAX_CHILDREN = 32u;  // children of one blend node
+PC_CONST BLEND_MAX_DEPTH = 8u;      // nesting of blend trees below a state's motion
+PC_CONST STATE_MAX_LEAVES = 64u;    // clip leaves under one state's motion
+PC_CONST ROUTING_MAX_HOPS = 16u;    // SM4: Entry/Exit hops of one transition
+PC_CONST LAYER_MAX = 32u;           // layers of one controller
+PC_CONST EVENT_MAX_LOOPS = 8u;      // E3: whole loops of one clip whose events fire in one update
+
 PC_CONST TARGET_STATE = 0u;
 PC_CONST TARGET_MACHINE = 1u;  // enter through the machine's Entry (SM1)
 PC_CONST TARGET_EXIT = 2u;     // leave the source's machine (SM2)
@@ -256,6 +265,8 @@ struct BakedBlendNode {
   uint first_child;     // into blend_children (1D: sorted by threshold, B10)
   uint child_count;
   uint flags;           // BLEND_FLAG_*
+  float fallback_duration;  // B2 Direct with sum of weights 0: first child's duration (following
+                            // first children down to a clip), seconds
 };
 
 struct BakedBlendChild {

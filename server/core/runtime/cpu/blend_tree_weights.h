@@ -9,8 +9,7 @@
 
 namespace posecast::cpu {
 
-// Largest child count of one blend node (checked by the baker).
-inline constexpr std::uint32_t kMaxBlendChildren = 32;
+// Arrays passed in hold at most baked::BLEND_MAX_CHILDREN entries (checked by the baker).
 
 // B10-B12: children sorted by threshold. A value exactly on thresholds gives those children
 // equal shares of 1 (B11, B12); otherwise the two neighbours are interpolated linearly.
