@@ -67,8 +67,7 @@ struct WorldEvent {
 };
 
 struct WorldOptions {
-  std::string backend = "cpu";   // "cpu" (or "vulkan" once available, see make_backend)
-  unsigned threads = 0;          // worker threads for the CPU backend; 0 = hardware concurrency
+  unsigned threads = 0;  // worker threads of the CPU backend the world starts with; 0 = all cores
 };
 
 class World {
@@ -110,10 +109,10 @@ class World {
   std::optional<UnitDebugView> debug_view(UnitId unit) const;
   std::vector<WorldEvent> events() const;  // what fired in the last tick, in spec order (E6)
 
-  // Backend selection; switching keeps all unit state (the simulation continues as if it never
-  // switched).
+  // The world starts on the CPU backend. Switching keeps all unit state: the simulation
+  // continues as if it had never switched.
   std::string_view backend_name() const;
-  bool set_backend(std::unique_ptr<Backend> backend);
+  void set_backend(std::unique_ptr<Backend> backend);
 
   const WorldData& data() const { return data_; }
 

@@ -19,6 +19,13 @@ struct ParameterWrite {
   std::uint32_t bits;       // value word (see BakedParameter)
 };
 
+// A layer weight write queued by the host (applied with the parameter writes).
+struct LayerWeightWrite {
+  std::uint32_t slot;
+  std::uint32_t layer;
+  float weight;
+};
+
 // All units of one rig. Arrays are indexed by slot (0..unit_count-1), dense: destroying a unit
 // moves the last unit into its slot.
 struct RigInstances {
@@ -28,6 +35,7 @@ struct RigInstances {
   // Inputs
   std::vector<std::uint32_t> params;             // unit_count * parameter_count words
   std::vector<ParameterWrite> pending_writes;    // applied at the start of tick, in order
+  std::vector<LayerWeightWrite> pending_layer_weights;  // applied at the start of tick, in order
   std::vector<baked::Mat3x4> root_transforms;    // unit_count; world placement of each unit
 
   // Runtime state

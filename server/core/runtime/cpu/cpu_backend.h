@@ -9,6 +9,7 @@
 namespace posecast {
 
 class ThreadPool;
+struct CpuBackendScratch;
 
 class CpuBackend final : public Backend {
  public:
@@ -16,9 +17,11 @@ class CpuBackend final : public Backend {
   ~CpuBackend() override;
   std::string_view name() const override { return "cpu"; }
   void tick(WorldData& world, float dt) override;
+  unsigned threads() const;
 
  private:
   std::unique_ptr<ThreadPool> pool_;
+  std::unique_ptr<CpuBackendScratch> scratch_;
 };
 
 }  // namespace posecast
