@@ -9,4 +9,4 @@ target_compile_definitions(posecast_unit_tests PRIVATE
   POSECAST_SHARED_DIR="${POSECAST_SHARED_DIR}"
   POSECAST_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   POSECAST_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
-gtest_discover_tests(posecast_unit_tests DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(posecast_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
