@@ -1,5 +1,6 @@
 #include "core/runtime/world.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
