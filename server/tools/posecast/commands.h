@@ -6,4 +6,5 @@
 
 namespace posecast::tool {
 
+void add_simulate_command(CLI::App& app, int& exit_code);
 }  // namespace posecast::tool
