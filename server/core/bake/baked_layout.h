@@ -72,6 +72,10 @@ struct BakedClip {
   float cycle_offset;      // clip-level cycle offset (added to the state's, 16.7)
   uint flags;              // CLIP_FLAG_*
   uint name_id;            // into the host-side string table
+  uint first_time_group;   // this clip's time groups are [first_time_group, +time_group_count)
+  uint time_group_count;   // (one K2 lookup per group per sample)
+  uint reference_clip;     // L5 reference clip (this clip when none is set); float curves use it
+  float reference_time;    // L5 reference time (clip-local seconds)
 };
 
 // Key times shared by several channels (glTF samplers often share one input accessor).

@@ -31,7 +31,10 @@ struct BakedRig {
   std::vector<float> coeffs;
   std::vector<baked::BakedEvent> events;
   std::vector<baked::PoseTransform> reference_poses;
-  std::vector<std::string> float_curve_names;   // per clip float curve, in channel order
+  // Rig-wide float curve slots (unique names, first-seen order). Every clip has float_curve_count
+  // = float_curve_names.size() float channels, slot i naming float_curve_names[i]; a clip that
+  // does not animate slot i holds a CONSTANT 0 without CHANNEL_FLAG_ANIMATED.
+  std::vector<std::string> float_curve_names;
 
   // Controller
   std::vector<baked::BakedParameter> parameters;

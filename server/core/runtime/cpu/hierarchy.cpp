@@ -1,0 +1,56 @@
+#include "core/runtime/cpu/hierarchy.h"
+
+namespace posecast::cpu {
+
+using namespace baked;
+
+Mat3x4 to_mat3x4(const PoseTransform& p) {
+  const float x = p.r[0], y = p.r[1], z = p.r[2], w = p.r[3];
+  const float xx = x * x, yy = y * y, zz = z * z;
+  const float xy = x * y, xz = x * z, yz = y * z;
+  const float wx = w * x, wy = w * y, wz = w * z;
+  Mat3x4 m;
+  m.m[0] = (1.0f - 2.0f * (yy + zz)) * p.s[0];
+  m.m[1] = (2.0f * (xy - wz)) * p.s[1];
+  m.m[2] = (2.0f * (xz + wy)) * p.s[2];
+  m.m[3] = p.t[0];
+  m.m[4] = (2.0f * (xy + wz)) * p.s[0];
+  m.m[5] = (1.0f - 2.0f * (xx + zz)) * p.s[1];
+  m.m[6] = (2.0f * (yz - wx)) * p.s[2];
+  m.m[7] = p.t[1];
+  m.m[8] = (2.0f * (xz - wy)) * p.s[0];
+  m.m[9] = (2.0f * (yz + wx)) * p.s[1];
+  m.m[10] = (1.0f - 2.0f * (xx + yy)) * p.s[2];
+  m.m[11] = p.t[2];
+  return m;
+}
+
+// c[r][j] = a[r][0]*b[0][j] + a[r][1]*b[1][j] + a[r][2]*b[2][j] + a[r][3]*e[j], e = (0,0,0,1):
+// the same four products per lane for every column, so a 4-wide row version is bit-identical.
+Mat3x4 mul(const Mat3x4& a, const Mat3x4& b) {
+  Mat3x4 c;
+  for (int r = 0; r < 3; ++r) {
+    const float* ar = a.m + r * 4;
+    for (int j = 0; j < 4; ++j) {
+      const float e = j == 3 ? 1.0f : 0.0f;
+      c.m[r * 4 + j] = ar[0] * b.m[j] + ar[1] * b.m[4 + j] + ar[2] * b.m[8 + j] + ar[3] * e;
+    }
+  }
+  return c;
+}
+
+void local_to_model(const BakedRig& rig, std::span<const PoseTransform> local, std::span<Mat3x4> model) {
+  const std::uint32_t n = rig.joint_count();
+  for (std::uint32_t j = 0; j < n; ++j) {
+    const Mat3x4 l = to_mat3x4(local[j]);
+    const std::uint32_t p = rig.joints[j].parent;
+    model[j] = p == PC_NONE ? l : mul(model[p], l);
+  }
+}
+
+void skinning_matrices(const BakedRig& rig, std::span<const Mat3x4> model, std::span<Mat3x4> skin) {
+  const std::uint32_t n = rig.joint_count();
+  for (std::uint32_t j = 0; j < n; ++j) skin[j] = mul(model[j], rig.inverse_bind[j]);
+}
+
+}  // namespace posecast::cpu

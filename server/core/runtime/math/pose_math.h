@@ -1,0 +1,129 @@
+// pose_math.h — the scalar float math of clip sampling and blending, written so that the GLSL
+// port is a line-by-line transcription: only +, -, *, /, comparisons, sqrt (pc_sqrt) and plain
+// loops over fixed-size arrays; no transcendental functions (spec D2), no FMA (D1).
+// Every function here is the *definition* of the evaluation order; SIMD code elsewhere must
+// perform exactly the same operations per component.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+
+namespace posecast::pmath {
+
+// The one square root of the runtime (D2). IEEE sqrt is correctly rounded; a GLSL port must
+// produce the same correctly rounded result (refine the built-in by one Newton step + fix-up).
+inline float pc_sqrt(float x) { return std::sqrt(x); }
+
+inline float pc_clamp(float x, float lo, float hi) {
+  // NaN-safe: a NaN input yields lo.
+  float y = x > lo ? x : lo;
+  return y < hi ? y : hi;
+}
+
+// Uniform bucket of time t in a BakedTimeGroup (K2 lookup start). Monotonic in t, so the baker
+// can precompute, for every bucket, a key that is <= any t falling into it.
+inline std::uint32_t bucket_index(float t, float t0, float bucket_scale, std::uint32_t bucket_count) {
+  float x = pc_clamp((t - t0) * bucket_scale, 0.0f, static_cast<float>(bucket_count - 1u));
+  return static_cast<std::uint32_t>(x);
+}
+
+// Normalized segment parameter s = (t - t_k) / Δ, clamped to [0,1] so that times before the
+// first key give the first value (K2) and jumps (inv_dt = 0) give the later key.
+inline float segment_param(float t, float t_k, float inv_dt) { return pc_clamp((t - t_k) * inv_dt, 0.0f, 1.0f); }
+
+// K4: y = ((a*s + b)*s + m0)*s + v0.
+inline float hermite(float a, float b, float m0, float v0, float s) { return ((a * s + b) * s + m0) * s + v0; }
+
+// K7: q / |q|, identity when |q| is ~0.
+inline void quat_normalize(float q[4]) {
+  float n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
+  if (n2 > 1e-24f) {
+    float n = pc_sqrt(n2);
+    q[0] = q[0] / n;
+    q[1] = q[1] / n;
+    q[2] = q[2] / n;
+    q[3] = q[3] / n;
+  } else {
+    q[0] = 0.0f;
+    q[1] = 0.0f;
+    q[2] = 0.0f;
+    q[3] = 1.0f;
+  }
+}
+
+inline float quat_dot(const float a[4], const float b[4]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]; }
+
+// Slerp weights without acos/sin (after D. Eberly, "A Fast and Accurate Algorithm for Computing
+// SLERP"): sin(uθ)/sin θ = u·Π_i (1 + (u²−i²)/(i(2i+1))·(x−1)), x = cos θ ∈ [0,1], truncated
+// after kSlerpTerms factors with the last one scaled by kSlerpMu (fitted: max error 3e-8 in
+// double for all u, x in [0,1]). Hemisphere-corrected: q1 is negated when dot(q0,q1) < 0.
+inline constexpr int kSlerpTerms = 16;
+inline constexpr float kSlerpMu = 1.917f;
+
+inline float slerp_factor(float u, float xm1) {
+  float acc = 1.0f;
+  for (int i = kSlerpTerms; i >= 1; --i) {
+    float fi = static_cast<float>(i);
+    float cu = 1.0f / (fi * (2.0f * fi + 1.0f));
+    float cv = fi / (2.0f * fi + 1.0f);
+    if (i == kSlerpTerms) {
+      cu = cu * kSlerpMu;
+      cv = cv * kSlerpMu;
+    }
+    acc = 1.0f + (cu * (u * u) - cv) * xm1 * acc;
+  }
+  return u * acc;
+}
+
+// out = slerp(q0, q1, s) on the shorter arc; not normalized (the caller normalizes, K7).
+inline void quat_slerp(const float q0[4], const float q1[4], float s, float out[4]) {
+  float x = quat_dot(q0, q1);
+  float sign = 1.0f;
+  if (x < 0.0f) {
+    x = -x;
+    sign = -1.0f;
+  }
+  if (x > 1.0f) x = 1.0f;
+  float xm1 = x - 1.0f;
+  float c0 = slerp_factor(1.0f - s, xm1);
+  float c1 = sign * slerp_factor(s, xm1);
+  for (int c = 0; c < 4; ++c) out[c] = c0 * q0[c] + c1 * q1[c];
+}
+
+// Hamilton product a ⊗ b (x,y,z,w).
+inline void quat_mul(const float a[4], const float b[4], float out[4]) {
+  float x = a[3] * b[0] + a[0] * b[3] + a[1] * b[2] - a[2] * b[1];
+  float y = a[3] * b[1] - a[0] * b[2] + a[1] * b[3] + a[2] * b[0];
+  float z = a[3] * b[2] + a[0] * b[1] - a[1] * b[0] + a[2] * b[3];
+  float w = a[3] * b[3] - a[0] * b[0] - a[1] * b[1] - a[2] * b[2];
+  out[0] = x;
+  out[1] = y;
+  out[2] = z;
+  out[3] = w;
+}
+
+// Conjugate = inverse for unit quaternions.
+inline void quat_conjugate(const float q[4], float out[4]) {
+  out[0] = -q[0];
+  out[1] = -q[1];
+  out[2] = -q[2];
+  out[3] = q[3];
+}
+
+// Hemisphere-corrected nlerp: normalize(a·(1−w) + b'·w), b' = −b if dot(a,b) < 0 (Q3, L4).
+inline void quat_nlerp(const float a[4], const float b[4], float w, float out[4]) {
+  float sign = quat_dot(a, b) < 0.0f ? -w : w;
+  float wa = 1.0f - w;
+  for (int c = 0; c < 4; ++c) out[c] = a[c] * wa + b[c] * sign;
+  quat_normalize(out);
+}
+
+// L5: pow(q, a) = nlerp(identity, q, a), hemisphere-corrected.
+inline void quat_pow_nlerp(const float q[4], float a, float out[4]) {
+  const float identity[4] = {0.0f, 0.0f, 0.0f, 1.0f};
+  quat_nlerp(identity, q, a, out);
+}
+
+inline float lerp(float a, float b, float w) { return a * (1.0f - w) + b * w; }
+
+}  // namespace posecast::pmath

@@ -1,0 +1,286 @@
+// bake_skeleton_and_clips: layout, sharing, defaults, reference poses and every rejected input.
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "core/runtime/cpu/sampling.h"
+#include "pose_test_util.h"
+
+namespace posecast {
+namespace {
+
+using namespace test;
+using namespace baked;
+
+Clip simple_clip(const std::string& name) {
+  Clip c;
+  c.name = name;
+  c.duration = 1.0f;
+  JointTrack tr;
+  tr.joint_name = "j1";
+  tr.rotation = channel(Interpolation::kHermite, {key(0, axis_angle({1, 0, 0}, 0)), key(1, axis_angle({1, 0, 0}, 1))});
+  tr.translation = channel(Interpolation::kLinear, {key(0, glm::vec4(0)), key(1, glm::vec4(1, 0, 0, 0))});
+  c.tracks.push_back(tr);
+  return c;
+}
+
+TEST(ClipBaker, SkeletonJointsDepthBindAndInverseBind) {
+  Rig rig = chain_rig(3);
+  rig.skeleton.inverse_bind[2] = glm::mat4(1.0f);
+  rig.skeleton.inverse_bind[2][3] = glm::vec4(4, 5, 6, 1);  // column 3 = translation
+  const BakedRig b = bake_or_fail(rig);
+  ASSERT_EQ(b.joint_count(), 3u);
+  EXPECT_EQ(b.joints[0].parent, PC_NONE);
+  EXPECT_EQ(b.joints[2].parent, 1u);
+  EXPECT_EQ(b.joints[2].depth, 2u);
+  EXPECT_EQ(b.joints[0].bind_t[2], 3.0f);
+  EXPECT_EQ(b.joints[1].bind_r[3], 1.0f);
+  EXPECT_EQ(b.inverse_bind[2].m[3], 4.0f);
+  EXPECT_EQ(b.inverse_bind[2].m[7], 5.0f);
+  EXPECT_EQ(b.inverse_bind[2].m[11], 6.0f);
+  EXPECT_EQ(b.joint_names[1], "j1");
+}
+
+TEST(ClipBaker, UnanimatedChannelsAreConstantBindWithoutAnimatedFlag) {
+  Rig rig = chain_rig(2);
+  rig.clips = {simple_clip("a")};
+  const BakedRig b = bake_or_fail(rig);
+  const BakedChannel& t0 = b.channels[b.clips[0].first_channel + CHANNEL_SLOT_TRANSLATION];
+  EXPECT_EQ(t0.mode, CHANNEL_MODE_CONSTANT);
+  EXPECT_EQ(t0.flags & CHANNEL_FLAG_ANIMATED, 0u);
+  EXPECT_EQ(b.coeffs[t0.first_coeff + 0], 1.0f);
+  EXPECT_EQ(b.coeffs[t0.first_coeff + 2], 3.0f);
+  const BakedChannel& r1 = b.channels[b.clips[0].first_channel + 3 + CHANNEL_SLOT_ROTATION];
+  EXPECT_EQ(r1.mode, CHANNEL_MODE_HERMITE);
+  EXPECT_EQ(r1.flags, CHANNEL_FLAG_ANIMATED | CHANNEL_FLAG_ROTATION);
+  const BakedChannel& s1 = b.channels[b.clips[0].first_channel + 3 + CHANNEL_SLOT_SCALE];
+  EXPECT_EQ(s1.mode, CHANNEL_MODE_CONSTANT);
+  EXPECT_EQ(b.coeffs[s1.first_coeff], 1.0f);
+}
+
+TEST(ClipBaker, ChannelsWithSameKeyTimesShareOneTimeGroup) {
+  Rig rig = chain_rig(2);
+  Clip c = simple_clip("a");
+  c.tracks[0].scale = channel(Interpolation::kLinear, {key(0, glm::vec4(1)), key(0.5f, glm::vec4(2)), key(1, glm::vec4(1))});
+  rig.clips = {c};
+  const BakedRig b = bake_or_fail(rig);
+  const BakedChannel* ch = &b.channels[b.clips[0].first_channel + 3];
+  EXPECT_EQ(ch[0].time_group, ch[1].time_group);
+  EXPECT_NE(ch[0].time_group, ch[2].time_group);
+  EXPECT_EQ(b.clips[0].time_group_count, 2u);
+  EXPECT_EQ(b.time_groups.size(), 2u);
+}
+
+TEST(ClipBaker, LinearAndStepBakeIntoPolynomialForm) {
+  Rig rig = chain_rig(2);
+  rig.clips = {simple_clip("a")};
+  const BakedRig b = bake_or_fail(rig);
+  const BakedChannel& t1 = b.channels[b.clips[0].first_channel + 3];
+  EXPECT_EQ(t1.mode, CHANNEL_MODE_HERMITE);
+  const float* k0 = &b.coeffs[t1.first_coeff];
+  EXPECT_EQ(k0[0], 0.0f);   // a
+  EXPECT_EQ(k0[4], 0.0f);   // b
+  EXPECT_EQ(k0[8], 1.0f);   // m0 = v1 - v0
+  EXPECT_EQ(k0[12], 0.0f);  // v0
+  const float* k1 = k0 + 16;  // last key: constant
+  EXPECT_EQ(k1[8], 0.0f);
+  EXPECT_EQ(k1[12], 1.0f);
+}
+
+TEST(ClipBaker, S2_ZeroLengthClipLastsOneSample) {
+  Rig rig = chain_rig(1);
+  Clip c;
+  c.name = "z";
+  c.duration = 0.0f;
+  c.sample_rate = 60.0f;
+  rig.clips = {c};
+  const BakedRig b = bake_or_fail(rig);
+  EXPECT_FLOAT_EQ(b.clips[0].duration, 1.0f / 60.0f);
+  EXPECT_FLOAT_EQ(b.clips[0].inv_duration, 60.0f);
+}
+
+TEST(ClipBaker, L5_ReferencePoseIsClipStartOrReferenceClip) {
+  Rig rig = chain_rig(2);
+  Clip a = simple_clip("a");
+  a.start_time = 0.25f;
+  Clip r = simple_clip("ref");
+  Clip add = simple_clip("add");
+  add.additive_reference_clip = "ref";
+  add.additive_reference_time = 0.5f;
+  rig.clips = {a, r, add};
+  const BakedRig b = bake_or_fail(rig);
+  PoseTransform p[2];
+  cpu::sample_clip(b, 0, 0.25f, p);
+  const PoseTransform* ra = &b.reference_poses[b.clips[0].reference_pose];
+  EXPECT_EQ(ra[1].t[0], p[1].t[0]);
+  EXPECT_EQ(ra[1].r[0], p[1].r[0]);
+  EXPECT_FLOAT_EQ(ra[1].t[0], 0.25f);
+  const PoseTransform* radd = &b.reference_poses[b.clips[2].reference_pose];
+  EXPECT_FLOAT_EQ(radd[1].t[0], 0.5f);
+  EXPECT_EQ(b.clips[2].reference_clip, 1u);
+  EXPECT_EQ(b.clips[0].reference_clip, 0u);
+}
+
+TEST(ClipBaker, EventsSortedWithPayloadsAndNames) {
+  Rig rig = chain_rig(1);
+  Clip c = simple_clip("a");
+  c.tracks.clear();
+  AnimationEvent e1;
+  e1.time = 0.8f;
+  e1.name = "late";
+  e1.string_value = "x";
+  AnimationEvent e0;
+  e0.time = 0.2f;
+  e0.name = "early";
+  e0.int_value = 7;
+  c.events = {e1, e0};
+  rig.clips = {c};
+  const BakedRig b = bake_or_fail(rig);
+  ASSERT_EQ(b.clips[0].event_count, 2u);
+  EXPECT_EQ(b.string(b.events[0].name_id), "early");
+  EXPECT_EQ(b.events[0].flags, EVENT_HAS_INT);
+  EXPECT_EQ(b.events[0].int_value, 7);
+  EXPECT_EQ(b.string(b.events[1].string_id), "x");
+  EXPECT_EQ(b.string(b.clips[0].name_id), "a");
+}
+
+TEST(ClipBaker, FloatCurvesHaveRigWideSlots) {
+  Rig rig = chain_rig(1);
+  Clip a = simple_clip("a");
+  a.tracks.clear();
+  FloatCurve f;
+  f.name = "blend/smile";
+  f.curve = channel(Interpolation::kLinear, {key(0, glm::vec4(0)), key(1, glm::vec4(1))});
+  a.float_curves = {f};
+  Clip b2 = a;
+  b2.name = "b";
+  b2.float_curves[0].name = "other";
+  rig.clips = {a, b2};
+  const BakedRig b = bake_or_fail(rig);
+  ASSERT_EQ(b.float_curve_names.size(), 2u);
+  EXPECT_EQ(b.clips[0].float_curve_count, 2u);
+  EXPECT_NE(b.channels[b.clips[0].first_float_curve].flags & CHANNEL_FLAG_ANIMATED, 0u);
+  EXPECT_EQ(b.channels[b.clips[0].first_float_curve + 1].flags & CHANNEL_FLAG_ANIMATED, 0u);
+  float v[2];
+  cpu::sample_float_curves(b, 1, 0.5f, v);
+  EXPECT_EQ(v[0], 0.0f);
+  EXPECT_FLOAT_EQ(v[1], 0.5f);
+}
+
+TEST(ClipBaker, UnmatchedTrackIsAWarning) {
+  Rig rig = chain_rig(2);
+  Clip c = simple_clip("a");
+  JointTrack extra = c.tracks[0];
+  extra.joint_name = "nope";
+  c.tracks.push_back(extra);
+  rig.clips = {c};
+  Diagnostics d;
+  bake_or_fail(rig, &d);
+  ASSERT_EQ(d.warning_count(), 1u);
+  EXPECT_NE(d.to_string().find("nope"), std::string::npos);
+}
+
+TEST(ClipBaker, NameMapStripsPrefix) {
+  Rig rig = chain_rig(2);
+  Clip c = simple_clip("a");
+  c.tracks[0].joint_name = "mixamorig:j1";
+  rig.clips = {c};
+  rig.name_map.strip_prefixes = {"mixamorig:"};
+  Diagnostics d;
+  const BakedRig b = bake_or_fail(rig, &d);
+  EXPECT_EQ(d.warning_count(), 0u);
+  EXPECT_NE(b.channels[b.clips[0].first_channel + 4].flags & CHANNEL_FLAG_ANIMATED, 0u);
+}
+
+// Each bad input: an error naming the clip / joint / key, and `out` untouched.
+void expect_rejected(const Rig& rig, const std::string& needle) {
+  BakedRig out;
+  out.strings = {"keep"};
+  Diagnostics d;
+  EXPECT_FALSE(bake_skeleton_and_clips(rig, out, d));
+  EXPECT_GE(d.error_count(), 1u);
+  EXPECT_NE(d.to_string().find(needle), std::string::npos) << d.to_string();
+  EXPECT_TRUE(out.joints.empty());
+  EXPECT_TRUE(out.clips.empty());
+  EXPECT_TRUE(out.coeffs.empty());
+  EXPECT_EQ(out.strings.size(), 1u);
+}
+
+TEST(ClipBaker, RejectsUnsortedKeys) {
+  Rig rig = chain_rig(2);
+  Clip c = simple_clip("walk");
+  c.tracks[0].rotation.keys[1].time = -1.0f;
+  rig.clips = {c};
+  expect_rejected(rig, "clip 'walk': joint 'j1' rotation key 1");
+}
+
+TEST(ClipBaker, RejectsNaNValueAndTangent) {
+  Rig rig = chain_rig(2);
+  Clip c = simple_clip("walk");
+  c.tracks[0].translation.keys[0].value.x = NAN;
+  rig.clips = {c};
+  expect_rejected(rig, "joint 'j1' translation key 0: value is not finite");
+  Clip c2 = simple_clip("walk");
+  c2.tracks[0].rotation.keys[1].in_tangent.y = NAN;
+  rig.clips = {c2};
+  expect_rejected(rig, "tangent is NaN");
+}
+
+TEST(ClipBaker, K5_RejectsWeightedTangents) {
+  Rig rig = chain_rig(2);
+  Clip c = simple_clip("walk");
+  c.tracks[0].rotation.keys[0].weighted_mode = 2;
+  c.tracks[0].rotation.keys[0].out_weight = glm::vec4(0.5f);
+  rig.clips = {c};
+  expect_rejected(rig, "clip 'walk': joint 'j1' rotation key 0: weighted tangents");
+  // Weights of exactly 1/3 are K4 and accepted.
+  c.tracks[0].rotation.keys[0].out_weight = glm::vec4(1.0f / 3.0f);
+  rig.clips = {c};
+  bake_or_fail(rig);
+}
+
+TEST(ClipBaker, RejectsBadClipFields) {
+  Rig rig = chain_rig(2);
+  Clip c = simple_clip("walk");
+  c.duration = NAN;
+  rig.clips = {c};
+  expect_rejected(rig, "duration");
+  c = simple_clip("walk");
+  c.duration = 0.0f;
+  c.sample_rate = 0.0f;
+  rig.clips = {c};
+  expect_rejected(rig, "sample_rate");
+  c = simple_clip("walk");
+  c.additive_reference_clip = "missing";
+  rig.clips = {c};
+  expect_rejected(rig, "'missing'");
+  c = simple_clip("walk");
+  AnimationEvent e;
+  e.time = INFINITY;
+  e.name = "step";
+  c.events = {e};
+  rig.clips = {c};
+  expect_rejected(rig, "event 0 ('step')");
+  rig.clips = {simple_clip("walk"), simple_clip("walk")};
+  expect_rejected(rig, "duplicate clip name");
+}
+
+TEST(ClipBaker, RejectsBadSkeleton) {
+  Rig rig = chain_rig(3);
+  rig.skeleton.parents[1] = 2;
+  expect_rejected(rig, "joint 'j1': parent 2");
+  rig = chain_rig(3);
+  rig.skeleton.joint_names[2] = "j0";
+  expect_rejected(rig, "duplicate joint name");
+  rig = chain_rig(3);
+  rig.skeleton.bind_pose[1].translation.y = INFINITY;
+  expect_rejected(rig, "bind pose is not finite");
+  rig = chain_rig(3);
+  rig.skeleton.inverse_bind[0][0][3] = 2.0f;
+  expect_rejected(rig, "not affine");
+  rig = chain_rig(0);
+  expect_rejected(rig, "no joints");
+}
+
+}  // namespace
+}  // namespace posecast
