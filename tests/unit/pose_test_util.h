@@ -79,3 +79,49 @@ inline BakedRig bake_or_fail(const Rig& rig, Diagnostics* diag_out = nullptr) {
 }
 
 }  // namespace posecast::test
+
+#include <memory>
+
+#include "core/runtime/world_data.h"
+
+namespace posecast::test {
+
+inline baked::BakedLayer make_layer(std::uint32_t blending, std::uint32_t max_contributors,
+                                    std::uint32_t mask = baked::PC_NONE) {
+  baked::BakedLayer l{};
+  l.blending = blending;
+  l.max_contributors = max_contributors;
+  l.mask = mask;
+  l.default_weight = 1.0f;
+  l.synced_layer = baked::PC_NONE;
+  return l;
+}
+
+// RigInstances sized for `units` units, local poses at bind, frozen poses allocated.
+inline RigInstances make_instances(std::shared_ptr<BakedRig> rig, std::uint32_t units) {
+  for (const auto& l : rig->layers) rig->contributors_per_unit += l.max_contributors;
+  RigInstances r;
+  r.rig = rig;
+  r.unit_count = units;
+  const std::uint32_t j = rig->joint_count(), l = static_cast<std::uint32_t>(rig->layers.size());
+  r.contributors.resize(std::size_t{units} * rig->contributors_per_unit);
+  r.pose_requests.resize(std::size_t{units} * l);
+  r.frozen_poses.resize(std::size_t{units} * l * j);
+  r.local_poses.resize(std::size_t{units} * j);
+  r.model_poses.resize(std::size_t{units} * j);
+  r.skinning.resize(std::size_t{units} * j);
+  r.float_curves.resize(std::size_t{units} * rig->float_curve_names.size());
+  for (std::uint32_t u = 0; u < units; ++u)
+    for (std::uint32_t k = 0; k < j; ++k) {
+      baked::PoseTransform& p = r.local_poses[std::size_t{u} * j + k];
+      const baked::BakedJoint& b = rig->joints[k];
+      for (int i = 0; i < 3; ++i) {
+        p.t[i] = b.bind_t[i];
+        p.s[i] = b.bind_s[i];
+      }
+      for (int i = 0; i < 4; ++i) p.r[i] = b.bind_r[i];
+    }
+  return r;
+}
+
+}  // namespace posecast::test

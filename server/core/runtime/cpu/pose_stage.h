@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/runtime/cpu/sampling.h"
 #include "core/runtime/world_data.h"
 
 namespace posecast::cpu {
@@ -13,8 +14,12 @@ namespace posecast::cpu {
 // Per-thread scratch, sized once for the largest rig; never reallocated during a tick.
 struct PoseScratch {
   std::vector<baked::PoseTransform> sample;  // one contributor's sampled local pose
-  std::vector<float> accum;                  // blend accumulators
-  std::vector<baked::PoseTransform> layer;   // a layer's pose before compositing
+  std::vector<float> accum;                  // float-curve blend accumulators (the layer's floats)
+  std::vector<baked::PoseTransform> layer;   // a layer's pose (blend accumulator) before compositing
+  std::vector<float> float_ref;              // additive layers: reference float curve values
+  std::vector<std::uint8_t> written;         // per property (joint*3 + slot, then floats): L6
+  std::vector<SegmentRef> segments;          // one K2 lookup per time group of the sampled clip
+  // Grows only (no-op when already large enough), so calling it every tick allocates nothing.
   void reserve(std::uint32_t joint_count, std::uint32_t float_curve_count);
 };
 
