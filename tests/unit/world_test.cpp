@@ -72,7 +72,6 @@ TEST(World, RejectedWritesChangeNothing) {
   baked::Mat3x4 bad{};
   bad.m[3] = NAN;
   EXPECT_FALSE(world.set_root_transform(u, bad));
-  const auto before = std::vector<baked::Mat3x4>(world.model_pose(u).begin(), world.model_pose(u).end());
   World reference;
   const UnitId r = reference.create_unit(reference.add_rig(baked_chain()));
   reference.tick(0.1f);
@@ -81,7 +80,6 @@ TEST(World, RejectedWritesChangeNothing) {
     reference.tick(0.1f);
     ASSERT_TRUE(same_bits(world.model_pose(u), reference.model_pose(r))) << "tick " << i;
   }
-  (void)before;
 }
 
 TEST(World, DestroyKeepsOtherUnitsExactlyOnTrack) {
