@@ -6,4 +6,7 @@
 
 namespace posecast::tool {
 
+void add_inspect_command(CLI::App& app, int& exit_code);
+void add_sample_command(CLI::App& app, int& exit_code);
+
 }  // namespace posecast::tool

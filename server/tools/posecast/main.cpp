@@ -8,6 +8,8 @@ int main(int argc, char** argv) {
   CLI::App app{"posecast: animation state machines and poses, headless"};
   app.require_subcommand(1);
   int exit_code = 0;
+  posecast::tool::add_inspect_command(app, exit_code);
+  posecast::tool::add_sample_command(app, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
