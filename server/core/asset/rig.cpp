@@ -4,16 +4,18 @@ namespace posecast {
 
 std::string NameMap::map(const std::string& source_name) const {
   std::string name = source_name;
-  for (const auto& [from, to] : rename)
+  for (const auto& [from, to] : rename) {
     if (from == name) {
       name = to;
       break;
     }
-  for (const std::string& prefix : strip_prefixes)
-    if (!prefix.empty() && name.compare(0, prefix.size(), prefix) == 0) {
-      name = name.substr(prefix.size());
+  }
+  for (const auto& prefix : strip_prefixes) {
+    if (!prefix.empty() && name.size() >= prefix.size() && name.compare(0, prefix.size(), prefix) == 0) {
+      name.erase(0, prefix.size());
       break;
     }
+  }
   return name;
 }
 
