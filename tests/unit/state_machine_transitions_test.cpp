@@ -561,6 +561,71 @@ TEST(StateMachine, S8_LoopFlagFromClipsAndTrees) {
   EXPECT_FALSE(sim.rig().states[3].flags & baked::STATE_LOOPING);
 }
 
+
+TEST(StateMachine, TT4_SourceAndDestinationAdvanceTogether) {
+  State a = state("A", "A");
+  a.speed = 0.5f;
+  a.transitions = {cond_to("B", {cond("Go")}, 1.0f)};
+  State b = state("B", "B");
+  b.speed = 2.0f;
+  Sim sim(chain({param("Go", ParameterType::kBool)}, {a, b}));
+  ASSERT_TRUE(sim.ok());
+  sim.tick();
+  sim.set_bool("Go", true);
+  sim.tick();  // A 0.05, B created
+  sim.ticks(2);
+  EXPECT_NEAR(sim.ls().tau, 0.15f, 1e-6f);
+  EXPECT_NEAR(sim.ls().dst_tau, 0.4f, 1e-6f);
+}
+
+TEST(StateMachine, TT6_OvershootDiscarded) {
+  State a = state("A", "A");
+  a.transitions = {cond_to("B", {cond("Go")}, 0.15f)};
+  Sim sim(chain({param("Go", ParameterType::kBool)}, {a, state("B", "B")}));
+  ASSERT_TRUE(sim.ok());
+  sim.tick();
+  sim.set_bool("Go", true);
+  sim.ticks(3);  // p 0, 0.667, 1.33 -> complete
+  EXPECT_FALSE(sim.in_transition());
+  EXPECT_EQ(sim.ls().progress, 0.0f);
+  EXPECT_NEAR(sim.ls().tau, 0.2f, 1e-6f);  // B's own time, not corrected
+}
+
+TEST(StateMachine, TT7_TimePastExitMarkNotCredited) {
+  State a = state("A", "A");
+  a.transitions = {exit_time_to("B", 0.75f, 0.5f)};
+  Sim sim(chain({}, {a, state("B", "B")}));
+  ASSERT_TRUE(sim.ok());
+  sim.ticks(9);  // u8 starts the transition at tau 0.8
+  ASSERT_TRUE(sim.in_transition());
+  EXPECT_EQ(sim.ls().progress, 0.0f);
+}
+
+TEST(StateMachine, T9_TakingResolvesConsumesAndStarts) {
+  State a = state("A", "A");
+  a.transitions = {cond_to("B", {cond("T")}, 0.3f)};
+  Sim sim(chain({param("T", ParameterType::kTrigger)}, {a, state("B", "B")}));
+  ASSERT_TRUE(sim.ok());
+  sim.tick();
+  sim.set_trigger("T");
+  sim.tick();
+  EXPECT_EQ(sim.next(), "Base Layer.B");
+  EXPECT_EQ(sim.ls().transition, 0u);
+  EXPECT_FALSE(sim.trigger_set("T"));
+}
+
+TEST(StateMachine, D3_UnitsAreIndependentAndDeterministic) {
+  State a = state("A", "A");
+  a.transitions = {cond_to("B", {cond("Go")}, 0.3f)};
+  Sim sim(chain({param("Go", ParameterType::kBool)}, {a, state("B", "B")}), default_clips(), 2);
+  ASSERT_TRUE(sim.ok());
+  sim.tick();
+  sim.set_bool("Go", true, 1);
+  sim.ticks(2);
+  EXPECT_FALSE(sim.in_transition());
+  EXPECT_EQ(sim.ls(0, 1).dst_state, sim.state_index("Base Layer.B"));
+}
+
 // ---- parameters, triggers, conditions -------------------------------------------------------------
 
 TEST(Parameters, P2_DefaultsApplied) {

@@ -222,14 +222,14 @@ void clip_events(Unit& u, uint layer, uint state, uint clip_index, float a, floa
     b = pcmath::clamp_f(b, 0.0f, 1.0f);
   }
   // Loop counts k whose copy of the clip the interval touches (one copy for a clamped clip).
-  float k_first = loop ? pcmath::floor_f(a) : 0.0f;
-  float k_last = loop ? pcmath::floor_f(b) : 0.0f;
-  const float max_loops = static_cast<float>(EVENT_MAX_LOOPS);
-  if (forward && k_last - k_first > max_loops) k_last = k_first + max_loops;
-  if (!forward && k_first - k_last > max_loops) k_last = k_first - max_loops;
+  // An integer counter bounds the loop even where k + 1 == k in fp32.
+  const float k_first = loop ? pcmath::floor_f(a) : 0.0f;
+  const float span = pcmath::abs_f((loop ? pcmath::floor_f(b) : 0.0f) - k_first);
+  const uint loops = span < static_cast<float>(EVENT_MAX_LOOPS) ? static_cast<uint>(span) : EVENT_MAX_LOOPS;
   const float step = forward ? 1.0f : -1.0f;
   const uint n = clip.event_count;
-  for (float k = k_first; forward ? k <= k_last : k >= k_last; k += step) {
+  for (uint i = 0; i <= loops; ++i) {
+    const float k = k_first + step * static_cast<float>(i);
     for (uint j = 0; j < n; ++j) {
       const uint ei = clip.first_event + (forward ? j : n - 1 - j);  // time order in play direction
       const float e = k + (u.rig.events[ei].time - clip.start_time) * clip.inv_duration;
@@ -268,8 +268,7 @@ void emit_contributors(const Unit& u, uint state, const MotionEval& me, float ta
   }
 }
 
-// Writes the layer's contributors and pose request for layer state `ls`, with motions from
-// `motion_of` (the state's own, or a synced layer's override).
+// Where a layer's state motions come from: the states' own, or a synced layer's overrides (L8).
 struct MotionSource {
   const BakedRig* rig;
   uint synced_base;  // PC_NONE: the states' own motions; else first_synced_motion of a synced layer
@@ -284,6 +283,8 @@ struct MotionSource {
   }
 };
 
+// Writes the layer's contributors (Q1 order: source or frozen pose, then destination) and pose
+// request for layer state `ls`.
 void write_pose(const Unit& u, const LayerState& ls, const MotionSource& motions, bool capture, Contributor* out,
                 uint capacity, LayerPoseRequest& req) {
   uint count = 0;
@@ -331,8 +332,9 @@ bool candidate_passes(const Unit& u, uint ti, const InstanceTimes* times, uint s
   return true;
 }
 
-// Scans transitions [first, first+count) in order; `skip_from` limits (ordered interruption, I3)
-// or excludes (`exclude`) entries by list index. Returns true and fills `c` on the first pass.
+// Scans transitions [first, first + min(count, limit)) in order (limit: ordered interruption, I3),
+// skipping transition `exclude` (the active one: T never interrupts itself, I5). Returns true
+// and fills `c` on the first candidate that passes.
 bool scan_list(const Unit& u, uint first, uint count, uint limit, uint exclude, const InstanceTimes* times,
                uint self_state, uint active_dst, Choice& c) {
   for (uint i = 0; i < count && i < limit; ++i) {
@@ -486,13 +488,12 @@ void update_layer(Unit& u, uint l, LayerState* layer_states, LayerPass& pass) {
     }
     const uint src_limit = (t.flags & TRANS_ORDERED_INTERRUPTION) ? t.list_index : src_count;
     const BakedState& ds = rig.states[ls.dst_state];
-    const uint order[2][2] = {{INTERRUPT_SOURCE, INTERRUPT_DESTINATION}, {INTERRUPT_DESTINATION, INTERRUPT_SOURCE}};
     uint lists[2] = {PC_NONE, PC_NONE};
     switch (t.interruption_source) {
       case INTERRUPT_SOURCE: lists[0] = INTERRUPT_SOURCE; break;
       case INTERRUPT_DESTINATION: lists[0] = INTERRUPT_DESTINATION; break;
-      case INTERRUPT_SOURCE_THEN_DESTINATION: lists[0] = order[0][0]; lists[1] = order[0][1]; break;
-      case INTERRUPT_DESTINATION_THEN_SOURCE: lists[0] = order[1][0]; lists[1] = order[1][1]; break;
+      case INTERRUPT_SOURCE_THEN_DESTINATION: lists[0] = INTERRUPT_SOURCE; lists[1] = INTERRUPT_DESTINATION; break;
+      case INTERRUPT_DESTINATION_THEN_SOURCE: lists[0] = INTERRUPT_DESTINATION; lists[1] = INTERRUPT_SOURCE; break;
       default: break;
     }
     for (uint k = 0; k < 2 && !found; ++k) {
