@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <set>
 
 #include "core/bake/clip_baker.h"
@@ -142,7 +143,7 @@ void compare_slerp(const std::string& rel_path) {
       const int baked_j = pc.baked_joint[static_cast<std::size_t>(jt - skin.joints.begin())];
       const std::vector<double> in = ref.accessor(s.input);
       for (std::size_t k = 0; k + 1 < in.size(); ++k) {
-        for (double u : {0.05, 0.21, 0.5, 0.79, 0.95}) {
+        for (double u : {0.05, 0.13, 0.21, 0.33, 0.5, 0.67, 0.79, 0.87, 0.95}) {
           const double t = in[k] + (in[k + 1] - in[k]) * u;
           const glm::dvec4 want = ref.sample(a, ch.sampler, 4, true, t);
           const baked::PoseTransform p =
@@ -157,7 +158,9 @@ void compare_slerp(const std::string& rel_path) {
     }
   }
   EXPECT_GT(checked, 100u);
-  RecordProperty("worst_slerp_error", std::to_string(worst));
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3e", worst);
+  ::testing::Test::RecordProperty("worst_slerp_error", buf);
 }
 
 TEST(GltfSampling, FoxLinearRotationIsSlerp) { compare_slerp("assets/gltf/Fox/Fox.gltf"); }
