@@ -263,7 +263,7 @@ TEST(Events, E6_OrderLayerThenSourceThenDestination) {
   c.layers.insert(c.layers.begin() + 1, upper);
   Sim sim(c, {{"A", 1.0f, true, {0.45f}}, {"C", 1.0f, true, {0.45f}}});
   ASSERT_TRUE(sim.ok());
-  sim.ticks(4);
+  sim.ticks(5);
   const auto ev = anim_events(sim.tick());  // (0.4, 0.5] in both layers
   ASSERT_EQ(ev.size(), 2u);
   EXPECT_EQ(ev[0].layer, 0u);

@@ -145,17 +145,15 @@ TEST(World, EventsReportStableUnitIds) {
   world.tick(0.1f);
   ASSERT_TRUE(world.destroy_unit(a));  // b moves into slot 0
   world.set_parameter(b, "go", ParameterValue::from_bool(true));
-  world.tick(0.1f);
-  world.tick(0.1f);
-  world.tick(0.1f);
+  // State enter fires in the update whose transition creates the instance (A->B starts here).
   bool saw_enter_b = false;
   for (int i = 0; i < 5 && !saw_enter_b; ++i) {
+    world.tick(0.1f);
     for (const WorldEvent& e : world.events())
       if (e.kind == WorldEvent::Kind::kStateEnter && e.state == "Base Layer.B") {
         EXPECT_EQ(e.unit, b);
         saw_enter_b = true;
       }
-    world.tick(0.1f);
   }
   EXPECT_TRUE(saw_enter_b);
 }
