@@ -261,6 +261,7 @@ TEST(ControllerBakerErrors, UnresolvableTargetNamesLayerStateTransition) {
   EXPECT_TRUE(has_error(r.diag, "layers[0].state_machine.states[0].transitions[0]", "\"Sub/Ghost\""))
       << r.diag.to_string();
   EXPECT_TRUE(has_error(r.diag, "", "layer \"Base Layer\""));
+  EXPECT_TRUE(has_error(r.diag, "", "transition 0 of state \"Base Layer.A\""));
 }
 
 TEST(ControllerBakerErrors, UnresolvableMachineTargetAndDefaultState) {

@@ -367,13 +367,16 @@ class Baker {
   // Bakes one ordered list; `owner` is the state index or PC_NONE for Any State.
   void bake_transition_list(const std::vector<StateTransition>& list, uint layer, uint owner, uint exit_machine,
                             const std::string& where) {
+    const std::string from = owner == PC_NONE ? std::string("Any State") : "state \"" + state_display(owner) + "\"";
     bool solo = false;
     for (const StateTransition& t : list) solo = solo || t.solo;
     for (std::size_t i = 0; i < list.size(); ++i) {
       const StateTransition& t = list[i];
       const std::string w = where + "[" + std::to_string(i) + "]";
       BakedTransition bt{};
-      resolve_target(t.target, layer, exit_machine, w, bt.target_kind, bt.target_index, false);
+      const std::string what = "transition " + std::to_string(i) + (t.name.empty() ? "" : " \"" + t.name + "\"") +
+                               " of " + from;
+      resolve_target(t.target, layer, exit_machine, w, what, bt.target_kind, bt.target_index, false);
       bake_conditions(t.conditions, w, bt.first_condition, bt.condition_count);
       bt.flags = 0;
       if (t.has_exit_time) bt.flags |= TRANS_HAS_EXIT_TIME;
@@ -407,7 +410,8 @@ class Baker {
       const RoutingTransition& t = list[i];
       const std::string w = where + "[" + std::to_string(i) + "]";
       BakedRouting br{};
-      resolve_target(t.target, layer, exit_machine, w, br.target_kind, br.target_index, !allow_exit);
+      resolve_target(t.target, layer, exit_machine, w, "routing transition " + std::to_string(i), br.target_kind,
+                     br.target_index, !allow_exit);
       bake_conditions(t.conditions, w, br.first_condition, br.condition_count);
       br.flags = (t.mute || (solo && !t.solo)) ? TRANS_IGNORED : 0u;
       t_.routings.push_back(br);
@@ -415,7 +419,7 @@ class Baker {
   }
 
   void resolve_target(const TransitionTarget& target, uint layer, uint exit_machine, const std::string& where,
-                      uint& kind, uint& index, bool exit_forbidden) {
+                      const std::string& what, uint& kind, uint& index, bool exit_forbidden) {
     const uint root = layer_root_[layer];
     const std::string& layer_name = rig_.controller.layers[layer].name;
     switch (target.kind) {
@@ -423,18 +427,19 @@ class Baker {
         kind = TARGET_STATE;
         index = resolve(root, target.path, true);
         if (index == PC_NONE)
-          error(where, "target state \"" + target.path + "\" does not exist in layer \"" + layer_name + "\"");
+          error(where, what + ": target state \"" + target.path + "\" does not exist in layer \"" + layer_name + "\"");
         break;
       case TransitionTarget::Kind::kStateMachine:
         kind = TARGET_MACHINE;
         index = resolve(root, target.path, false);
         if (index == PC_NONE)
-          error(where, "target state machine \"" + target.path + "\" does not exist in layer \"" + layer_name + "\"");
+          error(where, what + ": target state machine \"" + target.path + "\" does not exist in layer \"" + layer_name +
+                           "\"");
         break;
       case TransitionTarget::Kind::kExit:
         kind = TARGET_EXIT;
         index = exit_machine;
-        if (exit_forbidden) error(where, "an Entry transition cannot target Exit");
+        if (exit_forbidden) error(where, what + ": an Entry transition cannot target Exit");
         break;
       default:
         error(where, "unknown target kind");
