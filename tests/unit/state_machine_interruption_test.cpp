@@ -563,5 +563,42 @@ TEST(Routing, SM1_StartupEntryUsesEntryTransitions) {
   EXPECT_EQ(sim.current(), "Base Layer.Loco.Walk");
 }
 
+
+TEST(Routing, SM2_ExitRoutingToExitLeavesTheParentToo) {
+  // Root { Idle, Outer { Inner { Deep } } }: Deep exits Inner; the Inner node's routing in Outer
+  // targets Exit, so Outer is left as well and the root Entry gives Idle.
+  Controller c;
+  c.parameters = {param("Go", ParameterType::kTrigger)};
+  Layer l = layer("Base Layer");
+  l.state_machine.states = {state("Idle", "A")};
+  StateMachine outer, inner;
+  outer.name = "Outer";
+  inner.name = "Inner";
+  State deep = state("Deep", "B");
+  StateTransition ex = to_exit();
+  ex.conditions = {cond("Go")};
+  ex.duration = 0.0f;
+  deep.transitions = {ex};
+  inner.states = {deep};
+  outer.states = {state("Stay", "C")};
+  outer.machines = {inner};
+  RoutingTransition up;
+  up.target.kind = TransitionTarget::Kind::kExit;
+  outer.exit_routing = {{up}};
+  l.state_machine.machines = {outer};
+  RoutingTransition start;
+  start.target = {TransitionTarget::Kind::kState, "Outer/Inner/Deep"};
+  start.conditions = {cond("Go", ConditionMode::kIfNot)};
+  l.state_machine.entry_transitions = {start};
+  c.layers = {l};
+  Sim sim(c);
+  ASSERT_TRUE(sim.ok()) << sim.diag().to_string();
+  sim.tick();
+  ASSERT_EQ(sim.current(), "Base Layer.Outer.Inner.Deep");
+  sim.set_trigger("Go");
+  sim.tick();
+  EXPECT_EQ(sim.current(), "Base Layer.Idle");  // not Outer's default "Stay"
+}
+
 }  // namespace
 }  // namespace posecast::test

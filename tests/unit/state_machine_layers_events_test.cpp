@@ -134,6 +134,45 @@ TEST(Layers, L9_SyncedLayerAffectsTiming) {
   EXPECT_EQ(sim.ls(1).tau, sim.ls(0).tau);
 }
 
+
+TEST(Layers, L8_SyncedLayerMirrorsInterruptionWithItsOwnFrozenPose) {
+  State a = state("A", "A");
+  StateTransition ab = go_to("B", "Y", 1.0f);
+  ab.interruption_source = InterruptionSource::kSource;
+  a.transitions = {go_to("B", "X", 0.5f), ab};
+  // A->B (X) has the same destination as the active A->B (Y): skipped (I5). Use C instead.
+  a.transitions[0].target.path = "C";
+  Controller c = single({param("X", ParameterType::kTrigger), param("Y", ParameterType::kTrigger)},
+                        {a, state("B", "B"), state("C", "C")});
+  Layer s = layer("Sync");
+  s.synced_layer_index = 0;
+  Layer::MotionOverride oa, ob;
+  oa.state_path = "A";
+  oa.motion.clip = "D";
+  ob.state_path = "B";
+  ob.motion.clip = "D";
+  s.synced_motions = {oa, ob};
+  c.layers.push_back(s);
+  Sim sim(c);
+  ASSERT_TRUE(sim.ok()) << sim.diag().to_string();
+  sim.tick();
+  sim.set_trigger("Y");
+  sim.ticks(3);
+  sim.set_trigger("X");
+  sim.tick();
+  ASSERT_TRUE(sim.from_frozen(0));
+  EXPECT_TRUE(sim.from_frozen(1));
+  EXPECT_EQ(sim.request(1).flags, baked::LAYER_POSE_CAPTURE_FROZEN);
+  const auto cs = sim.contributors(1);  // the synced layer's own pre-interruption blend: D and D
+  ASSERT_EQ(cs.size(), 2u);
+  EXPECT_EQ(cs[0].clip, sim.clip_index("D"));
+  EXPECT_EQ(cs[1].clip, sim.clip_index("D"));
+  EXPECT_NEAR(cs[0].weight + cs[1].weight, 1.0f, 1e-6f);
+  sim.tick();
+  EXPECT_EQ(sim.request(1).flags, baked::LAYER_POSE_USE_FROZEN);
+  EXPECT_TRUE(sim.contributors(1).empty());  // C has no override
+}
+
 // ---- events -------------------------------------------------------------------------------
 
 TEST(Events, E2_LoopingClipFiresOncePerLoop) {
