@@ -432,5 +432,32 @@ TEST(ControllerBaker, B7_StaleFieldsIgnored) {
   EXPECT_EQ(r.rig.blend_children[0].direct_parameter, baked::PC_NONE);
 }
 
+
+TEST(ControllerBakerErrors, MachineWithoutAnyWayIn) {
+  Controller c = simple();
+  StateMachine sub;
+  sub.name = "Sub";
+  StateMachine inner;
+  inner.name = "Inner";
+  inner.states = {state("X", "A")};
+  sub.machines = {inner};
+  c.layers[0].state_machine.machines = {sub};
+  auto r = bake(c);
+  EXPECT_FALSE(r.ok);
+  EXPECT_TRUE(has_error(r.diag, "machines[0].default_state", "\"Base Layer.Sub\""));
+  // With an Entry transition it bakes (with a warning).
+  RoutingTransition e;
+  e.target = {TransitionTarget::Kind::kState, "Sub/Inner/X"};
+  c.layers[0].state_machine.machines[0].entry_transitions = {e};
+  r = bake(c);
+  EXPECT_TRUE(r.ok) << r.diag.to_string();
+  EXPECT_EQ(r.diag.warning_count(), 1u);
+  // Sub's default is path-relative when named.
+  c.layers[0].state_machine.machines[0].default_state = "Inner/X";
+  r = bake(c);
+  ASSERT_TRUE(r.ok);
+  EXPECT_EQ(r.rig.strings[r.rig.states[r.rig.machines[1].default_state].name_id], "Base Layer.Sub.Inner.X");
+}
+
 }  // namespace
 }  // namespace posecast::test

@@ -545,8 +545,12 @@ class Baker {
                                                  mi.display + "\"");
       } else if (!mi.sm->states.empty()) {
         bm.default_state = state_in_machine(m, mi.sm->states[0].name);
+      } else if (!mi.sm->machines.empty() && mi.sm->entry_transitions.empty()) {
+        error(mi.where + ".default_state", "state machine \"" + mi.display +
+                                               "\" has no states of its own, no default state and no Entry transitions");
       } else if (!mi.sm->machines.empty()) {
-        error(mi.where + ".default_state", "state machine \"" + mi.display + "\" has no states and no default state");
+        warning(mi.where + ".default_state", "state machine \"" + mi.display +
+                                                 "\" has no default state: it is entered only when an Entry transition passes");
       }
       bm.first_entry = static_cast<uint>(t_.routings.size());
       bm.entry_count = static_cast<uint>(mi.sm->entry_transitions.size());
