@@ -75,7 +75,8 @@ bool parse(const std::string& text, const std::string& file, Json& out, Diagnost
   try {
     parsed = Json::parse(text, cb, /*allow_exceptions=*/true, /*ignore_comments=*/false);
   } catch (const Json::exception& e) {
-    diag.error(file, "", std::string("invalid JSON: ") + e.what());
+    // The frames still describe where the parser stopped: name that value.
+    diag.error(file, frames_pointer(frames, frames.size()), std::string("invalid JSON: ") + e.what());
     return false;
   }
   if (!local.ok()) {
@@ -140,7 +141,9 @@ bool as_float(const Json& v, const std::string& pointer, const std::string& file
     return false;
   }
   const double d = v.get<double>();
-  if (!std::isfinite(d) || std::fabs(d) > static_cast<double>(std::numeric_limits<float>::max())) {
+  // Magnitudes below 2^128 - 2^103 round to a finite float; at or above it they round to inf.
+  static const double kLimit = std::ldexp(1.0, 128) - std::ldexp(1.0, 103);
+  if (!std::isfinite(d) || std::fabs(d) >= kLimit) {
     diag.error(file, pointer, "number " + v.dump() + " is not a finite 32-bit float");
     return false;
   }
