@@ -305,7 +305,7 @@ class Validator {
       routing(root, m.entry_transitions[i], at);
       const auto& t = m.entry_transitions[i].target;
       if (t.kind == TransitionTarget::Kind::kStateMachine && find_machine(root, t.path) == &m) {
-        warn(at + "/destinationStateMachine", "an entry transition into its own state machine loops (cut after 16 hops, SM4)");
+        warn(at + "/destinationStateMachine", "an entry transition into its own state machine loops; the runtime cuts it after 16 hops (SM4)");
       }
     }
     if (m.exit_routing.size() > m.machines.size()) {
