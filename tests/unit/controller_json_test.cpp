@@ -198,7 +198,7 @@ TEST(ControllerJson, RoundTripAwkwardFloats) {
   for (std::size_t i = 0; i < c.parameters.size(); ++i) {
     EXPECT_EQ(back.parameters[i].default_float, c.parameters[i].default_float) << i;
   }
-  EXPECT_NE(controller_to_json(c).find("0.1,"), std::string::npos) << "short decimal form expected";
+  EXPECT_NE(controller_to_json(c).find("\"default\": 0.1\n"), std::string::npos) << "short decimal form expected";
 }
 
 TEST(ControllerJson, DefaultsMatchTheDocumentation) {

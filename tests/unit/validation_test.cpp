@@ -39,10 +39,8 @@ Rig fox_rig() {
   return r;
 }
 
-Json demo_json(const std::string& name = "fox-layers.controller.json") {
-  std::string text;
-  Diagnostics diag;
-  std::ifstream in(test::source_path("assets/fox/" + name));
+Json demo_json(const std::string& name = "assets/fox/fox-layers.controller.json") {
+  std::ifstream in(test::source_path(name));
   std::stringstream ss;
   ss << in.rdbuf();
   return Json::parse(ss.str());
@@ -90,7 +88,8 @@ const std::string kMove = kBase + "/stateMachines/0/states/0";    // Locomotion/
 const std::string kSprint = kBase + "/stateMachines/0/states/1";  // Locomotion/Sprint
 
 TEST(Validation, DemoControllersAreCleanAgainstTheFoxRig) {
-  for (const char* name : {"fox.controller.json", "fox-layers.controller.json"}) {
+  for (const char* name : {"assets/fox/fox.controller.json", "assets/fox/fox-layers.controller.json",
+                           "docs/examples/complete.controller.json"}) {
     Diagnostics diag;
     EXPECT_TRUE(validate_controller(parse(demo_json(name)), fox_rig(), name, diag)) << diag.to_string();
     EXPECT_EQ(diag.all().size(), 0u) << name << "\n" << diag.to_string();

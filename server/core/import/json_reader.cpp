@@ -31,13 +31,15 @@ struct Frame {
   bool is_array = false;
   std::size_t index = 0;    // arrays: index of the element being parsed
   std::string key;          // objects: the current key
+  bool has_key = false;     // objects: false before the first key and after its value ended
   std::set<std::string> keys;
 };
 
 std::string frames_pointer(const std::vector<Frame>& frames, std::size_t count) {
   std::string p;
   for (std::size_t i = 0; i < count; ++i) {
-    p = frames[i].is_array ? child_pointer(p, frames[i].index) : child_pointer(p, frames[i].key);
+    if (frames[i].is_array) p = child_pointer(p, frames[i].index);
+    else if (frames[i].has_key) p = child_pointer(p, frames[i].key);
   }
   return p;
 }
@@ -48,12 +50,14 @@ bool parse(const std::string& text, const std::string& file, Json& out, Diagnost
   std::vector<Frame> frames;
   Diagnostics local;
   auto after_value = [&frames]() {
-    if (!frames.empty() && frames.back().is_array) ++frames.back().index;
+    if (frames.empty()) return;
+    if (frames.back().is_array) ++frames.back().index;
+    else frames.back().has_key = false;
   };
   Json::parser_callback_t cb = [&](int, Json::parse_event_t ev, Json& parsed) {
     switch (ev) {
       case Json::parse_event_t::object_start: frames.push_back(Frame{}); break;
-      case Json::parse_event_t::array_start: frames.push_back(Frame{true, 0, {}, {}}); break;
+      case Json::parse_event_t::array_start: frames.push_back(Frame{true, 0, {}, false, {}}); break;
       case Json::parse_event_t::object_end:
       case Json::parse_event_t::array_end:
         if (!frames.empty()) frames.pop_back();
@@ -62,6 +66,7 @@ bool parse(const std::string& text, const std::string& file, Json& out, Diagnost
       case Json::parse_event_t::key: {
         Frame& f = frames.back();
         f.key = parsed.get<std::string>();
+        f.has_key = true;
         if (!f.keys.insert(f.key).second) {
           local.error(file, frames_pointer(frames, frames.size()), "duplicate key \"" + f.key + "\"");
         }
