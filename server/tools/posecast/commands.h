@@ -8,4 +8,5 @@ namespace posecast::tool {
 
 void add_validate_command(CLI::App& app, int& exit_code);
 
+void add_simulate_command(CLI::App& app, int& exit_code);
 }  // namespace posecast::tool
