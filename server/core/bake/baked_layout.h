@@ -72,6 +72,10 @@ struct BakedClip {
   float cycle_offset;      // clip-level cycle offset (added to the state's, 16.7)
   uint flags;              // CLIP_FLAG_*
   uint name_id;            // into the host-side string table
+  uint first_time_group;   // this clip's time groups are [first_time_group, +time_group_count)
+  uint time_group_count;   // (one K2 lookup per group per sample)
+  uint reference_clip;     // L5 reference clip (this clip when none is set); float curves use it
+  float reference_time;    // L5 reference time (clip-local seconds)
 };
 
 // Key times shared by several channels (glTF samplers often share one input accessor).
@@ -146,6 +150,15 @@ struct BakedCondition {
   float threshold;
   uint param_type; // copy of the parameter's type, so evaluation needs one load
 };
+
+// Runtime bounds (fixed-size stacks and scratch arrays in the state-machine stage; the baker
+// rejects controllers that exceed them).
+PC_CONST BLEND_MAX_CHILDREN = 32u;  // children of one blend node
+PC_CONST BLEND_MAX_DEPTH = 8u;      // nesting of blend trees below a state's motion
+PC_CONST STATE_MAX_LEAVES = 64u;    // clip leaves under one state's motion
+PC_CONST ROUTING_MAX_HOPS = 16u;    // SM4: Entry/Exit hops of one transition
+PC_CONST LAYER_MAX = 32u;           // layers of one controller
+PC_CONST EVENT_MAX_LOOPS = 8u;      // E3: whole loops of one clip whose events fire in one update
 
 PC_CONST TARGET_STATE = 0u;
 PC_CONST TARGET_MACHINE = 1u;  // enter through the machine's Entry (SM1)
@@ -256,6 +269,8 @@ struct BakedBlendNode {
   uint first_child;     // into blend_children (1D: sorted by threshold, B10)
   uint child_count;
   uint flags;           // BLEND_FLAG_*
+  float fallback_duration;  // B2 Direct with sum of weights 0: first child's duration (following
+                            // first children down to a clip), seconds
 };
 
 struct BakedBlendChild {
