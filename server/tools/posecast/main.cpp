@@ -11,6 +11,7 @@ int main(int argc, char** argv) {
   posecast::tool::add_simulate_command(app, exit_code);
   posecast::tool::add_inspect_command(app, exit_code);
   posecast::tool::add_sample_command(app, exit_code);
+  posecast::tool::add_bench_command(app, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,11 +1,14 @@
-// Pose stage: contributors -> layer poses (Q1–Q3, L6, I6 frozen poses) -> layer compositing
-// (L1, L4, L5, L7) -> hierarchy -> skinning. Reference (scalar) evaluation order; see
-// docs/pipeline.md.
+// Pose stage, SSE2 form of pose_stage_scalar.cpp (the reference that defines every operation's
+// order; results are bit-identical). Per unit and layer: one K2 lookup per time group of each
+// contributor's clip, channels evaluated as 4-wide vectors straight into the layer accumulator,
+// then compositing, hierarchy and skinning with 4-wide matrix rows. No allocation.
 #include "core/runtime/cpu/pose_stage.h"
 
 #include <algorithm>
+#include <cstring>
 
 #include "core/runtime/cpu/hierarchy.h"
+#include "core/runtime/cpu/pose_simd.h"
 #include "core/runtime/cpu/sampling.h"
 #include "core/runtime/math/pose_math.h"
 
@@ -17,6 +20,8 @@ void PoseScratch::reserve(std::uint32_t joint_count, std::uint32_t float_curve_c
   const std::size_t props = std::size_t{joint_count} * CHANNELS_PER_JOINT + float_curve_count;
   if (sample.size() < joint_count) sample.resize(joint_count);
   if (layer.size() < joint_count) layer.resize(joint_count);
+  if (joint_accum.size() < joint_count) joint_accum.resize(joint_count);
+  if (rot_accum.size() < (joint_count + 3) / 4) rot_accum.resize((joint_count + 3) / 4);
   if (accum.size() < float_curve_count) accum.resize(float_curve_count);
   if (float_ref.size() < float_curve_count) float_ref.resize(float_curve_count);
   if (written.size() < props) written.resize(props);
@@ -25,35 +30,87 @@ void PoseScratch::reserve(std::uint32_t joint_count, std::uint32_t float_curve_c
 
 namespace {
 
-constexpr float kIdentityQ[4] = {0.0f, 0.0f, 0.0f, 1.0f};
-constexpr float kZero3[3] = {0.0f, 0.0f, 0.0f};
+inline __m128 load3(const float* p) { return _mm_setr_ps(p[0], p[1], p[2], 0.0f); }
+inline void store3(float* p, __m128 v) {
+  alignas(16) float tmp[4];
+  _mm_store_ps(tmp, v);
+  p[0] = tmp[0];
+  p[1] = tmp[1];
+  p[2] = tmp[2];
+}
+inline __m128 identity_q() { return _mm_setr_ps(0.0f, 0.0f, 0.0f, 1.0f); }
 
-// Q2 accumulation of n components: acc = w*v for the first contributor, then acc += w*v.
-inline void add_linear(float* acc, const float* v, float w, bool first, int n) {
-  if (first)
-    for (int i = 0; i < n; ++i) acc[i] = w * v[i];
-  else
-    for (int i = 0; i < n; ++i) acc[i] = acc[i] + w * v[i];
+// eval_channel (sampling.cpp) as a vector, without the final K7 normalization.
+__attribute__((always_inline)) inline __m128 eval_raw(const BakedRig& rig, const BakedChannel& ch,
+                                                      const SegmentRef* segs, std::uint32_t first_group) {
+  const float* c = rig.coeffs.data() + ch.first_coeff;
+  if (ch.mode == CHANNEL_MODE_HERMITE) {
+    const SegmentRef seg = segs[ch.time_group - first_group];
+    return simd::hermite(c + 16u * seg.key, _mm_set1_ps(seg.s));
+  }
+  if (ch.mode == CHANNEL_MODE_SLERP) {
+    const SegmentRef seg = segs[ch.time_group - first_group];
+    const std::uint32_t n = rig.time_groups[ch.time_group].key_count;
+    const std::uint32_t k1 = seg.key + 1 < n ? seg.key + 1 : seg.key;
+    alignas(16) float q[4];
+    pmath::quat_slerp(c + 4u * seg.key, c + 4u * k1, seg.s, q);
+    return _mm_load_ps(q);
+  }
+  return _mm_loadu_ps(c);
+}
+// Whether eval_channel normalizes this channel's value (constants are baked normalized).
+inline bool normalizes(const BakedChannel& ch) {
+  return ch.mode != CHANNEL_MODE_CONSTANT && (ch.flags & CHANNEL_FLAG_ROTATION) != 0;
+}
+__attribute__((always_inline)) inline __m128 eval(const BakedRig& rig, const BakedChannel& ch, const SegmentRef* segs,
+                                                  std::uint32_t first_group) {
+  const __m128 y = eval_raw(rig, ch, segs, first_group);
+  return normalizes(ch) ? simd::quat_normalize(y) : y;
 }
 
-// Q3: acc += w * (dot(acc, q) < 0 ? -q : q); the first contributor sets acc = w*q.
-inline void add_rotation(float* acc, const float* q, float w, bool first) {
+inline __m128 select(__m128 mask, __m128 a, __m128 b) { return _mm_or_ps(_mm_and_ps(mask, a), _mm_andnot_ps(mask, b)); }
+
+// quat_normalize on 4 quaternions in SoA form (lanes = joints): the same per-lane operations.
+inline void normalize_soa(__m128& x, __m128& y, __m128& z, __m128& w) {
+  const __m128 n2 = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(x, x), _mm_mul_ps(y, y)), _mm_mul_ps(z, z)), _mm_mul_ps(w, w));
+  const __m128 ok = _mm_cmpgt_ps(n2, _mm_set1_ps(1e-24f));
+  const __m128 n = _mm_sqrt_ps(n2);
+  x = _mm_and_ps(ok, _mm_div_ps(x, n));
+  y = _mm_and_ps(ok, _mm_div_ps(y, n));
+  z = _mm_and_ps(ok, _mm_div_ps(z, n));
+  w = select(ok, _mm_div_ps(w, n), _mm_set1_ps(1.0f));
+}
+
+// Q3 accumulation on SoA quaternions.
+inline void add_rotation_soa(RotBlock& a, __m128 x, __m128 y, __m128 z, __m128 w, __m128 weight, bool first) {
   if (first) {
-    for (int i = 0; i < 4; ++i) acc[i] = w * q[i];
+    _mm_store_ps(a.x, _mm_mul_ps(weight, x));
+    _mm_store_ps(a.y, _mm_mul_ps(weight, y));
+    _mm_store_ps(a.z, _mm_mul_ps(weight, z));
+    _mm_store_ps(a.w, _mm_mul_ps(weight, w));
     return;
   }
-  const float sw = pmath::quat_dot(acc, q) < 0.0f ? -w : w;
-  for (int i = 0; i < 4; ++i) acc[i] = acc[i] + sw * q[i];
+  const __m128 ax = _mm_load_ps(a.x), ay = _mm_load_ps(a.y), az = _mm_load_ps(a.z), aw = _mm_load_ps(a.w);
+  const __m128 d = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(ax, x), _mm_mul_ps(ay, y)), _mm_mul_ps(az, z)), _mm_mul_ps(aw, w));
+  const __m128 neg = _mm_and_ps(_mm_cmplt_ps(d, _mm_setzero_ps()), _mm_set1_ps(-0.0f));
+  const __m128 sw = _mm_xor_ps(weight, neg);
+  _mm_store_ps(a.x, _mm_add_ps(ax, _mm_mul_ps(sw, x)));
+  _mm_store_ps(a.y, _mm_add_ps(ay, _mm_mul_ps(sw, y)));
+  _mm_store_ps(a.z, _mm_add_ps(az, _mm_mul_ps(sw, z)));
+  _mm_store_ps(a.w, _mm_add_ps(aw, _mm_mul_ps(sw, w)));
 }
 
-// Additive deltas (L5): translation/scale value - ref, rotation ref^-1 ⊗ value.
-inline void delta3(const float* v, const float* ref, float* out) {
-  for (int i = 0; i < 3; ++i) out[i] = v[i] - ref[i];
+// Q2: acc = w*v (first) or acc + w*v.
+inline __m128 add_linear(__m128 acc, __m128 v, __m128 w, bool first) {
+  return first ? _mm_mul_ps(w, v) : _mm_add_ps(acc, _mm_mul_ps(w, v));
 }
-inline void delta_rotation(const float* v, const float* ref, float* out) {
-  float inv[4];
+// ref⁻¹ ⊗ v (pmath::quat_conjugate + quat_mul), scalar: additive layers only.
+inline __m128 delta_rotation(__m128 v, const float* ref) {
+  alignas(16) float vv[4], inv[4], out[4];
+  _mm_store_ps(vv, v);
   pmath::quat_conjugate(ref, inv);
-  pmath::quat_mul(inv, v, out);
+  pmath::quat_mul(inv, vv, out);
+  return _mm_load_ps(out);
 }
 
 struct LayerJob {
@@ -62,65 +119,74 @@ struct LayerJob {
   bool additive;
   std::uint32_t joints;
   std::uint32_t floats;
-  const PoseTransform* below;  // the unit's pose so far (composited lower layers / last output)
+  const PoseTransform* below;
   const float* below_floats;
-  PoseTransform* acc;          // layer pose being accumulated
+  JointAccum* acc;   // translations and scales (rotations live in rot until finish_layer)
+  RotBlock* rot;     // rotation accumulators, 4 joints per block (SoA)
   float* acc_floats;
   std::uint8_t* written;
 };
 
-// Adds one clip contributor to the layer accumulators.
 void add_clip(const LayerJob& job, PoseScratch& scratch, const Contributor& c, bool first) {
   const BakedRig& rig = job.rig;
   const BakedClip& clip = rig.clips[c.clip];
   locate_clip_segments(rig, clip, c.time, scratch.segments);
   const SegmentRef* segs = scratch.segments.data();
-  const bool write_defaults = (c.flags & CONTRIB_WRITE_DEFAULTS) != 0;
+  const std::uint32_t g0 = clip.first_time_group;
+  const bool wd = (c.flags & CONTRIB_WRITE_DEFAULTS) != 0;
   const PoseTransform* ref = job.additive ? &rig.reference_poses[clip.reference_pose] : nullptr;
   const BakedChannel* ch = &rig.channels[clip.first_channel];
-  for (std::uint32_t j = 0; j < job.joints; ++j, ch += CHANNELS_PER_JOINT) {
-    std::uint8_t* wr = job.written + j * CHANNELS_PER_JOINT;
-    PoseTransform& a = job.acc[j];
-    float v[4], d[4];
-    // Translation
-    if ((ch[0].flags & CHANNEL_FLAG_ANIMATED) || write_defaults) {
-      eval_channel(rig, ch[0], clip, segs, v);
-      wr[0] = 1;
-      if (ref) {
-        delta3(v, ref[j].t, d);
-        add_linear(a.t, d, c.weight, first, 3);
-      } else {
-        add_linear(a.t, v, c.weight, first, 3);
+  const __m128 w = _mm_set1_ps(c.weight);
+  for (std::uint32_t jb = 0; jb < job.joints; jb += 4) {
+    alignas(16) float q[4][4];
+    alignas(16) std::uint32_t norm[4];
+    for (std::uint32_t lane = 0; lane < 4; ++lane) {
+      const std::uint32_t j = jb + lane;
+      if (j >= job.joints) {  // padding lanes: identity, never stored
+        _mm_store_ps(q[lane], identity_q());
+        norm[lane] = 0;
+        continue;
       }
-    } else {
-      add_linear(a.t, ref ? kZero3 : job.below[j].t, c.weight, first, 3);  // L6 pass-through
-    }
-    // Rotation
-    if ((ch[1].flags & CHANNEL_FLAG_ANIMATED) || write_defaults) {
-      eval_channel(rig, ch[1], clip, segs, v);
-      wr[1] = 1;
-      if (ref) {
-        delta_rotation(v, ref[j].r, d);
-        add_rotation(a.r, d, c.weight, first);
+      const BakedChannel* jc = ch + j * CHANNELS_PER_JOINT;
+      std::uint8_t* wr = job.written + j * CHANNELS_PER_JOINT;
+      JointAccum& a = job.acc[j];
+      __m128 vt, vr, vs;
+      if ((jc[0].flags & CHANNEL_FLAG_ANIMATED) || wd) {
+        vt = eval(rig, jc[0], segs, g0);
+        if (ref) vt = _mm_sub_ps(vt, load3(ref[j].t));
+        wr[0] = 1;
       } else {
-        add_rotation(a.r, v, c.weight, first);
+        vt = ref ? _mm_setzero_ps() : load3(job.below[j].t);
       }
-    } else {
-      add_rotation(a.r, ref ? kIdentityQ : job.below[j].r, c.weight, first);
-    }
-    // Scale
-    if ((ch[2].flags & CHANNEL_FLAG_ANIMATED) || write_defaults) {
-      eval_channel(rig, ch[2], clip, segs, v);
-      wr[2] = 1;
-      if (ref) {
-        delta3(v, ref[j].s, d);
-        add_linear(a.s, d, c.weight, first, 3);
+      norm[lane] = 0;
+      if ((jc[1].flags & CHANNEL_FLAG_ANIMATED) || wd) {
+        if (ref) {
+          vr = delta_rotation(eval(rig, jc[1], segs, g0), ref[j].r);
+        } else {
+          vr = eval_raw(rig, jc[1], segs, g0);  // normalized below, 4 joints at once
+          norm[lane] = normalizes(jc[1]) ? 0xFFFFFFFFu : 0u;
+        }
+        wr[1] = 1;
       } else {
-        add_linear(a.s, v, c.weight, first, 3);
+        vr = ref ? identity_q() : _mm_loadu_ps(job.below[j].r);
       }
-    } else {
-      add_linear(a.s, ref ? kZero3 : job.below[j].s, c.weight, first, 3);
+      _mm_store_ps(q[lane], vr);
+      if ((jc[2].flags & CHANNEL_FLAG_ANIMATED) || wd) {
+        vs = eval(rig, jc[2], segs, g0);
+        if (ref) vs = _mm_sub_ps(vs, load3(ref[j].s));
+        wr[2] = 1;
+      } else {
+        vs = ref ? _mm_setzero_ps() : load3(job.below[j].s);
+      }
+      _mm_store_ps(a.t, add_linear(_mm_load_ps(a.t), vt, w, first));
+      _mm_store_ps(a.s, add_linear(_mm_load_ps(a.s), vs, w, first));
     }
+    __m128 x = _mm_load_ps(q[0]), y = _mm_load_ps(q[1]), z = _mm_load_ps(q[2]), qw = _mm_load_ps(q[3]);
+    _MM_TRANSPOSE4_PS(x, y, z, qw);
+    const __m128 m = _mm_castsi128_ps(_mm_load_si128(reinterpret_cast<const __m128i*>(norm)));
+    __m128 nx = x, ny = y, nz = z, nw = qw;
+    normalize_soa(nx, ny, nz, nw);
+    add_rotation_soa(job.rot[jb / 4], select(m, nx, x), select(m, ny, y), select(m, nz, z), select(m, nw, qw), w, first);
   }
   if (job.floats == 0) return;
   if (ref) sample_float_curves(rig, clip.reference_clip, clip.reference_time, scratch.float_ref);
@@ -129,57 +195,81 @@ void add_clip(const LayerJob& job, PoseScratch& scratch, const Contributor& c, b
   for (std::uint32_t i = 0; i < job.floats; ++i) {
     float v[4];
     float value;
-    if ((fch[i].flags & CHANNEL_FLAG_ANIMATED) || write_defaults) {
+    if ((fch[i].flags & CHANNEL_FLAG_ANIMATED) || wd) {
       eval_channel(rig, fch[i], clip, segs, v);
       wr[i] = 1;
       value = ref ? v[0] - scratch.float_ref[i] : v[0];
     } else {
       value = ref ? 0.0f : job.below_floats[i];
     }
-    add_linear(job.acc_floats + i, &value, c.weight, first, 1);
+    job.acc_floats[i] = first ? c.weight * value : job.acc_floats[i] + c.weight * value;
   }
 }
 
-// Adds the frozen pose X (I6): it writes every joint property; float curves are not frozen and
-// pass through.
-void add_frozen(const LayerJob& job, const PoseTransform* frozen, float w, bool first) {
+void add_frozen(const LayerJob& job, const PoseTransform* frozen, float weight, bool first) {
+  const __m128 w = _mm_set1_ps(weight);
   for (std::uint32_t j = 0; j < job.joints; ++j) {
-    add_linear(job.acc[j].t, frozen[j].t, w, first, 3);
-    add_rotation(job.acc[j].r, frozen[j].r, w, first);
-    add_linear(job.acc[j].s, frozen[j].s, w, first, 3);
+    JointAccum& a = job.acc[j];
+    _mm_store_ps(a.t, add_linear(_mm_load_ps(a.t), load3(frozen[j].t), w, first));
+    _mm_store_ps(a.s, add_linear(_mm_load_ps(a.s), load3(frozen[j].s), w, first));
     std::uint8_t* wr = job.written + j * CHANNELS_PER_JOINT;
     wr[0] = wr[1] = wr[2] = 1;
   }
+  for (std::uint32_t jb = 0; jb < job.joints; jb += 4) {
+    __m128 v[4];
+    for (std::uint32_t lane = 0; lane < 4; ++lane)
+      v[lane] = jb + lane < job.joints ? _mm_loadu_ps(frozen[jb + lane].r) : identity_q();
+    _MM_TRANSPOSE4_PS(v[0], v[1], v[2], v[3]);
+    add_rotation_soa(job.rot[jb / 4], v[0], v[1], v[2], v[3], w, first);
+  }
   for (std::uint32_t i = 0; i < job.floats; ++i) {
     const float value = job.additive ? 0.0f : job.below_floats[i];
-    add_linear(job.acc_floats + i, &value, w, first, 1);
+    job.acc_floats[i] = first ? weight * value : job.acc_floats[i] + weight * value;
   }
 }
 
-// Q2/Q3 default fill with the missing weight, then normalize rotations (K7 rule for |acc| ~ 0).
 void finish_layer(const LayerJob& job, float wsum) {
   const bool fill = wsum < 1.0f;
-  const float missing = 1.0f - wsum;
+  const __m128 missing = _mm_set1_ps(1.0f - wsum);
   for (std::uint32_t j = 0; j < job.joints; ++j) {
-    PoseTransform& a = job.acc[j];
+    JointAccum& a = job.acc[j];
     if (fill) {
       const BakedJoint& bj = job.rig.joints[j];
-      add_linear(a.t, job.additive ? kZero3 : bj.bind_t, missing, false, 3);
-      add_rotation(a.r, job.additive ? kIdentityQ : bj.bind_r, missing, false);
-      add_linear(a.s, job.additive ? kZero3 : bj.bind_s, missing, false, 3);
+      const __m128 dt = job.additive ? _mm_setzero_ps() : load3(bj.bind_t);
+      const __m128 ds = job.additive ? _mm_setzero_ps() : load3(bj.bind_s);
+      _mm_store_ps(a.t, add_linear(_mm_load_ps(a.t), dt, missing, false));
+      _mm_store_ps(a.s, add_linear(_mm_load_ps(a.s), ds, missing, false));
     }
-    pmath::quat_normalize(a.r);
   }
-  // Float curves default to 0, so their fill adds nothing.
+  for (std::uint32_t jb = 0; jb < job.joints; jb += 4) {
+    RotBlock& b = job.rot[jb / 4];
+    if (fill) {
+      __m128 v[4];
+      for (std::uint32_t lane = 0; lane < 4; ++lane)
+        v[lane] = job.additive || jb + lane >= job.joints ? identity_q() : _mm_loadu_ps(job.rig.joints[jb + lane].bind_r);
+      _MM_TRANSPOSE4_PS(v[0], v[1], v[2], v[3]);
+      add_rotation_soa(b, v[0], v[1], v[2], v[3], missing, false);
+    }
+    __m128 x = _mm_load_ps(b.x), y = _mm_load_ps(b.y), z = _mm_load_ps(b.z), w = _mm_load_ps(b.w);
+    normalize_soa(x, y, z, w);
+    _MM_TRANSPOSE4_PS(x, y, z, w);
+    const __m128 rows[4] = {x, y, z, w};
+    for (std::uint32_t lane = 0; lane < 4 && jb + lane < job.joints; ++lane) _mm_store_ps(job.acc[jb + lane].r, rows[lane]);
+  }
 }
 
-// L4 / L5 compositing of the layer pose onto the unit's pose (in place), written properties only.
+void store_pose(const JointAccum& a, PoseTransform& p) {
+  std::memcpy(p.t, a.t, sizeof p.t);
+  std::memcpy(p.r, a.r, sizeof p.r);
+  std::memcpy(p.s, a.s, sizeof p.s);
+}
+
 void composite(const LayerJob& job, PoseTransform* out, float* out_floats, float w_layer) {
   const float* mask = job.layer.mask == PC_NONE ? nullptr : &job.rig.mask_weights[job.layer.mask];
   for (std::uint32_t j = 0; j < job.joints; ++j) {
     const std::uint8_t* wr = job.written + j * CHANNELS_PER_JOINT;
     const float a = mask ? w_layer * mask[j] : w_layer;
-    const PoseTransform& l = job.acc[j];
+    const JointAccum& l = job.acc[j];
     PoseTransform& o = out[j];
     if (job.additive) {
       if (wr[0])
@@ -193,7 +283,7 @@ void composite(const LayerJob& job, PoseTransform* out, float* out_floats, float
       }
       if (wr[2])
         for (int i = 0; i < 3; ++i) o.s[i] = o.s[i] + a * l.s[i];
-    } else if (a >= 1.0f) {  // full override: the layer value exactly
+    } else if (a >= 1.0f) {
       if (wr[0]) std::copy_n(l.t, 3, o.t);
       if (wr[1]) std::copy_n(l.r, 4, o.r);
       if (wr[2]) std::copy_n(l.s, 3, o.s);
@@ -209,7 +299,6 @@ void composite(const LayerJob& job, PoseTransform* out, float* out_floats, float
         for (int i = 0; i < 3; ++i) o.s[i] = pmath::lerp(o.s[i], l.s[i], a);
     }
   }
-  // L7: float curves are not masked.
   const std::uint8_t* wr = job.written + job.joints * CHANNELS_PER_JOINT;
   for (std::uint32_t i = 0; i < job.floats; ++i) {
     if (!wr[i]) continue;
@@ -219,6 +308,22 @@ void composite(const LayerJob& job, PoseTransform* out, float* out_floats, float
       out_floats[i] = job.acc_floats[i];
     else
       out_floats[i] = pmath::lerp(out_floats[i], job.acc_floats[i], w_layer);
+  }
+}
+
+// local_to_model + skinning_matrices (hierarchy.cpp) with 4-wide rows.
+void hierarchy_and_skin(const BakedRig& rig, const PoseTransform* local, Mat3x4* model, Mat3x4* skin) {
+  const std::uint32_t n = rig.joint_count();
+  const BakedJoint* joints = rig.joints.data();
+  const Mat3x4* inv_bind = rig.inverse_bind.data();
+  for (std::uint32_t j = 0; j < n; ++j) {
+    const Mat3x4 l = to_mat3x4(local[j]);
+    const std::uint32_t p = joints[j].parent;
+    if (p == PC_NONE)
+      model[j] = l;
+    else
+      simd::mul3x4(model[p].m, l.m, model[j].m);
+    simd::mul3x4(model[j].m, inv_bind[j].m, skin[j].m);
   }
 }
 
@@ -249,19 +354,12 @@ void evaluate_poses(RigInstances& r, std::uint32_t begin, std::uint32_t end, Pos
               : nullptr;
       const bool use_frozen = frozen && (req.flags & LAYER_POSE_USE_FROZEN);
       LayerJob job{rig,   layer,        layer.blending == LAYER_ADDITIVE, joints, floats, local, out_floats,
-                   scratch.layer.data(), scratch.accum.data(),            scratch.written.data()};
+                   scratch.joint_accum.data(), scratch.rot_accum.data(), scratch.accum.data(), scratch.written.data()};
       std::fill_n(job.written, props, std::uint8_t{0});
       if (n == 0 && !use_frozen) {
-        // Nothing written: the layer leaves every property untouched (L6). A capture stores the
-        // pass-through pose.
         if (frozen && (req.flags & LAYER_POSE_CAPTURE_FROZEN))
-          for (std::uint32_t j = 0; j < joints; ++j) {
-            if (job.additive) {
-              frozen[j] = PoseTransform{{0, 0, 0}, {0, 0, 0, 1}, {0, 0, 0}};
-            } else {
-              frozen[j] = local[j];
-            }
-          }
+          for (std::uint32_t j = 0; j < joints; ++j)
+            frozen[j] = job.additive ? PoseTransform{{0, 0, 0}, {0, 0, 0, 1}, {0, 0, 0}} : local[j];
         continue;
       }
       float wsum = 0.0f;
@@ -277,14 +375,12 @@ void evaluate_poses(RigInstances& r, std::uint32_t begin, std::uint32_t end, Pos
         first = false;
       }
       finish_layer(job, wsum);
-      if (frozen && (req.flags & LAYER_POSE_CAPTURE_FROZEN)) std::copy_n(job.acc, joints, frozen);
+      if (frozen && (req.flags & LAYER_POSE_CAPTURE_FROZEN))
+        for (std::uint32_t j = 0; j < joints; ++j) store_pose(job.acc[j], frozen[j]);
       const float w_layer = l == 0 ? 1.0f : req.layer_weight;  // L2
       if (w_layer > 0.0f) composite(job, local, out_floats, w_layer);
     }
-    std::span<const PoseTransform> local_span(local, joints);
-    std::span<Mat3x4> model(&r.model_poses[std::size_t{u} * joints], joints);
-    local_to_model(rig, local_span, model);
-    skinning_matrices(rig, model, std::span<Mat3x4>(&r.skinning[std::size_t{u} * joints], joints));
+    hierarchy_and_skin(rig, local, &r.model_poses[std::size_t{u} * joints], &r.skinning[std::size_t{u} * joints]);
   }
 }
 

@@ -12,6 +12,21 @@
 namespace posecast::cpu {
 
 // Per-thread scratch, sized once for the largest rig; never reallocated during a tick.
+// A joint's blend accumulator, 4 floats per property so that SSE2 can work on whole vectors.
+struct alignas(16) JointAccum {
+  float t[4];
+  float r[4];
+  float s[4];
+};
+
+// Rotation accumulators of 4 joints, SoA (lane = joint).
+struct alignas(16) RotBlock {
+  float x[4];
+  float y[4];
+  float z[4];
+  float w[4];
+};
+
 struct PoseScratch {
   std::vector<baked::PoseTransform> sample;  // one contributor's sampled local pose
   std::vector<float> accum;                  // float-curve blend accumulators (the layer's floats)
@@ -19,6 +34,8 @@ struct PoseScratch {
   std::vector<float> float_ref;              // additive layers: reference float curve values
   std::vector<std::uint8_t> written;         // per property (joint*3 + slot, then floats): L6
   std::vector<SegmentRef> segments;          // one K2 lookup per time group of the sampled clip
+  std::vector<JointAccum> joint_accum;       // evaluate_poses' layer accumulators (t, s; r at the end)
+  std::vector<RotBlock> rot_accum;           // evaluate_poses' rotation accumulators, (joints+3)/4
   // Grows only (no-op when already large enough), so calling it every tick allocates nothing.
   void reserve(std::uint32_t joint_count, std::uint32_t float_curve_count);
 };
@@ -26,5 +43,9 @@ struct PoseScratch {
 // Evaluates units [begin, end) from r.contributors / r.pose_requests into r.local_poses,
 // r.model_poses, r.skinning and r.float_curves. Safe to run concurrently on disjoint ranges.
 void evaluate_poses(RigInstances& r, std::uint32_t begin, std::uint32_t end, PoseScratch& scratch);
+
+// The scalar reference implementation (pose_stage_scalar.cpp): same contract and bit-identical
+// results; it defines the evaluation order that evaluate_poses (SSE2) and the GLSL port follow.
+void evaluate_poses_scalar(RigInstances& r, std::uint32_t begin, std::uint32_t end, PoseScratch& scratch);
 
 }  // namespace posecast::cpu

@@ -60,18 +60,29 @@ inline float quat_dot(const float a[4], const float b[4]) { return a[0] * b[0] +
 inline constexpr int kSlerpTerms = 16;
 inline constexpr float kSlerpMu = 1.917f;
 
+// Series constants u_i = 1/(i(2i+1)), v_i = i/(2i+1) (i = 1..kSlerpTerms, the last scaled by mu),
+// evaluated once in float; a GLSL port copies the same float values as literals.
+struct SlerpConstants {
+  float u[kSlerpTerms];
+  float v[kSlerpTerms];
+};
+inline constexpr SlerpConstants make_slerp_constants() {
+  SlerpConstants k{};
+  for (int i = 1; i <= kSlerpTerms; ++i) {
+    const float fi = static_cast<float>(i);
+    k.u[i - 1] = 1.0f / (fi * (2.0f * fi + 1.0f));
+    k.v[i - 1] = fi / (2.0f * fi + 1.0f);
+  }
+  k.u[kSlerpTerms - 1] = k.u[kSlerpTerms - 1] * kSlerpMu;
+  k.v[kSlerpTerms - 1] = k.v[kSlerpTerms - 1] * kSlerpMu;
+  return k;
+}
+inline constexpr SlerpConstants kSlerp = make_slerp_constants();
+
+// sin(u·θ)/sin θ for xm1 = cos θ − 1.
 inline float slerp_factor(float u, float xm1) {
   float acc = 1.0f;
-  for (int i = kSlerpTerms; i >= 1; --i) {
-    float fi = static_cast<float>(i);
-    float cu = 1.0f / (fi * (2.0f * fi + 1.0f));
-    float cv = fi / (2.0f * fi + 1.0f);
-    if (i == kSlerpTerms) {
-      cu = cu * kSlerpMu;
-      cv = cv * kSlerpMu;
-    }
-    acc = 1.0f + (cu * (u * u) - cv) * xm1 * acc;
-  }
+  for (int i = kSlerpTerms - 1; i >= 0; --i) acc = 1.0f + (kSlerp.u[i] * (u * u) - kSlerp.v[i]) * xm1 * acc;
   return u * acc;
 }
 

@@ -1,0 +1,54 @@
+// SSE2 forms of the pose math in pose_math.h / hierarchy.cpp. Each performs exactly the scalar
+// operations, lane by lane and in the same order (horizontal sums are left-to-right scalar adds),
+// so results are bit-identical to the scalar reference (checked by tests/unit/pose_simd_test.cpp).
+#pragma once
+
+#include <emmintrin.h>
+
+#include "core/bake/baked_layout.h"
+
+namespace posecast::cpu::simd {
+
+inline __m128 lane(__m128 v, int i) {
+  switch (i) {
+    case 1: return _mm_shuffle_ps(v, v, _MM_SHUFFLE(1, 1, 1, 1));
+    case 2: return _mm_shuffle_ps(v, v, _MM_SHUFFLE(2, 2, 2, 2));
+    case 3: return _mm_shuffle_ps(v, v, _MM_SHUFFLE(3, 3, 3, 3));
+    default: return v;
+  }
+}
+inline __m128 splat0(__m128 v) { return _mm_shuffle_ps(v, v, _MM_SHUFFLE(0, 0, 0, 0)); }
+
+// ((p0 + p1) + p2) + p3 of p = a*b, in lane 0.
+inline __m128 dot4_ss(__m128 a, __m128 b) {
+  const __m128 p = _mm_mul_ps(a, b);
+  return _mm_add_ss(_mm_add_ss(_mm_add_ss(p, lane(p, 1)), lane(p, 2)), lane(p, 3));
+}
+
+// pmath::quat_normalize.
+inline __m128 quat_normalize(__m128 q) {
+  const __m128 n2 = dot4_ss(q, q);
+  if (_mm_cvtss_f32(n2) > 1e-24f) return _mm_div_ps(q, splat0(_mm_sqrt_ss(n2)));
+  return _mm_setr_ps(0.0f, 0.0f, 0.0f, 1.0f);
+}
+
+// K4 for 4 components.
+inline __m128 hermite(const float* k, __m128 s) {
+  const __m128 a = _mm_loadu_ps(k), b = _mm_loadu_ps(k + 4), m0 = _mm_loadu_ps(k + 8), v0 = _mm_loadu_ps(k + 12);
+  return _mm_add_ps(_mm_mul_ps(_mm_add_ps(_mm_mul_ps(_mm_add_ps(_mm_mul_ps(a, s), b), s), m0), s), v0);
+}
+
+// cpu::mul for row-major 3x4 matrices: c_r = ((a_r0*B0 + a_r1*B1) + a_r2*B2) + a_r3*(0,0,0,1).
+inline void mul3x4(const float* a, const float* b, float* c) {
+  const __m128 b0 = _mm_loadu_ps(b), b1 = _mm_loadu_ps(b + 4), b2 = _mm_loadu_ps(b + 8);
+  const __m128 e = _mm_setr_ps(0.0f, 0.0f, 0.0f, 1.0f);
+  for (int r = 0; r < 3; ++r) {
+    const __m128 ar = _mm_loadu_ps(a + 4 * r);
+    const __m128 x = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(splat0(ar), b0), _mm_mul_ps(lane(ar, 1), b1)),
+                                           _mm_mul_ps(lane(ar, 2), b2)),
+                                _mm_mul_ps(lane(ar, 3), e));
+    _mm_storeu_ps(c + 4 * r, x);
+  }
+}
+
+}  // namespace posecast::cpu::simd
