@@ -6,6 +6,7 @@
 #include <emmintrin.h>
 
 #include "core/bake/baked_layout.h"
+#include "core/runtime/math/pose_math.h"
 
 namespace posecast::cpu::simd {
 
@@ -28,7 +29,7 @@ inline __m128 dot4_ss(__m128 a, __m128 b) {
 // pmath::quat_normalize.
 inline __m128 quat_normalize(__m128 q) {
   const __m128 n2 = dot4_ss(q, q);
-  if (_mm_cvtss_f32(n2) > 1e-24f) return _mm_div_ps(q, splat0(_mm_sqrt_ss(n2)));
+  if (_mm_cvtss_f32(n2) > 1e-24f) return _mm_mul_ps(q, splat0(_mm_div_ss(_mm_set_ss(1.0f), _mm_sqrt_ss(n2))));
   return _mm_setr_ps(0.0f, 0.0f, 0.0f, 1.0f);
 }
 
@@ -36,6 +37,31 @@ inline __m128 quat_normalize(__m128 q) {
 inline __m128 hermite(const float* k, __m128 s) {
   const __m128 a = _mm_loadu_ps(k), b = _mm_loadu_ps(k + 4), m0 = _mm_loadu_ps(k + 8), v0 = _mm_loadu_ps(k + 12);
   return _mm_add_ps(_mm_mul_ps(_mm_add_ps(_mm_mul_ps(_mm_add_ps(_mm_mul_ps(a, s), b), s), m0), s), v0);
+}
+
+// pmath::quat_slerp (not normalized) with both series factors in lanes 0 and 1 of one vector.
+inline __m128 quat_slerp(const float* q0p, const float* q1p, float s) {
+  const __m128 q0 = _mm_loadu_ps(q0p), q1 = _mm_loadu_ps(q1p);
+  float x = _mm_cvtss_f32(dot4_ss(q0, q1));
+  float sign = 1.0f;
+  if (x < 0.0f) {
+    x = -x;
+    sign = -1.0f;
+  }
+  if (x > 1.0f) x = 1.0f;
+  const __m128 xm1 = _mm_set1_ps(x - 1.0f);
+  const __m128 u = _mm_setr_ps(1.0f - s, s, 0.0f, 0.0f);
+  const __m128 uu = _mm_mul_ps(u, u);
+  const __m128 one = _mm_set1_ps(1.0f);
+  __m128 acc = one;
+  for (int i = pmath::kSlerpTerms - 1; i >= 0; --i) {
+    const __m128 t = _mm_mul_ps(_mm_sub_ps(_mm_mul_ps(_mm_set1_ps(pmath::kSlerp.u[i]), uu), _mm_set1_ps(pmath::kSlerp.v[i])), xm1);
+    acc = _mm_add_ps(one, _mm_mul_ps(t, acc));
+  }
+  const __m128 f = _mm_mul_ps(u, acc);
+  const __m128 c0 = splat0(f);
+  const __m128 c1 = _mm_mul_ps(_mm_set1_ps(sign), lane(f, 1));
+  return _mm_add_ps(_mm_mul_ps(c0, q0), _mm_mul_ps(c1, q1));
 }
 
 // cpu::mul for row-major 3x4 matrices: c_r = ((a_r0*B0 + a_r1*B1) + a_r2*B2) + a_r3*(0,0,0,1).

@@ -52,9 +52,7 @@ __attribute__((always_inline)) inline __m128 eval_raw(const BakedRig& rig, const
     const SegmentRef seg = segs[ch.time_group - first_group];
     const std::uint32_t n = rig.time_groups[ch.time_group].key_count;
     const std::uint32_t k1 = seg.key + 1 < n ? seg.key + 1 : seg.key;
-    alignas(16) float q[4];
-    pmath::quat_slerp(c + 4u * seg.key, c + 4u * k1, seg.s, q);
-    return _mm_load_ps(q);
+    return simd::quat_slerp(c + 4u * seg.key, c + 4u * k1, seg.s);
   }
   return _mm_loadu_ps(c);
 }
@@ -74,11 +72,11 @@ inline __m128 select(__m128 mask, __m128 a, __m128 b) { return _mm_or_ps(_mm_and
 inline void normalize_soa(__m128& x, __m128& y, __m128& z, __m128& w) {
   const __m128 n2 = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(x, x), _mm_mul_ps(y, y)), _mm_mul_ps(z, z)), _mm_mul_ps(w, w));
   const __m128 ok = _mm_cmpgt_ps(n2, _mm_set1_ps(1e-24f));
-  const __m128 n = _mm_sqrt_ps(n2);
-  x = _mm_and_ps(ok, _mm_div_ps(x, n));
-  y = _mm_and_ps(ok, _mm_div_ps(y, n));
-  z = _mm_and_ps(ok, _mm_div_ps(z, n));
-  w = select(ok, _mm_div_ps(w, n), _mm_set1_ps(1.0f));
+  const __m128 inv = _mm_div_ps(_mm_set1_ps(1.0f), _mm_sqrt_ps(n2));
+  x = _mm_and_ps(ok, _mm_mul_ps(x, inv));
+  y = _mm_and_ps(ok, _mm_mul_ps(y, inv));
+  z = _mm_and_ps(ok, _mm_mul_ps(z, inv));
+  w = select(ok, _mm_mul_ps(w, inv), _mm_set1_ps(1.0f));
 }
 
 // Q3 accumulation on SoA quaternions.
@@ -283,10 +281,10 @@ void composite(const LayerJob& job, PoseTransform* out, float* out_floats, float
       }
       if (wr[2])
         for (int i = 0; i < 3; ++i) o.s[i] = o.s[i] + a * l.s[i];
-    } else if (a >= 1.0f) {
-      if (wr[0]) std::copy_n(l.t, 3, o.t);
-      if (wr[1]) std::copy_n(l.r, 4, o.r);
-      if (wr[2]) std::copy_n(l.s, 3, o.s);
+    } else if (a >= 1.0f) {  // element copies: std::copy_n would become a memmove call here
+      if (wr[0]) o.t[0] = l.t[0], o.t[1] = l.t[1], o.t[2] = l.t[2];
+      if (wr[1]) _mm_storeu_ps(o.r, _mm_load_ps(l.r));
+      if (wr[2]) o.s[0] = l.s[0], o.s[1] = l.s[1], o.s[2] = l.s[2];
     } else {
       if (wr[0])
         for (int i = 0; i < 3; ++i) o.t[i] = pmath::lerp(o.t[i], l.t[i], a);

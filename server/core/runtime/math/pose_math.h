@@ -34,15 +34,16 @@ inline float segment_param(float t, float t_k, float inv_dt) { return pc_clamp((
 // K4: y = ((a*s + b)*s + m0)*s + v0.
 inline float hermite(float a, float b, float m0, float v0, float s) { return ((a * s + b) * s + m0) * s + v0; }
 
-// K7: q / |q|, identity when |q| is ~0.
+// K7: q · (1/|q|), identity when |q| is ~0. One division, then products (cheaper than four
+// divisions on every target; the order is part of the definition).
 inline void quat_normalize(float q[4]) {
   float n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
   if (n2 > 1e-24f) {
-    float n = pc_sqrt(n2);
-    q[0] = q[0] / n;
-    q[1] = q[1] / n;
-    q[2] = q[2] / n;
-    q[3] = q[3] / n;
+    float inv = 1.0f / pc_sqrt(n2);
+    q[0] = q[0] * inv;
+    q[1] = q[1] * inv;
+    q[2] = q[2] * inv;
+    q[3] = q[3] * inv;
   } else {
     q[0] = 0.0f;
     q[1] = 0.0f;
