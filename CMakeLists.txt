@@ -25,6 +25,7 @@ find_package(CLI11 CONFIG QUIET)
 # Where the shared assets live (../shared beside the checkout); tests read real models from it.
 set(POSECAST_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "The shared folder with spec and assets")
 
+add_subdirectory(client-sdk)
 add_subdirectory(server)
 if(POSECAST_BUILD_TESTS)
   enable_testing()

@@ -3,7 +3,7 @@ include(GoogleTest)
 
 file(GLOB POSECAST_UNIT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
 add_executable(posecast_unit_tests ${POSECAST_UNIT_TEST_SOURCES})
-target_link_libraries(posecast_unit_tests PRIVATE posecast_core GTest::gtest GTest::gtest_main TinyGLTF::TinyGLTF)
+target_link_libraries(posecast_unit_tests PRIVATE posecast_core posecast_codec GTest::gtest GTest::gtest_main TinyGLTF::TinyGLTF)
 target_include_directories(posecast_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(posecast_unit_tests PRIVATE
   POSECAST_SHARED_DIR="${POSECAST_SHARED_DIR}"

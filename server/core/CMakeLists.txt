@@ -8,3 +8,5 @@ target_link_libraries(posecast_core
   PUBLIC posecast_options glm::glm nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE TinyGLTF::TinyGLTF)
 target_compile_definitions(posecast_core PUBLIC GLM_FORCE_XYZW_ONLY GLM_ENABLE_EXPERIMENTAL)
+# The stream adapter (core/stream) hands poses to the pose codec.
+target_link_libraries(posecast_core PUBLIC posecast_codec)

@@ -1,3 +1,3 @@
 file(GLOB POSECAST_TOOL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(posecast ${POSECAST_TOOL_SOURCES})
-target_link_libraries(posecast PRIVATE posecast_core CLI11::CLI11)
+target_link_libraries(posecast PRIVATE posecast_core posecast_codec CLI11::CLI11)

@@ -1,0 +1,110 @@
+#include "posecast/codec/bitstream.h"
+
+#include <bit>
+#include <cstring>
+
+namespace posecast::codec {
+
+void BitWriter::write(std::uint64_t value, unsigned bits) {
+  if (bits < 64) value &= (std::uint64_t{1} << bits) - 1u;
+  while (bits > 0) {
+    const unsigned used = static_cast<unsigned>(bits_ & 7u);
+    if (used == 0) out_.push_back(0);
+    const unsigned room = 8u - used;
+    const unsigned n = bits < room ? bits : room;
+    const auto chunk = static_cast<std::uint8_t>((value & ((1u << n) - 1u)) << used);
+    out_.back() = static_cast<std::uint8_t>(out_.back() | chunk);
+    value >>= n;
+    bits -= n;
+    bits_ += n;
+  }
+}
+
+void BitWriter::write_rice(std::uint64_t value, unsigned k) {
+  const std::uint64_t q = k >= 64 ? 0 : value >> k;
+  if (q < kRiceEscape) {
+    for (std::uint64_t i = 0; i < q; ++i) write(1, 1);
+    write(0, 1);
+    write(value, k);
+    return;
+  }
+  for (unsigned i = 0; i < kRiceEscape; ++i) write(1, 1);
+  const auto n = static_cast<unsigned>(64 - std::countl_zero(value));  // value > 0 here
+  write(n, 6);                                                        // n <= 63 (callers keep values < 2^63)
+  write(value, n);
+}
+
+void BitWriter::write_exp_golomb(std::uint64_t value) {
+  const std::uint64_t v = value + 1u;
+  const auto n = static_cast<unsigned>(64 - std::countl_zero(v));  // bits of v
+  write(0, n - 1);
+  // v is written most significant bit first so that the leading 1 ends the zero prefix.
+  for (unsigned i = n; i-- > 0;) write((v >> i) & 1u, 1);
+}
+
+void BitWriter::write_float(float f) {
+  std::uint32_t u;
+  std::memcpy(&u, &f, 4);
+  write(u, 32);
+}
+
+std::uint64_t BitReader::read(unsigned bits) {
+  if (failed_ || bits > 64 || pos_ + bits > in_.size() * 8) {
+    failed_ = true;
+    return 0;
+  }
+  std::uint64_t v = 0;
+  unsigned got = 0;
+  while (got < bits) {
+    const unsigned used = static_cast<unsigned>(pos_ & 7u);
+    const unsigned avail = 8u - used;
+    const unsigned n = (bits - got) < avail ? (bits - got) : avail;
+    const std::uint64_t chunk = (static_cast<unsigned>(in_[pos_ >> 3]) >> used) & ((1u << n) - 1u);
+    v |= chunk << got;
+    got += n;
+    pos_ += n;
+  }
+  return v;
+}
+
+std::uint64_t BitReader::read_rice(unsigned k) {
+  unsigned q = 0;
+  while (q < kRiceEscape && read(1) == 1) ++q;
+  if (failed_) return 0;
+  if (q < kRiceEscape) {
+    const std::uint64_t low = read(k);
+    return (static_cast<std::uint64_t>(q) << k) | low;
+  }
+  const auto n = static_cast<unsigned>(read(6));
+  return read(n);
+}
+
+std::uint64_t BitReader::read_exp_golomb() {
+  unsigned zeros = 0;
+  while (read(1) == 0) {
+    if (failed_ || ++zeros > 63) {
+      failed_ = true;
+      return 0;
+    }
+  }
+  std::uint64_t v = 1;
+  for (unsigned i = 0; i < zeros; ++i) v = (v << 1) | read(1);
+  return failed_ ? 0 : v - 1u;
+}
+
+float BitReader::read_float() {
+  const auto u = static_cast<std::uint32_t>(read(32));
+  float f;
+  std::memcpy(&f, &u, 4);
+  return f;
+}
+
+bool BitReader::at_clean_end() const {
+  const std::size_t total = in_.size() * 8;
+  if (failed_ || total - pos_ >= 8) return false;
+  for (std::size_t p = pos_; p < total; ++p)
+    if ((in_[p >> 3] >> (p & 7u)) & 1u) return false;
+  return true;
+}
+
+}  // namespace posecast::codec

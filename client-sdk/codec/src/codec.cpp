@@ -1,0 +1,658 @@
+#include "posecast/codec/codec.h"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <cstring>
+
+#include "posecast/codec/bitstream.h"
+
+namespace posecast::codec {
+
+namespace {
+
+constexpr int kComponents = 9;              // per joint: rotation 3, translation 3, scale 3
+constexpr std::int64_t kMaxFixed = std::int64_t{1} << 40;  // |quantized translation/scale|
+constexpr std::int64_t kMaxResidual = std::int64_t{1} << 42;
+constexpr unsigned kMaxRiceK = 40;
+constexpr std::uint32_t kAdaptLimit = 16;   // halve the Rice state every 16 samples
+constexpr std::uint32_t kAdaptInitSum = 4;  // initial mean magnitude (k = 2) after a key frame
+constexpr std::uint32_t kMaxRotationBits = 30;
+constexpr std::uint32_t kMinRotationBits = 4;
+
+const std::uint8_t kLayoutMagic[4] = {'P', 'C', 'S', 'L'};
+constexpr std::uint8_t kLayoutVersion = 1;
+
+std::int64_t rotation_qmax(unsigned bits) { return (std::int64_t{1} << (bits - 1)) - 1; }
+
+bool finite(const float* v, int n) {
+  for (int i = 0; i < n; ++i)
+    if (!std::isfinite(v[i])) return false;
+  return true;
+}
+
+unsigned rice_k(std::uint32_t sum, std::uint32_t count) {
+  unsigned k = 0;
+  while (k < kMaxRiceK && (static_cast<std::uint64_t>(count) << k) < sum) ++k;
+  return k;
+}
+
+void adapt(StreamState& s, std::size_t c, std::uint64_t u) {
+  s.sum[c] += static_cast<std::uint32_t>(std::min<std::uint64_t>(u, 1u << 24));
+  if (++s.count[c] >= kAdaptLimit) {
+    s.sum[c] = (s.sum[c] + 1) >> 1;
+    s.count[c] >>= 1;
+  }
+}
+
+void reset_adaptation(StreamState& s) {
+  std::fill(s.sum.begin(), s.sum.end(), kAdaptInitSum);
+  std::fill(s.count.begin(), s.count.end(), 1u);
+}
+
+void init_state(StreamState& s, std::uint32_t joints) {
+  s = StreamState{};
+  s.rot_index.assign(joints, 3);
+  s.value.assign(std::size_t{joints} * kComponents, 0);
+  s.prev.assign(std::size_t{joints} * kComponents, 0);
+  s.prev_ok.assign(joints, 0);
+  s.sum.assign(std::size_t{joints} * kComponents, kAdaptInitSum);
+  s.count.assign(std::size_t{joints} * kComponents, 1u);
+}
+
+std::int64_t quantize_fixed(float v, int exp) { return std::llround(std::ldexp(static_cast<double>(v), -exp)); }
+float dequantize_fixed(std::int64_t q, int exp) { return static_cast<float>(std::ldexp(static_cast<double>(q), exp)); }
+
+// Rice cost of a value (bits), to pick a key frame's k.
+std::size_t rice_cost(std::uint64_t u, unsigned k) {
+  const std::uint64_t q = u >> k;
+  if (q < kRiceEscape) return static_cast<std::size_t>(q) + 1 + k;
+  return kRiceEscape + 6 + static_cast<std::size_t>(64 - std::countl_zero(u));
+}
+
+unsigned best_k(const std::vector<std::uint64_t>& values) {
+  unsigned best = 0;
+  std::size_t best_cost = SIZE_MAX;
+  for (unsigned k = 0; k <= 31; ++k) {
+    std::size_t c = 0;
+    for (std::uint64_t u : values) c += rice_cost(u, k);
+    if (c < best_cost) best_cost = c, best = k;
+  }
+  return best;
+}
+
+// Quantized pose of the current frame: the 9 components and rotation index per joint.
+struct Quantized {
+  std::vector<std::uint8_t> rot_index;
+  std::vector<std::int64_t> value;
+};
+
+// Chooses the dropped component: the largest, unless the reference's index is still within 90%
+// of the largest (hysteresis, so that it rarely switches). The three kept components then lie in
+// +-0.743 < kRotationRange.
+int choose_index(const float q[4], int ref_index) {
+  int largest = 0;
+  for (int i = 1; i < 4; ++i)
+    if (std::fabs(q[i]) > std::fabs(q[largest])) largest = i;
+  if (ref_index >= 0 && std::fabs(q[ref_index]) >= 0.9f * std::fabs(q[largest])) return ref_index;
+  return largest;
+}
+
+void quantize_rotation(const float in[4], unsigned bits, int ref_index, std::uint8_t& index, std::int64_t* out) {
+  float q[4];
+  const double n = std::sqrt(static_cast<double>(in[0]) * in[0] + static_cast<double>(in[1]) * in[1] +
+                             static_cast<double>(in[2]) * in[2] + static_cast<double>(in[3]) * in[3]);
+  for (int i = 0; i < 4; ++i) q[i] = static_cast<float>(in[i] / n);
+  const int i = choose_index(q, ref_index);
+  const float sign = q[i] < 0 ? -1.0f : 1.0f;
+  const std::int64_t qmax = rotation_qmax(bits);
+  int o = 0;
+  for (int c = 0; c < 4; ++c) {
+    if (c == i) continue;
+    const double v = static_cast<double>(q[c] * sign) / static_cast<double>(kRotationRange) * static_cast<double>(qmax);
+    out[o++] = std::clamp<std::int64_t>(std::llround(v), -qmax, qmax);
+  }
+  index = static_cast<std::uint8_t>(i);
+}
+
+void dequantize_rotation(std::uint8_t index, const std::int64_t* v, unsigned bits, float out[4]) {
+  const float scale = kRotationRange / static_cast<float>(rotation_qmax(bits));
+  float c[3];
+  float sum = 0;
+  for (int k = 0; k < 3; ++k) {
+    c[k] = static_cast<float>(v[k]) * scale;
+    sum += c[k] * c[k];
+  }
+  int o = 0;
+  for (int k = 0; k < 4; ++k) out[k] = k == index ? std::sqrt(std::max(0.0f, 1.0f - sum)) : c[o++];
+  const float len = std::sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2] + out[3] * out[3]);
+  for (int k = 0; k < 4; ++k) out[k] /= len;
+}
+
+std::int64_t predict(const StreamState& s, std::size_t joint, int comp, std::uint64_t tick, std::int64_t lo,
+                     std::int64_t hi) {
+  const std::size_t at = joint * kComponents + static_cast<std::size_t>(comp);
+  const std::int64_t v = s.value[at];
+  if (!s.has_prev || (comp < 3 && !s.prev_ok[joint])) return v;
+  const auto n = static_cast<std::int64_t>(tick - s.tick);
+  const auto m = static_cast<std::int64_t>(s.tick - s.prev_tick);
+  if (m <= 0 || m > 65536 || n > 4 * m) return v;  // no velocity across long gaps
+  const std::int64_t p = v + (v - s.prev[at]) * n / m;
+  return std::clamp(p, lo, hi);
+}
+
+// The state after a frame: value -> prev, new values in.
+void advance(StreamState& s, std::uint64_t tick, bool key, const std::vector<std::uint8_t>& index,
+             const std::vector<std::int64_t>& value) {
+  const std::size_t joints = s.rot_index.size();
+  for (std::size_t j = 0; j < joints; ++j) s.prev_ok[j] = s.valid && !key && s.rot_index[j] == index[j] ? 1 : 0;
+  s.prev = s.value;
+  s.value = value;
+  s.rot_index = index;
+  s.prev_tick = s.tick;
+  s.has_prev = s.valid && !key;
+  s.tick = tick;
+  s.valid = true;
+  s.frames_since_key = key ? 0 : s.frames_since_key + 1;
+  if (key) reset_adaptation(s);
+}
+
+bool streamed(const JointLayout& jl, int comp) {
+  if (comp < 3) return (jl.streams & kStreamRotation) != 0;
+  if (comp < 6) return (jl.streams & kStreamTranslation) != 0;
+  return (jl.streams & kStreamScale) != 0;
+}
+
+void range_of(const JointLayout& jl, int comp, std::int64_t& lo, std::int64_t& hi) {
+  if (comp < 3) {
+    hi = rotation_qmax(jl.rotation_bits);
+  } else {
+    hi = kMaxFixed;
+  }
+  lo = -hi;
+}
+
+// Base of key-frame translations and scales: the quantized fixed value.
+std::int64_t key_base(const StreamLayout& l, std::size_t j, int comp) {
+  const JointLayout& jl = l.joints[j];
+  if (comp < 6) return quantize_fixed(l.fixed[j].t[comp - 3], jl.translation_exp);
+  return quantize_fixed(l.fixed[j].s[comp - 6], jl.scale_exp);
+}
+
+void put_u32(std::vector<std::uint8_t>& o, std::uint32_t v) {
+  for (int i = 0; i < 4; ++i) o.push_back(static_cast<std::uint8_t>(v >> (8 * i)));
+}
+void put_f32(std::vector<std::uint8_t>& o, float f) {
+  std::uint32_t u;
+  std::memcpy(&u, &f, 4);
+  put_u32(o, u);
+}
+
+}  // namespace
+
+const char* format_name(Format f) {
+  switch (f) {
+    case Format::kModel: return "MODEL";
+    case Format::kLocal: return "LOCAL";
+    case Format::kMatrix: return "MATRIX";
+  }
+  return "?";
+}
+
+// ---------------------------------------------------------------------------------------------
+// Layout
+// ---------------------------------------------------------------------------------------------
+Status make_layout(const CodecRig& rig, Format format, const LayoutOptions& options, StreamLayout& out) {
+  const std::uint32_t n = rig.joint_count();
+  if (n == 0) return Status::error("rig has no joints");
+  if (rig.flags.size() != n || rig.bind.size() != n)
+    return Status::error("rig: parents, flags and bind must have one entry per joint");
+  if (!(rig.metres_per_unit > 0) || !std::isfinite(rig.metres_per_unit))
+    return Status::error("rig: metres_per_unit must be positive and finite");
+  if (!(options.max_error_mm > 0) || !(options.vertex_distance_m > 0) || !(options.root_vertex_distance_m > 0) ||
+      !std::isfinite(options.max_error_mm))
+    return Status::error("layout options: error budget and vertex distances must be positive");
+  for (std::uint32_t j = 0; j < n; ++j) {
+    if (rig.parents[j] != kNoParent && rig.parents[j] >= j)
+      return Status::error("rig: joint " + std::to_string(j) + " has parent " + std::to_string(rig.parents[j]) +
+                           " (parents must come before children)");
+    const Trs& b = rig.bind[j];
+    if (!finite(b.t, 3) || !finite(b.r, 4) || !finite(b.s, 3))
+      return Status::error("rig: joint " + std::to_string(j) + " has a non-finite bind transform");
+  }
+
+  StreamLayout l;
+  l.format = format;
+  l.key_interval = options.key_interval;
+  l.metres_per_unit = rig.metres_per_unit;
+  l.parents = rig.parents;
+  l.joints.assign(n, JointLayout{});
+  l.fixed.assign(n, identity_trs());
+
+  // Bind model-space transforms, vertex distances (metres) and depths.
+  std::vector<Trs> model(n);
+  std::vector<double> dist(n);
+  std::vector<std::uint32_t> depth(n, 0), height(n, 0);
+  std::vector<std::uint8_t> scale_chain(n, 0);  // scale animated on the joint or an ancestor
+  for (std::uint32_t j = 0; j < n; ++j) {
+    const std::uint32_t p = rig.parents[j];
+    model[j] = p == kNoParent ? rig.bind[j] : compose(model[p], rig.bind[j]);
+    dist[j] = p == kNoParent ? options.root_vertex_distance_m : options.vertex_distance_m;
+    depth[j] = p == kNoParent ? 0 : depth[p] + 1;
+    scale_chain[j] = ((rig.flags[j] & kJointScaleAnimated) || (p != kNoParent && scale_chain[p])) ? 1 : 0;
+  }
+  for (std::uint32_t j = n; j-- > 0;)
+    if (rig.parents[j] != kNoParent) height[rig.parents[j]] = std::max(height[rig.parents[j]], height[j] + 1);
+
+  const double E = static_cast<double>(options.max_error_mm) / 1000.0;  // metres
+  const double mpu = rig.metres_per_unit;
+  auto rotation_bits_for = [](double theta) {
+    // Angle error bound of a smallest-three component step: about 4 * step (stream-format.md).
+    unsigned b = kMinRotationBits;
+    while (b < kMaxRotationBits && 4.0 * kRotationRange / static_cast<double>(rotation_qmax(b)) > theta) ++b;
+    return static_cast<std::uint8_t>(b);
+  };
+  auto exp_for = [](double step) {  // largest power of two <= step
+    return static_cast<std::int8_t>(std::clamp(std::floor(std::log2(step)), -60.0, 60.0));
+  };
+
+  if (format == Format::kModel) {
+    for (std::uint32_t j = 0; j < n; ++j) {
+      JointLayout& jl = l.joints[j];
+      jl.streams = kStreamRotation | kStreamTranslation | (scale_chain[j] ? kStreamScale : 0);
+      const double parts = scale_chain[j] ? 3.0 : 2.0;
+      const double e = E / parts;
+      jl.rotation_bits = rotation_bits_for(e / dist[j]);
+      jl.translation_exp = exp_for(e / (0.8660254 * mpu));
+      jl.scale_exp = exp_for(e / (0.8660254 * dist[j]));
+      l.fixed[j] = model[j];
+    }
+  } else if (format == Format::kLocal) {
+    // Reach of each joint: the farthest virtual vertex of its subtree (metres, bind pose; a
+    // margin of 25% for animated translations that stretch chains).
+    std::vector<double> reach(dist);
+    for (std::uint32_t k = 0; k < n; ++k) {
+      for (std::uint32_t a = rig.parents[k]; a != kNoParent; a = rig.parents[a]) {
+        const double dx = model[k].t[0] - model[a].t[0], dy = model[k].t[1] - model[a].t[1],
+                     dz = model[k].t[2] - model[a].t[2];
+        reach[a] = std::max(reach[a], std::sqrt(dx * dx + dy * dy + dz * dz) * mpu * 1.25 + dist[k]);
+      }
+    }
+    for (std::uint32_t j = 0; j < n; ++j) {
+      JointLayout& jl = l.joints[j];
+      const bool t = rig.flags[j] & kJointTranslationAnimated, s = rig.flags[j] & kJointScaleAnimated;
+      jl.streams = static_cast<std::uint8_t>(kStreamRotation | (t ? kStreamTranslation : 0) | (s ? kStreamScale : 0));
+      // Errors add up along a chain: a joint gets its share of E for the longest chain through it.
+      const double chain = static_cast<double>(depth[j] + 1 + height[j]);
+      const double parts = 1.0 + (t ? 1.0 : 0.0) + (s ? 1.0 : 0.0);
+      const double e = E / chain / parts;
+      jl.rotation_bits = rotation_bits_for(e / reach[j]);
+      jl.translation_exp = exp_for(e / (0.8660254 * mpu));
+      jl.scale_exp = exp_for(e / (0.8660254 * reach[j]));
+      l.fixed[j] = rig.bind[j];
+    }
+  }
+  out = std::move(l);
+  return {};
+}
+
+std::vector<std::uint8_t> serialize_layout(const StreamLayout& l) {
+  std::vector<std::uint8_t> o(kLayoutMagic, kLayoutMagic + 4);
+  o.push_back(kLayoutVersion);
+  o.push_back(static_cast<std::uint8_t>(l.format));
+  o.push_back(0);
+  o.push_back(0);
+  put_u32(o, l.key_interval);
+  put_f32(o, l.metres_per_unit);
+  put_u32(o, l.joint_count());
+  for (std::uint32_t j = 0; j < l.joint_count(); ++j) {
+    put_u32(o, l.parents[j]);
+    const JointLayout& jl = l.joints[j];
+    o.push_back(jl.rotation_bits);
+    o.push_back(static_cast<std::uint8_t>(jl.translation_exp));
+    o.push_back(static_cast<std::uint8_t>(jl.scale_exp));
+    o.push_back(jl.streams);
+    const Trs& f = l.fixed[j];
+    for (float v : f.t) put_f32(o, v);
+    for (float v : f.r) put_f32(o, v);
+    for (float v : f.s) put_f32(o, v);
+  }
+  return o;
+}
+
+Status parse_layout(std::span<const std::uint8_t> b, StreamLayout& out) {
+  std::size_t at = 0;
+  auto need = [&](std::size_t k) { return at + k <= b.size(); };
+  auto u32 = [&] {
+    std::uint32_t v = 0;
+    for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(b[at + static_cast<std::size_t>(i)]) << (8 * i);
+    at += 4;
+    return v;
+  };
+  auto f32 = [&] {
+    const std::uint32_t u = u32();
+    float f;
+    std::memcpy(&f, &u, 4);
+    return f;
+  };
+  if (!need(20) || std::memcmp(b.data(), kLayoutMagic, 4) != 0) return Status::error("layout: bad magic or too short");
+  at = 4;
+  if (b[at] != kLayoutVersion) return Status::error("layout: unsupported version " + std::to_string(b[at]));
+  const std::uint8_t format = b[at + 1];
+  if (format > 2) return Status::error("layout: unknown format " + std::to_string(format));
+  at += 4;
+  StreamLayout l;
+  l.format = static_cast<Format>(format);
+  l.key_interval = u32();
+  l.metres_per_unit = f32();
+  const std::uint32_t n = u32();
+  if (!(l.metres_per_unit > 0) || !std::isfinite(l.metres_per_unit)) return Status::error("layout: bad metres_per_unit");
+  constexpr std::size_t kJointBytes = 4 + 4 + 40;
+  if (n == 0 || (b.size() - at) / kJointBytes < n || b.size() - at != std::size_t{n} * kJointBytes)
+    return Status::error("layout: joint count does not match the size");
+  l.parents.resize(n);
+  l.joints.resize(n);
+  l.fixed.resize(n);
+  for (std::uint32_t j = 0; j < n; ++j) {
+    l.parents[j] = u32();
+    if (l.parents[j] != kNoParent && l.parents[j] >= j) return Status::error("layout: joint " + std::to_string(j) + ": bad parent");
+    JointLayout& jl = l.joints[j];
+    jl.rotation_bits = b[at];
+    jl.translation_exp = static_cast<std::int8_t>(b[at + 1]);
+    jl.scale_exp = static_cast<std::int8_t>(b[at + 2]);
+    jl.streams = b[at + 3];
+    at += 4;
+    if ((jl.streams & kStreamRotation) && (jl.rotation_bits < kMinRotationBits || jl.rotation_bits > kMaxRotationBits))
+      return Status::error("layout: joint " + std::to_string(j) + ": rotation bits out of range");
+    if (jl.streams > 7 || jl.translation_exp < -60 || jl.translation_exp > 60 || jl.scale_exp < -60 || jl.scale_exp > 60)
+      return Status::error("layout: joint " + std::to_string(j) + ": bad field");
+    if (l.format != Format::kMatrix && !(jl.streams & kStreamRotation))
+      return Status::error("layout: joint " + std::to_string(j) + ": rotation must be streamed");
+    Trs& f = l.fixed[j];
+    for (float& v : f.t) v = f32();
+    for (float& v : f.r) v = f32();
+    for (float& v : f.s) v = f32();
+    if (!finite(f.t, 3) || !finite(f.r, 4) || !finite(f.s, 3)) return Status::error("layout: joint " + std::to_string(j) + ": non-finite");
+  }
+  out = std::move(l);
+  return {};
+}
+
+// ---------------------------------------------------------------------------------------------
+// Reconstruction (decoder output; also what the encoder's reference stands for)
+// ---------------------------------------------------------------------------------------------
+void reconstruct(const StreamLayout& l, const StreamState& s, DecodedPose& out) {
+  const std::uint32_t n = l.joint_count();
+  out.tick = s.tick;
+  out.model.resize(n);
+  if (l.format == Format::kLocal) out.local.resize(n);
+  for (std::uint32_t j = 0; j < n; ++j) {
+    const JointLayout& jl = l.joints[j];
+    const std::int64_t* v = &s.value[std::size_t{j} * kComponents];
+    Trs x = l.fixed[j];
+    dequantize_rotation(s.rot_index[j], v, jl.rotation_bits, x.r);
+    if (jl.streams & kStreamTranslation)
+      for (int c = 0; c < 3; ++c) x.t[c] = dequantize_fixed(v[3 + c], jl.translation_exp);
+    if (jl.streams & kStreamScale)
+      for (int c = 0; c < 3; ++c) x.s[c] = dequantize_fixed(v[6 + c], jl.scale_exp);
+    if (l.format == Format::kLocal) {
+      out.local[j] = x;
+      const std::uint32_t p = l.parents[j];
+      out.model[j] = p == kNoParent ? x : compose(out.model[p], x);
+    } else {
+      out.model[j] = x;
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Encoder
+// ---------------------------------------------------------------------------------------------
+Encoder::Encoder(std::shared_ptr<const StreamLayout> layout) : layout_(std::move(layout)) {
+  init_state(committed_, layout_->joint_count());
+  candidate_ = committed_;
+}
+
+Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<std::uint8_t>& out, EncodeInfo* info) {
+  const StreamLayout& l = *layout_;
+  const std::uint32_t n = l.joint_count();
+  if (committed_.valid && tick <= committed_.tick)
+    return Status::error("encode: tick " + std::to_string(tick) + " is not after the reference tick " +
+                         std::to_string(committed_.tick));
+
+  if (l.format == Format::kMatrix) {
+    if (pose.skinning.size() != n) return Status::error("encode: MATRIX needs one skinning matrix per joint");
+    for (std::uint32_t j = 0; j < n; ++j)
+      if (!finite(pose.skinning[j].m, 12)) return Status::error("encode: joint " + std::to_string(j) + " has a non-finite matrix");
+    out.clear();
+    BitWriter w(out);
+    w.write(1, 8);  // key flag + 7 zero bits: the floats start byte aligned
+    for (std::uint32_t j = 0; j < n; ++j)
+      for (float f : pose.skinning[j].m) w.write_float(f);
+    candidate_ = committed_;
+    std::vector<std::uint8_t> idx(n, 3);
+    std::vector<std::int64_t> val(std::size_t{n} * kComponents, 0);
+    advance(candidate_, tick, true, idx, val);
+    has_candidate_ = true;
+    if (info) *info = EncodeInfo{true, w.bit_count()};
+    return {};
+  }
+
+  // Gather the float pose.
+  scratch_.resize(n);
+  if (l.format == Format::kLocal) {
+    if (pose.local.size() != n) return Status::error("encode: LOCAL needs one local transform per joint");
+    for (std::uint32_t j = 0; j < n; ++j) scratch_[j] = pose.local[j];
+  } else {
+    if (pose.model.size() != n) return Status::error("encode: MODEL needs one model matrix per joint");
+    for (std::uint32_t j = 0; j < n; ++j) {
+      if (!finite(pose.model[j].m, 12)) return Status::error("encode: joint " + std::to_string(j) + " has a non-finite matrix");
+      scratch_[j] = decompose(pose.model[j]);
+    }
+  }
+  const bool key = !committed_.valid || force_key_ || (l.key_interval > 0 && committed_.frames_since_key + 1 >= l.key_interval);
+
+  // Quantize.
+  std::vector<std::uint8_t> index(n, 3);
+  std::vector<std::int64_t> value(std::size_t{n} * kComponents, 0);
+  for (std::uint32_t j = 0; j < n; ++j) {
+    const Trs& x = scratch_[j];
+    const JointLayout& jl = l.joints[j];
+    if (!finite(x.t, 3) || !finite(x.r, 4) || !finite(x.s, 3))
+      return Status::error("encode: joint " + std::to_string(j) + " has a non-finite transform");
+    const double qn = static_cast<double>(x.r[0]) * x.r[0] + static_cast<double>(x.r[1]) * x.r[1] +
+                      static_cast<double>(x.r[2]) * x.r[2] + static_cast<double>(x.r[3]) * x.r[3];
+    if (!(qn > 1e-6)) return Status::error("encode: joint " + std::to_string(j) + " has a zero rotation quaternion");
+    std::int64_t* v = &value[std::size_t{j} * kComponents];
+    quantize_rotation(x.r, jl.rotation_bits, key ? -1 : committed_.rot_index[j], index[j], v);
+    for (int c = 0; c < 3; ++c) {
+      if (jl.streams & kStreamTranslation) {
+        if (!(std::fabs(std::ldexp(static_cast<double>(x.t[c]), -jl.translation_exp)) < static_cast<double>(kMaxFixed)))
+          return Status::error("encode: joint " + std::to_string(j) + " translation out of range");
+        v[3 + c] = quantize_fixed(x.t[c], jl.translation_exp);
+      }
+      if (jl.streams & kStreamScale) {
+        if (!(std::fabs(std::ldexp(static_cast<double>(x.s[c]), -jl.scale_exp)) < static_cast<double>(kMaxFixed)))
+          return Status::error("encode: joint " + std::to_string(j) + " scale out of range");
+        v[6 + c] = quantize_fixed(x.s[c], jl.scale_exp);
+      }
+    }
+  }
+
+  out.clear();
+  BitWriter w(out);
+  w.write_bit(key);
+  candidate_ = committed_;
+  if (key) {
+    std::vector<std::uint64_t> tv, sv;
+    for (std::uint32_t j = 0; j < n; ++j)
+      for (int c = 3; c < 9; ++c)
+        if (streamed(l.joints[j], c))
+          (c < 6 ? tv : sv).push_back(zigzag(value[std::size_t{j} * kComponents + static_cast<std::size_t>(c)] - key_base(l, j, c)));
+    const unsigned kt = tv.empty() ? 0 : best_k(tv), ks = sv.empty() ? 0 : best_k(sv);
+    if (!tv.empty()) w.write(kt, 5);
+    if (!sv.empty()) w.write(ks, 5);
+    for (std::uint32_t j = 0; j < n; ++j) {
+      const JointLayout& jl = l.joints[j];
+      const std::int64_t* v = &value[std::size_t{j} * kComponents];
+      w.write(index[j], 2);
+      for (int c = 0; c < 3; ++c) w.write(static_cast<std::uint64_t>(v[c] + (std::int64_t{1} << (jl.rotation_bits - 1))), jl.rotation_bits);
+      for (int c = 3; c < 9; ++c)
+        if (streamed(jl, c)) w.write_rice(zigzag(v[c] - key_base(l, j, c)), c < 6 ? kt : ks);
+    }
+  } else {
+    // Joints whose dropped component changes are sent whole (re-keyed), first.
+    std::vector<std::uint32_t> rekey;
+    for (std::uint32_t j = 0; j < n; ++j)
+      if (index[j] != committed_.rot_index[j]) rekey.push_back(j);
+    w.write_exp_golomb(rekey.size());
+    std::uint32_t last = 0;
+    for (std::size_t i = 0; i < rekey.size(); ++i) {
+      const std::uint32_t j = rekey[i];
+      w.write_exp_golomb(i == 0 ? j : j - last - 1);
+      last = j;
+      const unsigned bits = l.joints[j].rotation_bits;
+      w.write(index[j], 2);
+      for (int c = 0; c < 3; ++c)
+        w.write(static_cast<std::uint64_t>(value[std::size_t{j} * kComponents + static_cast<std::size_t>(c)] + (std::int64_t{1} << (bits - 1))), bits);
+    }
+    for (std::uint32_t j = 0; j < n; ++j) {
+      const JointLayout& jl = l.joints[j];
+      const bool rekeyed = index[j] != committed_.rot_index[j];
+      for (int c = 0; c < 9; ++c) {
+        if (!streamed(jl, c) || (c < 3 && rekeyed)) continue;
+        std::int64_t lo, hi;
+        range_of(jl, c, lo, hi);
+        const std::size_t at = std::size_t{j} * kComponents + static_cast<std::size_t>(c);
+        const std::uint64_t u = zigzag(value[at] - predict(committed_, j, c, tick, lo, hi));
+        w.write_rice(u, rice_k(candidate_.sum[at], candidate_.count[at]));
+        adapt(candidate_, at, u);
+      }
+    }
+  }
+  advance(candidate_, tick, key, index, value);
+  has_candidate_ = true;
+  if (info) *info = EncodeInfo{key, w.bit_count()};
+  return {};
+}
+
+void Encoder::commit() {
+  if (!has_candidate_) return;
+  committed_ = candidate_;
+  has_candidate_ = false;
+  force_key_ = false;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Decoder
+// ---------------------------------------------------------------------------------------------
+Decoder::Decoder(std::shared_ptr<const StreamLayout> layout) : layout_(std::move(layout)) {
+  init_state(state_, layout_->joint_count());
+}
+
+Status Decoder::decode(std::uint64_t tick, std::span<const std::uint8_t> bytes, DecodedPose& out) {
+  const StreamLayout& l = *layout_;
+  const std::uint32_t n = l.joint_count();
+  if (state_.valid && tick <= state_.tick)
+    return Status::error("decode: tick " + std::to_string(tick) + " is not after the reference tick " + std::to_string(state_.tick));
+  BitReader r(bytes);
+  const bool key = r.read_bit();
+  if (r.failed()) return Status::error("decode: empty frame");
+
+  if (l.format == Format::kMatrix) {
+    if (!key || r.read(7) != 0) return Status::error("decode: MATRIX frames are key frames with a zero-padded first byte");
+    if (bytes.size() != 1 + std::size_t{n} * 48) return Status::error("decode: MATRIX frame has the wrong size");
+    scratch_.skinning.resize(n);
+    for (std::uint32_t j = 0; j < n; ++j)
+      for (float& f : scratch_.skinning[j].m) f = r.read_float();
+    for (std::uint32_t j = 0; j < n; ++j)
+      if (!finite(scratch_.skinning[j].m, 12)) return Status::error("decode: joint " + std::to_string(j) + ": non-finite matrix");
+    next_ = state_;
+    std::vector<std::uint8_t> idx(n, 3);
+    std::vector<std::int64_t> val(std::size_t{n} * kComponents, 0);
+    advance(next_, tick, true, idx, val);
+    std::swap(state_, next_);
+    out.tick = tick;
+    out.skinning = scratch_.skinning;
+    out.model.clear();
+    out.local.clear();
+    return {};
+  }
+
+  if (!key && !state_.valid) return Status::error("decode: delta frame without a reference (no key frame yet)");
+  next_ = state_;
+  std::vector<std::uint8_t> index = state_.rot_index;
+  std::vector<std::int64_t> value(std::size_t{n} * kComponents, 0);
+  auto read_rotation = [&](std::uint32_t j) -> bool {
+    const unsigned bits = l.joints[j].rotation_bits;
+    index[j] = static_cast<std::uint8_t>(r.read(2));
+    const std::int64_t qmax = rotation_qmax(bits);
+    for (int c = 0; c < 3; ++c) {
+      const std::int64_t q = static_cast<std::int64_t>(r.read(bits)) - (std::int64_t{1} << (bits - 1));
+      if (q < -qmax || q > qmax) return false;
+      value[std::size_t{j} * kComponents + static_cast<std::size_t>(c)] = q;
+    }
+    return !r.failed();
+  };
+  auto checked_add = [](std::int64_t base, std::uint64_t u, std::int64_t lo, std::int64_t hi, std::int64_t& outv) {
+    const std::int64_t d = unzigzag(u);
+    if (u > static_cast<std::uint64_t>(kMaxResidual) * 2) return false;
+    outv = base + d;
+    return outv >= lo && outv <= hi;
+  };
+
+  if (key) {
+    bool any_t = false, any_s = false;
+    for (const JointLayout& jl : l.joints) {
+      any_t = any_t || (jl.streams & kStreamTranslation);
+      any_s = any_s || (jl.streams & kStreamScale);
+    }
+    const unsigned kt = any_t ? static_cast<unsigned>(r.read(5)) : 0, ks = any_s ? static_cast<unsigned>(r.read(5)) : 0;
+    for (std::uint32_t j = 0; j < n; ++j) {
+      if (!read_rotation(j)) return Status::error("decode: key frame: joint " + std::to_string(j) + ": bad rotation");
+      for (int c = 3; c < 9; ++c) {
+        if (!streamed(l.joints[j], c)) continue;
+        const std::uint64_t u = r.read_rice(c < 6 ? kt : ks);
+        if (r.failed() || !checked_add(key_base(l, j, c), u, -kMaxFixed, kMaxFixed, value[std::size_t{j} * kComponents + static_cast<std::size_t>(c)]))
+          return Status::error("decode: key frame: joint " + std::to_string(j) + ": bad value");
+      }
+    }
+  } else {
+    const std::uint64_t count = r.read_exp_golomb();
+    if (r.failed() || count > n) return Status::error("decode: bad re-key count");
+    std::vector<std::uint8_t> rekeyed(n, 0);
+    std::uint64_t next_joint = 0;
+    for (std::uint64_t i = 0; i < count; ++i) {
+      const std::uint64_t gap = r.read_exp_golomb();
+      if (r.failed() || gap >= n || next_joint + gap >= n) return Status::error("decode: bad re-keyed joint index");
+      const auto j = static_cast<std::uint32_t>(next_joint + gap);
+      next_joint = j + 1u;
+      if (!read_rotation(j)) return Status::error("decode: re-keyed joint " + std::to_string(j) + ": bad rotation");
+      rekeyed[j] = 1;
+    }
+    for (std::uint32_t j = 0; j < n; ++j) {
+      const JointLayout& jl = l.joints[j];
+      for (int c = 0; c < 9; ++c) {
+        if (!streamed(jl, c) || (c < 3 && rekeyed[j])) continue;
+        std::int64_t lo, hi;
+        range_of(jl, c, lo, hi);
+        const std::size_t at = std::size_t{j} * kComponents + static_cast<std::size_t>(c);
+        const std::uint64_t u = r.read_rice(rice_k(next_.sum[at], next_.count[at]));
+        if (r.failed() || !checked_add(predict(state_, j, c, tick, lo, hi), u, lo, hi, value[at]))
+          return Status::error("decode: delta frame: joint " + std::to_string(j) + ": bad residual");
+        adapt(next_, at, u);
+      }
+    }
+  }
+  if (!r.at_clean_end()) return Status::error("decode: frame has trailing or missing bits");
+  advance(next_, tick, key, index, value);
+  reconstruct(l, next_, scratch_);
+  std::swap(state_, next_);
+  out.tick = tick;
+  out.model = scratch_.model;
+  out.local = scratch_.local;
+  out.skinning.clear();
+  return {};
+}
+
+}  // namespace posecast::codec
