@@ -7,4 +7,5 @@
 namespace posecast::tool {
 
 void add_simulate_command(CLI::App& app, int& exit_code);
+void add_stream_stats_command(CLI::App& app, int& exit_code);
 }  // namespace posecast::tool
