@@ -93,7 +93,9 @@ TEST_P(CodecFormats, RoundTripWithinBudgetOverLongDeltaChain) {
         ASSERT_EQ(0, std::memcmp(&out.model[j], &expect.model[j], sizeof(Trs)));
     }
   }
-  EXPECT_LE(worst, 0.1 + 1e-9) << format_name(GetParam());  // the layout's bound holds
+  // MODEL's budget is a bound; LOCAL's is split statistically along chains (issue 4 targets: p99
+  // 0.1 mm, max 1 mm after interpolation; here the max of raw decoded frames).
+  EXPECT_LE(worst, GetParam() == Format::kLocal ? 1.0 : kDefaultModelErrorMm + 1e-6) << format_name(GetParam());
   if (GetParam() == Format::kMatrix) {
     EXPECT_EQ(keys, 3000u);
     EXPECT_LT(worst, 1e-3);
@@ -150,12 +152,15 @@ TEST_P(CodecFormats, ExtremePosesDecodeWithinBudget) {
         const float d = std::fabs(out.local[j].r[0] * local[j].r[0] + out.local[j].r[1] * local[j].r[1] +
                                   out.local[j].r[2] * local[j].r[2] + out.local[j].r[3] * local[j].r[3]);
         ASSERT_GT(d, 1.0f - 1e-5f) << "joint " << j << " tick " << tick;
-        for (int i = 0; i < 3; ++i) ASSERT_NEAR(out.local[j].t[i], local[j].t[i], 1e-3);
+        // Fixed point: within half a step (plus float rounding of large values).
+        const double half_step = std::ldexp(0.5, layout->joints[j].translation_exp);
+        for (int i = 0; i < 3; ++i)
+          ASSERT_NEAR(out.local[j].t[i], local[j].t[i], half_step * 1.0001 + 1e-6 * std::fabs(local[j].t[i]));
       }
     } else {
       // Translations of 100 m in model space chain to km; compare relative to the magnitude.
       const double err = pose_error(*layout, out, model, bind_model);
-      ASSERT_LE(err, 0.1 + 1e-6 * std::max(1.0, std::fabs(double(model[0].m[3])))) << "tick " << tick;
+      ASSERT_LE(err, kDefaultModelErrorMm + 1e-6 * std::max(1.0, std::fabs(double(model[0].m[3])))) << "tick " << tick;
     }
   }
 }
@@ -185,7 +190,7 @@ TEST(Codec, SkippedFramesRebaseOnWhatWasWritten) {
       const Status s = dec.decode(tick, bytes, out);
       ASSERT_TRUE(s.ok()) << s.message;
       ASSERT_EQ(dec.reference().value, enc.reference().value);
-      ASSERT_LE(pose_error(*layout, out, model, c.bind_model), 0.1 + 1e-9);
+      ASSERT_LE(pose_error(*layout, out, model, c.bind_model), 1.0);
     }
   }
 }
@@ -240,9 +245,11 @@ TEST(Codec, DeltasAreSmallerThanKeysAndMuchSmallerThanMatrices) {
   EXPECT_LT(m.delta_bits_per_joint(), m.key_bits_per_joint());
   EXPECT_LT(l.key_bits_per_joint(), m.key_bits_per_joint());
   EXPECT_NEAR(x.key_bits_per_joint(), 12 * 32 + 8.0 / 24, 1e-9);
-  // After interpolation the error stays within the layout's bound (0.1 mm).
-  EXPECT_LE(l.error_percentile(1.0), 0.1);
-  EXPECT_LE(m.error_percentile(1.0), 0.1);
+  // After interpolation: the issue's accuracy targets.
+  EXPECT_LE(l.error_percentile(0.99), 0.1);
+  EXPECT_LE(l.error_percentile(1.0), 1.0);
+  EXPECT_LE(m.error_percentile(0.99), 0.1);
+  EXPECT_LE(m.error_percentile(1.0), kDefaultModelErrorMm + 1e-6);
   EXPECT_LT(x.error_percentile(1.0), 1e-3);
 }
 

@@ -15,7 +15,7 @@ constexpr int kComponents = 9;              // per joint: rotation 3, translatio
 constexpr std::int64_t kMaxFixed = std::int64_t{1} << 40;  // |quantized translation/scale|
 constexpr std::int64_t kMaxResidual = std::int64_t{1} << 42;
 constexpr unsigned kMaxRiceK = 40;
-constexpr std::uint32_t kAdaptLimit = 16;   // halve the Rice state every 16 samples
+constexpr std::uint32_t kAdaptLimit = 8;   // halve the Rice state every 8 samples
 constexpr std::uint32_t kAdaptInitSum = 4;  // initial mean magnitude (k = 2) after a key frame
 constexpr std::uint32_t kMaxRotationBits = 30;
 constexpr std::uint32_t kMinRotationBits = 4;
@@ -209,7 +209,7 @@ Status make_layout(const CodecRig& rig, Format format, const LayoutOptions& opti
     return Status::error("rig: parents, flags and bind must have one entry per joint");
   if (!(rig.metres_per_unit > 0) || !std::isfinite(rig.metres_per_unit))
     return Status::error("rig: metres_per_unit must be positive and finite");
-  if (!(options.max_error_mm > 0) || !(options.vertex_distance_m > 0) || !(options.root_vertex_distance_m > 0) ||
+  if (!(options.max_error_mm >= 0) || !(options.vertex_distance_m > 0) || !(options.root_vertex_distance_m > 0) ||
       !std::isfinite(options.max_error_mm))
     return Status::error("layout options: error budget and vertex distances must be positive");
   for (std::uint32_t j = 0; j < n; ++j) {
@@ -244,7 +244,9 @@ Status make_layout(const CodecRig& rig, Format format, const LayoutOptions& opti
   for (std::uint32_t j = n; j-- > 0;)
     if (rig.parents[j] != kNoParent) height[rig.parents[j]] = std::max(height[rig.parents[j]], height[j] + 1);
 
-  const double E = static_cast<double>(options.max_error_mm) / 1000.0;  // metres
+  const float budget_mm = options.max_error_mm > 0 ? options.max_error_mm
+                          : format == Format::kLocal ? kDefaultLocalErrorMm : kDefaultModelErrorMm;
+  const double E = static_cast<double>(budget_mm) / 1000.0;  // metres
   const double mpu = rig.metres_per_unit;
   auto rotation_bits_for = [](double theta) {
     // Angle error bound of a smallest-three component step: about 4 * step (stream-format.md).
@@ -282,10 +284,12 @@ Status make_layout(const CodecRig& rig, Format format, const LayoutOptions& opti
       JointLayout& jl = l.joints[j];
       const bool t = rig.flags[j] & kJointTranslationAnimated, s = rig.flags[j] & kJointScaleAnimated;
       jl.streams = static_cast<std::uint8_t>(kStreamRotation | (t ? kStreamTranslation : 0) | (s ? kStreamScale : 0));
-      // Errors add up along a chain: a joint gets its share of E for the longest chain through it.
+      // Errors add up along a chain. Quantization errors of the joints on it are independent, so
+      // they grow like the square root of its length: a joint gets E / sqrt(longest chain through
+      // it). This is not a strict bound; the defaults are checked by measurement.
       const double chain = static_cast<double>(depth[j] + 1 + height[j]);
       const double parts = 1.0 + (t ? 1.0 : 0.0) + (s ? 1.0 : 0.0);
-      const double e = E / chain / parts;
+      const double e = E / std::sqrt(chain) / parts;
       jl.rotation_bits = rotation_bits_for(e / reach[j]);
       jl.translation_exp = exp_for(e / (0.8660254 * mpu));
       jl.scale_exp = exp_for(e / (0.8660254 * reach[j]));

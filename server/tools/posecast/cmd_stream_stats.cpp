@@ -116,7 +116,7 @@ int run_stream_stats(const StreamStatsOptions& o) {
     std::printf("}\n");
     return 0;
   }
-  std::printf("stream-stats: rig '%s' (%u joints), %u units, %.1f s at %.0f Hz, every %u tick(s), budget %.3f mm, key every %u frames\n",
+  std::printf("stream-stats: rig '%s' (%u joints), %u units, %.1f s at %.0f Hz, every %u tick(s), budget %.3f mm (0: format defaults), key every %u frames\n",
               baked->name.c_str(), baked->joint_count(), o.units, static_cast<double>(o.seconds), static_cast<double>(o.tick_hz),
               o.every, static_cast<double>(o.max_error_mm), o.key_interval);
   std::printf("%-7s %14s %16s %12s %12s %10s %10s\n", "format", "key bits/joint", "delta bits/joint", "p99 err mm", "max err mm",
@@ -144,8 +144,8 @@ void add_stream_stats_command(CLI::App& app, int& exit_code) {
   cmd->add_option("--every", opts->every, "stream every Nth tick (subscriber rate = tick rate / N)")->check(CLI::Range(1u, 1000u));
   cmd->add_option("--metres-per-unit", opts->metres_per_unit, "rig units in metres (glTF: 1; the Fox sample: 0.01)")
       ->check(CLI::Range(1e-6f, 1e6f));
-  cmd->add_option("--max-error-mm", opts->max_error_mm, "per-joint error budget the bit widths are chosen for")
-      ->check(CLI::Range(1e-4f, 1e3f));
+  cmd->add_option("--max-error-mm", opts->max_error_mm, "per-joint error budget the bit widths are chosen for (0: the format defaults)")
+      ->check(CLI::Range(0.0f, 1e3f));
   cmd->add_option("--key-interval", opts->key_interval, "a key frame every N frames written (0: only the first)");
   cmd->add_option("--threads", opts->threads, "CPU worker threads (0 = all cores)");
   cmd->callback([opts, &exit_code] { exit_code = run_stream_stats(*opts); });

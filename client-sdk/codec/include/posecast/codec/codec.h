@@ -41,8 +41,14 @@ enum class Format : std::uint8_t {
 };
 const char* format_name(Format f);
 
+inline constexpr float kDefaultModelErrorMm = 0.2f;  // MODEL: a bound (errors do not chain)
+inline constexpr float kDefaultLocalErrorMm = 0.4f;  // LOCAL: split over sqrt(chain length)
+
 struct LayoutOptions {
-  float max_error_mm = 0.1f;         // budget of the virtual-vertex error per joint (bound, not mean)
+  // Budget of the virtual-vertex error per joint from which bit widths are chosen; 0 picks the
+  // format's default (kDefaultModelErrorMm, kDefaultLocalErrorMm), tuned on the Fox so that the
+  // error after interpolation stays under p99 0.1 mm and max 1 mm (docs/performance.md).
+  float max_error_mm = 0.0f;
   float vertex_distance_m = 0.03f;   // virtual vertices around each joint
   float root_vertex_distance_m = 1.0f;  // ... and around a root joint
   std::uint32_t key_interval = 90;   // a key frame every N frames written (0: only the first)
