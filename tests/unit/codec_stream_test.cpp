@@ -147,16 +147,10 @@ TEST_P(CodecFormats, ExtremePosesDecodeWithinBudget) {
     ASSERT_TRUE(s.ok()) << s.message;
     ASSERT_EQ(dec.reference().value, enc.reference().value);
     if (GetParam() == Format::kLocal) {
-      // Local components are within their own budget; compare local rotations directly.
-      for (std::size_t j = 0; j < local.size(); ++j) {
-        const float d = std::fabs(out.local[j].r[0] * local[j].r[0] + out.local[j].r[1] * local[j].r[1] +
-                                  out.local[j].r[2] * local[j].r[2] + out.local[j].r[3] * local[j].r[3]);
-        ASSERT_GT(d, 1.0f - 1e-5f) << "joint " << j << " tick " << tick;
-        // Fixed point: within half a step (plus float rounding of large values).
-        const double half_step = std::ldexp(0.5, layout->joints[j].translation_exp);
-        for (int i = 0; i < 3; ++i)
-          ASSERT_NEAR(out.local[j].t[i], local[j].t[i], half_step * 1.0001 + 1e-6 * std::fabs(local[j].t[i]));
-      }
+      // Closed-loop quantization: every joint (all translations animated here) is placed
+      // against its reconstructed parent, so errors stay at the joint's own share even for
+      // bones of 100 m.
+      ASSERT_LE(pose_error(*layout, out, model, bind_model), 1.0) << "tick " << tick;
     } else {
       // Translations of 100 m in model space chain to km; compare relative to the magnitude.
       const double err = pose_error(*layout, out, model, bind_model);

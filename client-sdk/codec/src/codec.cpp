@@ -45,6 +45,9 @@ void adapt(StreamState& s, std::size_t c, std::uint64_t u) {
   }
 }
 
+// A component is quiet when its recent residuals were all zero (the Rice state decayed to 1).
+bool quiet(const StreamState& s, std::size_t c) { return s.sum[c] <= 1; }
+
 void reset_adaptation(StreamState& s) {
   std::fill(s.sum.begin(), s.sum.end(), kAdaptInitSum);
   std::fill(s.count.begin(), s.count.end(), 1u);
@@ -270,15 +273,18 @@ Status make_layout(const CodecRig& rig, Format format, const LayoutOptions& opti
       l.fixed[j] = model[j];
     }
   } else if (format == Format::kLocal) {
-    // Reach of each joint: the farthest virtual vertex of its subtree (metres, bind pose; a
-    // margin of 25% for animated translations that stretch chains).
+    // Lever of each joint's rotation error. The encoder quantizes closed-loop (each joint against
+    // its reconstructed parent), so a rotation error moves the joint's own virtual vertices and
+    // its children's origins (by the bone lengths); deeper joints see that only as a shift.
+    // Animated translations get a margin of 25% for bones that stretch.
     std::vector<double> reach(dist);
     for (std::uint32_t k = 0; k < n; ++k) {
-      for (std::uint32_t a = rig.parents[k]; a != kNoParent; a = rig.parents[a]) {
-        const double dx = model[k].t[0] - model[a].t[0], dy = model[k].t[1] - model[a].t[1],
-                     dz = model[k].t[2] - model[a].t[2];
-        reach[a] = std::max(reach[a], std::sqrt(dx * dx + dy * dy + dz * dz) * mpu * 1.25 + dist[k]);
-      }
+      const std::uint32_t a = rig.parents[k];
+      if (a == kNoParent) continue;
+      const double len = std::sqrt(double(rig.bind[k].t[0]) * rig.bind[k].t[0] + double(rig.bind[k].t[1]) * rig.bind[k].t[1] +
+                                   double(rig.bind[k].t[2]) * rig.bind[k].t[2]) *
+                         mpu * ((rig.flags[k] & kJointTranslationAnimated) ? 1.25 : 1.0);
+      reach[a] = std::max(reach[a], len);
     }
     for (std::uint32_t j = 0; j < n; ++j) {
       JointLayout& jl = l.joints[j];
@@ -385,20 +391,47 @@ Status parse_layout(std::span<const std::uint8_t> b, StreamLayout& out) {
 // ---------------------------------------------------------------------------------------------
 // Reconstruction (decoder output; also what the encoder's reference stands for)
 // ---------------------------------------------------------------------------------------------
+namespace {
+// The float transform a joint's quantized components stand for (LOCAL: local; MODEL: model).
+Trs dequantize_joint(const StreamLayout& l, std::uint32_t j, std::uint8_t rot_index, const std::int64_t* v) {
+  const JointLayout& jl = l.joints[j];
+  Trs x = l.fixed[j];
+  dequantize_rotation(rot_index, v, jl.rotation_bits, x.r);
+  if (jl.streams & kStreamTranslation)
+    for (int c = 0; c < 3; ++c) x.t[c] = dequantize_fixed(v[3 + c], jl.translation_exp);
+  if (jl.streams & kStreamScale)
+    for (int c = 0; c < 3; ++c) x.s[c] = dequantize_fixed(v[6 + c], jl.scale_exp);
+  return x;
+}
+
+// Local transform that puts a joint at `model` under the parent `parent` (the inverse of compose).
+bool relative_to(const Trs& parent, const Trs& model, Trs& local) {
+  for (float v : parent.s)
+    if (!(std::fabs(v) > 1e-12f)) return false;
+  const float inv[4] = {-parent.r[0], -parent.r[1], -parent.r[2], parent.r[3]};
+  const float* b = model.r;
+  local.r[0] = inv[3] * b[0] + inv[0] * b[3] + inv[1] * b[2] - inv[2] * b[1];
+  local.r[1] = inv[3] * b[1] - inv[0] * b[2] + inv[1] * b[3] + inv[2] * b[0];
+  local.r[2] = inv[3] * b[2] + inv[0] * b[1] - inv[1] * b[0] + inv[2] * b[3];
+  local.r[3] = inv[3] * b[3] - inv[0] * b[0] - inv[1] * b[1] - inv[2] * b[2];
+  const float d[3] = {model.t[0] - parent.t[0], model.t[1] - parent.t[1], model.t[2] - parent.t[2]};
+  float r[3];
+  rotate(inv, d, r);
+  for (int c = 0; c < 3; ++c) {
+    local.t[c] = r[c] / parent.s[c];
+    local.s[c] = model.s[c] / parent.s[c];
+  }
+  return true;
+}
+}  // namespace
+
 void reconstruct(const StreamLayout& l, const StreamState& s, DecodedPose& out) {
   const std::uint32_t n = l.joint_count();
   out.tick = s.tick;
   out.model.resize(n);
   if (l.format == Format::kLocal) out.local.resize(n);
   for (std::uint32_t j = 0; j < n; ++j) {
-    const JointLayout& jl = l.joints[j];
-    const std::int64_t* v = &s.value[std::size_t{j} * kComponents];
-    Trs x = l.fixed[j];
-    dequantize_rotation(s.rot_index[j], v, jl.rotation_bits, x.r);
-    if (jl.streams & kStreamTranslation)
-      for (int c = 0; c < 3; ++c) x.t[c] = dequantize_fixed(v[3 + c], jl.translation_exp);
-    if (jl.streams & kStreamScale)
-      for (int c = 0; c < 3; ++c) x.s[c] = dequantize_fixed(v[6 + c], jl.scale_exp);
+    const Trs x = dequantize_joint(l, j, s.rot_index[j], &s.value[std::size_t{j} * kComponents]);
     if (l.format == Format::kLocal) {
       out.local[j] = x;
       const std::uint32_t p = l.parents[j];
@@ -456,17 +489,44 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
   }
   const bool key = !committed_.valid || force_key_ || (l.key_interval > 0 && committed_.frames_since_key + 1 >= l.key_interval);
 
-  // Quantize.
-  std::vector<std::uint8_t> index(n, 3);
-  std::vector<std::int64_t> value(std::size_t{n} * kComponents, 0);
   for (std::uint32_t j = 0; j < n; ++j) {
     const Trs& x = scratch_[j];
-    const JointLayout& jl = l.joints[j];
     if (!finite(x.t, 3) || !finite(x.r, 4) || !finite(x.s, 3))
       return Status::error("encode: joint " + std::to_string(j) + " has a non-finite transform");
     const double qn = static_cast<double>(x.r[0]) * x.r[0] + static_cast<double>(x.r[1]) * x.r[1] +
                       static_cast<double>(x.r[2]) * x.r[2] + static_cast<double>(x.r[3]) * x.r[3];
     if (!(qn > 1e-6)) return Status::error("encode: joint " + std::to_string(j) + " has a zero rotation quaternion");
+  }
+
+  // Quantize. LOCAL is closed-loop: each joint is quantized relative to its parent as the client
+  // will reconstruct it, so that rotation and (animated) translation errors do not accumulate
+  // down the chain (stream-format.md §Encoder notes; the decoder does not depend on this).
+  std::vector<std::uint8_t> index(n, 3);
+  std::vector<std::int64_t> value(std::size_t{n} * kComponents, 0);
+  if (l.format == Format::kLocal) {
+    true_model_.resize(n);
+    rec_model_.resize(n);
+  }
+  for (std::uint32_t j = 0; j < n; ++j) {
+    const JointLayout& jl = l.joints[j];
+    Trs x = scratch_[j];
+    const std::uint32_t parent = l.parents[j];
+    if (l.format == Format::kLocal) {
+      for (int c = 0; c < 3; ++c) {  // what is not streamed is the rig's fixed value
+        if (!(jl.streams & kStreamTranslation)) x.t[c] = l.fixed[j].t[c];
+        if (!(jl.streams & kStreamScale)) x.s[c] = l.fixed[j].s[c];
+      }
+      true_model_[j] = parent == kNoParent ? x : compose(true_model_[parent], x);
+      Trs target;
+      if (parent != kNoParent && relative_to(rec_model_[parent], true_model_[j], target)) {
+        for (int c = 0; c < 4; ++c) x.r[c] = target.r[c];
+        for (int c = 0; c < 3; ++c) {
+          if (jl.streams & kStreamTranslation) x.t[c] = target.t[c];
+          if (jl.streams & kStreamScale) x.s[c] = target.s[c];
+        }
+        if (!finite(x.t, 3) || !finite(x.r, 4) || !finite(x.s, 3)) x = scratch_[j];
+      }
+    }
     std::int64_t* v = &value[std::size_t{j} * kComponents];
     quantize_rotation(x.r, jl.rotation_bits, key ? -1 : committed_.rot_index[j], index[j], v);
     for (int c = 0; c < 3; ++c) {
@@ -480,6 +540,10 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
           return Status::error("encode: joint " + std::to_string(j) + " scale out of range");
         v[6 + c] = quantize_fixed(x.s[c], jl.scale_exp);
       }
+    }
+    if (l.format == Format::kLocal) {
+      const Trs rec = dequantize_joint(l, j, index[j], v);
+      rec_model_[j] = parent == kNoParent ? rec : compose(rec_model_[parent], rec);
     }
   }
 
@@ -520,6 +584,21 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
       for (int c = 0; c < 3; ++c)
         w.write(static_cast<std::uint64_t>(value[std::size_t{j} * kComponents + static_cast<std::size_t>(c)] + (std::int64_t{1} << (bits - 1))), bits);
     }
+    // Quiet components (their recent residuals were all zero) share one flag: 0 = all of them
+    // are zero again this frame and are not coded.
+    bool any_quiet = false, quiet_moves = false;
+    for (std::uint32_t j = 0; j < n; ++j) {
+      const bool rekeyed = index[j] != committed_.rot_index[j];
+      for (int c = 0; c < 9; ++c) {
+        const std::size_t at = std::size_t{j} * kComponents + static_cast<std::size_t>(c);
+        if (!streamed(l.joints[j], c) || (c < 3 && rekeyed) || !quiet(committed_, at)) continue;
+        any_quiet = true;
+        std::int64_t lo, hi;
+        range_of(l.joints[j], c, lo, hi);
+        quiet_moves = quiet_moves || value[at] != predict(committed_, j, c, tick, lo, hi);
+      }
+    }
+    if (any_quiet) w.write_bit(quiet_moves);
     for (std::uint32_t j = 0; j < n; ++j) {
       const JointLayout& jl = l.joints[j];
       const bool rekeyed = index[j] != committed_.rot_index[j];
@@ -529,6 +608,10 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
         range_of(jl, c, lo, hi);
         const std::size_t at = std::size_t{j} * kComponents + static_cast<std::size_t>(c);
         const std::uint64_t u = zigzag(value[at] - predict(committed_, j, c, tick, lo, hi));
+        if (quiet(committed_, at) && !quiet_moves) {
+          adapt(candidate_, at, 0);
+          continue;
+        }
         w.write_rice(u, rice_k(candidate_.sum[at], candidate_.count[at]));
         adapt(candidate_, at, u);
       }
@@ -634,6 +717,12 @@ Status Decoder::decode(std::uint64_t tick, std::span<const std::uint8_t> bytes, 
       if (!read_rotation(j)) return Status::error("decode: re-keyed joint " + std::to_string(j) + ": bad rotation");
       rekeyed[j] = 1;
     }
+    bool any_quiet = false;
+    for (std::uint32_t j = 0; j < n; ++j)
+      for (int c = 0; c < 9; ++c)
+        any_quiet = any_quiet || (streamed(l.joints[j], c) && !(c < 3 && rekeyed[j]) &&
+                                  quiet(state_, std::size_t{j} * kComponents + static_cast<std::size_t>(c)));
+    const bool quiet_moves = any_quiet ? r.read_bit() : false;
     for (std::uint32_t j = 0; j < n; ++j) {
       const JointLayout& jl = l.joints[j];
       for (int c = 0; c < 9; ++c) {
@@ -641,6 +730,11 @@ Status Decoder::decode(std::uint64_t tick, std::span<const std::uint8_t> bytes, 
         std::int64_t lo, hi;
         range_of(jl, c, lo, hi);
         const std::size_t at = std::size_t{j} * kComponents + static_cast<std::size_t>(c);
+        if (quiet(state_, at) && !quiet_moves) {
+          value[at] = predict(state_, j, c, tick, lo, hi);
+          adapt(next_, at, 0);
+          continue;
+        }
         const std::uint64_t u = r.read_rice(rice_k(next_.sum[at], next_.count[at]));
         if (r.failed() || !checked_add(predict(state_, j, c, tick, lo, hi), u, lo, hi, value[at]))
           return Status::error("decode: delta frame: joint " + std::to_string(j) + ": bad residual");

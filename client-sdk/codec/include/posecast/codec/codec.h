@@ -42,7 +42,7 @@ enum class Format : std::uint8_t {
 const char* format_name(Format f);
 
 inline constexpr float kDefaultModelErrorMm = 0.2f;  // MODEL: a bound (errors do not chain)
-inline constexpr float kDefaultLocalErrorMm = 0.4f;  // LOCAL: split over sqrt(chain length)
+inline constexpr float kDefaultLocalErrorMm = 0.35f;  // LOCAL: split over sqrt(chain length)
 
 struct LayoutOptions {
   // Budget of the virtual-vertex error per joint from which bit widths are chosen; 0 picks the
@@ -146,6 +146,7 @@ class Encoder {
   bool has_candidate_ = false;
   bool force_key_ = false;
   std::vector<Trs> scratch_;
+  std::vector<Trs> true_model_, rec_model_;  // LOCAL closed-loop quantization
 };
 
 class Decoder {
