@@ -108,7 +108,7 @@ TEST_P(CodecFormats, ExtremePosesDecodeWithinBudget) {
   // Near-180 degree rotations, sign flips between frames, large and tiny translations,
   // rotations jumping to unrelated ones (forces re-keyed joints).
   CodecRig rig = fox_like_rig();
-  for (auto& f : rig.flags) f = kJointTranslationAnimated;
+  for (auto& f : rig.flags) f = kJointTranslationAnimated;  // every rotation streamed too
   auto layout = layout_for(rig, GetParam());
   const auto bind_model = bind_model_matrices(rig);
   std::vector<Mat34> inverse_bind;
@@ -270,6 +270,12 @@ TEST(Codec, EncoderRejectsNonFiniteAndBadInputWithoutChangingState) {
   for (float& v : bad[3].r) v = 0;
   EXPECT_FALSE(enc.encode(2, PoseInput{bad, {}, {}}, bytes).ok());
   bad = local;
+  bad[4].t[0] += 1.0f;  // the rig says joint 4's translation is not animated
+  EXPECT_FALSE(enc.encode(2, PoseInput{bad, {}, {}}, bytes).ok());
+  bad = local;
+  bad[23].r[0] = 0.3f, bad[23].r[3] = 0.95393920f;  // ... nor joint 23's rotation
+  EXPECT_FALSE(enc.encode(2, PoseInput{bad, {}, {}}, bytes).ok());
+  bad = local;
   bad[1].t[1] = 1e30f;  // beyond the fixed-point range
   EXPECT_FALSE(enc.encode(2, PoseInput{bad, {}, {}}, bytes).ok());
   EXPECT_FALSE(enc.encode(2, PoseInput{std::span<const Trs>(local).first(3), {}, {}}, bytes).ok());
@@ -353,6 +359,10 @@ TEST(Codec, LayoutBlobRoundTripsAndRejectsGarbage) {
     bad[4] = 99;  // version
     EXPECT_FALSE(parse_layout(bad, back).ok());
   }
+  // LOCAL omits rotations that no clip animates; MODEL streams every rotation.
+  EXPECT_EQ(layout_for(c.rig, Format::kLocal)->joints[23].streams, 0);
+  EXPECT_EQ(layout_for(c.rig, Format::kLocal)->joints[1].streams, kStreamRotation | kStreamTranslation);
+  EXPECT_EQ(layout_for(c.rig, Format::kModel)->joints[23].streams, kStreamRotation | kStreamTranslation);
   CodecRig rig = fox_like_rig();
   rig.parents[3] = 7;
   StreamLayout l;

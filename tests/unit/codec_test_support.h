@@ -19,7 +19,7 @@ inline CodecRig fox_like_rig() {
   CodecRig r;
   r.metres_per_unit = 0.01f;
   const std::uint32_t N = kNoParent;
-  r.parents = {N, 0, 1, 2, 3, 4, 4, 6, 7, 4, 9, 10, 2, 12, 13, 1, 15, 16, 17, 1, 19, 20, 21, 0};
+  r.parents = {N, 0, 1, 2, 3, 4, 4, 6, 7, 4, 9, 10, 2, 12, 13, 1, 15, 16, 17, 1, 19, 20, 21, N};
   r.bind = {
       trs(0, 0, 0, -0.70710808f, 0, 0, 0.70710547f),                      // 0 b_Root_00
       trs(0, 26.748f, 42.938f, 0.12769094f, -0.69548202f, -0.12769023f, 0.69548184f),  // 1 hip
@@ -48,6 +48,7 @@ inline CodecRig fox_like_rig() {
   };
   r.flags.assign(r.parents.size(), 0);
   r.flags[1] = kJointTranslationAnimated;
+  r.flags[0] = r.flags[23] = kJointRotationStatic;  // the roots do not move (SyntheticGait keeps them at bind)
   return r;
 }
 

@@ -289,7 +289,8 @@ Status make_layout(const CodecRig& rig, Format format, const LayoutOptions& opti
     for (std::uint32_t j = 0; j < n; ++j) {
       JointLayout& jl = l.joints[j];
       const bool t = rig.flags[j] & kJointTranslationAnimated, s = rig.flags[j] & kJointScaleAnimated;
-      jl.streams = static_cast<std::uint8_t>(kStreamRotation | (t ? kStreamTranslation : 0) | (s ? kStreamScale : 0));
+      const bool r = !(rig.flags[j] & kJointRotationStatic);
+      jl.streams = static_cast<std::uint8_t>((r ? kStreamRotation : 0) | (t ? kStreamTranslation : 0) | (s ? kStreamScale : 0));
       // Errors add up along a chain. Quantization errors of the joints on it are independent, so
       // they grow like the square root of its length: a joint gets E / sqrt(longest chain through
       // it). This is not a strict bound; the defaults are checked by measurement.
@@ -376,7 +377,7 @@ Status parse_layout(std::span<const std::uint8_t> b, StreamLayout& out) {
       return Status::error("layout: joint " + std::to_string(j) + ": rotation bits out of range");
     if (jl.streams > 7 || jl.translation_exp < -60 || jl.translation_exp > 60 || jl.scale_exp < -60 || jl.scale_exp > 60)
       return Status::error("layout: joint " + std::to_string(j) + ": bad field");
-    if (l.format != Format::kMatrix && !(jl.streams & kStreamRotation))
+    if (l.format == Format::kModel && !(jl.streams & kStreamRotation))
       return Status::error("layout: joint " + std::to_string(j) + ": rotation must be streamed");
     Trs& f = l.fixed[j];
     for (float& v : f.t) v = f32();
@@ -396,7 +397,7 @@ namespace {
 Trs dequantize_joint(const StreamLayout& l, std::uint32_t j, std::uint8_t rot_index, const std::int64_t* v) {
   const JointLayout& jl = l.joints[j];
   Trs x = l.fixed[j];
-  dequantize_rotation(rot_index, v, jl.rotation_bits, x.r);
+  if (jl.streams & kStreamRotation) dequantize_rotation(rot_index, v, jl.rotation_bits, x.r);
   if (jl.streams & kStreamTranslation)
     for (int c = 0; c < 3; ++c) x.t[c] = dequantize_fixed(v[3 + c], jl.translation_exp);
   if (jl.streams & kStreamScale)
@@ -512,10 +513,27 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
     Trs x = scratch_[j];
     const std::uint32_t parent = l.parents[j];
     if (l.format == Format::kLocal) {
-      for (int c = 0; c < 3; ++c) {  // what is not streamed is the rig's fixed value
-        if (!(jl.streams & kStreamTranslation)) x.t[c] = l.fixed[j].t[c];
-        if (!(jl.streams & kStreamScale)) x.s[c] = l.fixed[j].s[c];
+      // What is not streamed is the rig's fixed value; a pose that changes it contradicts the
+      // rig's flags (the stream would be wrong), so it is an error.
+      const Trs& fx = l.fixed[j];
+      bool same = true;
+      for (int c = 0; c < 3; ++c) {
+        if (!(jl.streams & kStreamTranslation)) same = same && std::fabs(x.t[c] - fx.t[c]) <= 1e-4f * (1.0f + std::fabs(fx.t[c]));
+        if (!(jl.streams & kStreamScale)) same = same && std::fabs(x.s[c] - fx.s[c]) <= 1e-4f * (1.0f + std::fabs(fx.s[c]));
       }
+      if (!(jl.streams & kStreamRotation)) {
+        const float d = x.r[0] * fx.r[0] + x.r[1] * fx.r[1] + x.r[2] * fx.r[2] + x.r[3] * fx.r[3];
+        same = same && std::fabs(d) >= 1.0f - 1e-6f;
+      }
+      if (!same)
+        return Status::error("encode: joint " + std::to_string(j) +
+                             " changes a translation, rotation or scale that the rig marks as not animated");
+      for (int c = 0; c < 3; ++c) {
+        if (!(jl.streams & kStreamTranslation)) x.t[c] = fx.t[c];
+        if (!(jl.streams & kStreamScale)) x.s[c] = fx.s[c];
+      }
+      if (!(jl.streams & kStreamRotation))
+        for (int c = 0; c < 4; ++c) x.r[c] = fx.r[c];
       true_model_[j] = parent == kNoParent ? x : compose(true_model_[parent], x);
       Trs target;
       if (parent != kNoParent && relative_to(rec_model_[parent], true_model_[j], target)) {
@@ -528,7 +546,7 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
       }
     }
     std::int64_t* v = &value[std::size_t{j} * kComponents];
-    quantize_rotation(x.r, jl.rotation_bits, key ? -1 : committed_.rot_index[j], index[j], v);
+    if (jl.streams & kStreamRotation) quantize_rotation(x.r, jl.rotation_bits, key ? -1 : committed_.rot_index[j], index[j], v);
     for (int c = 0; c < 3; ++c) {
       if (jl.streams & kStreamTranslation) {
         if (!(std::fabs(std::ldexp(static_cast<double>(x.t[c]), -jl.translation_exp)) < static_cast<double>(kMaxFixed)))
@@ -563,8 +581,10 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
     for (std::uint32_t j = 0; j < n; ++j) {
       const JointLayout& jl = l.joints[j];
       const std::int64_t* v = &value[std::size_t{j} * kComponents];
-      w.write(index[j], 2);
-      for (int c = 0; c < 3; ++c) w.write(static_cast<std::uint64_t>(v[c] + (std::int64_t{1} << (jl.rotation_bits - 1))), jl.rotation_bits);
+      if (jl.streams & kStreamRotation) {
+        w.write(index[j], 2);
+        for (int c = 0; c < 3; ++c) w.write(static_cast<std::uint64_t>(v[c] + (std::int64_t{1} << (jl.rotation_bits - 1))), jl.rotation_bits);
+      }
       for (int c = 3; c < 9; ++c)
         if (streamed(jl, c)) w.write_rice(zigzag(v[c] - key_base(l, j, c)), c < 6 ? kt : ks);
     }
@@ -696,7 +716,8 @@ Status Decoder::decode(std::uint64_t tick, std::span<const std::uint8_t> bytes, 
     }
     const unsigned kt = any_t ? static_cast<unsigned>(r.read(5)) : 0, ks = any_s ? static_cast<unsigned>(r.read(5)) : 0;
     for (std::uint32_t j = 0; j < n; ++j) {
-      if (!read_rotation(j)) return Status::error("decode: key frame: joint " + std::to_string(j) + ": bad rotation");
+      if ((l.joints[j].streams & kStreamRotation) && !read_rotation(j))
+        return Status::error("decode: key frame: joint " + std::to_string(j) + ": bad rotation");
       for (int c = 3; c < 9; ++c) {
         if (!streamed(l.joints[j], c)) continue;
         const std::uint64_t u = r.read_rice(c < 6 ? kt : ks);
@@ -714,7 +735,8 @@ Status Decoder::decode(std::uint64_t tick, std::span<const std::uint8_t> bytes, 
       if (r.failed() || gap >= n || next_joint + gap >= n) return Status::error("decode: bad re-keyed joint index");
       const auto j = static_cast<std::uint32_t>(next_joint + gap);
       next_joint = j + 1u;
-      if (!read_rotation(j)) return Status::error("decode: re-keyed joint " + std::to_string(j) + ": bad rotation");
+      if (!(l.joints[j].streams & kStreamRotation) || !read_rotation(j))
+        return Status::error("decode: re-keyed joint " + std::to_string(j) + ": bad rotation");
       rekeyed[j] = 1;
     }
     bool any_quiet = false;

@@ -10,8 +10,9 @@
 
 namespace posecast {
 
-// parents, bind TRS and which joints have animated translation / scale in any clip
-// (CHANNEL_FLAG_ANIMATED). metres_per_unit: the rig's unit scale (glTF: 1).
+// parents, bind TRS and which joints' translation / scale / rotation some clip changes
+// (CHANNEL_FLAG_ANIMATED, unless the channel holds the bind value constant). metres_per_unit:
+// the rig's unit scale (glTF: 1).
 codec::CodecRig make_codec_rig(const BakedRig& rig, float metres_per_unit = 1.0f);
 
 inline std::span<const codec::Trs> as_codec(std::span<const baked::PoseTransform> s) {

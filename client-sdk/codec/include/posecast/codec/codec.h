@@ -24,6 +24,7 @@ namespace posecast::codec {
 
 inline constexpr std::uint8_t kJointTranslationAnimated = 1;  // some clip animates the local translation
 inline constexpr std::uint8_t kJointScaleAnimated = 2;        // some clip animates the local scale
+inline constexpr std::uint8_t kJointRotationStatic = 4;       // no clip animates the local rotation (LOCAL omits it)
 
 // What the codec knows about a rig (the server builds it from a BakedRig: make_codec_rig).
 struct CodecRig {
