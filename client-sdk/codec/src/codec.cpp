@@ -90,14 +90,14 @@ struct Quantized {
   std::vector<std::int64_t> value;
 };
 
-// Chooses the dropped component: the largest, unless the reference's index is still within 90%
-// of the largest (hysteresis, so that it rarely switches). The three kept components then lie in
-// +-0.743 < kRotationRange.
+// Chooses the dropped component: the largest, unless the reference's index is still at least half
+// the largest (hysteresis: a joint swinging through 90 degrees keeps its index and its velocity
+// prediction). The three kept components then lie in +-0.894 < kRotationRange.
 int choose_index(const float q[4], int ref_index) {
   int largest = 0;
   for (int i = 1; i < 4; ++i)
     if (std::fabs(q[i]) > std::fabs(q[largest])) largest = i;
-  if (ref_index >= 0 && std::fabs(q[ref_index]) >= 0.9f * std::fabs(q[largest])) return ref_index;
+  if (ref_index >= 0 && std::fabs(q[ref_index]) >= 0.5f * std::fabs(q[largest])) return ref_index;
   return largest;
 }
 

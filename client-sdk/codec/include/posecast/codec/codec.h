@@ -65,7 +65,7 @@ struct JointLayout {
 inline constexpr std::uint8_t kStreamRotation = 1;
 inline constexpr std::uint8_t kStreamTranslation = 2;
 inline constexpr std::uint8_t kStreamScale = 4;
-inline constexpr float kRotationRange = 0.75f;  // smallest-three components are quantized in ±0.75
+inline constexpr float kRotationRange = 0.9f;  // smallest-three components are quantized in ±0.9
 
 struct StreamLayout {
   Format format = Format::kLocal;
