@@ -468,8 +468,10 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
     for (std::uint32_t j = 0; j < n; ++j)
       for (float f : pose.skinning[j].m) w.write_float(f);
     candidate_ = committed_;
-    std::vector<std::uint8_t> idx(n, 3);
-    std::vector<std::int64_t> val(std::size_t{n} * kComponents, 0);
+    std::vector<std::uint8_t>& idx = work_.index;
+    idx.assign(n, 3);
+    std::vector<std::int64_t>& val = work_.value;
+    val.assign(std::size_t{n} * kComponents, 0);
     advance(candidate_, tick, true, idx, val);
     has_candidate_ = true;
     if (info) *info = EncodeInfo{true, w.bit_count()};
@@ -502,8 +504,10 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
   // Quantize. LOCAL is closed-loop: each joint is quantized relative to its parent as the client
   // will reconstruct it, so that rotation and (animated) translation errors do not accumulate
   // down the chain (stream-format.md §Encoder notes; the decoder does not depend on this).
-  std::vector<std::uint8_t> index(n, 3);
-  std::vector<std::int64_t> value(std::size_t{n} * kComponents, 0);
+  std::vector<std::uint8_t>& index = work_.index;
+  index.assign(n, 3);
+  std::vector<std::int64_t>& value = work_.value;
+  value.assign(std::size_t{n} * kComponents, 0);
   if (l.format == Format::kLocal) {
     true_model_.resize(n);
     rec_model_.resize(n);
@@ -570,7 +574,10 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
   w.write_bit(key);
   candidate_ = committed_;
   if (key) {
-    std::vector<std::uint64_t> tv, sv;
+    std::vector<std::uint64_t>& tv = work_.key_t;
+    std::vector<std::uint64_t>& sv = work_.key_s;
+    tv.clear();
+    sv.clear();
     for (std::uint32_t j = 0; j < n; ++j)
       for (int c = 3; c < 9; ++c)
         if (streamed(l.joints[j], c))
@@ -590,7 +597,8 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
     }
   } else {
     // Joints whose dropped component changes are sent whole (re-keyed), first.
-    std::vector<std::uint32_t> rekey;
+    std::vector<std::uint32_t>& rekey = work_.rekey;
+    rekey.clear();
     for (std::uint32_t j = 0; j < n; ++j)
       if (index[j] != committed_.rot_index[j]) rekey.push_back(j);
     w.write_exp_golomb(rekey.size());
@@ -675,8 +683,10 @@ Status Decoder::decode(std::uint64_t tick, std::span<const std::uint8_t> bytes, 
     for (std::uint32_t j = 0; j < n; ++j)
       if (!finite(scratch_.skinning[j].m, 12)) return Status::error("decode: joint " + std::to_string(j) + ": non-finite matrix");
     next_ = state_;
-    std::vector<std::uint8_t> idx(n, 3);
-    std::vector<std::int64_t> val(std::size_t{n} * kComponents, 0);
+    std::vector<std::uint8_t>& idx = work_.index;
+    idx.assign(n, 3);
+    std::vector<std::int64_t>& val = work_.value;
+    val.assign(std::size_t{n} * kComponents, 0);
     advance(next_, tick, true, idx, val);
     std::swap(state_, next_);
     out.tick = tick;
@@ -688,8 +698,10 @@ Status Decoder::decode(std::uint64_t tick, std::span<const std::uint8_t> bytes, 
 
   if (!key && !state_.valid) return Status::error("decode: delta frame without a reference (no key frame yet)");
   next_ = state_;
-  std::vector<std::uint8_t> index = state_.rot_index;
-  std::vector<std::int64_t> value(std::size_t{n} * kComponents, 0);
+  std::vector<std::uint8_t>& index = work_.index;
+  index = state_.rot_index;
+  std::vector<std::int64_t>& value = work_.value;
+  value.assign(std::size_t{n} * kComponents, 0);
   auto read_rotation = [&](std::uint32_t j) -> bool {
     const unsigned bits = l.joints[j].rotation_bits;
     index[j] = static_cast<std::uint8_t>(r.read(2));
@@ -728,7 +740,8 @@ Status Decoder::decode(std::uint64_t tick, std::span<const std::uint8_t> bytes, 
   } else {
     const std::uint64_t count = r.read_exp_golomb();
     if (r.failed() || count > n) return Status::error("decode: bad re-key count");
-    std::vector<std::uint8_t> rekeyed(n, 0);
+    std::vector<std::uint8_t>& rekeyed = work_.flags;
+    rekeyed.assign(n, 0);
     std::uint64_t next_joint = 0;
     for (std::uint64_t i = 0; i < count; ++i) {
       const std::uint64_t gap = r.read_exp_golomb();

@@ -123,6 +123,15 @@ struct StreamState {
   std::vector<std::uint32_t> count;    // per component: adaptive Rice state, sample count
 };
 
+// Per-call scratch of an encoder or decoder, kept so that steady-state frames do not allocate.
+struct CodecScratch {
+  std::vector<std::uint8_t> index;      // rotation indices of the frame
+  std::vector<std::int64_t> value;      // the frame's quantized components
+  std::vector<std::uint64_t> key_t, key_s;  // key frame translation / scale residuals
+  std::vector<std::uint32_t> rekey;     // re-keyed joints
+  std::vector<std::uint8_t> flags;      // per joint: re-keyed (decoder)
+};
+
 struct EncodeInfo {
   bool key = false;       // the frame is a key frame
   std::size_t bits = 0;   // payload bits before byte padding
@@ -148,6 +157,7 @@ class Encoder {
   bool force_key_ = false;
   std::vector<Trs> scratch_;
   std::vector<Trs> true_model_, rec_model_;  // LOCAL closed-loop quantization
+  CodecScratch work_;
 };
 
 class Decoder {
@@ -162,6 +172,7 @@ class Decoder {
   std::shared_ptr<const StreamLayout> layout_;
   StreamState state_, next_;
   DecodedPose scratch_;
+  CodecScratch work_;
 };
 
 // Float pose that a StreamState stands for (what the decoder yields): model-space TRS per joint
