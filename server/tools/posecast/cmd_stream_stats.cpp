@@ -103,13 +103,20 @@ int run_stream_stats(const StreamStatsOptions& o) {
     }
   }
 
+  // Every update averaged (key frames included); MATRIX has no deltas, so its delta field is null.
+  auto update_bits = [](const codec::StreamTotals& s) {
+    const std::uint64_t u = s.joint_updates_key + s.joint_updates_delta;
+    return u ? static_cast<double>(s.key_bits + s.delta_bits) / static_cast<double>(u) : 0.0;
+  };
   if (o.json) {
     std::printf("{");
     for (int f = 0; f < 3; ++f) {
       const codec::StreamTotals& s = totals[f];
-      std::printf("%s\"%s\": {\"key_bits_per_joint\": %.3f, \"delta_bits_per_joint\": %.3f, \"p99_error_mm\": %.6f, "
-                  "\"max_error_mm\": %.6f, \"key_frames\": %llu, \"delta_frames\": %llu}",
-                  f ? ", " : "", codec::format_name(formats[f]), s.key_bits_per_joint(), s.delta_bits_per_joint(),
+      char delta[32] = "null";
+      if (s.delta_frames > 0) std::snprintf(delta, sizeof delta, "%.3f", s.delta_bits_per_joint());
+      std::printf("%s\"%s\": {\"key_bits_per_joint\": %.3f, \"delta_bits_per_joint\": %s, \"update_bits_per_joint\": %.3f, "
+                  "\"p99_error_mm\": %.6f, \"max_error_mm\": %.6f, \"key_frames\": %llu, \"delta_frames\": %llu}",
+                  f ? ", " : "", codec::format_name(formats[f]), s.key_bits_per_joint(), delta, update_bits(s),
                   s.error_percentile(0.99), s.error_percentile(1.0), static_cast<unsigned long long>(s.key_frames),
                   static_cast<unsigned long long>(s.delta_frames));
     }
@@ -119,12 +126,14 @@ int run_stream_stats(const StreamStatsOptions& o) {
   std::printf("stream-stats: rig '%s' (%u joints), %u units, %.1f s at %.0f Hz, every %u tick(s), budget %.3f mm (0: format defaults), key every %u frames\n",
               baked->name.c_str(), baked->joint_count(), o.units, static_cast<double>(o.seconds), static_cast<double>(o.tick_hz),
               o.every, static_cast<double>(o.max_error_mm), o.key_interval);
-  std::printf("%-7s %14s %16s %12s %12s %10s %10s\n", "format", "key bits/joint", "delta bits/joint", "p99 err mm", "max err mm",
-              "keys", "deltas");
+  std::printf("%-7s %14s %16s %17s %12s %12s %10s %10s\n", "format", "key bits/joint", "delta bits/joint", "all updates/joint",
+              "p99 err mm", "max err mm", "keys", "deltas");
   for (int f = 0; f < 3; ++f) {
     const codec::StreamTotals& s = totals[f];
-    std::printf("%-7s %14.2f %16.2f %12.5f %12.5f %10llu %10llu\n", codec::format_name(formats[f]), s.key_bits_per_joint(),
-                s.delta_bits_per_joint(), s.error_percentile(0.99), s.error_percentile(1.0),
+    char delta[32] = "-";
+    if (s.delta_frames > 0) std::snprintf(delta, sizeof delta, "%.2f", s.delta_bits_per_joint());
+    std::printf("%-7s %14.2f %16s %17.2f %12.5f %12.5f %10llu %10llu\n", codec::format_name(formats[f]), s.key_bits_per_joint(),
+                delta, update_bits(s), s.error_percentile(0.99), s.error_percentile(1.0),
                 static_cast<unsigned long long>(s.key_frames), static_cast<unsigned long long>(s.delta_frames));
   }
   return 0;
