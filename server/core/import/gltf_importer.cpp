@@ -326,7 +326,18 @@ bool import_gltf(const std::string& path, const GltfImportOptions& options, Gltf
       diag.error(path, "", "not a glTF file: expected a .gltf or .glb extension");
       return false;
     }
-    if (!warn.empty()) local.warning(path, "", "tinygltf: " + warn);
+    // Images are never loaded (skip_image), so tinygltf's notes about missing image files are
+    // noise; every other tinygltf warning is passed on.
+    std::size_t start = 0;
+    while (start < warn.size()) {
+      std::size_t end = warn.find('\n', start);
+      if (end == std::string::npos) end = warn.size();
+      const std::string line = warn.substr(start, end - start);
+      start = end + 1;
+      if (line.empty() || line.find("image") != std::string::npos || line.find("File not found") != std::string::npos)
+        continue;
+      local.warning(path, "", "tinygltf: " + line);
+    }
     if (!loaded || !err.empty()) {
       if (!err.empty() && err.back() == '\n') err.pop_back();
       local.error(path, "", "cannot load glTF: " + (err.empty() ? std::string("unknown error") : err));

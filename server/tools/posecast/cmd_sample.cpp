@@ -27,7 +27,7 @@ struct SampleOptions {
   bool json = false;
 };
 
-bool parse_times(const std::string& text, std::vector<float>& out) {
+bool parse_times(const std::string& text, std::vector<double>& out) {
   std::size_t pos = 0;
   while (pos <= text.size()) {
     const std::size_t comma = text.find(',', pos);
@@ -38,7 +38,7 @@ bool parse_times(const std::string& text, std::vector<float>& out) {
       std::cerr << "error: --times: '" << item << "' is not a number\n";
       return false;
     }
-    out.push_back(static_cast<float>(v));
+    out.push_back(v);
     if (comma == std::string::npos) break;
     pos = comma + 1;
   }
@@ -46,7 +46,7 @@ bool parse_times(const std::string& text, std::vector<float>& out) {
 }
 
 int run_sample(const SampleOptions& o) {
-  std::vector<float> times;
+  std::vector<double> times;
   if (!parse_times(o.times, times)) return 2;
   Diagnostics diag;
   GltfAsset asset;
@@ -103,8 +103,9 @@ int run_sample(const SampleOptions& o) {
   out["clip"] = asset.clips[static_cast<std::size_t>(clip)].name;
   out["joints"] = sk.joint_names;
   out["samples"] = nlohmann::json::array();
-  for (float t : times) {
-    cpu::sample_clip(baked, static_cast<std::uint32_t>(baked_clip), t, local);
+  for (double t : times) {
+    // Sampled at the fp32 time the runtime uses; printed as given.
+    cpu::sample_clip(baked, static_cast<std::uint32_t>(baked_clip), static_cast<float>(t), local);
     cpu::local_to_model(baked, local, model);
     nlohmann::json world = nlohmann::json::array();
     for (std::size_t j = 0; j < sk.joint_count(); ++j) {
