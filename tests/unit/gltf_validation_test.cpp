@@ -192,7 +192,7 @@ TEST(GltfImport, ShippedModels) {
 
 TEST(GltfImport, SecondSkinSelectable) {
   json doc = load_json(test::data_path("gltf/samplers.gltf"));
-  doc["skins"].push_back({{"joints", {2, 3}}, {"inverseBindMatrices", 0}});
+  doc["skins"].push_back({{"joints", {2, 3}}});  // no inverseBindMatrices
   const std::string path = write_temp("two_skins", doc);
   GltfAsset a;
   Diagnostics diag;
@@ -202,7 +202,7 @@ TEST(GltfImport, SecondSkinSelectable) {
   EXPECT_EQ(a.skeleton.joint_names, (std::vector<std::string>{"J1", "J2"}));
   EXPECT_EQ(a.skeleton.parents, (std::vector<int>{-1, 0}));
   // J0 is no joint of skin 1: its channels are unbound; J0's transform is in root_parent.
-  EXPECT_FLOAT_EQ(a.skeleton.inverse_bind[1][3][1], -1.0f);  // the first 2 of the accessor's 3 matrices
+  EXPECT_EQ(a.skeleton.inverse_bind[1], glm::mat4(1.0f));  // no inverseBindMatrices: identity
   bool j0_unbound = false;
   for (const auto& u : a.unbound) j0_unbound |= u.find("nodes[1] 'J0'") != std::string::npos;
   EXPECT_TRUE(j0_unbound);

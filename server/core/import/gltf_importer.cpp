@@ -338,6 +338,13 @@ bool import_gltf(const std::string& path, const GltfImportOptions& options, Gltf
         continue;
       local.warning(path, "", "tinygltf: " + line);
     }
+    // tinygltf 2.7 reports an absent (optional) skin.inverseBindMatrices as an error but loads the
+    // file with -1 there; glTF says identity matrices then, which is what we do.
+    for (std::size_t p = err.find("'inverseBindMatrices' property is missing in Skin."); p != std::string::npos;
+         p = err.find("'inverseBindMatrices' property is missing in Skin.")) {
+      std::size_t end = err.find('\n', p);
+      err.erase(p, end == std::string::npos ? std::string::npos : end - p + 1);
+    }
     if (!loaded || !err.empty()) {
       if (!err.empty() && err.back() == '\n') err.pop_back();
       local.error(path, "", "cannot load glTF: " + (err.empty() ? std::string("unknown error") : err));
