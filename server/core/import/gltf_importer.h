@@ -15,10 +15,12 @@ struct GltfImportOptions {
 };
 
 struct GltfAsset {
-  Skeleton skeleton;        // joint order = the skin's `joints` array (re-ordered only if a
-                            // parent would follow its child; see docs/gltf-import.md)
+  Skeleton skeleton;        // joint order = the skin's `joints` array (a file where a parent
+                            // follows its child there is rejected; see docs/gltf-import.md)
   std::vector<Clip> clips;  // one per animation; tracks named after the joint nodes
-  std::vector<std::string> unbound;  // animation channels whose node is not a joint of the skin
+  // Animation channels not imported, one line each ("animations[0].channels[3]: nodes[1] 'Armature'.rotation
+  // (not a joint of skins[0])"): targets outside the skin, morph weights, unsupported paths.
+  std::vector<std::string> unbound;
 };
 
 // On error, `out` is left untouched and every problem is in diag (file + glTF index).
