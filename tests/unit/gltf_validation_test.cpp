@@ -375,6 +375,19 @@ TEST(GltfReject, BufferViewOverrunsBuffer) {
     d["bufferViews"][static_cast<std::size_t>(view)]["byteOffset"] = 100000;
   }, "bufferViews[", "exceeds buffers[0]");
 }
+TEST(GltfReject, HugeAccessorOffsetDoesNotWrap) {
+  expect_rejected("accessor_offset", [](json& d) {
+    const int out = d["animations"][1]["samplers"][2]["output"];
+    d["accessors"][static_cast<std::size_t>(out)]["byteOffset"] = 18446744073709551000ull;
+  }, "accessors[", "do not fit");
+}
+TEST(GltfReject, ByteStrideSmallerThanElement) {
+  expect_rejected("stride", [](json& d) {
+    const int out = d["animations"][1]["samplers"][2]["output"];
+    const int view = d["accessors"][static_cast<std::size_t>(out)]["bufferView"];
+    d["bufferViews"][static_cast<std::size_t>(view)]["byteStride"] = 8;
+  }, "bufferViews[", "byteStride 8 is smaller");
+}
 TEST(GltfReject, SparseAccessor) {
   expect_rejected("sparse", [](json& d) {
     const int out = d["animations"][1]["samplers"][2]["output"];

@@ -128,13 +128,14 @@ struct Importer {
       diag.error(file, bvloc, "byteStride " + std::to_string(bv.byteStride) + " is smaller than an element of " + loc);
       return false;
     }
-    if (static_cast<std::uint64_t>(bv.byteOffset) + bv.byteLength > data.size()) {
+    if (bv.byteOffset > data.size() || bv.byteLength > data.size() - bv.byteOffset) {
       diag.error(file, bvloc,
-                 "byteOffset + byteLength (" + std::to_string(bv.byteOffset + bv.byteLength) + ") exceeds " +
+                 "byteOffset " + std::to_string(bv.byteOffset) + " + byteLength " + std::to_string(bv.byteLength) + " exceeds " +
                      at("buffers", bv.buffer) + " (" + std::to_string(data.size()) + " bytes)");
       return false;
     }
-    if (a.count > bv.byteLength ||
+    // Each term is bounded by byteLength before the sum is formed, so nothing overflows.
+    if (a.count > bv.byteLength || a.byteOffset > bv.byteLength || stride > bv.byteLength ||
         static_cast<std::uint64_t>(a.byteOffset) + stride * (a.count - 1) + elem > bv.byteLength) {
       diag.error(file, loc,
                  std::to_string(a.count) + " elements at byteOffset " + std::to_string(a.byteOffset) + " do not fit in " +
