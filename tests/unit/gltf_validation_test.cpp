@@ -321,6 +321,23 @@ TEST(GltfReject, ShearedJointMatrix) {
     d["nodes"][1]["matrix"] = {1, 0, 0, 0, 0.5, 1, 0, 0, 0, 0, 1, 0, 0, 1, 0, 1};
   }, "nodes[1]", "shear");
 }
+TEST(GltfReject, ProjectiveJointMatrix) {
+  expect_rejected("projective", [](json& d) {
+    d["nodes"][2].erase("translation");
+    d["nodes"][2].erase("rotation");
+    d["nodes"][2]["matrix"] = {1, 0, 0, 0.25, 0, 1, 0, 0, 0, 0, 1, 0, 0, 1, 0, 1};
+  }, "nodes[2]", "not affine");
+}
+TEST(GltfReject, ZeroScaleJointMatrix) {
+  expect_rejected("zero_scale_matrix", [](json& d) {
+    d["nodes"][1].erase("translation");
+    d["nodes"][1]["matrix"] = {1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 1};
+  }, "nodes[1]", "zero scale axis");
+}
+TEST(GltfReject, TranslationWithTwoNumbers) {
+  expect_rejected("short_translation", [](json& d) { d["nodes"][3]["translation"] = {0, 1}; }, "nodes[3]",
+                  "translation has 2 numbers, expected 3");
+}
 TEST(GltfReject, InverseBindTooFew) {
   expect_rejected("ibm_count", [](json& d) { d["accessors"][0]["count"] = 2; }, "accessors[0]",
                   "skins[0].inverseBindMatrices");
@@ -387,6 +404,25 @@ TEST(GltfReject, ByteStrideSmallerThanElement) {
     const int view = d["accessors"][static_cast<std::size_t>(out)]["bufferView"];
     d["bufferViews"][static_cast<std::size_t>(view)]["byteStride"] = 8;
   }, "bufferViews[", "byteStride 8 is smaller");
+}
+TEST(GltfReject, AccessorCountZero) {
+  expect_rejected("count_zero", [](json& d) {
+    const int in = d["animations"][1]["samplers"][0]["input"];
+    d["accessors"][static_cast<std::size_t>(in)]["count"] = 0;
+  }, "accessors[", "count is 0");
+}
+TEST(GltfReject, BufferViewIndexOutOfRange) {
+  expect_rejected("view_index", [](json& d) {
+    const int out = d["animations"][1]["samplers"][2]["output"];
+    d["accessors"][static_cast<std::size_t>(out)]["bufferView"] = 77;
+  }, "accessors[", "bufferView 77 is out of range");
+}
+TEST(GltfReject, BufferIndexOutOfRange) {
+  expect_rejected("buffer_index", [](json& d) {
+    const int out = d["animations"][1]["samplers"][2]["output"];
+    const int view = d["accessors"][static_cast<std::size_t>(out)]["bufferView"];
+    d["bufferViews"][static_cast<std::size_t>(view)]["buffer"] = 5;
+  }, "bufferViews[", "buffer 5 is out of range");
 }
 TEST(GltfReject, SparseAccessor) {
   expect_rejected("sparse", [](json& d) {
