@@ -192,7 +192,7 @@ TEST(GltfImport, ShippedModels) {
 
 TEST(GltfImport, SecondSkinSelectable) {
   json doc = load_json(test::data_path("gltf/samplers.gltf"));
-  doc["skins"].push_back({{"joints", {2, 3}}, {"inverseBindMatrices", 0}});
+  doc["skins"].push_back({{"joints", {2, 3}}});  // no inverseBindMatrices
   const std::string path = write_temp("two_skins", doc);
   GltfAsset a;
   Diagnostics diag;
@@ -202,7 +202,7 @@ TEST(GltfImport, SecondSkinSelectable) {
   EXPECT_EQ(a.skeleton.joint_names, (std::vector<std::string>{"J1", "J2"}));
   EXPECT_EQ(a.skeleton.parents, (std::vector<int>{-1, 0}));
   // J0 is no joint of skin 1: its channels are unbound; J0's transform is in root_parent.
-  EXPECT_FLOAT_EQ(a.skeleton.inverse_bind[1][3][1], -1.0f);  // the first 2 of the accessor's 3 matrices
+  EXPECT_EQ(a.skeleton.inverse_bind[1], glm::mat4(1.0f));  // no inverseBindMatrices: identity
   bool j0_unbound = false;
   for (const auto& u : a.unbound) j0_unbound |= u.find("nodes[1] 'J0'") != std::string::npos;
   EXPECT_TRUE(j0_unbound);
@@ -321,6 +321,23 @@ TEST(GltfReject, ShearedJointMatrix) {
     d["nodes"][1]["matrix"] = {1, 0, 0, 0, 0.5, 1, 0, 0, 0, 0, 1, 0, 0, 1, 0, 1};
   }, "nodes[1]", "shear");
 }
+TEST(GltfReject, ProjectiveJointMatrix) {
+  expect_rejected("projective", [](json& d) {
+    d["nodes"][2].erase("translation");
+    d["nodes"][2].erase("rotation");
+    d["nodes"][2]["matrix"] = {1, 0, 0, 0.25, 0, 1, 0, 0, 0, 0, 1, 0, 0, 1, 0, 1};
+  }, "nodes[2]", "not affine");
+}
+TEST(GltfReject, ZeroScaleJointMatrix) {
+  expect_rejected("zero_scale_matrix", [](json& d) {
+    d["nodes"][1].erase("translation");
+    d["nodes"][1]["matrix"] = {1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 1};
+  }, "nodes[1]", "zero scale axis");
+}
+TEST(GltfReject, TranslationWithTwoNumbers) {
+  expect_rejected("short_translation", [](json& d) { d["nodes"][3]["translation"] = {0, 1}; }, "nodes[3]",
+                  "translation has 2 numbers, expected 3");
+}
 TEST(GltfReject, InverseBindTooFew) {
   expect_rejected("ibm_count", [](json& d) { d["accessors"][0]["count"] = 2; }, "accessors[0]",
                   "skins[0].inverseBindMatrices");
@@ -374,6 +391,38 @@ TEST(GltfReject, BufferViewOverrunsBuffer) {
     const int view = d["accessors"][static_cast<std::size_t>(out)]["bufferView"];
     d["bufferViews"][static_cast<std::size_t>(view)]["byteOffset"] = 100000;
   }, "bufferViews[", "exceeds buffers[0]");
+}
+TEST(GltfReject, HugeAccessorOffsetDoesNotWrap) {
+  expect_rejected("accessor_offset", [](json& d) {
+    const int out = d["animations"][1]["samplers"][2]["output"];
+    d["accessors"][static_cast<std::size_t>(out)]["byteOffset"] = 18446744073709551000ull;
+  }, "accessors[", "do not fit");
+}
+TEST(GltfReject, ByteStrideSmallerThanElement) {
+  expect_rejected("stride", [](json& d) {
+    const int out = d["animations"][1]["samplers"][2]["output"];
+    const int view = d["accessors"][static_cast<std::size_t>(out)]["bufferView"];
+    d["bufferViews"][static_cast<std::size_t>(view)]["byteStride"] = 8;
+  }, "bufferViews[", "byteStride 8 is smaller");
+}
+TEST(GltfReject, AccessorCountZero) {
+  expect_rejected("count_zero", [](json& d) {
+    const int in = d["animations"][1]["samplers"][0]["input"];
+    d["accessors"][static_cast<std::size_t>(in)]["count"] = 0;
+  }, "accessors[", "count is 0");
+}
+TEST(GltfReject, BufferViewIndexOutOfRange) {
+  expect_rejected("view_index", [](json& d) {
+    const int out = d["animations"][1]["samplers"][2]["output"];
+    d["accessors"][static_cast<std::size_t>(out)]["bufferView"] = 77;
+  }, "accessors[", "bufferView 77 is out of range");
+}
+TEST(GltfReject, BufferIndexOutOfRange) {
+  expect_rejected("buffer_index", [](json& d) {
+    const int out = d["animations"][1]["samplers"][2]["output"];
+    const int view = d["accessors"][static_cast<std::size_t>(out)]["bufferView"];
+    d["bufferViews"][static_cast<std::size_t>(view)]["buffer"] = 5;
+  }, "bufferViews[", "buffer 5 is out of range");
 }
 TEST(GltfReject, SparseAccessor) {
   expect_rejected("sparse", [](json& d) {

@@ -128,13 +128,14 @@ struct Importer {
       diag.error(file, bvloc, "byteStride " + std::to_string(bv.byteStride) + " is smaller than an element of " + loc);
       return false;
     }
-    if (static_cast<std::uint64_t>(bv.byteOffset) + bv.byteLength > data.size()) {
+    if (bv.byteOffset > data.size() || bv.byteLength > data.size() - bv.byteOffset) {
       diag.error(file, bvloc,
-                 "byteOffset + byteLength (" + std::to_string(bv.byteOffset + bv.byteLength) + ") exceeds " +
+                 "byteOffset " + std::to_string(bv.byteOffset) + " + byteLength " + std::to_string(bv.byteLength) + " exceeds " +
                      at("buffers", bv.buffer) + " (" + std::to_string(data.size()) + " bytes)");
       return false;
     }
-    if (a.count > bv.byteLength ||
+    // Each term is bounded by byteLength before the sum is formed, so nothing overflows.
+    if (a.count > bv.byteLength || a.byteOffset > bv.byteLength || stride > bv.byteLength ||
         static_cast<std::uint64_t>(a.byteOffset) + stride * (a.count - 1) + elem > bv.byteLength) {
       diag.error(file, loc,
                  std::to_string(a.count) + " elements at byteOffset " + std::to_string(a.byteOffset) + " do not fit in " +
@@ -326,7 +327,25 @@ bool import_gltf(const std::string& path, const GltfImportOptions& options, Gltf
       diag.error(path, "", "not a glTF file: expected a .gltf or .glb extension");
       return false;
     }
-    if (!warn.empty()) local.warning(path, "", "tinygltf: " + warn);
+    // Images are never loaded (skip_image), so tinygltf's notes about missing image files are
+    // noise; every other tinygltf warning is passed on.
+    std::size_t start = 0;
+    while (start < warn.size()) {
+      std::size_t end = warn.find('\n', start);
+      if (end == std::string::npos) end = warn.size();
+      const std::string line = warn.substr(start, end - start);
+      start = end + 1;
+      if (line.empty() || line.find("image") != std::string::npos || line.find("File not found") != std::string::npos)
+        continue;
+      local.warning(path, "", "tinygltf: " + line);
+    }
+    // tinygltf 2.7 reports an absent (optional) skin.inverseBindMatrices as an error but loads the
+    // file with -1 there; glTF says identity matrices then, which is what we do.
+    for (std::size_t p = err.find("'inverseBindMatrices' property is missing in Skin."); p != std::string::npos;
+         p = err.find("'inverseBindMatrices' property is missing in Skin.")) {
+      std::size_t end = err.find('\n', p);
+      err.erase(p, end == std::string::npos ? std::string::npos : end - p + 1);
+    }
     if (!loaded || !err.empty()) {
       if (!err.empty() && err.back() == '\n') err.pop_back();
       local.error(path, "", "cannot load glTF: " + (err.empty() ? std::string("unknown error") : err));
