@@ -10,3 +10,20 @@ target_compile_definitions(posecast_unit_tests PRIVATE
   POSECAST_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   POSECAST_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
 gtest_discover_tests(posecast_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+
+# posecast validate: OK on the demo rigs; on a bad rig, exit status 1 and every error with its
+# file and JSON pointer.
+if(TARGET posecast)
+  foreach(rig rig rig-layers)
+    add_test(NAME tool_validate_fox_${rig} COMMAND posecast validate ${CMAKE_SOURCE_DIR}/assets/fox/${rig}.json)
+    set_tests_properties(tool_validate_fox_${rig} PROPERTIES LABELS tool PASS_REGULAR_EXPRESSION ": OK: rig ")
+  endforeach()
+  add_test(NAME tool_validate_bad_rig COMMAND sh -c
+    "out=$($<TARGET_FILE:posecast> validate '${CMAKE_CURRENT_SOURCE_DIR}/data/controllers/bad-rig/rig.json' 2>&1); rc=$?; echo \"$out\"; \
+     [ $rc -eq 1 ] && \
+     echo \"$out\" | grep -qF 'bad.controller.json: /layers/0/stateMachine/states/0/transitions/0/conditions/0/parameter: error: unknown parameter \"sped\"' && \
+     echo \"$out\" | grep -qF 'bad.controller.json: /layers/0/stateMachine/states/1/clip: error: unknown clip \"Gallop\"' && \
+     echo \"$out\" | grep -qF 'bad.controller.json: /layers/0/stateMachine/states/0/transitions/1: warning:' && \
+     echo \"$out\" | grep -qF 'FAILED: 2 error(s)'")
+  set_tests_properties(tool_validate_bad_rig PROPERTIES LABELS tool)
+endif()
