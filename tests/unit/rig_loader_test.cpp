@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include "core/import/clip_json.h"
 #include "core/import/rig_loader.h"
 #include "test_paths.h"
 
@@ -130,6 +131,49 @@ TEST_F(RigLoader, UnmatchedTracksAreReported) {
   EXPECT_EQ(hits, 3) << diag.to_string();  // one per clip
 }
 
+TEST_F(RigLoader, ClipsJsonSourceWithSelectionAndRename) {
+  Rig fox;
+  Diagnostics diag;
+  ASSERT_TRUE(load_rig(test::source_path("assets/fox/rig.json"), fox, diag)) << diag.to_string();
+  write("fox.clips.json", clips_to_json(fox.clips));
+  write("c.controller.json", R"({"layers":[{"name":"L","stateMachine":{"states":[{"name":"S","clip":"Stroll"},{"name":"T","clip":"Run"}]}}]})");
+  Rig rig;
+  ASSERT_TRUE(load_rig(write("rig.json", R"({"name":"r","skeleton":{"gltf":"Fox.gltf"},
+      "clips":[{"clipsJson":"fox.clips.json","clips":[{"name":"Walk","as":"Stroll"}]},{"gltf":"Fox.gltf","animations":["Run"]}],
+      "controller":"c.controller.json"})"), rig, diag)) << diag.to_string();
+  ASSERT_EQ(rig.clips.size(), 2u);
+  EXPECT_EQ(rig.clips[0].name, "Stroll");
+  EXPECT_EQ(rig.clips[0].tracks.size(), fox.clips[1].tracks.size());
+  EXPECT_EQ(rig.clips[0].duration, fox.clips[1].duration);
+  EXPECT_EQ(rig.clips[1].name, "Run");
+}
+TEST_F(RigLoader, BadClipsJsonIsReportedInThatFile) {
+  write("broken.clips.json", R"({"format":"posecast-clips","clips":3})");
+  const std::string path = write("rig.json", R"({"name":"r","skeleton":{"gltf":"Fox.gltf"},"clips":[{"clipsJson":"broken.clips.json"}],"controller":"fox.controller.json"})");
+  Rig out = sentinel();
+  Diagnostics diag;
+  EXPECT_FALSE(load_rig(path, out, diag));
+  bool in_file = false;
+  for (const auto& d : diag.all()) in_file = in_file || (d.severity == Diagnostic::Severity::kError && d.file == (dir_ / "broken.clips.json").string());
+  EXPECT_TRUE(in_file) << diag.to_string();
+  EXPECT_EQ(out.name, "sentinel");
+}
+TEST_F(RigLoader, UnknownClipsJsonClip) {
+  Rig fox;
+  Diagnostics diag;
+  ASSERT_TRUE(load_rig(test::source_path("assets/fox/rig.json"), fox, diag));
+  write("fox.clips.json", clips_to_json(fox.clips));
+  expect_error(R"({"name":"r","skeleton":{"gltf":"Fox.gltf"},"clips":[{"clipsJson":"fox.clips.json","clips":["Trot"]}],"controller":"fox.controller.json"})",
+               "/clips/0/clips/0", "no clip \"Trot\"");
+}
+TEST_F(RigLoader, IndexSelectionOnlyForGltf) {
+  Rig fox;
+  Diagnostics diag;
+  ASSERT_TRUE(load_rig(test::source_path("assets/fox/rig.json"), fox, diag));
+  write("fox.clips.json", clips_to_json(fox.clips));
+  expect_error(R"({"name":"r","skeleton":{"gltf":"Fox.gltf"},"clips":[{"clipsJson":"fox.clips.json","clips":[{"index":0}]}],"controller":"fox.controller.json"})",
+               "/clips/0/clips/0/index", "unknown field");
+}
 TEST_F(RigLoader, MissingManifest) {
   Rig out = sentinel();
   Diagnostics diag;

@@ -85,7 +85,7 @@ class ManifestLoader {
       diag_.error(manifest_, pointer, "empty path");
       return "";
     }
-    const fs::path p = fs::path(rel).is_absolute() ? fs::path(rel) : dir_ / rel;
+    const fs::path p = (fs::path(rel).is_absolute() ? fs::path(rel) : dir_ / rel).lexically_normal();
     std::error_code ec;
     if (!fs::is_regular_file(p, ec)) {
       diag_.error(manifest_, pointer, "file not found: " + p.string());
