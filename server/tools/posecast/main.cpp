@@ -9,6 +9,8 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   int exit_code = 0;
   posecast::tool::add_simulate_command(app, exit_code);
+  posecast::tool::add_validate_command(app, exit_code);
+  posecast::tool::add_import_unity_command(app, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

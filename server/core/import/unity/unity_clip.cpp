@@ -363,7 +363,7 @@ bool read_clip(const Object& o, const std::string& file, const UnityImportOption
   std::map<std::string, std::string> path_of_joint;   // joint name -> Unity path
   auto track_for = [&](const std::string& path, const std::string& field) -> JointTrack* {
     if (auto it = track_of_path.find(path); it != track_of_path.end()) return &clip.tracks[it->second];
-    const std::string joint = last_component(path);
+    const std::string joint = path.empty() ? options.root_joint_name : last_component(path);
     if (auto it = path_of_joint.find(joint); it != path_of_joint.end()) {
       r.error(field, "paths '" + it->second + "' and '" + path + "' both end in joint '" + joint +
                          "'; tracks bind by the last path component");

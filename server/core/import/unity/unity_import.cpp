@@ -932,27 +932,33 @@ void rename_machine(StateMachine& sm, const std::map<std::string, std::string>& 
 }
 }  // namespace
 
-void bind_unresolved_clips(Controller& controller, std::vector<UnityUnresolvedClip>& unresolved,
-                           const std::map<std::string, std::string>& mapping,
-                           const std::vector<std::string>& available) {
-  std::map<std::string, std::string> ren;
+std::vector<std::pair<std::string, std::string>> match_unresolved_clips(
+    std::vector<UnityUnresolvedClip>& unresolved, const std::map<std::string, std::string>& mapping,
+    const std::vector<std::string>& available) {
+  std::vector<std::pair<std::string, std::string>> matched;
   std::vector<UnityUnresolvedClip> left;
+  auto has = [&](const std::string& n) { return std::find(available.begin(), available.end(), n) != available.end(); };
   for (auto& u : unresolved) {
     std::string target;
     if (auto it = mapping.find(u.name); it != mapping.end()) target = it->second;
     else if (auto it2 = mapping.find(u.guid + ":" + std::to_string(u.file_id)); it2 != mapping.end()) target = it2->second;
-    else if (std::find(available.begin(), available.end(), u.name) != available.end()) target = u.name;
-    if (!target.empty() && std::find(available.begin(), available.end(), target) != available.end()) {
-      ren[u.name] = target;
-    } else {
-      left.push_back(std::move(u));
-    }
+    else if (has(u.name)) target = u.name;
+    if (!target.empty() && has(target)) matched.emplace_back(u.name, target);
+    else left.push_back(std::move(u));
   }
+  unresolved = std::move(left);
+  return matched;
+}
+
+void bind_unresolved_clips(Controller& controller, std::vector<UnityUnresolvedClip>& unresolved,
+                           const std::map<std::string, std::string>& mapping,
+                           const std::vector<std::string>& available) {
+  std::map<std::string, std::string> ren;
+  for (auto& [from, to] : match_unresolved_clips(unresolved, mapping, available)) ren[from] = to;
   for (auto& l : controller.layers) {
     rename_machine(l.state_machine, ren);
     for (auto& mo : l.synced_motions) rename_motion(mo.motion, ren);
   }
-  unresolved = std::move(left);
 }
 
 }  // namespace posecast
