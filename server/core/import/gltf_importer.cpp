@@ -326,7 +326,25 @@ bool import_gltf(const std::string& path, const GltfImportOptions& options, Gltf
       diag.error(path, "", "not a glTF file: expected a .gltf or .glb extension");
       return false;
     }
-    if (!warn.empty()) local.warning(path, "", "tinygltf: " + warn);
+    // Images are never loaded (skip_image), so tinygltf's notes about missing image files are
+    // noise; every other tinygltf warning is passed on.
+    std::size_t start = 0;
+    while (start < warn.size()) {
+      std::size_t end = warn.find('\n', start);
+      if (end == std::string::npos) end = warn.size();
+      const std::string line = warn.substr(start, end - start);
+      start = end + 1;
+      if (line.empty() || line.find("image") != std::string::npos || line.find("File not found") != std::string::npos)
+        continue;
+      local.warning(path, "", "tinygltf: " + line);
+    }
+    // tinygltf 2.7 reports an absent (optional) skin.inverseBindMatrices as an error but loads the
+    // file with -1 there; glTF says identity matrices then, which is what we do.
+    for (std::size_t p = err.find("'inverseBindMatrices' property is missing in Skin."); p != std::string::npos;
+         p = err.find("'inverseBindMatrices' property is missing in Skin.")) {
+      std::size_t end = err.find('\n', p);
+      err.erase(p, end == std::string::npos ? std::string::npos : end - p + 1);
+    }
     if (!loaded || !err.empty()) {
       if (!err.empty() && err.back() == '\n') err.pop_back();
       local.error(path, "", "cannot load glTF: " + (err.empty() ? std::string("unknown error") : err));
