@@ -182,6 +182,17 @@ TEST(UnityMalformed, UnsortedKeys) {
   expect_error(run(v), "Lean.anim", {"m_EulerCurves[0].curve.m_Curve[2].time", "sorted"});
 }
 
+TEST(UnityMalformed, ScalarWhereACurveIsExpected) {
+  Variant v("scalar_curve", "Anim/Idle.anim", "  m_ScaleCurves:\n  - curve:", "  m_ScaleCurves:\n  - 5\n  - curve:");
+  expect_error(run(v), "Idle.anim", {"AnimationClip 'Idle'", "m_ScaleCurves[0]"});
+}
+
+TEST(UnityMalformed, ScalarWhereAStateIsExpected) {
+  Variant v("scalar_state", "Hero.controller", "  m_ChildStates:\n  - serializedVersion: 1\n    m_State: {fileID: 2004}",
+            "  m_ChildStates:\n  - 7\n  - serializedVersion: 1\n    m_State: {fileID: 2004}");
+  expect_error(run(v), "Hero.controller", {"AnimatorStateMachine 'Combat'", "m_ChildStates[0]"});
+}
+
 TEST(UnityMalformed, NoControllerObject) {
   Variant v("no_controller", "Hero.controller", "--- !u!91 &9100000\nAnimatorController:", "--- !u!90 &9100000\nAvatar:");
   expect_error(run(v), "Hero.controller", {"no AnimatorController"});

@@ -108,7 +108,14 @@ std::vector<YAML::Node> FieldReader::list(const YAML::Node& map, const std::stri
     error(field, "expected a list");
     return out;
   }
-  for (const auto& e : n) out.push_back(e);
+  // Every list posecast reads holds maps (objects or references); anything else is malformed
+  // (and yaml-cpp would throw on a subscript).
+  std::size_t i = 0;
+  for (const auto& e : n) {
+    if (e.IsMap()) out.push_back(e);
+    else error(field + "[" + std::to_string(i) + "]", "expected a map");
+    ++i;
+  }
   return out;
 }
 

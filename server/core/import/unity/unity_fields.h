@@ -39,7 +39,8 @@ struct FieldReader {
   std::string string(const YAML::Node& map, const std::string& key, const std::string& field);
   Ref ref(const YAML::Node& map, const std::string& key, const std::string& field);
   Ref ref_value(const YAML::Node& node, const std::string& field);
-  // A sequence field (missing or `[]` = empty); also accepts `{}` (Unity writes empty maps so).
+  // A sequence of maps (missing or `[]` = empty); also accepts `{}` (Unity writes empty maps so).
+  // Elements that are not maps are errors and left out.
   std::vector<YAML::Node> list(const YAML::Node& map, const std::string& key, const std::string& field);
 };
 

@@ -100,7 +100,15 @@ class Importer {
   bool read_mask(const Target& t, AvatarMask& out);
   std::string unresolved_name(const Target& t, const std::string& user, const std::string& reason);
   std::string unique_clip_name(const std::string& wanted);
-  void visit(const Object* o) { visited_.insert(o); }
+  void visit(const Object* o) {
+    visited_.insert(o);
+    current_ = describe(*o);
+  }
+
+ public:
+  const std::string& current_object() const { return current_; }
+
+ private:
 
   AssetDatabase& db_;
   const UnityImportOptions& options_;
@@ -111,6 +119,7 @@ class Importer {
   std::unordered_map<std::string, std::size_t> unresolved_of_;  // guid:fileID -> index
   std::unordered_set<const Object*> visited_;
   std::unordered_set<const Object*> tree_stack_;
+  std::string current_;  // the object being read, for errors thrown by yaml-cpp
 };
 
 Target Importer::resolve(const File& from, FieldReader& r, const std::string& field, const Ref& ref) {
@@ -866,7 +875,15 @@ bool import_unity_controller(const std::string& controller_path, const std::stri
   if (options.progress) options.progress(std::to_string(db.guid_count()) + " assets indexed");
   Importer imp(db, options, local);
   UnityImport result;
-  const bool ok = imp.run(controller_path, result) && local.ok();
+  bool ok = false;
+  try {
+    ok = imp.run(controller_path, result) && local.ok();
+  } catch (const YAML::Exception& e) {
+    // yaml-cpp throws on some malformed shapes (a subscript on a scalar, ...).
+    local.error(controller_path, imp.current_object(),
+                std::string("unexpected YAML structure (in this object or one it references): ") + e.what());
+    ok = false;
+  }
   diag.append(local);
   if (!ok) return false;
   out = std::move(result);
@@ -901,7 +918,12 @@ bool import_unity_clip(const std::string& anim_path, const UnityImportOptions& o
     return false;
   }
   unity::ClipReadResult res;
-  const bool ok = unity::read_clip(*o, anim_path, options, res, local);
+  bool ok = false;
+  try {
+    ok = unity::read_clip(*o, anim_path, options, res, local);
+  } catch (const YAML::Exception& e) {
+    local.error(anim_path, describe(*o), std::string("unexpected YAML structure: ") + e.what());
+  }
   diag.append(local);
   if (!ok) return false;
   out = std::move(res.clip);
