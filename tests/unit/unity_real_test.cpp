@@ -264,7 +264,8 @@ TEST(UnityReal, CameraSwerveEulerAndPositionClip) {
   EXPECT_FLOAT_EQ(clip.duration, 6.25f);
   EXPECT_EQ(clip.sample_rate, 60.0f);
   ASSERT_EQ(clip.tracks.size(), 1u);
-  EXPECT_EQ(clip.tracks[0].joint_name, "");  // the animated object itself
+  EXPECT_EQ(clip.tracks[0].joint_name, "(root)");  // the animated object itself
+  EXPECT_EQ(u.track_paths.at("Camera"), std::vector<std::string>{""});
   EXPECT_EQ(clip.tracks[0].translation.keys.size(), 5u);
   EXPECT_FALSE(clip.tracks[0].rotation.empty());
   EXPECT_EQ(u.controller.layers[0].state_machine.states[0].motion.clip, "Camera");

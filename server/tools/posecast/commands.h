@@ -12,5 +12,6 @@ void add_sample_command(CLI::App& app, int& exit_code);
 void add_simulate_command(CLI::App& app, int& exit_code);
 void add_bench_command(CLI::App& app, int& exit_code);
 void add_stream_stats_command(CLI::App& app, int& exit_code);
+void add_import_unity_command(CLI::App& app, int& exit_code);
 
 }  // namespace posecast::tool

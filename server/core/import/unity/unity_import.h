@@ -30,6 +30,9 @@ struct UnityImportOptions {
   // Euler curves are resampled into quaternion Hermite keys until the angular error is at most
   // this (radians) everywhere (docs/unity-import.md "Euler curves").
   double euler_max_error_rad = 1e-5;
+  // Joint name of curves whose path is "" (the GameObject that holds the Animator itself); a
+  // rig's name map or `posecast import-unity --root-joint` can point it at a real joint.
+  std::string root_joint_name = "(root)";
   // Called with a short line of progress text during long imports (may be empty).
   std::function<void(const std::string&)> progress;
 };
@@ -57,9 +60,15 @@ bool import_unity_clip(const std::string& anim_path, const UnityImportOptions& o
 // The .controller files under an Assets folder, sorted.
 std::vector<std::string> find_unity_controllers(const std::string& folder);
 
-// Replaces unresolved clip names in `controller` by the names in `mapping` (unresolved name, or
-// "guid:fileID", -> clip name) and by clips of `available` with the same name. Returns the
-// unresolved clips left; resolved ones are removed from `unresolved`.
+// Picks, for each unresolved clip, a stand-in among `available` clip names: the one `mapping`
+// names for it (key: the unresolved name, or "guid:fileID"), else an available clip of the same
+// name. Returns (unresolved name, stand-in name) pairs; matched clips are removed from
+// `unresolved`, which keeps those left unresolved.
+std::vector<std::pair<std::string, std::string>> match_unresolved_clips(
+    std::vector<UnityUnresolvedClip>& unresolved, const std::map<std::string, std::string>& mapping,
+    const std::vector<std::string>& available);
+
+// match_unresolved_clips, then renames the matched clips in `controller` to their stand-ins.
 void bind_unresolved_clips(Controller& controller, std::vector<UnityUnresolvedClip>& unresolved,
                            const std::map<std::string, std::string>& mapping,
                            const std::vector<std::string>& available);
