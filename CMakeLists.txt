@@ -13,6 +13,7 @@ option(POSECAST_WERROR "Treat warnings as errors" OFF)
 option(POSECAST_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(POSECAST_BUILD_TESTS "Build the unit tests" ON)
 option(POSECAST_BUILD_BENCH "Build the benchmarks" ON)
+option(POSECAST_WITH_VULKAN "Build the Vulkan compute backend (posecast_vulkan)" ON)
 
 include(cmake/CompilerOptions.cmake)
 

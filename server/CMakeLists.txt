@@ -1,2 +1,5 @@
 add_subdirectory(core)
+if(POSECAST_WITH_VULKAN)
+  add_subdirectory(vulkan)
+endif()
 add_subdirectory(tools/posecast)

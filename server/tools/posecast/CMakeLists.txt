@@ -1,3 +1,6 @@
 file(GLOB POSECAST_TOOL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(posecast ${POSECAST_TOOL_SOURCES})
 target_link_libraries(posecast PRIVATE posecast_core CLI11::CLI11)
+if(POSECAST_WITH_VULKAN)
+  target_link_libraries(posecast PRIVATE posecast_vulkan)
+endif()

@@ -6,4 +6,6 @@
 
 namespace posecast::tool {
 
+void add_devices_command(CLI::App& app, int& exit_code);
+
 }  // namespace posecast::tool

@@ -8,6 +8,7 @@ int main(int argc, char** argv) {
   CLI::App app{"posecast: animation state machines and poses, headless"};
   app.require_subcommand(1);
   int exit_code = 0;
+  posecast::tool::add_devices_command(app, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

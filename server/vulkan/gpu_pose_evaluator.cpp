@@ -1,0 +1,338 @@
+#include "vulkan/gpu_pose_evaluator.h"
+
+#include <algorithm>
+#include <cstring>
+
+#include "vulkan/spirv_shaders.h"
+
+namespace posecast::vk {
+
+namespace {
+
+// Mirrors `Push` in shaders/pose_common.glsl.
+struct PushConstants {
+  std::uint32_t unit_count;
+  std::uint32_t joint_count;
+  std::uint32_t contributors_per_unit;
+  std::uint32_t layer_count;
+  std::uint32_t row_invocations;
+};
+
+constexpr std::uint32_t kLocalSize = 64;  // local_size_x of every pose shader
+
+template <class T>
+VkDeviceSize bytes_of(const std::vector<T>& v) {
+  return static_cast<VkDeviceSize>(v.size() * sizeof(T));
+}
+
+
+void memory_barrier(VkCommandBuffer cb, VkPipelineStageFlags src, VkAccessFlags src_access, VkPipelineStageFlags dst,
+                    VkAccessFlags dst_access) {
+  VkMemoryBarrier b{};
+  b.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
+  b.srcAccessMask = src_access;
+  b.dstAccessMask = dst_access;
+  vkCmdPipelineBarrier(cb, src, dst, 0, 1, &b, 0, nullptr, 0, nullptr);
+}
+
+}  // namespace
+
+VkExpected<std::unique_ptr<GpuPoseEvaluator>> GpuPoseEvaluator::create(VulkanContext& ctx,
+                                                                       std::shared_ptr<const BakedRig> rig,
+                                                                       std::uint32_t unit_count,
+                                                                       std::uint32_t contributors_per_unit) {
+  std::unique_ptr<GpuPoseEvaluator> e(new GpuPoseEvaluator(ctx));
+  VkStatus s = e->init(std::move(rig), unit_count, contributors_per_unit);
+  if (!s.ok()) return s;
+  return e;
+}
+
+VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count,
+                                std::uint32_t contributors_per_unit) {
+  if (!rig || rig->joint_count() == 0 || unit_count == 0) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator: empty rig or zero units");
+  }
+  rig_ = std::move(rig);
+  unit_count_ = unit_count;
+  joint_count_ = rig_->joint_count();
+  contributors_per_unit_ = std::max<std::uint32_t>(contributors_per_unit, 1u);
+  layer_count_ = std::max<std::uint32_t>(static_cast<std::uint32_t>(rig_->layers.size()), 1u);
+
+  const VkBufferUsageFlags storage =
+      VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
+  const BakedRig& r = *rig_;
+  struct Source {
+    const void* data;
+    VkDeviceSize bytes;
+    const char* what;
+  };
+  const VkDeviceSize units = unit_count_;
+  const VkDeviceSize per_unit_joints = units * joint_count_;
+  const Source sources[kBindingCount] = {
+      {r.joints.data(), bytes_of(r.joints), "joints"},
+      {r.inverse_bind.data(), bytes_of(r.inverse_bind), "inverse_bind"},
+      {r.clips.data(), bytes_of(r.clips), "clips"},
+      {r.channels.data(), bytes_of(r.channels), "channels"},
+      {r.time_groups.data(), bytes_of(r.time_groups), "time_groups"},
+      {r.key_times.data(), bytes_of(r.key_times), "key_times"},
+      {r.key_inv_dt.data(), bytes_of(r.key_inv_dt), "key_inv_dt"},
+      {r.buckets.data(), bytes_of(r.buckets), "buckets"},
+      {r.coeffs.data(), bytes_of(r.coeffs), "coeffs"},
+      {nullptr, units * contributors_per_unit_ * sizeof(baked::Contributor), "contributors"},
+      {nullptr, units * layer_count_ * sizeof(baked::LayerPoseRequest), "pose_requests"},
+      {nullptr, per_unit_joints * sizeof(baked::PoseTransform), "local_poses"},
+      {nullptr, per_unit_joints * sizeof(baked::Mat3x4), "model_poses"},
+      {nullptr, per_unit_joints * sizeof(baked::Mat3x4), "skinning"},
+  };
+  if (r.inverse_bind.size() != r.joints.size()) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator: inverse_bind size != joint count");
+  }
+  for (std::uint32_t i = 0; i < kBindingCount; ++i) {
+    // Empty arrays (a rig without time groups) still need a valid buffer.
+    const VkDeviceSize size = std::max<VkDeviceSize>(sources[i].bytes, 16);
+    VkExpected<Buffer> b = ctx_.create_buffer(size, storage, MemoryKind::kDevice, sources[i].what);
+    if (!b.ok()) return b.status();
+    buffers_[i] = b.take();
+    if (sources[i].data != nullptr && sources[i].bytes > 0) {
+      VkStatus s = ctx_.upload(buffers_[i], 0, sources[i].data, sources[i].bytes, sources[i].what);
+      if (!s.ok()) return s;
+    }
+  }
+
+  {
+    VkExpected<Buffer> b = ctx_.create_buffer(sources[kContributors].bytes + sources[kRequests].bytes,
+                                              VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryKind::kUpload, "pose staging");
+    if (!b.ok()) return b.status();
+    staging_ = b.take();
+    VkExpected<Buffer> rb = ctx_.create_buffer(sources[kLocal].bytes + sources[kModel].bytes + sources[kSkin].bytes,
+                                               VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryKind::kReadback, "pose readback");
+    if (!rb.ok()) return rb.status();
+    readback_ = rb.take();
+  }
+
+  auto layout = ctx_.create_storage_set_layout(kBindingCount, "pose set layout");
+  if (!layout.ok()) return layout.status();
+  set_layout_ = layout.take();
+  auto pool = ctx_.create_descriptor_pool(1, kBindingCount, "pose descriptor pool");
+  if (!pool.ok()) return pool.status();
+  descriptor_pool_ = pool.take();
+  auto set = ctx_.allocate_descriptor_set(descriptor_pool_, set_layout_, "pose set");
+  if (!set.ok()) return set.status();
+  set_ = set.value();
+  VkBuffer handles[kBindingCount];
+  for (std::uint32_t i = 0; i < kBindingCount; ++i) handles[i] = buffers_[i].get();
+  ctx_.write_storage_set(set_, handles);
+
+  auto pl = ctx_.create_pipeline_layout(set_layout_, sizeof(PushConstants), "pose pipeline layout");
+  if (!pl.ok()) return pl.status();
+  pipeline_layout_ = pl.take();
+  auto p1 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_sample_blend_code(), "pose_sample_blend");
+  if (!p1.ok()) return p1.status();
+  sample_blend_ = p1.take();
+  auto p2 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_hierarchy_code(), "pose_hierarchy");
+  if (!p2.ok()) return p2.status();
+  hierarchy_ = p2.take();
+  auto p3 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_skinning_code(), "pose_skinning");
+  if (!p3.ok()) return p3.status();
+  skinning_ = p3.take();
+
+  auto cp = ctx_.create_command_pool("pose commands");
+  if (!cp.ok()) return cp.status();
+  command_pool_ = cp.take();
+  auto cb = ctx_.allocate_command_buffer(command_pool_, "pose commands");
+  if (!cb.ok()) return cb.status();
+  cmd_ = cb.value();
+  auto f = ctx_.create_fence("pose fence");
+  if (!f.ok()) return f.status();
+  fence_ = f.take();
+  timestamps_ = ctx_.info().timestamps;
+  if (timestamps_) {
+    auto q = ctx_.create_timestamp_pool(kTimestampCount, "pose timestamps");
+    if (!q.ok()) return q.status();
+    queries_ = q.take();
+  }
+  copies_.reserve(static_cast<std::size_t>(unit_count_) * 3);
+  timings_.reserve(kTimestampCount - 1);
+  return {};
+}
+
+VkStatus GpuPoseEvaluator::record(std::span<const std::uint32_t> readback_units, VkDeviceSize contributor_bytes,
+                                  VkDeviceSize request_bytes) {
+  VkCommandBuffer cb = cmd_.handle;
+  VkResult vr = vkResetCommandBuffer(cb, 0);
+  if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkResetCommandBuffer (pose)");
+  VkCommandBufferBeginInfo bi{};
+  bi.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
+  bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+  vr = vkBeginCommandBuffer(cb, &bi);
+  if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkBeginCommandBuffer (pose)");
+
+  std::uint32_t ts = 0;
+  auto stamp = [&](VkPipelineStageFlagBits stage) {
+    if (timestamps_) vkCmdWriteTimestamp(cb, stage, queries_.get(), ts++);
+  };
+  if (timestamps_) vkCmdResetQueryPool(cb, queries_.get(), 0, kTimestampCount);
+  stamp(VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT);
+
+  // Pass "upload": this tick's contributors and requests, staging -> device.
+  const VkBufferCopy up_contrib{0, 0, contributor_bytes};
+  const VkBufferCopy up_requests{contributor_bytes, 0, request_bytes};
+  vkCmdCopyBuffer(cb, staging_.get(), buffers_[kContributors].get(), 1, &up_contrib);
+  vkCmdCopyBuffer(cb, staging_.get(), buffers_[kRequests].get(), 1, &up_requests);
+  stamp(VK_PIPELINE_STAGE_TRANSFER_BIT);
+  memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
+                 VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+
+  vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_.get(), 0, 1, &set_, 0, nullptr);
+  const std::uint32_t max_x = std::max<std::uint32_t>(ctx_.limits().maxComputeWorkGroupCount[0], 1u);
+  auto dispatch = [&](const Pipeline& pipeline, std::uint64_t invocations) {
+    const std::uint64_t groups = (invocations + kLocalSize - 1) / kLocalSize;
+    const std::uint32_t gx = static_cast<std::uint32_t>(std::min<std::uint64_t>(groups, max_x));
+    const std::uint32_t gy = static_cast<std::uint32_t>((groups + gx - 1) / gx);
+    const PushConstants push{unit_count_, joint_count_, contributors_per_unit_, layer_count_, gx * kLocalSize};
+    vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.get());
+    vkCmdPushConstants(cb, pipeline_layout_.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
+    vkCmdDispatch(cb, gx, gy, 1);
+  };
+  const std::uint64_t unit_joints = static_cast<std::uint64_t>(unit_count_) * joint_count_;
+  // Each pass reads what the previous wrote: shader write -> shader read barriers between them.
+  dispatch(sample_blend_, unit_joints);
+  stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+  memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                 VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+  dispatch(hierarchy_, unit_count_);
+  stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+  memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                 VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+  dispatch(skinning_, unit_joints);
+  stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+
+  // Pass "readback": only the requested units, into their slots of the readback buffer.
+  memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT,
+                 VK_ACCESS_TRANSFER_READ_BIT);
+  if (!readback_units.empty()) {
+    const VkDeviceSize local_unit = VkDeviceSize{joint_count_} * sizeof(baked::PoseTransform);
+    const VkDeviceSize mat_unit = VkDeviceSize{joint_count_} * sizeof(baked::Mat3x4);
+    const VkDeviceSize model_base = VkDeviceSize{unit_count_} * local_unit;
+    const VkDeviceSize skin_base = model_base + VkDeviceSize{unit_count_} * mat_unit;
+    copies_.clear();
+    for (std::size_t i = 0; i < readback_units.size(); ++i) {
+      copies_.push_back({readback_units[i] * local_unit, i * local_unit, local_unit});
+    }
+    vkCmdCopyBuffer(cb, buffers_[kLocal].get(), readback_.get(), static_cast<std::uint32_t>(copies_.size()),
+                    copies_.data());
+    copies_.clear();
+    for (std::size_t i = 0; i < readback_units.size(); ++i) {
+      copies_.push_back({readback_units[i] * mat_unit, model_base + i * mat_unit, mat_unit});
+    }
+    vkCmdCopyBuffer(cb, buffers_[kModel].get(), readback_.get(), static_cast<std::uint32_t>(copies_.size()),
+                    copies_.data());
+    copies_.clear();
+    for (std::size_t i = 0; i < readback_units.size(); ++i) {
+      copies_.push_back({readback_units[i] * mat_unit, skin_base + i * mat_unit, mat_unit});
+    }
+    vkCmdCopyBuffer(cb, buffers_[kSkin].get(), readback_.get(), static_cast<std::uint32_t>(copies_.size()),
+                    copies_.data());
+  }
+  stamp(VK_PIPELINE_STAGE_TRANSFER_BIT);
+  memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
+                 VK_ACCESS_HOST_READ_BIT);
+  vr = vkEndCommandBuffer(cb);
+  if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkEndCommandBuffer (pose)");
+  return {};
+}
+
+VkStatus GpuPoseEvaluator::evaluate(std::span<const baked::Contributor> contributors,
+                                    std::span<const baked::LayerPoseRequest> requests,
+                                    std::span<const std::uint32_t> readback_units) {
+  const std::size_t want_contrib = std::size_t{unit_count_} * contributors_per_unit_;
+  const std::size_t want_requests = std::size_t{unit_count_} * layer_count_;
+  if (contributors.size() != want_contrib || requests.size() != want_requests ||
+      readback_units.size() > unit_count_) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
+                             "GpuPoseEvaluator::evaluate: expected " + std::to_string(want_contrib) +
+                                 " contributors, " + std::to_string(want_requests) + " requests, at most " +
+                                 std::to_string(unit_count_) + " readback units");
+  }
+  // Validate what the shaders index with, so bad input cannot read out of bounds on the GPU.
+  const std::uint32_t clip_count = static_cast<std::uint32_t>(rig_->clips.size());
+  for (std::uint32_t u = 0; u < unit_count_; ++u) {
+    const std::uint32_t n = requests[std::size_t{u} * layer_count_].contributor_count;
+    if (n > contributors_per_unit_) {
+      return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
+                               "GpuPoseEvaluator::evaluate: unit " + std::to_string(u) + " has " + std::to_string(n) +
+                                   " contributors, more than the " + std::to_string(contributors_per_unit_) + " slots");
+    }
+    for (std::uint32_t c = 0; c < n; ++c) {
+      if (contributors[std::size_t{u} * contributors_per_unit_ + c].clip >= clip_count) {
+        return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator::evaluate: unit " +
+                                                                     std::to_string(u) + " contributor " +
+                                                                     std::to_string(c) + " names a clip out of range");
+      }
+    }
+  }
+  for (std::uint32_t unit : readback_units) {
+    if (unit >= unit_count_) {
+      return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
+                               "GpuPoseEvaluator::evaluate: readback unit " + std::to_string(unit) + " out of range");
+    }
+  }
+
+  const VkDeviceSize contributor_bytes = contributors.size_bytes();
+  const VkDeviceSize request_bytes = requests.size_bytes();
+  auto* staging = static_cast<unsigned char*>(staging_.mapped());
+  std::memcpy(staging, contributors.data(), contributor_bytes);
+  std::memcpy(staging + contributor_bytes, requests.data(), request_bytes);
+
+  readback_count_ = 0;
+  VkStatus s = record(readback_units, contributor_bytes, request_bytes);
+  if (!s.ok()) return s;
+  s = ctx_.submit(cmd_, fence_, "pose");
+  if (!s.ok()) return s;
+  s = ctx_.wait_and_reset(fence_, UINT64_MAX, "pose");
+  if (!s.ok()) return s;
+  s = readback_.invalidate();
+  if (!s.ok()) return s;
+  readback_count_ = static_cast<std::uint32_t>(readback_units.size());
+
+  timings_.clear();
+  if (timestamps_) {
+    std::uint64_t stamps[kTimestampCount] = {};
+    VkResult r = vkGetQueryPoolResults(ctx_.device(), queries_.get(), 0, kTimestampCount, sizeof(stamps), stamps,
+                                       sizeof(std::uint64_t), VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT);
+    if (r != VK_SUCCESS) return VkStatus::failure(r, "vkGetQueryPoolResults (pose)");
+    static constexpr const char* kNames[kTimestampCount - 1] = {"upload", "sample_blend", "hierarchy", "skinning",
+                                                                "readback"};
+    const double ns_per_tick = static_cast<double>(ctx_.info().timestamp_period_ns);
+    for (std::uint32_t i = 0; i + 1 < kTimestampCount; ++i) {
+      const double dt = static_cast<double>(stamps[i + 1] - stamps[i]) * ns_per_tick;
+      timings_.push_back({kNames[i], dt * 1e-6});
+    }
+  }
+  return {};
+}
+
+std::span<const baked::PoseTransform> GpuPoseEvaluator::local(std::uint32_t i) const {
+  if (i >= readback_count_) return {};
+  const auto* base = static_cast<const baked::PoseTransform*>(readback_.mapped());
+  return {base + std::size_t{i} * joint_count_, joint_count_};
+}
+
+std::span<const baked::Mat3x4> GpuPoseEvaluator::model(std::uint32_t i) const {
+  if (i >= readback_count_) return {};
+  const auto* bytes = static_cast<const unsigned char*>(readback_.mapped());
+  const std::size_t model_base = std::size_t{unit_count_} * joint_count_ * sizeof(baked::PoseTransform);
+  const auto* base = reinterpret_cast<const baked::Mat3x4*>(bytes + model_base);
+  return {base + std::size_t{i} * joint_count_, joint_count_};
+}
+
+std::span<const baked::Mat3x4> GpuPoseEvaluator::skin(std::uint32_t i) const {
+  if (i >= readback_count_) return {};
+  const auto* bytes = static_cast<const unsigned char*>(readback_.mapped());
+  const std::size_t skin_base = std::size_t{unit_count_} * joint_count_ *
+                                (sizeof(baked::PoseTransform) + sizeof(baked::Mat3x4));
+  const auto* base = reinterpret_cast<const baked::Mat3x4*>(bytes + skin_base);
+  return {base + std::size_t{i} * joint_count_, joint_count_};
+}
+
+}  // namespace posecast::vk

@@ -1,0 +1,90 @@
+// GpuPoseEvaluator: the pose stage (pipeline steps 3-5) on the GPU for one rig. Uploads the
+// BakedRig buffers once, then per evaluate(): uploads the units' contributors and pose requests,
+// runs the passes sample_blend -> hierarchy -> skinning in one command buffer, and copies back
+// only the units asked for. Scope today: layer 0, override, no mask (layers/masks/additive later).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "core/bake/baked_rig.h"
+#include "vulkan/vulkan_context.h"
+
+namespace posecast::vk {
+
+// GPU time of one pass of the last evaluate(), from timestamp queries.
+struct PassTiming {
+  const char* name;  // "upload", "sample_blend", "hierarchy", "skinning", "readback"
+  double ms;
+};
+
+class GpuPoseEvaluator {
+ public:
+  // unit_count units with contributors_per_unit contributor slots each (the stride of the
+  // contributor array; a rig's own rig.contributors_per_unit when it has a controller).
+  static VkExpected<std::unique_ptr<GpuPoseEvaluator>> create(VulkanContext& ctx,
+                                                              std::shared_ptr<const BakedRig> rig,
+                                                              std::uint32_t unit_count,
+                                                              std::uint32_t contributors_per_unit);
+
+  // contributors: unit_count * contributors_per_unit entries (unit u's at u * stride);
+  // requests: unit_count * layer_count entries (layer_count = max(1, rig layers); only layer 0's
+  // contributor_count is used). readback_units: the units whose results the host reads (each
+  // < unit_count); their poses are then available through local()/model()/skin() in that order.
+  // Fails (nothing read back) on device loss, out of memory or bad arguments.
+  VkStatus evaluate(std::span<const baked::Contributor> contributors,
+                    std::span<const baked::LayerPoseRequest> requests,
+                    std::span<const std::uint32_t> readback_units);
+
+  // Results of the i-th unit of the last evaluate()'s readback_units (joint_count entries).
+  std::span<const baked::PoseTransform> local(std::uint32_t i) const;
+  std::span<const baked::Mat3x4> model(std::uint32_t i) const;
+  std::span<const baked::Mat3x4> skin(std::uint32_t i) const;
+
+  // Per-pass GPU times of the last evaluate(); empty if the queue has no timestamps.
+  const std::vector<PassTiming>& timings() const { return timings_; }
+
+  std::uint32_t unit_count() const { return unit_count_; }
+  std::uint32_t layer_count() const { return layer_count_; }
+
+ private:
+  explicit GpuPoseEvaluator(VulkanContext& ctx) : ctx_(ctx) {}
+  VkStatus init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, std::uint32_t contributors_per_unit);
+  VkStatus record(std::span<const std::uint32_t> readback_units, VkDeviceSize contributor_bytes,
+                  VkDeviceSize request_bytes);
+
+  enum Binding : std::uint32_t {
+    kJoints, kInverseBind, kClips, kChannels, kTimeGroups, kKeyTimes, kKeyInvDt, kBuckets, kCoeffs,
+    kContributors, kRequests, kLocal, kModel, kSkin, kBindingCount
+  };
+  static constexpr std::uint32_t kTimestampCount = 6;
+
+  VulkanContext& ctx_;
+  std::shared_ptr<const BakedRig> rig_;
+  std::uint32_t unit_count_ = 0;
+  std::uint32_t joint_count_ = 0;
+  std::uint32_t contributors_per_unit_ = 0;
+  std::uint32_t layer_count_ = 1;
+  std::array<Buffer, kBindingCount> buffers_;
+  Buffer staging_;   // contributors then requests, host-written every evaluate()
+  Buffer readback_;  // local, model, skin of the requested units, GPU-written
+  std::uint32_t readback_count_ = 0;
+  DescriptorSetLayout set_layout_;
+  DescriptorPool descriptor_pool_;
+  VkDescriptorSet set_ = VK_NULL_HANDLE;
+  PipelineLayout pipeline_layout_;
+  Pipeline sample_blend_, hierarchy_, skinning_;
+  CommandPool command_pool_;
+  CommandBuffer cmd_;
+  Fence fence_;
+  QueryPool queries_;
+  bool timestamps_ = false;
+  std::vector<PassTiming> timings_;
+  std::vector<VkBufferCopy> copies_;  // scratch for readback regions, reserved for unit_count * 3
+};
+
+}  // namespace posecast::vk

@@ -1,0 +1,646 @@
+#include "vulkan/vulkan_context.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cstdlib>
+#include <cstring>
+
+namespace posecast::vk {
+
+namespace {
+
+constexpr const char* kValidationLayer = "VK_LAYER_KHRONOS_validation";
+
+bool env_flag(const char* name) {
+  const char* v = std::getenv(name);
+  return v != nullptr && v[0] != '\0' && std::strcmp(v, "0") != 0;
+}
+
+std::string lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+int type_rank(VkPhysicalDeviceType t) {
+  switch (t) {
+    case VK_PHYSICAL_DEVICE_TYPE_DISCRETE_GPU: return 0;
+    case VK_PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU: return 1;
+    case VK_PHYSICAL_DEVICE_TYPE_VIRTUAL_GPU: return 2;
+    case VK_PHYSICAL_DEVICE_TYPE_CPU: return 3;
+    default: return 4;
+  }
+}
+
+VkStatus make_instance(bool validation, VkInstance* out) {
+  VkApplicationInfo app{};
+  app.sType = VK_STRUCTURE_TYPE_APPLICATION_INFO;
+  app.pApplicationName = "posecast";
+  app.pEngineName = "posecast";
+  app.apiVersion = VK_API_VERSION_1_2;
+  std::vector<const char*> layers;
+  std::vector<const char*> extensions;
+  if (validation) {
+    layers.push_back(kValidationLayer);
+    extensions.push_back(VK_EXT_DEBUG_UTILS_EXTENSION_NAME);
+  }
+  VkInstanceCreateInfo ci{};
+  ci.sType = VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO;
+  ci.pApplicationInfo = &app;
+  ci.enabledLayerCount = static_cast<std::uint32_t>(layers.size());
+  ci.ppEnabledLayerNames = layers.data();
+  ci.enabledExtensionCount = static_cast<std::uint32_t>(extensions.size());
+  ci.ppEnabledExtensionNames = extensions.data();
+  VkResult r = vkCreateInstance(&ci, nullptr, out);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, "vkCreateInstance");
+  return {};
+}
+
+std::optional<std::uint32_t> compute_family(VkPhysicalDevice pd, bool* timestamps) {
+  std::uint32_t n = 0;
+  vkGetPhysicalDeviceQueueFamilyProperties(pd, &n, nullptr);
+  std::vector<VkQueueFamilyProperties> fams(n);
+  vkGetPhysicalDeviceQueueFamilyProperties(pd, &n, fams.data());
+  // Prefer a compute queue without graphics (dedicated compute on discrete GPUs), else any.
+  std::optional<std::uint32_t> best;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    if ((fams[i].queueFlags & VK_QUEUE_COMPUTE_BIT) == 0) continue;
+    const bool dedicated = (fams[i].queueFlags & VK_QUEUE_GRAPHICS_BIT) == 0;
+    if (!best || (dedicated && (fams[*best].queueFlags & VK_QUEUE_GRAPHICS_BIT) != 0)) best = i;
+  }
+  if (best && timestamps) *timestamps = fams[*best].timestampValidBits > 0;
+  return best;
+}
+
+DeviceInfo describe(VkPhysicalDevice pd, std::uint32_t index) {
+  DeviceInfo d;
+  d.index = index;
+  VkPhysicalDeviceDriverProperties driver{};
+  driver.sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_DRIVER_PROPERTIES;
+  VkPhysicalDeviceProperties2 props{};
+  props.sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2;
+  VkPhysicalDeviceProperties basic{};
+  vkGetPhysicalDeviceProperties(pd, &basic);
+  const bool v12 = basic.apiVersion >= VK_API_VERSION_1_2;
+  if (v12) {
+    props.pNext = &driver;
+    vkGetPhysicalDeviceProperties2(pd, &props);
+    d.driver_name = driver.driverName;
+    d.driver_info = driver.driverInfo;
+  } else {
+    props.properties = basic;
+  }
+  const VkPhysicalDeviceProperties& p = props.properties;
+  d.name = p.deviceName;
+  d.type = p.deviceType;
+  d.api_version = p.apiVersion;
+  d.driver_version = p.driverVersion;
+  d.vendor_id = p.vendorID;
+  d.supports_vulkan_1_2 = v12;
+  for (int i = 0; i < 3; ++i) {
+    d.max_workgroup_size[i] = p.limits.maxComputeWorkGroupSize[i];
+    d.max_workgroup_count[i] = p.limits.maxComputeWorkGroupCount[i];
+  }
+  d.max_workgroup_invocations = p.limits.maxComputeWorkGroupInvocations;
+  d.timestamp_period_ns = p.limits.timestampPeriod;
+  VkPhysicalDeviceMemoryProperties mem{};
+  vkGetPhysicalDeviceMemoryProperties(pd, &mem);
+  for (std::uint32_t h = 0; h < mem.memoryHeapCount; ++h) {
+    d.heaps.emplace_back(mem.memoryHeaps[h].size, (mem.memoryHeaps[h].flags & VK_MEMORY_HEAP_DEVICE_LOCAL_BIT) != 0);
+  }
+  bool ts = false;
+  d.has_compute_queue = compute_family(pd, &ts).has_value();
+  d.timestamps = ts && p.limits.timestampComputeAndGraphics == VK_TRUE;
+  if (!d.timestamps) d.timestamps = ts;  // the queue's own valid bits are what matter for us
+  return d;
+}
+
+}  // namespace
+
+const char* result_name(VkResult r) {
+  switch (r) {
+#define PC_CASE(x) \
+  case x: return #x;
+    PC_CASE(VK_SUCCESS)
+    PC_CASE(VK_NOT_READY)
+    PC_CASE(VK_TIMEOUT)
+    PC_CASE(VK_INCOMPLETE)
+    PC_CASE(VK_ERROR_OUT_OF_HOST_MEMORY)
+    PC_CASE(VK_ERROR_OUT_OF_DEVICE_MEMORY)
+    PC_CASE(VK_ERROR_INITIALIZATION_FAILED)
+    PC_CASE(VK_ERROR_DEVICE_LOST)
+    PC_CASE(VK_ERROR_MEMORY_MAP_FAILED)
+    PC_CASE(VK_ERROR_LAYER_NOT_PRESENT)
+    PC_CASE(VK_ERROR_EXTENSION_NOT_PRESENT)
+    PC_CASE(VK_ERROR_FEATURE_NOT_PRESENT)
+    PC_CASE(VK_ERROR_INCOMPATIBLE_DRIVER)
+    PC_CASE(VK_ERROR_TOO_MANY_OBJECTS)
+    PC_CASE(VK_ERROR_FORMAT_NOT_SUPPORTED)
+    PC_CASE(VK_ERROR_FRAGMENTED_POOL)
+    PC_CASE(VK_ERROR_UNKNOWN)
+    PC_CASE(VK_ERROR_OUT_OF_POOL_MEMORY)
+#undef PC_CASE
+    default: return "VkResult(other)";
+  }
+}
+
+VkStatus VkStatus::failure(VkResult r, std::string what) {
+  VkStatus s;
+  s.result = r == VK_SUCCESS ? VK_ERROR_UNKNOWN : r;
+  s.message = std::move(what) + ": " + result_name(r);
+  return s;
+}
+
+const char* device_type_name(VkPhysicalDeviceType t) {
+  switch (t) {
+    case VK_PHYSICAL_DEVICE_TYPE_DISCRETE_GPU: return "discrete";
+    case VK_PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU: return "integrated";
+    case VK_PHYSICAL_DEVICE_TYPE_VIRTUAL_GPU: return "virtual";
+    case VK_PHYSICAL_DEVICE_TYPE_CPU: return "cpu";
+    default: return "other";
+  }
+}
+
+std::string version_string(std::uint32_t v) {
+  return std::to_string(VK_API_VERSION_MAJOR(v)) + "." + std::to_string(VK_API_VERSION_MINOR(v)) + "." +
+         std::to_string(VK_API_VERSION_PATCH(v));
+}
+
+bool validation_layer_available() {
+  std::uint32_t n = 0;
+  if (vkEnumerateInstanceLayerProperties(&n, nullptr) != VK_SUCCESS) return false;
+  std::vector<VkLayerProperties> layers(n);
+  if (vkEnumerateInstanceLayerProperties(&n, layers.data()) != VK_SUCCESS) return false;
+  return std::any_of(layers.begin(), layers.end(),
+                     [](const VkLayerProperties& l) { return std::strcmp(l.layerName, kValidationLayer) == 0; });
+}
+
+static VkStatus physical_devices(VkInstance instance, std::vector<VkPhysicalDevice>* out) {
+  std::uint32_t n = 0;
+  VkResult r = vkEnumeratePhysicalDevices(instance, &n, nullptr);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, "vkEnumeratePhysicalDevices");
+  out->resize(n);
+  r = vkEnumeratePhysicalDevices(instance, &n, out->data());
+  if (r != VK_SUCCESS && r != VK_INCOMPLETE) return VkStatus::failure(r, "vkEnumeratePhysicalDevices");
+  out->resize(n);
+  return {};
+}
+
+VkExpected<std::vector<DeviceInfo>> enumerate_devices() {
+  VkInstance instance = VK_NULL_HANDLE;
+  VkStatus s = make_instance(false, &instance);
+  if (!s.ok()) return s;
+  std::vector<VkPhysicalDevice> pds;
+  s = physical_devices(instance, &pds);
+  std::vector<DeviceInfo> infos;
+  if (s.ok()) {
+    for (std::uint32_t i = 0; i < pds.size(); ++i) infos.push_back(describe(pds[i], i));
+  }
+  vkDestroyInstance(instance, nullptr);
+  if (!s.ok()) return s;
+  return infos;
+}
+
+std::optional<std::uint32_t> select_device(const std::vector<DeviceInfo>& infos, const std::string& selector,
+                                           std::string* why_not) {
+  auto usable = [](const DeviceInfo& d) { return d.has_compute_queue && d.supports_vulkan_1_2; };
+  auto fail = [&](std::string why) -> std::optional<std::uint32_t> {
+    if (why_not) *why_not = std::move(why);
+    return std::nullopt;
+  };
+  if (infos.empty()) return fail("no Vulkan device found");
+  if (!selector.empty()) {
+    const bool digits = std::all_of(selector.begin(), selector.end(),
+                                    [](char c) { return std::isdigit(static_cast<unsigned char>(c)) != 0; });
+    std::optional<std::uint32_t> hit;
+    if (digits) {
+      const unsigned long idx = std::strtoul(selector.c_str(), nullptr, 10);
+      if (idx >= infos.size()) {
+        return fail("device index " + selector + " out of range (" + std::to_string(infos.size()) + " devices)");
+      }
+      hit = static_cast<std::uint32_t>(idx);
+    } else {
+      const std::string needle = lower(selector);
+      for (const DeviceInfo& d : infos) {
+        if (lower(d.name).find(needle) != std::string::npos) {
+          hit = d.index;
+          break;  // D3 style: lowest index wins
+        }
+      }
+      if (!hit) return fail("no device name contains '" + selector + "'");
+    }
+    if (!usable(infos[*hit])) {
+      return fail("device " + std::to_string(*hit) + " (" + infos[*hit].name +
+                  ") lacks Vulkan 1.2 or a compute queue");
+    }
+    return hit;
+  }
+  std::optional<std::uint32_t> best;
+  for (const DeviceInfo& d : infos) {
+    if (!usable(d)) continue;
+    if (!best || type_rank(d.type) < type_rank(infos[*best].type)) best = d.index;
+  }
+  if (!best) return fail("no device with Vulkan 1.2 and a compute queue");
+  return best;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Buffer
+
+Buffer::Buffer(Buffer&& o) noexcept { *this = std::move(o); }
+
+Buffer& Buffer::operator=(Buffer&& o) noexcept {
+  if (this != &o) {
+    release();
+    device_ = o.device_;
+    buffer_ = std::exchange(o.buffer_, VK_NULL_HANDLE);
+    memory_ = std::exchange(o.memory_, VK_NULL_HANDLE);
+    size_ = std::exchange(o.size_, 0);
+    mapped_ = std::exchange(o.mapped_, nullptr);
+    coherent_ = o.coherent_;
+  }
+  return *this;
+}
+
+Buffer::~Buffer() { release(); }
+
+void Buffer::release() {
+  if (buffer_ != VK_NULL_HANDLE) vkDestroyBuffer(device_, buffer_, nullptr);
+  if (memory_ != VK_NULL_HANDLE) vkFreeMemory(device_, memory_, nullptr);  // unmaps implicitly
+  buffer_ = VK_NULL_HANDLE;
+  memory_ = VK_NULL_HANDLE;
+  mapped_ = nullptr;
+}
+
+VkStatus Buffer::invalidate() const {
+  if (coherent_ || memory_ == VK_NULL_HANDLE) return {};
+  VkMappedMemoryRange range{};
+  range.sType = VK_STRUCTURE_TYPE_MAPPED_MEMORY_RANGE;
+  range.memory = memory_;
+  range.offset = 0;
+  range.size = VK_WHOLE_SIZE;
+  VkResult r = vkInvalidateMappedMemoryRanges(device_, 1, &range);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, "vkInvalidateMappedMemoryRanges");
+  return {};
+}
+
+// ---------------------------------------------------------------------------------------------
+// VulkanContext
+
+VkExpected<std::unique_ptr<VulkanContext>> VulkanContext::create(const ContextOptions& options) {
+  std::unique_ptr<VulkanContext> ctx(new VulkanContext());
+  VkStatus s = ctx->init(options);
+  if (!s.ok()) return s;
+  return ctx;
+}
+
+VkBool32 VulkanContext::on_message(VkDebugUtilsMessageSeverityFlagBitsEXT severity,
+                                   VkDebugUtilsMessageTypeFlagsEXT /*types*/,
+                                   const VkDebugUtilsMessengerCallbackDataEXT* data, void* user) {
+  auto* m = static_cast<Messages*>(user);
+  const char* level = (severity & VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT) ? "error" : "warning";
+  std::lock_guard<std::mutex> lock(m->mutex);
+  m->list.push_back(std::string(level) + ": " + (data && data->pMessage ? data->pMessage : "(no message)"));
+  return VK_FALSE;
+}
+
+VkStatus VulkanContext::init(const ContextOptions& options) {
+  const bool want_validation = options.validation || env_flag("POSECAST_VULKAN_VALIDATION");
+  validation_enabled_ = want_validation && validation_layer_available();
+  VkStatus s = make_instance(validation_enabled_, &instance_);
+  if (!s.ok()) return s;
+
+  if (validation_enabled_) {
+    auto create_messenger = reinterpret_cast<PFN_vkCreateDebugUtilsMessengerEXT>(
+        vkGetInstanceProcAddr(instance_, "vkCreateDebugUtilsMessengerEXT"));
+    if (create_messenger == nullptr) {
+      return VkStatus::failure(VK_ERROR_EXTENSION_NOT_PRESENT, "vkCreateDebugUtilsMessengerEXT");
+    }
+    VkDebugUtilsMessengerCreateInfoEXT mi{};
+    mi.sType = VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT;
+    mi.messageSeverity = VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT | VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
+    mi.messageType = VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT | VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT |
+                     VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT;
+    mi.pfnUserCallback = &VulkanContext::on_message;
+    mi.pUserData = messages_.get();
+    VkResult r = create_messenger(instance_, &mi, nullptr, &messenger_);
+    if (r != VK_SUCCESS) return VkStatus::failure(r, "vkCreateDebugUtilsMessengerEXT");
+  }
+
+  std::vector<VkPhysicalDevice> pds;
+  s = physical_devices(instance_, &pds);
+  if (!s.ok()) return s;
+  std::vector<DeviceInfo> infos;
+  for (std::uint32_t i = 0; i < pds.size(); ++i) infos.push_back(describe(pds[i], i));
+  std::string selector = options.device_selector;
+  if (selector.empty()) {
+    const char* env = std::getenv("POSECAST_VULKAN_DEVICE");
+    if (env != nullptr) selector = env;
+  }
+  std::string why;
+  const std::optional<std::uint32_t> pick = select_device(infos, selector, &why);
+  if (!pick) return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "device selection: " + why);
+  physical_ = pds[*pick];
+  info_ = infos[*pick];
+  VkPhysicalDeviceProperties props{};
+  vkGetPhysicalDeviceProperties(physical_, &props);
+  limits_ = props.limits;
+  vkGetPhysicalDeviceMemoryProperties(physical_, &memory_);
+  queue_family_ = *compute_family(physical_, nullptr);
+
+  const float priority = 1.0f;
+  VkDeviceQueueCreateInfo qi{};
+  qi.sType = VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO;
+  qi.queueFamilyIndex = queue_family_;
+  qi.queueCount = 1;
+  qi.pQueuePriorities = &priority;
+  VkDeviceCreateInfo di{};
+  di.sType = VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO;
+  di.queueCreateInfoCount = 1;
+  di.pQueueCreateInfos = &qi;
+  VkResult r = vkCreateDevice(physical_, &di, nullptr, &device_);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, "vkCreateDevice (" + info_.name + ")");
+  vkGetDeviceQueue(device_, queue_family_, 0, &queue_);
+  return {};
+}
+
+VulkanContext::~VulkanContext() {
+  if (device_ != VK_NULL_HANDLE) {
+    vkDeviceWaitIdle(device_);
+    vkDestroyDevice(device_, nullptr);
+  }
+  if (messenger_ != VK_NULL_HANDLE) {
+    auto destroy = reinterpret_cast<PFN_vkDestroyDebugUtilsMessengerEXT>(
+        vkGetInstanceProcAddr(instance_, "vkDestroyDebugUtilsMessengerEXT"));
+    if (destroy != nullptr) destroy(instance_, messenger_, nullptr);
+  }
+  if (instance_ != VK_NULL_HANDLE) vkDestroyInstance(instance_, nullptr);
+}
+
+std::vector<std::string> VulkanContext::validation_messages() const {
+  std::lock_guard<std::mutex> lock(messages_->mutex);
+  return messages_->list;
+}
+
+void VulkanContext::clear_validation_messages() {
+  std::lock_guard<std::mutex> lock(messages_->mutex);
+  messages_->list.clear();
+}
+
+std::optional<std::uint32_t> VulkanContext::find_memory_type(std::uint32_t type_bits, VkMemoryPropertyFlags required,
+                                                             VkMemoryPropertyFlags preferred) const {
+  std::optional<std::uint32_t> fallback;
+  for (std::uint32_t i = 0; i < memory_.memoryTypeCount; ++i) {
+    if ((type_bits & (1u << i)) == 0) continue;
+    const VkMemoryPropertyFlags f = memory_.memoryTypes[i].propertyFlags;
+    if ((f & required) != required) continue;
+    if ((f & preferred) == preferred) return i;
+    if (!fallback) fallback = i;
+  }
+  return fallback;
+}
+
+VkExpected<Buffer> VulkanContext::create_buffer(VkDeviceSize size, VkBufferUsageFlags usage, MemoryKind kind,
+                                                const char* what) {
+  Buffer b;
+  b.device_ = device_;
+  b.size_ = size;
+  VkBufferCreateInfo bi{};
+  bi.sType = VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO;
+  bi.size = size;
+  bi.usage = usage;
+  bi.sharingMode = VK_SHARING_MODE_EXCLUSIVE;
+  VkResult r = vkCreateBuffer(device_, &bi, nullptr, &b.buffer_);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkCreateBuffer (") + what + ")");
+  VkMemoryRequirements req{};
+  vkGetBufferMemoryRequirements(device_, b.buffer_, &req);
+  VkMemoryPropertyFlags required = 0;
+  VkMemoryPropertyFlags preferred = 0;
+  switch (kind) {
+    case MemoryKind::kDevice: preferred = VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT; break;
+    case MemoryKind::kUpload:
+      required = VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
+      break;
+    case MemoryKind::kReadback:
+      required = VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT;
+      preferred = VK_MEMORY_PROPERTY_HOST_CACHED_BIT;
+      break;
+  }
+  const std::optional<std::uint32_t> type = find_memory_type(req.memoryTypeBits, required, preferred);
+  if (!type) {
+    return VkStatus::failure(VK_ERROR_OUT_OF_DEVICE_MEMORY, std::string("no memory type for ") + what);
+  }
+  VkMemoryAllocateInfo ai{};
+  ai.sType = VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO;
+  ai.allocationSize = req.size;
+  ai.memoryTypeIndex = *type;
+  r = vkAllocateMemory(device_, &ai, nullptr, &b.memory_);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkAllocateMemory (") + what + ")");
+  r = vkBindBufferMemory(device_, b.buffer_, b.memory_, 0);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkBindBufferMemory (") + what + ")");
+  b.coherent_ = (memory_.memoryTypes[*type].propertyFlags & VK_MEMORY_PROPERTY_HOST_COHERENT_BIT) != 0;
+  if (kind != MemoryKind::kDevice) {
+    r = vkMapMemory(device_, b.memory_, 0, VK_WHOLE_SIZE, 0, &b.mapped_);
+    if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkMapMemory (") + what + ")");
+  }
+  return b;
+}
+
+VkExpected<ShaderModule> VulkanContext::create_shader_module(std::span<const std::uint32_t> spirv, const char* what) {
+  VkShaderModuleCreateInfo ci{};
+  ci.sType = VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO;
+  ci.codeSize = spirv.size_bytes();
+  ci.pCode = spirv.data();
+  VkShaderModule m = VK_NULL_HANDLE;
+  VkResult r = vkCreateShaderModule(device_, &ci, nullptr, &m);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkCreateShaderModule (") + what + ")");
+  return ShaderModule(device_, m);
+}
+
+VkExpected<DescriptorSetLayout> VulkanContext::create_storage_set_layout(std::uint32_t binding_count,
+                                                                         const char* what) {
+  std::vector<VkDescriptorSetLayoutBinding> bindings(binding_count);
+  for (std::uint32_t i = 0; i < binding_count; ++i) {
+    bindings[i] = {};
+    bindings[i].binding = i;
+    bindings[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    bindings[i].descriptorCount = 1;
+    bindings[i].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
+  }
+  VkDescriptorSetLayoutCreateInfo ci{};
+  ci.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO;
+  ci.bindingCount = binding_count;
+  ci.pBindings = bindings.data();
+  VkDescriptorSetLayout l = VK_NULL_HANDLE;
+  VkResult r = vkCreateDescriptorSetLayout(device_, &ci, nullptr, &l);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkCreateDescriptorSetLayout (") + what + ")");
+  return DescriptorSetLayout(device_, l);
+}
+
+VkExpected<DescriptorPool> VulkanContext::create_descriptor_pool(std::uint32_t max_sets, std::uint32_t storage_buffers,
+                                                                 const char* what) {
+  VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, storage_buffers};
+  VkDescriptorPoolCreateInfo ci{};
+  ci.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO;
+  ci.maxSets = max_sets;
+  ci.poolSizeCount = 1;
+  ci.pPoolSizes = &size;
+  VkDescriptorPool p = VK_NULL_HANDLE;
+  VkResult r = vkCreateDescriptorPool(device_, &ci, nullptr, &p);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkCreateDescriptorPool (") + what + ")");
+  return DescriptorPool(device_, p);
+}
+
+VkExpected<VkDescriptorSet> VulkanContext::allocate_descriptor_set(const DescriptorPool& pool,
+                                                                   const DescriptorSetLayout& layout,
+                                                                   const char* what) {
+  VkDescriptorSetLayout l = layout.get();
+  VkDescriptorSetAllocateInfo ai{};
+  ai.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO;
+  ai.descriptorPool = pool.get();
+  ai.descriptorSetCount = 1;
+  ai.pSetLayouts = &l;
+  VkDescriptorSet set = VK_NULL_HANDLE;
+  VkResult r = vkAllocateDescriptorSets(device_, &ai, &set);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkAllocateDescriptorSets (") + what + ")");
+  return set;
+}
+
+void VulkanContext::write_storage_set(VkDescriptorSet set, std::span<const VkBuffer> buffers) {
+  std::vector<VkDescriptorBufferInfo> infos(buffers.size());
+  std::vector<VkWriteDescriptorSet> writes(buffers.size());
+  for (std::size_t i = 0; i < buffers.size(); ++i) {
+    infos[i] = {buffers[i], 0, VK_WHOLE_SIZE};
+    writes[i] = {};
+    writes[i].sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
+    writes[i].dstSet = set;
+    writes[i].dstBinding = static_cast<std::uint32_t>(i);
+    writes[i].descriptorCount = 1;
+    writes[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    writes[i].pBufferInfo = &infos[i];
+  }
+  vkUpdateDescriptorSets(device_, static_cast<std::uint32_t>(writes.size()), writes.data(), 0, nullptr);
+}
+
+VkExpected<PipelineLayout> VulkanContext::create_pipeline_layout(const DescriptorSetLayout& set_layout,
+                                                                 std::uint32_t push_constant_bytes, const char* what) {
+  VkDescriptorSetLayout l = set_layout.get();
+  VkPushConstantRange range{VK_SHADER_STAGE_COMPUTE_BIT, 0, push_constant_bytes};
+  VkPipelineLayoutCreateInfo ci{};
+  ci.sType = VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO;
+  ci.setLayoutCount = 1;
+  ci.pSetLayouts = &l;
+  ci.pushConstantRangeCount = push_constant_bytes > 0 ? 1u : 0u;
+  ci.pPushConstantRanges = &range;
+  VkPipelineLayout pl = VK_NULL_HANDLE;
+  VkResult r = vkCreatePipelineLayout(device_, &ci, nullptr, &pl);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkCreatePipelineLayout (") + what + ")");
+  return PipelineLayout(device_, pl);
+}
+
+VkExpected<Pipeline> VulkanContext::create_compute_pipeline(const PipelineLayout& layout,
+                                                            std::span<const std::uint32_t> spirv, const char* what) {
+  VkExpected<ShaderModule> module = create_shader_module(spirv, what);
+  if (!module.ok()) return module.status();
+  VkComputePipelineCreateInfo ci{};
+  ci.sType = VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO;
+  ci.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
+  ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
+  ci.stage.module = module.value().get();
+  ci.stage.pName = "main";
+  ci.layout = layout.get();
+  VkPipeline p = VK_NULL_HANDLE;
+  VkResult r = vkCreateComputePipelines(device_, VK_NULL_HANDLE, 1, &ci, nullptr, &p);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkCreateComputePipelines (") + what + ")");
+  return Pipeline(device_, p);
+}
+
+VkExpected<CommandPool> VulkanContext::create_command_pool(const char* what) {
+  VkCommandPoolCreateInfo ci{};
+  ci.sType = VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO;
+  ci.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
+  ci.queueFamilyIndex = queue_family_;
+  VkCommandPool p = VK_NULL_HANDLE;
+  VkResult r = vkCreateCommandPool(device_, &ci, nullptr, &p);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkCreateCommandPool (") + what + ")");
+  return CommandPool(device_, p);
+}
+
+VkExpected<CommandBuffer> VulkanContext::allocate_command_buffer(const CommandPool& pool, const char* what) {
+  VkCommandBufferAllocateInfo ai{};
+  ai.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO;
+  ai.commandPool = pool.get();
+  ai.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
+  ai.commandBufferCount = 1;
+  CommandBuffer cb;
+  VkResult r = vkAllocateCommandBuffers(device_, &ai, &cb.handle);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkAllocateCommandBuffers (") + what + ")");
+  return cb;
+}
+
+VkExpected<Fence> VulkanContext::create_fence(const char* what) {
+  VkFenceCreateInfo ci{};
+  ci.sType = VK_STRUCTURE_TYPE_FENCE_CREATE_INFO;
+  VkFence f = VK_NULL_HANDLE;
+  VkResult r = vkCreateFence(device_, &ci, nullptr, &f);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkCreateFence (") + what + ")");
+  return Fence(device_, f);
+}
+
+VkExpected<QueryPool> VulkanContext::create_timestamp_pool(std::uint32_t count, const char* what) {
+  VkQueryPoolCreateInfo ci{};
+  ci.sType = VK_STRUCTURE_TYPE_QUERY_POOL_CREATE_INFO;
+  ci.queryType = VK_QUERY_TYPE_TIMESTAMP;
+  ci.queryCount = count;
+  VkQueryPool q = VK_NULL_HANDLE;
+  VkResult r = vkCreateQueryPool(device_, &ci, nullptr, &q);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkCreateQueryPool (") + what + ")");
+  return QueryPool(device_, q);
+}
+
+VkStatus VulkanContext::submit(CommandBuffer cmd, const Fence& fence, const char* what) {
+  VkSubmitInfo si{};
+  si.sType = VK_STRUCTURE_TYPE_SUBMIT_INFO;
+  si.commandBufferCount = 1;
+  si.pCommandBuffers = &cmd.handle;
+  VkResult r = vkQueueSubmit(queue_, 1, &si, fence.get());
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkQueueSubmit (") + what + ")");
+  return {};
+}
+
+VkStatus VulkanContext::wait_and_reset(const Fence& fence, std::uint64_t timeout_ns, const char* what) {
+  VkFence f = fence.get();
+  VkResult r = vkWaitForFences(device_, 1, &f, VK_TRUE, timeout_ns);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkWaitForFences (") + what + ")");
+  r = vkResetFences(device_, 1, &f);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkResetFences (") + what + ")");
+  return {};
+}
+
+VkStatus VulkanContext::upload(const Buffer& dst, VkDeviceSize dst_offset, const void* data, VkDeviceSize bytes,
+                               const char* what) {
+  if (bytes == 0) return {};
+  VkExpected<Buffer> staging = create_buffer(bytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryKind::kUpload, what);
+  if (!staging.ok()) return staging.status();
+  std::memcpy(staging.value().mapped(), data, bytes);
+  VkExpected<CommandPool> pool = create_command_pool(what);
+  if (!pool.ok()) return pool.status();
+  VkExpected<CommandBuffer> cmd = allocate_command_buffer(pool.value(), what);
+  if (!cmd.ok()) return cmd.status();
+  VkExpected<Fence> fence = create_fence(what);
+  if (!fence.ok()) return fence.status();
+  VkCommandBufferBeginInfo bi{};
+  bi.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
+  bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+  VkCommandBuffer cb = cmd.value().handle;
+  VkResult r = vkBeginCommandBuffer(cb, &bi);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkBeginCommandBuffer (") + what + ")");
+  VkBufferCopy region{0, dst_offset, bytes};
+  vkCmdCopyBuffer(cb, staging.value().get(), dst.get(), 1, &region);
+  r = vkEndCommandBuffer(cb);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkEndCommandBuffer (") + what + ")");
+  VkStatus s = submit(cmd.value(), fence.value(), what);
+  if (!s.ok()) return s;
+  return wait_and_reset(fence.value(), UINT64_MAX, what);
+}
+
+}  // namespace posecast::vk

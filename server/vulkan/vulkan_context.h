@@ -1,0 +1,253 @@
+// VulkanContext: the one place that creates the Vulkan instance, picks the physical device, owns
+// the logical device and its compute queue, and hands out small RAII wrappers for the resources
+// the compute passes need. Plain Vulkan 1.2 C API. Errors are values (VkStatus); nothing throws.
+// A status with device_lost() or out_of_memory() tells the caller to fall back to the CPU backend.
+#pragma once
+
+#include <vulkan/vulkan.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <span>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace posecast::vk {
+
+// Result of a Vulkan operation: VK_SUCCESS or the failing code with what was being done.
+struct VkStatus {
+  VkResult result = VK_SUCCESS;
+  std::string message;  // "vkCreateBuffer (pose contributors): VK_ERROR_OUT_OF_DEVICE_MEMORY"; "" on success
+
+  bool ok() const { return result == VK_SUCCESS; }
+  bool device_lost() const { return result == VK_ERROR_DEVICE_LOST; }
+  bool out_of_memory() const {
+    return result == VK_ERROR_OUT_OF_DEVICE_MEMORY || result == VK_ERROR_OUT_OF_HOST_MEMORY;
+  }
+  static VkStatus success() { return {}; }
+  static VkStatus failure(VkResult r, std::string what);
+};
+
+const char* result_name(VkResult r);
+
+// A value or the status that explains its absence.
+template <class T>
+class VkExpected {
+ public:
+  VkExpected(T value) : value_(std::move(value)) {}  // NOLINT: implicit on purpose
+  VkExpected(VkStatus status) : status_(std::move(status)) {}  // NOLINT
+  bool ok() const { return value_.has_value(); }
+  const VkStatus& status() const { return status_; }
+  T& value() { return *value_; }
+  T&& take() { return std::move(*value_); }
+
+ private:
+  std::optional<T> value_;
+  VkStatus status_;  // failure when value_ is empty
+};
+
+// One physical device as the instance reports it (for `posecast devices` and selection).
+struct DeviceInfo {
+  std::uint32_t index = 0;            // enumeration order
+  std::string name;                   // VkPhysicalDeviceProperties::deviceName
+  VkPhysicalDeviceType type = VK_PHYSICAL_DEVICE_TYPE_OTHER;
+  std::uint32_t api_version = 0;      // VK_MAKE_API_VERSION
+  std::uint32_t driver_version = 0;   // vendor-encoded
+  std::string driver_name;            // VkPhysicalDeviceDriverProperties (Vulkan 1.2)
+  std::string driver_info;
+  std::uint32_t vendor_id = 0;
+  std::vector<std::pair<VkDeviceSize, bool>> heaps;  // (size, device-local) per memory heap
+  std::uint32_t max_workgroup_size[3] = {0, 0, 0};
+  std::uint32_t max_workgroup_invocations = 0;
+  std::uint32_t max_workgroup_count[3] = {0, 0, 0};
+  bool has_compute_queue = false;
+  bool timestamps = false;            // compute queue has timestampValidBits > 0
+  float timestamp_period_ns = 0.0f;   // ns per timestamp tick
+  bool supports_vulkan_1_2 = false;
+};
+
+const char* device_type_name(VkPhysicalDeviceType t);
+std::string version_string(std::uint32_t api_version);
+
+struct ContextOptions {
+  // "" = automatic (discrete > integrated > virtual > CPU); digits = device index; otherwise a
+  // case-insensitive substring of the device name. Env POSECAST_VULKAN_DEVICE is used when empty.
+  std::string device_selector;
+  // Enable VK_LAYER_KHRONOS_validation (also when env POSECAST_VULKAN_VALIDATION=1). If the layer
+  // is not installed the context is created without it; validation_enabled() says which.
+  bool validation = false;
+};
+
+// True when the Khronos validation layer is installed.
+bool validation_layer_available();
+
+// Lists the devices the loader sees (creates and destroys a temporary instance).
+VkExpected<std::vector<DeviceInfo>> enumerate_devices();
+
+// Picks a device index from infos for the selector (see ContextOptions); nullopt + reason if
+// nothing matches or no device has a compute queue and Vulkan 1.2.
+std::optional<std::uint32_t> select_device(const std::vector<DeviceInfo>& infos, const std::string& selector,
+                                           std::string* why_not);
+
+class VulkanContext;
+
+// Move-only owner of one Vulkan handle destroyed with vkDestroy*(device, handle, nullptr).
+template <class H, void (*Destroy)(VkDevice, H, const VkAllocationCallbacks*)>
+class DeviceHandle {
+ public:
+  DeviceHandle() = default;
+  DeviceHandle(VkDevice device, H handle) : device_(device), handle_(handle) {}
+  DeviceHandle(DeviceHandle&& o) noexcept : device_(o.device_), handle_(std::exchange(o.handle_, VK_NULL_HANDLE)) {}
+  DeviceHandle& operator=(DeviceHandle&& o) noexcept {
+    if (this != &o) {
+      reset();
+      device_ = o.device_;
+      handle_ = std::exchange(o.handle_, VK_NULL_HANDLE);
+    }
+    return *this;
+  }
+  DeviceHandle(const DeviceHandle&) = delete;
+  DeviceHandle& operator=(const DeviceHandle&) = delete;
+  ~DeviceHandle() { reset(); }
+  void reset() {
+    if (handle_ != VK_NULL_HANDLE) Destroy(device_, handle_, nullptr);
+    handle_ = VK_NULL_HANDLE;
+  }
+  H get() const { return handle_; }
+  explicit operator bool() const { return handle_ != VK_NULL_HANDLE; }
+
+ private:
+  VkDevice device_ = VK_NULL_HANDLE;
+  H handle_ = VK_NULL_HANDLE;
+};
+
+using ShaderModule = DeviceHandle<VkShaderModule, vkDestroyShaderModule>;
+using DescriptorSetLayout = DeviceHandle<VkDescriptorSetLayout, vkDestroyDescriptorSetLayout>;
+using DescriptorPool = DeviceHandle<VkDescriptorPool, vkDestroyDescriptorPool>;  // frees its sets
+using PipelineLayout = DeviceHandle<VkPipelineLayout, vkDestroyPipelineLayout>;
+using Pipeline = DeviceHandle<VkPipeline, vkDestroyPipeline>;
+using CommandPool = DeviceHandle<VkCommandPool, vkDestroyCommandPool>;            // frees its buffers
+using Fence = DeviceHandle<VkFence, vkDestroyFence>;
+using QueryPool = DeviceHandle<VkQueryPool, vkDestroyQueryPool>;
+
+// Where a buffer lives and how the host reaches it.
+enum class MemoryKind {
+  kDevice,    // device-local, not mapped; reached through copies
+  kUpload,    // host-visible + coherent, mapped; host writes, GPU reads (staging or direct)
+  kReadback,  // host-visible (+cached when offered), mapped; GPU writes, host reads
+};
+
+// A VkBuffer with its own VkDeviceMemory (persistently mapped for kUpload/kReadback).
+class Buffer {
+ public:
+  Buffer() = default;
+  Buffer(Buffer&& o) noexcept;
+  Buffer& operator=(Buffer&& o) noexcept;
+  Buffer(const Buffer&) = delete;
+  Buffer& operator=(const Buffer&) = delete;
+  ~Buffer();
+
+  VkBuffer get() const { return buffer_; }
+  VkDeviceSize size() const { return size_; }
+  void* mapped() const { return mapped_; }  // nullptr for kDevice
+  bool coherent() const { return coherent_; }
+  // For non-coherent readback memory: make GPU writes visible to the host before reading.
+  VkStatus invalidate() const;
+
+ private:
+  friend class VulkanContext;
+  VkDevice device_ = VK_NULL_HANDLE;
+  VkBuffer buffer_ = VK_NULL_HANDLE;
+  VkDeviceMemory memory_ = VK_NULL_HANDLE;
+  VkDeviceSize size_ = 0;
+  void* mapped_ = nullptr;
+  bool coherent_ = true;
+  void release();
+};
+
+// A command buffer allocated from a CommandPool (freed with the pool).
+struct CommandBuffer {
+  VkCommandBuffer handle = VK_NULL_HANDLE;
+};
+
+class VulkanContext {
+ public:
+  // Creates instance, device and compute queue. Failure: the status says why (no device, no
+  // match for the selector, driver error).
+  static VkExpected<std::unique_ptr<VulkanContext>> create(const ContextOptions& options);
+  ~VulkanContext();
+  VulkanContext(const VulkanContext&) = delete;
+  VulkanContext& operator=(const VulkanContext&) = delete;
+
+  VkDevice device() const { return device_; }
+  VkPhysicalDevice physical_device() const { return physical_; }
+  VkQueue queue() const { return queue_; }
+  std::uint32_t queue_family() const { return queue_family_; }
+  const DeviceInfo& info() const { return info_; }
+  const VkPhysicalDeviceLimits& limits() const { return limits_; }
+  bool validation_enabled() const { return validation_enabled_; }
+
+  // Validation messages (warnings and errors) received since creation or the last clear.
+  std::vector<std::string> validation_messages() const;
+  void clear_validation_messages();
+
+  VkExpected<Buffer> create_buffer(VkDeviceSize size, VkBufferUsageFlags usage, MemoryKind kind,
+                                   const char* what);
+  VkExpected<ShaderModule> create_shader_module(std::span<const std::uint32_t> spirv, const char* what);
+  VkExpected<DescriptorSetLayout> create_storage_set_layout(std::uint32_t binding_count, const char* what);
+  VkExpected<DescriptorPool> create_descriptor_pool(std::uint32_t max_sets, std::uint32_t storage_buffers,
+                                                    const char* what);
+  VkExpected<VkDescriptorSet> allocate_descriptor_set(const DescriptorPool& pool,
+                                                      const DescriptorSetLayout& layout, const char* what);
+  // Binds buffers[i] to binding i of the set (whole range).
+  void write_storage_set(VkDescriptorSet set, std::span<const VkBuffer> buffers);
+  VkExpected<PipelineLayout> create_pipeline_layout(const DescriptorSetLayout& set_layout,
+                                                    std::uint32_t push_constant_bytes, const char* what);
+  VkExpected<Pipeline> create_compute_pipeline(const PipelineLayout& layout, std::span<const std::uint32_t> spirv,
+                                               const char* what);
+  VkExpected<CommandPool> create_command_pool(const char* what);
+  VkExpected<CommandBuffer> allocate_command_buffer(const CommandPool& pool, const char* what);
+  VkExpected<Fence> create_fence(const char* what);
+  VkExpected<QueryPool> create_timestamp_pool(std::uint32_t count, const char* what);
+
+  // Submits one command buffer and signals fence.
+  VkStatus submit(CommandBuffer cmd, const Fence& fence, const char* what);
+  // Waits for fence (timeout in ns) and resets it.
+  VkStatus wait_and_reset(const Fence& fence, std::uint64_t timeout_ns, const char* what);
+
+  // Records + submits + waits for a one-off copy host data -> device buffer (through staging).
+  VkStatus upload(const Buffer& dst, VkDeviceSize dst_offset, const void* data, VkDeviceSize bytes,
+                  const char* what);
+
+ private:
+  VulkanContext() = default;
+  VkStatus init(const ContextOptions& options);
+  std::optional<std::uint32_t> find_memory_type(std::uint32_t type_bits, VkMemoryPropertyFlags required,
+                                                VkMemoryPropertyFlags preferred) const;
+
+  VkInstance instance_ = VK_NULL_HANDLE;
+  VkDebugUtilsMessengerEXT messenger_ = VK_NULL_HANDLE;
+  VkPhysicalDevice physical_ = VK_NULL_HANDLE;
+  VkDevice device_ = VK_NULL_HANDLE;
+  VkQueue queue_ = VK_NULL_HANDLE;
+  std::uint32_t queue_family_ = 0;
+  DeviceInfo info_;
+  VkPhysicalDeviceLimits limits_{};
+  VkPhysicalDeviceMemoryProperties memory_{};
+  bool validation_enabled_ = false;
+
+  struct Messages {
+    mutable std::mutex mutex;
+    std::vector<std::string> list;
+  };
+  std::unique_ptr<Messages> messages_ = std::make_unique<Messages>();  // stable address for the callback
+  static VKAPI_ATTR VkBool32 VKAPI_CALL on_message(VkDebugUtilsMessageSeverityFlagBitsEXT severity,
+                                                   VkDebugUtilsMessageTypeFlagsEXT types,
+                                                   const VkDebugUtilsMessengerCallbackDataEXT* data, void* user);
+};
+
+}  // namespace posecast::vk

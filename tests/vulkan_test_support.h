@@ -1,0 +1,42 @@
+// Shared fixture of the Vulkan tests: a context with the Khronos validation layer enabled when it
+// is installed; any validation message is a test failure. Tests are skipped only when Vulkan
+// reports no device at all (lavapipe counts as a device, so CI runs them).
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <string>
+
+#include "vulkan/vulkan_context.h"
+
+namespace posecast::test {
+
+inline bool any_vulkan_device() {
+  auto devices = vk::enumerate_devices();
+  return devices.ok() && !devices.value().empty();
+}
+
+class VulkanTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!any_vulkan_device()) GTEST_SKIP() << "no Vulkan device";
+    vk::ContextOptions options;
+    options.validation = true;
+    auto created = vk::VulkanContext::create(options);
+    ASSERT_TRUE(created.ok()) << created.status().message;
+    ctx_ = created.take();
+  }
+  void TearDown() override {
+    if (ctx_) expect_validation_clean();
+  }
+  void expect_validation_clean() {
+    std::string all;
+    for (const std::string& m : ctx_->validation_messages()) all += m + "\n";
+    EXPECT_TRUE(all.empty()) << "validation messages:\n" << all;
+    ctx_->clear_validation_messages();
+  }
+  std::unique_ptr<vk::VulkanContext> ctx_;
+};
+
+}  // namespace posecast::test
