@@ -29,35 +29,38 @@ layout(push_constant) uniform Push {
 // Dispatches are 2D when one row would exceed maxComputeWorkGroupCount[0].
 uint invocation_index() { return gl_GlobalInvocationID.y * pc.row_invocations + gl_GlobalInvocationID.x; }
 
-// Affine 3x4 rows from TRS (T * R * S), as cpu::to_mat3x4.
+// Affine 3x4 rows from TRS (T * R * S), as cpu::to_mat3x4 (same products, same order).
 Mat3x4 to_mat3x4(PoseTransform p) {
-  precise float x = p.r[0], y = p.r[1], z = p.r[2], w = p.r[3];
-  precise float r00 = 1.0 - 2.0 * (y * y + z * z);
-  precise float r01 = 2.0 * (x * y - w * z);
-  precise float r02 = 2.0 * (x * z + w * y);
-  precise float r10 = 2.0 * (x * y + w * z);
-  precise float r11 = 1.0 - 2.0 * (x * x + z * z);
-  precise float r12 = 2.0 * (y * z - w * x);
-  precise float r20 = 2.0 * (x * z - w * y);
-  precise float r21 = 2.0 * (y * z + w * x);
-  precise float r22 = 1.0 - 2.0 * (x * x + y * y);
-  Mat3x4 m;
-  m.m[0] = r00 * p.s[0]; m.m[1] = r01 * p.s[1]; m.m[2] = r02 * p.s[2]; m.m[3] = p.t[0];
-  m.m[4] = r10 * p.s[0]; m.m[5] = r11 * p.s[1]; m.m[6] = r12 * p.s[2]; m.m[7] = p.t[1];
-  m.m[8] = r20 * p.s[0]; m.m[9] = r21 * p.s[1]; m.m[10] = r22 * p.s[2]; m.m[11] = p.t[2];
+  float x = p.r[0], y = p.r[1], z = p.r[2], w = p.r[3];
+  precise float xx = x * x, yy = y * y, zz = z * z;
+  precise float xy = x * y, xz = x * z, yz = y * z;
+  precise float wx = w * x, wy = w * y, wz = w * z;
+  precise Mat3x4 m;
+  m.m[0] = (1.0 - 2.0 * (yy + zz)) * p.s[0];
+  m.m[1] = (2.0 * (xy - wz)) * p.s[1];
+  m.m[2] = (2.0 * (xz + wy)) * p.s[2];
+  m.m[3] = p.t[0];
+  m.m[4] = (2.0 * (xy + wz)) * p.s[0];
+  m.m[5] = (1.0 - 2.0 * (xx + zz)) * p.s[1];
+  m.m[6] = (2.0 * (yz - wx)) * p.s[2];
+  m.m[7] = p.t[1];
+  m.m[8] = (2.0 * (xz - wy)) * p.s[0];
+  m.m[9] = (2.0 * (yz + wx)) * p.s[1];
+  m.m[10] = (1.0 - 2.0 * (xx + yy)) * p.s[2];
+  m.m[11] = p.t[2];
   return m;
 }
 
-// a * b for affine 3x4 matrices (implicit last row 0,0,0,1), as cpu::mul.
+// a * b for affine 3x4 matrices, as cpu::mul:
+// c[r][j] = a[r][0]*b[0][j] + a[r][1]*b[1][j] + a[r][2]*b[2][j] + a[r][3]*e[j], e = (0,0,0,1).
 Mat3x4 mul(Mat3x4 a, Mat3x4 b) {
-  Mat3x4 o;
+  precise Mat3x4 c;
   for (uint r = 0u; r < 3u; ++r) {
-    for (uint c = 0u; c < 4u; ++c) {
-      precise float v = a.m[r * 4u + 0u] * b.m[0u * 4u + c] + a.m[r * 4u + 1u] * b.m[1u * 4u + c] +
-                        a.m[r * 4u + 2u] * b.m[2u * 4u + c];
-      if (c == 3u) v = v + a.m[r * 4u + 3u];
-      o.m[r * 4u + c] = v;
+    for (uint j = 0u; j < 4u; ++j) {
+      float e = j == 3u ? 1.0 : 0.0;
+      c.m[r * 4u + j] = a.m[r * 4u] * b.m[j] + a.m[r * 4u + 1u] * b.m[4u + j] + a.m[r * 4u + 2u] * b.m[8u + j] +
+                        a.m[r * 4u + 3u] * e;
     }
   }
-  return o;
+  return c;
 }

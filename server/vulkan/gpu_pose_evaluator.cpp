@@ -245,6 +245,7 @@ VkStatus GpuPoseEvaluator::record(std::span<const std::uint32_t> readback_units,
 VkStatus GpuPoseEvaluator::evaluate(std::span<const baked::Contributor> contributors,
                                     std::span<const baked::LayerPoseRequest> requests,
                                     std::span<const std::uint32_t> readback_units) {
+  readback_count_ = 0;  // until this evaluation has completed, nothing is readable
   const std::size_t want_contrib = std::size_t{unit_count_} * contributors_per_unit_;
   const std::size_t want_requests = std::size_t{unit_count_} * layer_count_;
   if (contributors.size() != want_contrib || requests.size() != want_requests ||
@@ -284,7 +285,6 @@ VkStatus GpuPoseEvaluator::evaluate(std::span<const baked::Contributor> contribu
   std::memcpy(staging, contributors.data(), contributor_bytes);
   std::memcpy(staging + contributor_bytes, requests.data(), request_bytes);
 
-  readback_count_ = 0;
   VkStatus s = record(readback_units, contributor_bytes, request_bytes);
   if (!s.ok()) return s;
   s = ctx_.submit(cmd_, fence_, "pose");

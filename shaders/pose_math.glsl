@@ -1,0 +1,79 @@
+// pose_math.glsl — line-by-line GLSL transcription of server/core/runtime/math/pose_math.h (the
+// CPU's definition of the evaluation order, branch `pose`): only +, -, *, /, comparisons, sqrt
+// and fixed loops; no transcendental functions (D2); every result `precise` (no FMA, D1).
+
+// D2: the runtime's one square root. TODO: correctly rounded like IEEE sqrt (built-in + one
+// Newton step and fix-up) for bit-identical CPU/GPU results; the built-in is within ~1 ulp.
+float pc_sqrt(float x) { return sqrt(x); }
+
+float pc_clamp(float x, float lo, float hi) {
+  // NaN-safe: a NaN input yields lo.
+  float y = x > lo ? x : lo;
+  return y < hi ? y : hi;
+}
+
+uint bucket_index(float t, float t0, float bucket_scale, uint bucket_count) {
+  precise float x = pc_clamp((t - t0) * bucket_scale, 0.0, float(bucket_count - 1u));
+  return uint(x);
+}
+
+float segment_param(float t, float t_k, float inv_dt) {
+  precise float s = (t - t_k) * inv_dt;
+  return pc_clamp(s, 0.0, 1.0);
+}
+
+float hermite(float a, float b, float m0, float v0, float s) {
+  precise float y = ((a * s + b) * s + m0) * s + v0;
+  return y;
+}
+
+vec4 quat_normalize(vec4 q) {
+  precise float n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
+  if (n2 > 1e-24) {
+    precise float n = pc_sqrt(n2);
+    precise vec4 o = vec4(q[0] / n, q[1] / n, q[2] / n, q[3] / n);
+    return o;
+  }
+  return vec4(0.0, 0.0, 0.0, 1.0);
+}
+
+float quat_dot(vec4 a, vec4 b) {
+  precise float d = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3];
+  return d;
+}
+
+const int kSlerpTerms = 16;
+const float kSlerpMu = 1.917;
+
+float slerp_factor(float u, float xm1) {
+  precise float acc = 1.0;
+  for (int i = kSlerpTerms; i >= 1; --i) {
+    precise float fi = float(i);
+    precise float cu = 1.0 / (fi * (2.0 * fi + 1.0));
+    precise float cv = fi / (2.0 * fi + 1.0);
+    if (i == kSlerpTerms) {
+      cu = cu * kSlerpMu;
+      cv = cv * kSlerpMu;
+    }
+    acc = 1.0 + (cu * (u * u) - cv) * xm1 * acc;
+  }
+  precise float r = u * acc;
+  return r;
+}
+
+// slerp(q0, q1, s) on the shorter arc; not normalized (the caller normalizes, K7).
+vec4 quat_slerp(vec4 q0, vec4 q1, float s) {
+  precise float x = quat_dot(q0, q1);
+  float sign = 1.0;
+  if (x < 0.0) {
+    x = -x;
+    sign = -1.0;
+  }
+  if (x > 1.0) x = 1.0;
+  precise float xm1 = x - 1.0;
+  precise float c0 = slerp_factor(1.0 - s, xm1);
+  precise float c1 = sign * slerp_factor(s, xm1);
+  precise vec4 o;
+  for (int c = 0; c < 4; ++c) o[c] = c0 * q0[c] + c1 * q1[c];
+  return o;
+}

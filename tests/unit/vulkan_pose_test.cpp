@@ -1,0 +1,408 @@
+// GPU pose stage (sample_blend -> hierarchy -> skinning) on a synthetic baked rig with every
+// channel mode (constant, Hermite with jumps, slerp), times before/after the keys, 1-4
+// contributors per unit with weight sums below and equal to 1. The oracle is an independent
+// double-precision host evaluation (Hermite basis form, binary-searched keys, acos/sin slerp,
+// glm matrices), so the test checks the shaders against the format's meaning, not a copy of them.
+// Parity with the CPU pose stage (branch `pose`) is tested separately once that stage exists.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include <glm/glm.hpp>
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtc/quaternion.hpp>
+
+#include "core/bake/baked_rig.h"
+#include "vulkan/gpu_pose_evaluator.h"
+#include "vulkan_test_support.h"
+
+namespace posecast {
+namespace {
+
+using namespace posecast::baked;
+using test::VulkanTest;
+
+// Raw keys kept beside the baked rig, for the reference evaluation.
+struct RawCurve {
+  std::uint32_t mode = CHANNEL_MODE_CONSTANT;
+  std::uint32_t group = 0;
+  bool rotation = false;
+  std::vector<glm::dvec4> values;           // per key (constant: one)
+  std::vector<glm::dvec4> in_slope, out_slope;  // per key (Hermite)
+};
+
+struct Synthetic {
+  std::shared_ptr<BakedRig> rig;
+  std::vector<std::vector<float>> group_times;  // per time group
+  std::vector<RawCurve> curves;                 // per channel
+};
+
+glm::dvec4 random_quat(std::mt19937& rng) {
+  std::normal_distribution<double> n(0.0, 1.0);
+  glm::dvec4 q(n(rng), n(rng), n(rng), n(rng));
+  return q / std::sqrt(glm::dot(q, q));
+}
+
+Mat3x4 to_rows(const glm::dmat4& m) {
+  Mat3x4 o;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) o.m[r * 4 + c] = static_cast<float>(m[c][r]);
+  return o;
+}
+
+glm::dmat4 from_rows(const Mat3x4& m) {
+  glm::dmat4 o(1.0);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) o[c][r] = m.m[r * 4 + c];
+  return o;
+}
+
+glm::dmat4 trs(const glm::dvec3& t, const glm::dvec4& r, const glm::dvec3& s) {
+  const glm::dquat q(r.w, r.x, r.y, r.z);
+  return glm::translate(glm::dmat4(1.0), t) * glm::mat4_cast(q) * glm::scale(glm::dmat4(1.0), s);
+}
+
+std::uint32_t bucket_of(float t, float t0, float scale, std::uint32_t count) {
+  float x = (t - t0) * scale;
+  x = x > 0.0f ? x : 0.0f;
+  x = x < static_cast<float>(count - 1) ? x : static_cast<float>(count - 1);
+  return static_cast<std::uint32_t>(x);
+}
+
+Synthetic make_synthetic(std::uint32_t joint_count, std::uint32_t clip_count, std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Synthetic syn;
+  syn.rig = std::make_shared<BakedRig>();
+  BakedRig& rig = *syn.rig;
+  rig.name = "synthetic";
+  for (std::uint32_t j = 0; j < joint_count; ++j) {
+    BakedJoint bj{};
+    bj.parent = j == 0 ? PC_NONE : static_cast<std::uint32_t>(rng() % j);
+    bj.depth = j == 0 ? 0 : rig.joints[bj.parent].depth + 1;
+    const glm::dvec4 q = random_quat(rng);
+    for (int i = 0; i < 3; ++i) bj.bind_t[i] = static_cast<float>(0.5 * u(rng));
+    for (int i = 0; i < 4; ++i) bj.bind_r[i] = static_cast<float>(q[i]);
+    for (int i = 0; i < 3; ++i) bj.bind_s[i] = static_cast<float>(1.0 + 0.2 * u(rng));
+    rig.joints.push_back(bj);
+    rig.joint_names.push_back("j" + std::to_string(j));
+    const glm::dmat4 ib = trs({u(rng), u(rng), u(rng)}, random_quat(rng), glm::dvec3(1.0 + 0.2 * u(rng)));
+    rig.inverse_bind.push_back(to_rows(ib));
+  }
+
+  // Time groups: a plain one, one with a jump (two keys at the same time), a single-key one.
+  syn.group_times = {{0.0f, 0.3f, 0.55f, 1.1f, 1.6f, 2.0f},
+                     {0.1f, 0.4f, 0.9f, 0.9f, 1.3f, 1.45f, 1.9f},
+                     {0.5f}};
+  for (const auto& times : syn.group_times) {
+    BakedTimeGroup g{};
+    g.first_time = static_cast<std::uint32_t>(rig.key_times.size());
+    g.key_count = static_cast<std::uint32_t>(times.size());
+    g.first_bucket = static_cast<std::uint32_t>(rig.buckets.size());
+    g.bucket_count = 4 * g.key_count;
+    g.t0 = times.front();
+    const float span = times.back() - times.front();
+    g.bucket_scale = span > 0.0f ? static_cast<float>(g.bucket_count) / span : 0.0f;
+    for (std::size_t k = 0; k < times.size(); ++k) {
+      rig.key_times.push_back(times[k]);
+      const bool step = k + 1 < times.size() && times[k + 1] > times[k];
+      rig.key_inv_dt.push_back(step ? 1.0f / (times[k + 1] - times[k]) : 0.0f);
+    }
+    // Bucket b starts at the last key whose bucket is < b: that key's time is <= any t in b.
+    for (std::uint32_t b = 0; b < g.bucket_count; ++b) {
+      std::uint32_t k0 = 0;
+      for (std::uint32_t k = 0; k < g.key_count; ++k) {
+        if (bucket_of(times[k], g.t0, g.bucket_scale, g.bucket_count) < b) k0 = k;
+      }
+      rig.buckets.push_back(k0);
+    }
+    rig.time_groups.push_back(g);
+  }
+
+  for (std::uint32_t c = 0; c < clip_count; ++c) {
+    BakedClip clip{};
+    clip.first_channel = static_cast<std::uint32_t>(rig.channels.size());
+    clip.duration = 2.0f;
+    clip.inv_duration = 0.5f;
+    clip.flags = CLIP_FLAG_LOOP;
+    clip.reference_pose = PC_NONE;
+    for (std::uint32_t j = 0; j < joint_count; ++j) {
+      for (std::uint32_t slot = 0; slot < CHANNELS_PER_JOINT; ++slot) {
+        RawCurve raw;
+        raw.rotation = slot == CHANNEL_SLOT_ROTATION;
+        const std::uint32_t pick = static_cast<std::uint32_t>(rng() % 5);
+        raw.mode = pick == 0 ? CHANNEL_MODE_CONSTANT
+                             : (raw.rotation && pick >= 3 ? CHANNEL_MODE_SLERP : CHANNEL_MODE_HERMITE);
+        raw.group = static_cast<std::uint32_t>(rng() % syn.group_times.size());
+        const std::size_t keys = raw.mode == CHANNEL_MODE_CONSTANT ? 1 : syn.group_times[raw.group].size();
+        glm::dvec4 base = raw.rotation ? random_quat(rng) : glm::dvec4(u(rng), u(rng), u(rng), 0.0);
+        if (slot == CHANNEL_SLOT_SCALE) base = glm::dvec4(1.0 + 0.2 * u(rng), 1.0 + 0.2 * u(rng), 1.0 + 0.2 * u(rng), 0.0);
+        for (std::size_t k = 0; k < keys; ++k) {
+          glm::dvec4 v = base;
+          if (k > 0) {
+            const double amp = raw.rotation ? 0.4 : 0.3;
+            v = raw.values.back() + amp * glm::dvec4(u(rng), u(rng), u(rng), raw.rotation ? u(rng) : 0.0);
+            if (raw.rotation) {
+              v /= std::sqrt(glm::dot(v, v));
+              if (rng() % 4 == 0) v = -v;  // sign flips between keys: slerp takes the short arc
+            }
+          }
+          raw.values.push_back(v);
+          raw.in_slope.push_back(glm::dvec4(u(rng), u(rng), u(rng), raw.rotation ? u(rng) : 0.0));
+          raw.out_slope.push_back(glm::dvec4(u(rng), u(rng), u(rng), raw.rotation ? u(rng) : 0.0));
+        }
+        if (raw.mode == CHANNEL_MODE_HERMITE && raw.rotation) {
+          // Component-wise Hermite quaternions need hemisphere-continuous keys (K7).
+          for (std::size_t k = 1; k < keys; ++k) {
+            if (glm::dot(raw.values[k], raw.values[k - 1]) < 0.0) raw.values[k] = -raw.values[k];
+          }
+        }
+        if (raw.mode == CHANNEL_MODE_CONSTANT && raw.rotation) raw.values[0] /= std::sqrt(glm::dot(raw.values[0], raw.values[0]));
+
+        BakedChannel ch{};
+        ch.mode = raw.mode;
+        ch.time_group = raw.mode == CHANNEL_MODE_CONSTANT ? PC_NONE : raw.group;
+        ch.first_coeff = static_cast<std::uint32_t>(rig.coeffs.size());
+        ch.flags = (raw.mode == CHANNEL_MODE_CONSTANT ? 0u : CHANNEL_FLAG_ANIMATED) |
+                   (raw.rotation ? CHANNEL_FLAG_ROTATION : 0u);
+        auto push4 = [&](const glm::dvec4& v) {
+          for (int i = 0; i < 4; ++i) rig.coeffs.push_back(static_cast<float>(v[i]));
+        };
+        if (raw.mode == CHANNEL_MODE_CONSTANT || raw.mode == CHANNEL_MODE_SLERP) {
+          for (const auto& v : raw.values) push4(v);
+        } else {
+          const auto& times = syn.group_times[raw.group];
+          for (std::size_t k = 0; k < keys; ++k) {
+            const bool segment = k + 1 < keys && times[k + 1] > times[k];
+            if (!segment) {  // last key or jump: constant segment
+              push4(glm::dvec4(0.0));
+              push4(glm::dvec4(0.0));
+              push4(glm::dvec4(0.0));
+              push4(raw.values[k]);
+              continue;
+            }
+            const double dt = static_cast<double>(times[k + 1]) - static_cast<double>(times[k]);
+            const glm::dvec4 v0 = raw.values[k], v1 = raw.values[k + 1];
+            const glm::dvec4 m0 = raw.out_slope[k] * dt, m1 = raw.in_slope[k + 1] * dt;
+            push4(2.0 * v0 + m0 - 2.0 * v1 + m1);         // a
+            push4(-3.0 * v0 - 2.0 * m0 + 3.0 * v1 - m1);  // b
+            push4(m0);
+            push4(v0);
+          }
+        }
+        rig.channels.push_back(ch);
+        syn.curves.push_back(std::move(raw));
+      }
+    }
+    rig.clips.push_back(clip);
+  }
+  return syn;
+}
+
+// Reference: value of one channel at t (double precision, Hermite basis form, binary search).
+glm::dvec4 reference_channel(const Synthetic& syn, std::uint32_t ci, float t) {
+  const RawCurve& raw = syn.curves[ci];
+  glm::dvec4 y;
+  if (raw.mode == CHANNEL_MODE_CONSTANT) {
+    y = raw.values[0];
+  } else {
+    const auto& times = syn.group_times[raw.group];
+    // K2: last key with time <= t (0 before the first).
+    const auto it = std::upper_bound(times.begin(), times.end(), t);
+    const std::size_t k = it == times.begin() ? 0 : static_cast<std::size_t>(it - times.begin()) - 1;
+    if (k + 1 >= times.size()) {
+      y = raw.values[k];
+    } else {
+      const double dt = static_cast<double>(times[k + 1]) - static_cast<double>(times[k]);
+      const double s = std::clamp((static_cast<double>(t) - times[k]) / dt, 0.0, 1.0);
+      const glm::dvec4 v0 = raw.values[k];
+      glm::dvec4 v1 = raw.values[k + 1];
+      if (raw.mode == CHANNEL_MODE_HERMITE) {
+        const glm::dvec4 m0 = raw.out_slope[k] * dt, m1 = raw.in_slope[k + 1] * dt;
+        const double s2 = s * s, s3 = s2 * s;
+        y = (2 * s3 - 3 * s2 + 1) * v0 + (s3 - 2 * s2 + s) * m0 + (-2 * s3 + 3 * s2) * v1 + (s3 - s2) * m1;
+      } else {
+        double d = glm::dot(v0, v1);
+        if (d < 0.0) {
+          v1 = -v1;
+          d = -d;
+        }
+        d = std::min(d, 1.0);
+        const double theta = std::acos(d);
+        if (theta < 1e-9) {
+          y = v0;
+        } else {
+          y = (std::sin((1.0 - s) * theta) * v0 + std::sin(s * theta) * v1) / std::sin(theta);
+        }
+      }
+    }
+  }
+  if (raw.rotation) y /= std::sqrt(glm::dot(y, y));
+  return y;
+}
+
+struct ReferencePose {
+  std::vector<PoseTransform> local;
+  std::vector<glm::dmat4> model, skin;
+};
+
+ReferencePose reference_pose(const Synthetic& syn, std::span<const Contributor> contribs) {
+  const BakedRig& rig = *syn.rig;
+  const std::uint32_t n = rig.joint_count();
+  ReferencePose out;
+  out.local.resize(n);
+  out.model.resize(n);
+  out.skin.resize(n);
+  for (std::uint32_t j = 0; j < n; ++j) {
+    const BakedJoint& bj = rig.joints[j];
+    glm::dvec3 t(0.0), s(0.0);
+    glm::dvec4 r(0.0);
+    double sum = 0.0;
+    auto add_rot = [&r](glm::dvec4 q, double w) { r += (glm::dot(r, q) < 0.0 ? -q : q) * w; };  // Q3
+    for (const Contributor& c : contribs) {
+      const std::uint32_t ch = rig.clips[c.clip].first_channel + j * CHANNELS_PER_JOINT;
+      t += glm::dvec3(reference_channel(syn, ch + CHANNEL_SLOT_TRANSLATION, c.time)) * double(c.weight);
+      s += glm::dvec3(reference_channel(syn, ch + CHANNEL_SLOT_SCALE, c.time)) * double(c.weight);
+      add_rot(reference_channel(syn, ch + CHANNEL_SLOT_ROTATION, c.time), c.weight);
+      sum += c.weight;
+    }
+    if (sum < 1.0) {  // Q2: default fill
+      const double m = 1.0 - sum;
+      t += glm::dvec3(bj.bind_t[0], bj.bind_t[1], bj.bind_t[2]) * m;
+      s += glm::dvec3(bj.bind_s[0], bj.bind_s[1], bj.bind_s[2]) * m;
+      add_rot(glm::dvec4(bj.bind_r[0], bj.bind_r[1], bj.bind_r[2], bj.bind_r[3]), m);
+    }
+    r /= std::sqrt(glm::dot(r, r));
+    PoseTransform& p = out.local[j];
+    for (int i = 0; i < 3; ++i) p.t[i] = static_cast<float>(t[i]);
+    for (int i = 0; i < 4; ++i) p.r[i] = static_cast<float>(r[i]);
+    for (int i = 0; i < 3; ++i) p.s[i] = static_cast<float>(s[i]);
+    const glm::dmat4 local = trs(t, r, s);
+    out.model[j] = bj.parent == PC_NONE ? local : out.model[bj.parent] * local;
+    out.skin[j] = out.model[j] * from_rows(rig.inverse_bind[j]);
+  }
+  return out;
+}
+
+constexpr double kTol = 1e-4;  // quaternion components and metres (issue 3 parity bound)
+
+void expect_matrix_near(const Mat3x4& gpu, const glm::dmat4& ref, const char* what, std::uint32_t unit,
+                        std::uint32_t joint) {
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 4; ++c) {
+      ASSERT_NEAR(gpu.m[r * 4 + c], ref[c][r], kTol) << what << " unit " << unit << " joint " << joint << " [" << r
+                                                     << "][" << c << "]";
+    }
+  }
+}
+
+struct Workload {
+  std::vector<Contributor> contributors;
+  std::vector<LayerPoseRequest> requests;
+};
+
+Workload random_workload(const BakedRig& rig, std::uint32_t units, std::uint32_t slots, std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> time(-0.2f, 2.3f);  // before and after the keys too
+  std::uniform_real_distribution<float> unit01(0.0f, 1.0f);
+  Workload w;
+  w.contributors.resize(std::size_t{units} * slots);
+  w.requests.resize(units);
+  for (std::uint32_t u = 0; u < units; ++u) {
+    const std::uint32_t count = static_cast<std::uint32_t>(rng() % (slots + 1));  // 0..slots
+    const bool full = rng() % 2 == 0;  // weights sum to 1, else to less (default fill)
+    std::vector<float> weights(count);
+    float total = 0.0f;
+    for (float& x : weights) total += (x = 0.05f + unit01(rng));
+    const float target = full ? 1.0f : 0.2f + 0.7f * unit01(rng);
+    for (std::uint32_t c = 0; c < count; ++c) {
+      Contributor& con = w.contributors[std::size_t{u} * slots + c];
+      con.clip = static_cast<std::uint32_t>(rng() % rig.clips.size());
+      con.time = time(rng);
+      if (rng() % 8 == 0) con.time = 0.9f;  // exactly on the jump
+      con.weight = weights[c] / total * target;
+      con.flags = 0;
+    }
+    w.requests[u] = {count, 0.0f, 0u, 1.0f};
+  }
+  return w;
+}
+
+void check_units(const Synthetic& syn, const vk::GpuPoseEvaluator& gpu, const Workload& w, std::uint32_t slots,
+                 std::span<const std::uint32_t> readback) {
+  const std::uint32_t n = syn.rig->joint_count();
+  for (std::uint32_t i = 0; i < readback.size(); ++i) {
+    const std::uint32_t u = readback[i];
+    const std::span<const Contributor> contribs(w.contributors.data() + std::size_t{u} * slots,
+                                                w.requests[u].contributor_count);
+    const ReferencePose ref = reference_pose(syn, contribs);
+    ASSERT_EQ(gpu.local(i).size(), n);
+    for (std::uint32_t j = 0; j < n; ++j) {
+      const PoseTransform& g = gpu.local(i)[j];
+      const PoseTransform& r = ref.local[j];
+      for (int c = 0; c < 3; ++c) ASSERT_NEAR(g.t[c], r.t[c], kTol) << "t unit " << u << " joint " << j;
+      for (int c = 0; c < 4; ++c) ASSERT_NEAR(g.r[c], r.r[c], kTol) << "r unit " << u << " joint " << j;
+      for (int c = 0; c < 3; ++c) ASSERT_NEAR(g.s[c], r.s[c], kTol) << "s unit " << u << " joint " << j;
+      expect_matrix_near(gpu.model(i)[j], ref.model[j], "model", u, j);
+      expect_matrix_near(gpu.skin(i)[j], ref.skin[j], "skin", u, j);
+    }
+  }
+}
+
+TEST_F(VulkanTest, GpuPoseMatchesReferenceOnSyntheticRig) {
+  const Synthetic syn = make_synthetic(24, 5, 7);
+  constexpr std::uint32_t kUnits = 3000, kSlots = 4;
+  auto created = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, kSlots);
+  ASSERT_TRUE(created.ok()) << created.status().message;
+  auto& gpu = *created.value();
+
+  std::vector<std::uint32_t> readback = {0, kUnits - 1};
+  std::mt19937 rng(3);
+  while (readback.size() < 300) readback.push_back(static_cast<std::uint32_t>(rng() % kUnits));
+
+  for (std::uint32_t round = 0; round < 3; ++round) {  // buffers are reused between evaluations
+    SCOPED_TRACE(round);
+    const Workload w = random_workload(*syn.rig, kUnits, kSlots, 100 + round);
+    const vk::VkStatus s = gpu.evaluate(w.contributors, w.requests, readback);
+    ASSERT_TRUE(s.ok()) << s.message;
+    check_units(syn, gpu, w, kSlots, readback);
+    if (ctx_->info().timestamps) {
+      ASSERT_EQ(gpu.timings().size(), 5u);
+      for (const vk::PassTiming& t : gpu.timings()) EXPECT_GE(t.ms, 0.0) << t.name;
+      EXPECT_STREQ(gpu.timings()[1].name, "sample_blend");
+    }
+  }
+}
+
+TEST_F(VulkanTest, GpuPoseRejectsBadInputWithoutRunning) {
+  const Synthetic syn = make_synthetic(4, 2, 1);
+  auto created = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, 8, 2);
+  ASSERT_TRUE(created.ok()) << created.status().message;
+  auto& gpu = *created.value();
+  Workload w = random_workload(*syn.rig, 8, 2, 5);
+  const std::uint32_t units[] = {1};
+  ASSERT_TRUE(gpu.evaluate(w.contributors, w.requests, units).ok());
+  ASSERT_EQ(gpu.model(0).size(), 4u);
+
+  Workload bad = w;
+  bad.requests[3].contributor_count = 3;  // more than the 2 slots
+  vk::VkStatus s = gpu.evaluate(bad.contributors, bad.requests, units);
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.message.find("unit 3"), std::string::npos) << s.message;
+  EXPECT_TRUE(gpu.model(0).empty());  // nothing half-read after a failure
+
+  bad = w;
+  bad.requests[2].contributor_count = 1;
+  bad.contributors[2 * 2].clip = 99;
+  EXPECT_FALSE(gpu.evaluate(bad.contributors, bad.requests, units).ok());
+  const std::uint32_t out_of_range[] = {8};
+  EXPECT_FALSE(gpu.evaluate(w.contributors, w.requests, out_of_range).ok());
+  EXPECT_FALSE(gpu.evaluate(std::span(w.contributors).first(3), w.requests, units).ok());
+}
+
+}  // namespace
+}  // namespace posecast
