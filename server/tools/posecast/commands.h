@@ -7,5 +7,6 @@
 namespace posecast::tool {
 
 void add_devices_command(CLI::App& app, int& exit_code);
+void add_simulate_command(CLI::App& app, int& exit_code);
 
 }  // namespace posecast::tool
