@@ -8,5 +8,7 @@ namespace posecast::tool {
 
 void add_devices_command(CLI::App& app, int& exit_code);
 void add_simulate_command(CLI::App& app, int& exit_code);
+void add_inspect_command(CLI::App& app, int& exit_code);
+void add_sample_command(CLI::App& app, int& exit_code);
 
 }  // namespace posecast::tool
