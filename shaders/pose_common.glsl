@@ -17,6 +17,10 @@ layout(std430, set = 0, binding = 10) readonly buffer RequestsBuf { LayerPoseReq
 layout(std430, set = 0, binding = 11) buffer LocalBuf { PoseTransform local_poses[]; };
 layout(std430, set = 0, binding = 12) buffer ModelBuf { Mat3x4 model_poses[]; };
 layout(std430, set = 0, binding = 13) buffer SkinBuf { Mat3x4 skinning[]; };
+layout(std430, set = 0, binding = 14) readonly buffer LayersBuf { BakedLayer layers[]; };
+layout(std430, set = 0, binding = 15) readonly buffer MaskBuf { float mask_weights[]; };
+layout(std430, set = 0, binding = 16) readonly buffer RefPoseBuf { PoseTransform reference_poses[]; };
+layout(std430, set = 0, binding = 17) buffer FrozenBuf { PoseTransform frozen_poses[]; };  // (unit*layers+layer)*joints+joint
 
 layout(push_constant) uniform Push {
   uint unit_count;
@@ -24,6 +28,7 @@ layout(push_constant) uniform Push {
   uint contributors_per_unit;  // stride of a unit's contributor slots
   uint layer_count;            // stride of a unit's pose requests
   uint row_invocations;        // invocations per dispatch row (2D dispatch, see invocation_index)
+  uint has_frozen;             // frozen_poses holds unit_count * layer_count * joint_count poses (I6)
 } pc;
 
 // Dispatches are 2D when one row would exceed maxComputeWorkGroupCount[0].

@@ -77,3 +77,31 @@ vec4 quat_slerp(vec4 q0, vec4 q1, float s) {
   for (int c = 0; c < 4; ++c) o[c] = c0 * q0[c] + c1 * q1[c];
   return o;
 }
+
+// Hamilton product a ⊗ b (x,y,z,w).
+vec4 quat_mul(vec4 a, vec4 b) {
+  precise float x = a[3] * b[0] + a[0] * b[3] + a[1] * b[2] - a[2] * b[1];
+  precise float y = a[3] * b[1] - a[0] * b[2] + a[1] * b[3] + a[2] * b[0];
+  precise float z = a[3] * b[2] + a[0] * b[1] - a[1] * b[0] + a[2] * b[3];
+  precise float w = a[3] * b[3] - a[0] * b[0] - a[1] * b[1] - a[2] * b[2];
+  return vec4(x, y, z, w);
+}
+
+vec4 quat_conjugate(vec4 q) { return vec4(-q[0], -q[1], -q[2], q[3]); }
+
+// Hemisphere-corrected nlerp: normalize(a·(1−w) + b'·w), b' = −b if dot(a,b) < 0 (Q3, L4).
+vec4 quat_nlerp(vec4 a, vec4 b, float w) {
+  float sign = quat_dot(a, b) < 0.0 ? -w : w;
+  precise float wa = 1.0 - w;
+  precise vec4 o;
+  for (int c = 0; c < 4; ++c) o[c] = a[c] * wa + b[c] * sign;
+  return quat_normalize(o);
+}
+
+// L5: pow(q, a) = nlerp(identity, q, a), hemisphere-corrected.
+vec4 quat_pow_nlerp(vec4 q, float a) { return quat_nlerp(vec4(0.0, 0.0, 0.0, 1.0), q, a); }
+
+float pc_lerp(float a, float b, float w) {
+  precise float r = a * (1.0 - w) + b * w;
+  return r;
+}

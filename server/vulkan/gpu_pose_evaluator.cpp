@@ -16,6 +16,7 @@ struct PushConstants {
   std::uint32_t contributors_per_unit;
   std::uint32_t layer_count;
   std::uint32_t row_invocations;
+  std::uint32_t has_frozen;
 };
 
 constexpr std::uint32_t kLocalSize = 64;  // local_size_x of every pose shader
@@ -39,24 +40,36 @@ void memory_barrier(VkCommandBuffer cb, VkPipelineStageFlags src, VkAccessFlags 
 
 VkExpected<std::unique_ptr<GpuPoseEvaluator>> GpuPoseEvaluator::create(VulkanContext& ctx,
                                                                        std::shared_ptr<const BakedRig> rig,
-                                                                       std::uint32_t unit_count,
-                                                                       std::uint32_t contributors_per_unit) {
+                                                                       std::uint32_t unit_count) {
   std::unique_ptr<GpuPoseEvaluator> e(new GpuPoseEvaluator(ctx));
-  VkStatus s = e->init(std::move(rig), unit_count, contributors_per_unit);
+  VkStatus s = e->init(std::move(rig), unit_count);
   if (!s.ok()) return s;
   return e;
 }
 
-VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count,
-                                std::uint32_t contributors_per_unit) {
+VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count) {
   if (!rig || rig->joint_count() == 0 || unit_count == 0) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator: empty rig or zero units");
   }
   rig_ = std::move(rig);
   unit_count_ = unit_count;
   joint_count_ = rig_->joint_count();
-  contributors_per_unit_ = std::max<std::uint32_t>(contributors_per_unit, 1u);
-  layer_count_ = std::max<std::uint32_t>(static_cast<std::uint32_t>(rig_->layers.size()), 1u);
+  contributors_per_unit_ = rig_->contributors_per_unit;
+  layer_count_ = static_cast<std::uint32_t>(rig_->layers.size());
+  has_frozen_ = rig_->needs_frozen_pose && layer_count_ > 0;
+  {
+    std::uint32_t slots = 0;
+    for (const baked::BakedLayer& l : rig_->layers) {
+      slots += l.max_contributors;
+      if (l.mask != baked::PC_NONE && std::size_t{l.mask} + joint_count_ > rig_->mask_weights.size()) {
+        return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator: a layer mask is out of range");
+      }
+    }
+    if (slots > contributors_per_unit_) {
+      return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
+                               "GpuPoseEvaluator: layers need more contributor slots than contributors_per_unit");
+    }
+  }
 
   const VkBufferUsageFlags storage =
       VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
@@ -83,6 +96,10 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
       {nullptr, per_unit_joints * sizeof(baked::PoseTransform), "local_poses"},
       {nullptr, per_unit_joints * sizeof(baked::Mat3x4), "model_poses"},
       {nullptr, per_unit_joints * sizeof(baked::Mat3x4), "skinning"},
+      {r.layers.data(), bytes_of(r.layers), "layers"},
+      {r.mask_weights.data(), bytes_of(r.mask_weights), "mask_weights"},
+      {r.reference_poses.data(), bytes_of(r.reference_poses), "reference_poses"},
+      {nullptr, has_frozen_ ? per_unit_joints * layer_count_ * sizeof(baked::PoseTransform) : 0, "frozen_poses"},
   };
   if (r.inverse_bind.size() != r.joints.size()) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator: inverse_bind size != joint count");
@@ -100,7 +117,28 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   }
 
   {
-    VkExpected<Buffer> b = ctx_.create_buffer(sources[kContributors].bytes + sources[kRequests].bytes,
+    // Local poses start at the bind pose (as World::init_unit); frozen poses at zero.
+    std::vector<baked::PoseTransform> bind(joint_count_);
+    for (std::uint32_t j = 0; j < joint_count_; ++j) {
+      const baked::BakedJoint& bj = r.joints[j];
+      std::copy_n(bj.bind_t, 3, bind[j].t);
+      std::copy_n(bj.bind_r, 4, bind[j].r);
+      std::copy_n(bj.bind_s, 3, bind[j].s);
+    }
+    std::vector<baked::PoseTransform> all;
+    all.reserve(static_cast<std::size_t>(per_unit_joints));
+    for (std::uint32_t u = 0; u < unit_count_; ++u) all.insert(all.end(), bind.begin(), bind.end());
+    VkStatus s = ctx_.upload(buffers_[kLocal], 0, all.data(), sources[kLocal].bytes, "initial local poses");
+    if (!s.ok()) return s;
+    if (has_frozen_) {
+      std::vector<baked::PoseTransform> zero(static_cast<std::size_t>(per_unit_joints) * layer_count_,
+                                             baked::PoseTransform{});
+      s = ctx_.upload(buffers_[kFrozen], 0, zero.data(), sources[kFrozen].bytes, "initial frozen poses");
+      if (!s.ok()) return s;
+    }
+  }
+  {
+    VkExpected<Buffer> b = ctx_.create_buffer(std::max<VkDeviceSize>(sources[kContributors].bytes + sources[kRequests].bytes, 16),
                                               VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryKind::kUpload, "pose staging");
     if (!b.ok()) return b.status();
     staging_ = b.take();
@@ -177,8 +215,8 @@ VkStatus GpuPoseEvaluator::record(std::span<const std::uint32_t> readback_units,
   // Pass "upload": this tick's contributors and requests, staging -> device.
   const VkBufferCopy up_contrib{0, 0, contributor_bytes};
   const VkBufferCopy up_requests{contributor_bytes, 0, request_bytes};
-  vkCmdCopyBuffer(cb, staging_.get(), buffers_[kContributors].get(), 1, &up_contrib);
-  vkCmdCopyBuffer(cb, staging_.get(), buffers_[kRequests].get(), 1, &up_requests);
+  if (contributor_bytes > 0) vkCmdCopyBuffer(cb, staging_.get(), buffers_[kContributors].get(), 1, &up_contrib);
+  if (request_bytes > 0) vkCmdCopyBuffer(cb, staging_.get(), buffers_[kRequests].get(), 1, &up_requests);
   stamp(VK_PIPELINE_STAGE_TRANSFER_BIT);
   memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
                  VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
@@ -189,7 +227,8 @@ VkStatus GpuPoseEvaluator::record(std::span<const std::uint32_t> readback_units,
     const std::uint64_t groups = (invocations + kLocalSize - 1) / kLocalSize;
     const std::uint32_t gx = static_cast<std::uint32_t>(std::min<std::uint64_t>(groups, max_x));
     const std::uint32_t gy = static_cast<std::uint32_t>((groups + gx - 1) / gx);
-    const PushConstants push{unit_count_, joint_count_, contributors_per_unit_, layer_count_, gx * kLocalSize};
+    const PushConstants push{unit_count_, joint_count_, contributors_per_unit_, layer_count_, gx * kLocalSize,
+                             has_frozen_ ? 1u : 0u};
     vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.get());
     vkCmdPushConstants(cb, pipeline_layout_.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
     vkCmdDispatch(cb, gx, gy, 1);
@@ -258,18 +297,24 @@ VkStatus GpuPoseEvaluator::evaluate(std::span<const baked::Contributor> contribu
   // Validate what the shaders index with, so bad input cannot read out of bounds on the GPU.
   const std::uint32_t clip_count = static_cast<std::uint32_t>(rig_->clips.size());
   for (std::uint32_t u = 0; u < unit_count_; ++u) {
-    const std::uint32_t n = requests[std::size_t{u} * layer_count_].contributor_count;
-    if (n > contributors_per_unit_) {
-      return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
-                               "GpuPoseEvaluator::evaluate: unit " + std::to_string(u) + " has " + std::to_string(n) +
-                                   " contributors, more than the " + std::to_string(contributors_per_unit_) + " slots");
-    }
-    for (std::uint32_t c = 0; c < n; ++c) {
-      if (contributors[std::size_t{u} * contributors_per_unit_ + c].clip >= clip_count) {
-        return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator::evaluate: unit " +
-                                                                     std::to_string(u) + " contributor " +
-                                                                     std::to_string(c) + " names a clip out of range");
+    std::size_t slot = std::size_t{u} * contributors_per_unit_;
+    for (std::uint32_t l = 0; l < layer_count_; ++l) {
+      const baked::BakedLayer& layer = rig_->layers[l];
+      const std::uint32_t n = std::min(requests[std::size_t{u} * layer_count_ + l].contributor_count,
+                                       layer.max_contributors);
+      for (std::uint32_t c = 0; c < n; ++c) {
+        const std::uint32_t clip = contributors[slot + c].clip;
+        const bool bad_ref = layer.blending == baked::LAYER_ADDITIVE && clip < clip_count &&
+                             (rig_->clips[clip].reference_pose == baked::PC_NONE ||
+                              std::size_t{rig_->clips[clip].reference_pose} + joint_count_ > rig_->reference_poses.size());
+        if (clip >= clip_count || bad_ref) {
+          return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
+                                   "GpuPoseEvaluator::evaluate: unit " + std::to_string(u) + " layer " +
+                                       std::to_string(l) + " contributor " + std::to_string(c) +
+                                       (bad_ref ? " has no reference pose" : " names a clip out of range"));
+        }
       }
+      slot += layer.max_contributors;
     }
   }
   for (std::uint32_t unit : readback_units) {
@@ -310,6 +355,17 @@ VkStatus GpuPoseEvaluator::evaluate(std::span<const baked::Contributor> contribu
     }
   }
   return {};
+}
+
+VkStatus GpuPoseEvaluator::upload_state(std::span<const baked::PoseTransform> local,
+                                        std::span<const baked::PoseTransform> frozen) {
+  const std::size_t unit_joints = std::size_t{unit_count_} * joint_count_;
+  if (local.size() != unit_joints || (!frozen.empty() && (!has_frozen_ || frozen.size() != unit_joints * layer_count_))) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator::upload_state: wrong sizes");
+  }
+  VkStatus s = ctx_.upload(buffers_[kLocal], 0, local.data(), local.size_bytes(), "local poses");
+  if (!s.ok() || frozen.empty()) return s;
+  return ctx_.upload(buffers_[kFrozen], 0, frozen.data(), frozen.size_bytes(), "frozen poses");
 }
 
 std::span<const baked::PoseTransform> GpuPoseEvaluator::local(std::uint32_t i) const {

@@ -1,7 +1,8 @@
-// GpuPoseEvaluator: the pose stage (pipeline steps 3-5) on the GPU for one rig. Uploads the
-// BakedRig buffers once, then per evaluate(): uploads the units' contributors and pose requests,
-// runs the passes sample_blend -> hierarchy -> skinning in one command buffer, and copies back
-// only the units asked for. Scope today: layer 0, override, no mask (layers/masks/additive later).
+// GpuPoseEvaluator: the pose stage (pipeline steps 3-5, cpu::evaluate_poses) on the GPU for the
+// units of one rig. Uploads the BakedRig buffers once; keeps the units' local poses (L6 needs
+// last tick's) and frozen poses (I6) on the GPU; per evaluate(): uploads the contributors and
+// pose requests, runs sample_blend -> hierarchy -> skinning in one command buffer, and copies back
+// only the units asked for. Float curves are not evaluated on the GPU yet.
 #pragma once
 
 #include <array>
@@ -24,18 +25,22 @@ struct PassTiming {
 
 class GpuPoseEvaluator {
  public:
-  // unit_count units with contributors_per_unit contributor slots each (the stride of the
-  // contributor array; a rig's own rig.contributors_per_unit when it has a controller).
+  // unit_count units of rig (layouts as RigInstances: rig.contributors_per_unit contributor
+  // slots and rig.layers.size() pose requests per unit). Local poses start at the bind pose,
+  // frozen poses (allocated when rig.needs_frozen_pose) at zero.
   static VkExpected<std::unique_ptr<GpuPoseEvaluator>> create(VulkanContext& ctx,
                                                               std::shared_ptr<const BakedRig> rig,
-                                                              std::uint32_t unit_count,
-                                                              std::uint32_t contributors_per_unit);
+                                                              std::uint32_t unit_count);
 
-  // contributors: unit_count * contributors_per_unit entries (unit u's at u * stride);
-  // requests: unit_count * layer_count entries (layer_count = max(1, rig layers); only layer 0's
-  // contributor_count is used). readback_units: the units whose results the host reads (each
+  // Replaces the units' persistent state: local (unit_count * joints) and, when the rig has
+  // frozen poses, frozen (unit_count * layers * joints; empty = leave as is).
+  VkStatus upload_state(std::span<const baked::PoseTransform> local, std::span<const baked::PoseTransform> frozen);
+
+  // contributors: unit_count * rig.contributors_per_unit; requests: unit_count * layer_count
+  // (as RigInstances). readback_units: the units whose results the host reads (each
   // < unit_count); their poses are then available through local()/model()/skin() in that order.
-  // Fails (nothing read back) on device loss, out of memory or bad arguments.
+  // Fails (nothing read back, nothing run) on bad arguments; device loss or out of memory are
+  // reported as such.
   VkStatus evaluate(std::span<const baked::Contributor> contributors,
                     std::span<const baked::LayerPoseRequest> requests,
                     std::span<const std::uint32_t> readback_units);
@@ -53,13 +58,14 @@ class GpuPoseEvaluator {
 
  private:
   explicit GpuPoseEvaluator(VulkanContext& ctx) : ctx_(ctx) {}
-  VkStatus init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, std::uint32_t contributors_per_unit);
+  VkStatus init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count);
   VkStatus record(std::span<const std::uint32_t> readback_units, VkDeviceSize contributor_bytes,
                   VkDeviceSize request_bytes);
 
   enum Binding : std::uint32_t {
     kJoints, kInverseBind, kClips, kChannels, kTimeGroups, kKeyTimes, kKeyInvDt, kBuckets, kCoeffs,
-    kContributors, kRequests, kLocal, kModel, kSkin, kBindingCount
+    kContributors, kRequests, kLocal, kModel, kSkin, kLayers, kMaskWeights, kReferencePoses, kFrozen,
+    kBindingCount
   };
   static constexpr std::uint32_t kTimestampCount = 6;
 
@@ -68,7 +74,8 @@ class GpuPoseEvaluator {
   std::uint32_t unit_count_ = 0;
   std::uint32_t joint_count_ = 0;
   std::uint32_t contributors_per_unit_ = 0;
-  std::uint32_t layer_count_ = 1;
+  std::uint32_t layer_count_ = 0;
+  bool has_frozen_ = false;
   std::array<Buffer, kBindingCount> buffers_;
   Buffer staging_;   // contributors then requests, host-written every evaluate()
   Buffer readback_;  // local, model, skin of the requested units, GPU-written

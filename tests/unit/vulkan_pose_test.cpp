@@ -167,8 +167,9 @@ Synthetic make_synthetic(std::uint32_t joint_count, std::uint32_t clip_count, st
         ch.mode = raw.mode;
         ch.time_group = raw.mode == CHANNEL_MODE_CONSTANT ? PC_NONE : raw.group;
         ch.first_coeff = static_cast<std::uint32_t>(rig.coeffs.size());
-        ch.flags = (raw.mode == CHANNEL_MODE_CONSTANT ? 0u : CHANNEL_FLAG_ANIMATED) |
-                   (raw.rotation ? CHANNEL_FLAG_ROTATION : 0u);
+        // Every property written (the reference has no L6 pass-through; vulkan_parity_test
+        // covers it against the CPU stage).
+        ch.flags = CHANNEL_FLAG_ANIMATED | (raw.rotation ? CHANNEL_FLAG_ROTATION : 0u);
         auto push4 = [&](const glm::dvec4& v) {
           for (int i = 0; i < 4; ++i) rig.coeffs.push_back(static_cast<float>(v[i]));
         };
@@ -200,6 +201,15 @@ Synthetic make_synthetic(std::uint32_t joint_count, std::uint32_t clip_count, st
     }
     rig.clips.push_back(clip);
   }
+  BakedLayer layer{};
+  layer.root_machine = PC_NONE;
+  layer.default_weight = 1.0f;
+  layer.blending = LAYER_OVERRIDE;
+  layer.mask = PC_NONE;
+  layer.synced_layer = PC_NONE;
+  layer.max_contributors = 4;
+  rig.layers.push_back(layer);
+  rig.contributors_per_unit = 4;
   return syn;
 }
 
@@ -313,7 +323,7 @@ Workload random_workload(const BakedRig& rig, std::uint32_t units, std::uint32_t
   w.contributors.resize(std::size_t{units} * slots);
   w.requests.resize(units);
   for (std::uint32_t u = 0; u < units; ++u) {
-    const std::uint32_t count = static_cast<std::uint32_t>(rng() % (slots + 1));  // 0..slots
+    const std::uint32_t count = 1 + static_cast<std::uint32_t>(rng() % slots);  // 1..slots
     const bool full = rng() % 2 == 0;  // weights sum to 1, else to less (default fill)
     std::vector<float> weights(count);
     float total = 0.0f;
@@ -356,7 +366,7 @@ void check_units(const Synthetic& syn, const vk::GpuPoseEvaluator& gpu, const Wo
 TEST_F(VulkanTest, GpuPoseMatchesReferenceOnSyntheticRig) {
   const Synthetic syn = make_synthetic(24, 5, 7);
   constexpr std::uint32_t kUnits = 3000, kSlots = 4;
-  auto created = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, kSlots);
+  auto created = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits);
   ASSERT_TRUE(created.ok()) << created.status().message;
   auto& gpu = *created.value();
 
@@ -380,25 +390,21 @@ TEST_F(VulkanTest, GpuPoseMatchesReferenceOnSyntheticRig) {
 
 TEST_F(VulkanTest, GpuPoseRejectsBadInputWithoutRunning) {
   const Synthetic syn = make_synthetic(4, 2, 1);
-  auto created = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, 8, 2);
+  auto created = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, 8);
   ASSERT_TRUE(created.ok()) << created.status().message;
   auto& gpu = *created.value();
-  Workload w = random_workload(*syn.rig, 8, 2, 5);
+  Workload w = random_workload(*syn.rig, 8, 4, 5);
   const std::uint32_t units[] = {1};
   ASSERT_TRUE(gpu.evaluate(w.contributors, w.requests, units).ok());
   ASSERT_EQ(gpu.model(0).size(), 4u);
 
   Workload bad = w;
-  bad.requests[3].contributor_count = 3;  // more than the 2 slots
+  bad.requests[3].contributor_count = 1;
+  bad.contributors[3 * 4].clip = 99;
   vk::VkStatus s = gpu.evaluate(bad.contributors, bad.requests, units);
   EXPECT_FALSE(s.ok());
   EXPECT_NE(s.message.find("unit 3"), std::string::npos) << s.message;
   EXPECT_TRUE(gpu.model(0).empty());  // nothing half-read after a failure
-
-  bad = w;
-  bad.requests[2].contributor_count = 1;
-  bad.contributors[2 * 2].clip = 99;
-  EXPECT_FALSE(gpu.evaluate(bad.contributors, bad.requests, units).ok());
   const std::uint32_t out_of_range[] = {8};
   EXPECT_FALSE(gpu.evaluate(w.contributors, w.requests, out_of_range).ok());
   EXPECT_FALSE(gpu.evaluate(std::span(w.contributors).first(3), w.requests, units).ok());

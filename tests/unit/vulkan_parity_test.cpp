@@ -1,0 +1,268 @@
+// Parity of the GPU pose stage with the CPU reference cpu::evaluate_poses on the same baked
+// buffers: Fox (glTF import -> bake) and an authored random rig (Hermite, linear, step, jumps,
+// unanimated properties), each with three layers (override, additive with mask, partial override
+// with mask), write-defaults flags, frozen-pose capture/use (I6), weight sums below and above 1,
+// over several ticks with persistent local poses (L6). Bound: 1e-4 for quaternion components and
+// matrix entries (metres for translations).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "core/bake/clip_baker.h"
+#include "core/import/gltf_importer.h"
+#include "core/runtime/cpu/pose_stage.h"
+#include "core/runtime/world_data.h"
+#include "test_paths.h"
+#include "vulkan/gpu_pose_evaluator.h"
+#include "vulkan_test_support.h"
+
+namespace posecast {
+namespace {
+
+using namespace posecast::baked;
+using test::VulkanTest;
+
+constexpr float kTol = 1e-4f;
+
+// Adds three layers to a rig baked without a controller: 0 override (3 slots), 1 additive with
+// a mask (2 slots), 2 override with a mask (2 slots).
+void add_layers(BakedRig& rig, std::mt19937& rng) {
+  std::uniform_real_distribution<float> u01(0.0f, 1.0f);
+  const std::uint32_t n = rig.joint_count();
+  auto mask = [&]() {
+    const std::uint32_t at = static_cast<std::uint32_t>(rig.mask_weights.size());
+    for (std::uint32_t j = 0; j < n; ++j) {
+      const std::uint32_t pick = static_cast<std::uint32_t>(rng() % 3);
+      rig.mask_weights.push_back(pick == 0 ? 0.0f : pick == 1 ? 1.0f : u01(rng));
+    }
+    return at;
+  };
+  auto layer = [](std::uint32_t blending, std::uint32_t mask_at, std::uint32_t slots) {
+    BakedLayer l{};
+    l.root_machine = PC_NONE;
+    l.default_weight = 1.0f;
+    l.blending = blending;
+    l.mask = mask_at;
+    l.synced_layer = PC_NONE;
+    l.first_synced_motion = PC_NONE;
+    l.max_contributors = slots;
+    return l;
+  };
+  rig.layers.push_back(layer(LAYER_OVERRIDE, PC_NONE, 3));
+  rig.layers.push_back(layer(LAYER_ADDITIVE, mask(), 2));
+  rig.layers.push_back(layer(LAYER_OVERRIDE, mask(), 2));
+  rig.contributors_per_unit = 7;
+  rig.needs_frozen_pose = true;
+}
+
+std::shared_ptr<BakedRig> fox_rig(std::mt19937& rng) {
+  Diagnostics diag;
+  GltfAsset asset;
+  if (!import_gltf(test::shared_path("assets/gltf/Fox/Fox.gltf"), {}, asset, diag)) {
+    ADD_FAILURE() << diag.to_string();
+    return nullptr;
+  }
+  Rig rig;
+  rig.name = "Fox";
+  rig.skeleton = asset.skeleton;
+  rig.clips = asset.clips;
+  auto baked = std::make_shared<BakedRig>();
+  if (!bake_skeleton_and_clips(rig, *baked, diag)) {
+    ADD_FAILURE() << diag.to_string();
+    return nullptr;
+  }
+  add_layers(*baked, rng);
+  return baked;
+}
+
+// A branching skeleton with clips using every interpolation, jumps and partial tracks.
+std::shared_ptr<BakedRig> authored_rig(std::mt19937& rng) {
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  auto quat = [&]() {
+    glm::vec4 q(u(rng), u(rng), u(rng), u(rng));
+    return q / std::sqrt(glm::dot(q, q));
+  };
+  Rig rig;
+  rig.name = "authored";
+  rig.skeleton.name = "authored";
+  const int joints = 20;
+  for (int j = 0; j < joints; ++j) {
+    rig.skeleton.joint_names.push_back("j" + std::to_string(j));
+    rig.skeleton.parents.push_back(j == 0 ? -1 : static_cast<int>(rng() % static_cast<unsigned>(j)));
+    Transform t;
+    t.translation = glm::vec3(0.3f * u(rng), 0.3f + 0.2f * u(rng), 0.3f * u(rng));
+    const glm::vec4 q = quat();
+    t.rotation = glm::quat(q.w, q.x, q.y, q.z);
+    t.scale = glm::vec3(1.0f + 0.1f * u(rng));
+    rig.skeleton.bind_pose.push_back(t);
+    rig.skeleton.inverse_bind.push_back(glm::mat4(1.0f));
+  }
+  const Interpolation modes[] = {Interpolation::kStep, Interpolation::kLinear, Interpolation::kHermite};
+  for (int c = 0; c < 4; ++c) {
+    Clip clip;
+    clip.name = "clip" + std::to_string(c);
+    clip.duration = 2.0f;
+    clip.loop = true;
+    for (int j = 0; j < joints; ++j) {
+      if (rng() % 4 == 0) continue;  // joint not animated by this clip (L6)
+      JointTrack tr;
+      tr.joint_name = rig.skeleton.joint_names[static_cast<std::size_t>(j)];
+      auto make = [&](int comps, bool rotation) {
+        Channel ch;
+        ch.interpolation = modes[rng() % 3];
+        float t = 0.0f;
+        glm::vec4 v = rotation ? quat() : glm::vec4(u(rng), u(rng), u(rng), 0.0f);
+        if (!rotation && comps == 3 && rng() % 2 == 0) v = glm::vec4(1.0f + 0.2f * u(rng));
+        const int keys = 1 + static_cast<int>(rng() % 6);
+        for (int k = 0; k < keys; ++k) {
+          Key key;
+          key.time = t;
+          key.value = v;
+          key.in_tangent = glm::vec4(u(rng), u(rng), u(rng), rotation ? u(rng) : 0.0f);
+          key.out_tangent = glm::vec4(u(rng), u(rng), u(rng), rotation ? u(rng) : 0.0f);
+          ch.keys.push_back(key);
+          if (rng() % 5 != 0) t += 0.1f + 0.4f * (u(rng) + 1.0f);  // else: a jump (equal times)
+          glm::vec4 next = v + 0.3f * glm::vec4(u(rng), u(rng), u(rng), rotation ? u(rng) : 0.0f);
+          if (rotation) {
+            next /= std::sqrt(glm::dot(next, next));
+            if (glm::dot(next, v) < 0.0f) next = -next;  // K7: hemisphere-continuous keys
+          }
+          v = next;
+        }
+        return ch;
+      };
+      if (rng() % 3 != 0) tr.translation = make(3, false);
+      if (rng() % 4 != 0) tr.rotation = make(4, true);
+      if (rng() % 3 == 0) tr.scale = make(3, false);
+      clip.tracks.push_back(tr);
+    }
+    rig.clips.push_back(clip);
+  }
+  Diagnostics diag;
+  auto baked = std::make_shared<BakedRig>();
+  if (!bake_skeleton_and_clips(rig, *baked, diag)) {
+    ADD_FAILURE() << diag.to_string();
+    return nullptr;
+  }
+  add_layers(*baked, rng);
+  return baked;
+}
+
+// One tick's random pose inputs for every unit (as the state-machine stage would produce).
+void random_inputs(RigInstances& r, std::mt19937& rng, float max_time) {
+  std::uniform_real_distribution<float> u01(0.0f, 1.0f);
+  const BakedRig& rig = *r.rig;
+  const std::uint32_t layers = r.layer_count();
+  for (std::uint32_t unit = 0; unit < r.unit_count; ++unit) {
+    std::size_t slot = std::size_t{unit} * rig.contributors_per_unit;
+    for (std::uint32_t l = 0; l < layers; ++l) {
+      const BakedLayer& layer = rig.layers[l];
+      LayerPoseRequest& req = r.pose_requests[std::size_t{unit} * layers + l];
+      req.contributor_count = static_cast<std::uint32_t>(rng() % (layer.max_contributors + 2));  // may exceed: clamped
+      req.flags = 0;
+      if (rng() % 4 == 0) req.flags |= LAYER_POSE_USE_FROZEN;
+      if (rng() % 4 == 0) req.flags |= LAYER_POSE_CAPTURE_FROZEN;
+      req.frozen_weight = u01(rng);
+      req.layer_weight = rng() % 5 == 0 ? 0.0f : (rng() % 3 == 0 ? 1.0f : u01(rng));
+      const float scale = rng() % 6 == 0 ? 1.3f : (rng() % 2 == 0 ? 1.0f : u01(rng));  // sum above / at / below 1
+      std::vector<float> w(layer.max_contributors);
+      float total = 0.0f;
+      for (float& x : w) total += (x = 0.05f + u01(rng));
+      for (std::uint32_t c = 0; c < layer.max_contributors; ++c) {
+        Contributor& con = r.contributors[slot + c];
+        con.clip = static_cast<std::uint32_t>(rng() % rig.clips.size());
+        con.time = -0.1f + (max_time + 0.2f) * u01(rng);
+        con.weight = w[c] / total * scale;
+        con.flags = rng() % 3 == 0 ? CONTRIB_WRITE_DEFAULTS : 0u;
+      }
+      slot += layer.max_contributors;
+    }
+  }
+}
+
+RigInstances make_instances(std::shared_ptr<const BakedRig> rig, std::uint32_t units) {
+  RigInstances r;
+  r.rig = rig;
+  r.unit_count = units;
+  const std::size_t joints = rig->joint_count();
+  r.contributors.resize(std::size_t{units} * rig->contributors_per_unit);
+  r.pose_requests.resize(std::size_t{units} * rig->layers.size());
+  r.local_poses.resize(units * joints);
+  for (std::uint32_t u = 0; u < units; ++u) {
+    for (std::size_t j = 0; j < joints; ++j) {
+      PoseTransform& p = r.local_poses[u * joints + j];
+      std::copy_n(rig->joints[j].bind_t, 3, p.t);
+      std::copy_n(rig->joints[j].bind_r, 4, p.r);
+      std::copy_n(rig->joints[j].bind_s, 3, p.s);
+    }
+  }
+  r.frozen_poses.assign(units * joints * rig->layers.size(), PoseTransform{});
+  r.model_poses.resize(units * joints);
+  r.skinning.resize(units * joints);
+  r.float_curves.resize(units * rig->float_curve_names.size());
+  return r;
+}
+
+void expect_near_pose(const PoseTransform& g, const PoseTransform& c, std::uint32_t tick, std::uint32_t unit,
+                      std::uint32_t joint) {
+  for (int i = 0; i < 3; ++i) ASSERT_NEAR(g.t[i], c.t[i], kTol) << "t tick " << tick << " unit " << unit << " joint " << joint;
+  for (int i = 0; i < 4; ++i) ASSERT_NEAR(g.r[i], c.r[i], kTol) << "r tick " << tick << " unit " << unit << " joint " << joint;
+  for (int i = 0; i < 3; ++i) ASSERT_NEAR(g.s[i], c.s[i], kTol) << "s tick " << tick << " unit " << unit << " joint " << joint;
+}
+
+void expect_near_mat(const Mat3x4& g, const Mat3x4& c, const char* what, std::uint32_t tick, std::uint32_t unit,
+                     std::uint32_t joint) {
+  for (int i = 0; i < 12; ++i) {
+    ASSERT_NEAR(g.m[i], c.m[i], kTol) << what << " tick " << tick << " unit " << unit << " joint " << joint << " m[" << i << "]";
+  }
+}
+
+// Runs `ticks` ticks on both backends from the same state and compares every unit each tick.
+void run_parity(vk::VulkanContext& ctx, std::shared_ptr<const BakedRig> rig, std::uint32_t units, std::uint32_t ticks,
+                std::uint32_t seed) {
+  ASSERT_TRUE(rig);
+  float max_time = 0.0f;
+  for (const BakedClip& c : rig->clips) max_time = std::max(max_time, c.start_time + c.duration);
+  RigInstances cpu = make_instances(rig, units);
+  auto created = vk::GpuPoseEvaluator::create(ctx, rig, units);
+  ASSERT_TRUE(created.ok()) << created.status().message;
+  vk::GpuPoseEvaluator& gpu = *created.value();
+  ASSERT_TRUE(gpu.upload_state(cpu.local_poses, cpu.frozen_poses).ok());
+  std::vector<std::uint32_t> all(units);
+  for (std::uint32_t u = 0; u < units; ++u) all[u] = u;
+  cpu::PoseScratch scratch;
+  std::mt19937 rng(seed);
+  const std::uint32_t joints = rig->joint_count();
+  for (std::uint32_t tick = 0; tick < ticks; ++tick) {
+    random_inputs(cpu, rng, max_time);
+    const vk::VkStatus s = gpu.evaluate(cpu.contributors, cpu.pose_requests, all);
+    ASSERT_TRUE(s.ok()) << s.message;
+    cpu::evaluate_poses(cpu, 0, units, scratch);
+    for (std::uint32_t u = 0; u < units; ++u) {
+      for (std::uint32_t j = 0; j < joints; ++j) {
+        const std::size_t at = std::size_t{u} * joints + j;
+        expect_near_pose(gpu.local(u)[j], cpu.local_poses[at], tick, u, j);
+        expect_near_mat(gpu.model(u)[j], cpu.model_poses[at], "model", tick, u, j);
+        expect_near_mat(gpu.skin(u)[j], cpu.skinning[at], "skin", tick, u, j);
+      }
+    }
+    // No re-sync: the GPU's own persistent local and frozen poses feed the next tick (L6, I6).
+  }
+}
+
+TEST_F(VulkanTest, PoseParityWithCpuOnFox) {
+  std::mt19937 rng(11);
+  run_parity(*ctx_, fox_rig(rng), 500, 5, 21);
+}
+
+TEST_F(VulkanTest, PoseParityWithCpuOnAuthoredRig) {
+  std::mt19937 rng(12);
+  run_parity(*ctx_, authored_rig(rng), 800, 5, 22);
+}
+
+}  // namespace
+}  // namespace posecast
