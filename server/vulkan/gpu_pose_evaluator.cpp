@@ -107,6 +107,12 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   for (std::uint32_t i = 0; i < kBindingCount; ++i) {
     // Empty arrays (a rig without time groups) still need a valid buffer.
     const VkDeviceSize size = std::max<VkDeviceSize>(sources[i].bytes, 16);
+    if (size > ctx_.limits().maxStorageBufferRange) {  // bound whole: must fit one descriptor range
+      return VkStatus::failure(VK_ERROR_OUT_OF_DEVICE_MEMORY,
+                               std::string("GpuPoseEvaluator: ") + sources[i].what + " needs " + std::to_string(size) +
+                                   " bytes, more than maxStorageBufferRange " +
+                                   std::to_string(ctx_.limits().maxStorageBufferRange));
+    }
     VkExpected<Buffer> b = ctx_.create_buffer(size, storage, MemoryKind::kDevice, sources[i].what);
     if (!b.ok()) return b.status();
     buffers_[i] = b.take();

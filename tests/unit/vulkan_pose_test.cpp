@@ -410,5 +410,16 @@ TEST_F(VulkanTest, GpuPoseRejectsBadInputWithoutRunning) {
   EXPECT_FALSE(gpu.evaluate(std::span(w.contributors).first(3), w.requests, units).ok());
 }
 
+TEST_F(VulkanTest, GpuPoseTooLargeForOneBufferIsAnErrorValue) {
+  const Synthetic syn = make_synthetic(4, 1, 2);
+  const VkDeviceSize range = ctx_->limits().maxStorageBufferRange;
+  const VkDeviceSize units = range / (4 * sizeof(Mat3x4)) + 1;  // model poses exceed the range
+  if (units > 0xFFFFFFFFull) GTEST_SKIP() << "maxStorageBufferRange too large to exceed";
+  auto created = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, static_cast<std::uint32_t>(units));
+  ASSERT_FALSE(created.ok());
+  EXPECT_TRUE(created.status().out_of_memory()) << created.status().message;
+  EXPECT_NE(created.status().message.find("maxStorageBufferRange"), std::string::npos) << created.status().message;
+}
+
 }  // namespace
 }  // namespace posecast
