@@ -1,2 +1,8 @@
 # Benchmarks print numbers; they never fail on timing. `posecast bench ...` is the user-facing
 # entry point; workloads live in the core so the tool and these targets share them.
+
+if(POSECAST_WITH_VULKAN)
+  add_executable(posecast_bench_vulkan_pose vulkan_pose_bench.cpp)
+  target_link_libraries(posecast_bench_vulkan_pose PRIVATE posecast_vulkan)
+  target_compile_definitions(posecast_bench_vulkan_pose PRIVATE POSECAST_SHARED_DIR="${POSECAST_SHARED_DIR}")
+endif()
