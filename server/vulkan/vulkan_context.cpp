@@ -109,8 +109,7 @@ DeviceInfo describe(VkPhysicalDevice pd, std::uint32_t index) {
   }
   bool ts = false;
   d.has_compute_queue = compute_family(pd, &ts).has_value();
-  d.timestamps = ts && p.limits.timestampComputeAndGraphics == VK_TRUE;
-  if (!d.timestamps) d.timestamps = ts;  // the queue's own valid bits are what matter for us
+  d.timestamps = ts;  // the compute queue's timestampValidBits is what the passes rely on
   return d;
 }
 

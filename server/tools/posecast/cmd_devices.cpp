@@ -1,5 +1,6 @@
 // `posecast devices`: what Vulkan sees, and which device the automatic choice picks.
 #include <cstdio>
+#include <memory>
 #include <string>
 
 #include "commands.h"
@@ -12,7 +13,9 @@ namespace posecast::tool {
 
 void add_devices_command(CLI::App& app, int& exit_code) {
   CLI::App* cmd = app.add_subcommand("devices", "List the Vulkan devices (index, type, API, driver, memory, limits)");
-  cmd->callback([&exit_code]() {
+  auto selector = std::make_shared<std::string>();
+  cmd->add_option("--device", *selector, "Show which device this selector picks: <index|name substring>");
+  cmd->callback([&exit_code, selector]() {
 #ifndef POSECAST_WITH_VULKAN
     std::fprintf(stderr, "posecast devices: built without Vulkan (POSECAST_WITH_VULKAN=OFF)\n");
     exit_code = 1;
@@ -30,9 +33,10 @@ void add_devices_command(CLI::App& app, int& exit_code) {
       return;
     }
     std::string why;
-    const auto pick = vk::select_device(infos, "", &why);
+    const auto pick = vk::select_device(infos, *selector, &why);
     for (const vk::DeviceInfo& d : infos) {
-      std::printf("[%u] %s%s\n", d.index, d.name.c_str(), pick && *pick == d.index ? "  (default)" : "");
+      const char* mark = !pick || *pick != d.index ? "" : selector->empty() ? "  (default)" : "  (selected)";
+      std::printf("[%u] %s%s\n", d.index, d.name.c_str(), mark);
       std::printf("    type: %s, Vulkan %s, vendor 0x%04x\n", vk::device_type_name(d.type),
                   vk::version_string(d.api_version).c_str(), d.vendor_id);
       std::printf("    driver: %s %s (version 0x%08x)\n", d.driver_name.empty() ? "?" : d.driver_name.c_str(),
@@ -49,7 +53,10 @@ void add_devices_command(CLI::App& app, int& exit_code) {
                   d.timestamps ? "yes" : "no", static_cast<double>(d.timestamp_period_ns));
       if (!d.supports_vulkan_1_2) std::printf("    (unusable: posecast needs Vulkan 1.2)\n");
     }
-    if (!pick) std::printf("no usable device: %s\n", why.c_str());
+    if (!pick) {
+      std::printf("no usable device: %s\n", why.c_str());
+      exit_code = 1;
+    }
     std::printf("validation layer: %s\n", vk::validation_layer_available() ? "installed" : "not installed");
 #endif
   });
