@@ -6,7 +6,6 @@
 #include <cstddef>
 #include <fstream>
 #include <iterator>
-#include <regex>
 #include <set>
 #include <map>
 #include <string>
@@ -188,10 +187,13 @@ TEST(VulkanLayout, ProbeCoversEveryStructOfTheHeader) {
   std::ifstream in(test::source_path("server/core/bake/baked_layout.h"));
   ASSERT_TRUE(in) << "cannot read baked_layout.h";
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const std::regex decl(R"(\nstruct (\w+) \{)");
+  // Plain scan (std::regex trips GCC 12's -Wmaybe-uninitialized under the sanitizers).
   std::set<std::string> header;
-  for (auto it = std::sregex_iterator(text.begin(), text.end(), decl); it != std::sregex_iterator(); ++it) {
-    header.insert((*it)[1].str());
+  const std::string key = "\nstruct ";
+  for (std::size_t at = text.find(key); at != std::string::npos; at = text.find(key, at + 1)) {
+    const std::size_t begin = at + key.size();
+    const std::size_t end = text.find(' ', begin);
+    if (end != std::string::npos && text.compare(end, 2, " {") == 0) header.insert(text.substr(begin, end - begin));
   }
   std::set<std::string> tested;
   for (const CppStruct& s : cpp_structs()) tested.insert(s.name);
