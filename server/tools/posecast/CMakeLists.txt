@@ -2,3 +2,6 @@ file(GLOB POSECAST_TOOL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.
 add_executable(posecast ${POSECAST_TOOL_SOURCES})
 target_link_libraries(posecast PRIVATE posecast_core posecast_codec CLI11::CLI11)
 target_compile_definitions(posecast PRIVATE POSECAST_SHARED_DIR="${POSECAST_SHARED_DIR}")
+if(POSECAST_WITH_VULKAN)
+  target_link_libraries(posecast PRIVATE posecast_vulkan)
+endif()

@@ -1,0 +1,71 @@
+// Shared declarations of the pose passes: the baked rig buffers (baked_layout.h, unchanged from
+// the CPU's BakedRig vectors), the per-tick buffers, and the math both sides do in the same order.
+// Every pass binds the same set 0 (bindings listed below); see docs/vulkan-backend.md.
+#include "core/bake/baked_layout.h"
+
+layout(std430, set = 0, binding = 0) readonly buffer JointsBuf { BakedJoint joints[]; };
+layout(std430, set = 0, binding = 1) readonly buffer InverseBindBuf { Mat3x4 inverse_bind[]; };
+layout(std430, set = 0, binding = 2) readonly buffer ClipsBuf { BakedClip clips[]; };
+layout(std430, set = 0, binding = 3) readonly buffer ChannelsBuf { BakedChannel channels[]; };
+layout(std430, set = 0, binding = 4) readonly buffer TimeGroupsBuf { BakedTimeGroup time_groups[]; };
+layout(std430, set = 0, binding = 5) readonly buffer KeyTimesBuf { float key_times[]; };
+layout(std430, set = 0, binding = 6) readonly buffer KeyInvDtBuf { float key_inv_dt[]; };
+layout(std430, set = 0, binding = 7) readonly buffer BucketsBuf { uint buckets[]; };
+layout(std430, set = 0, binding = 8) readonly buffer CoeffsBuf { float coeffs[]; };
+layout(std430, set = 0, binding = 9) readonly buffer ContributorsBuf { Contributor contributors[]; };
+layout(std430, set = 0, binding = 10) readonly buffer RequestsBuf { LayerPoseRequest pose_requests[]; };
+layout(std430, set = 0, binding = 11) buffer LocalBuf { PoseTransform local_poses[]; };
+layout(std430, set = 0, binding = 12) buffer ModelBuf { Mat3x4 model_poses[]; };
+layout(std430, set = 0, binding = 13) buffer SkinBuf { Mat3x4 skinning[]; };
+layout(std430, set = 0, binding = 14) readonly buffer LayersBuf { BakedLayer layers[]; };
+layout(std430, set = 0, binding = 15) readonly buffer MaskBuf { float mask_weights[]; };
+layout(std430, set = 0, binding = 16) readonly buffer RefPoseBuf { PoseTransform reference_poses[]; };
+layout(std430, set = 0, binding = 17) buffer FrozenBuf { PoseTransform frozen_poses[]; };  // (unit*layers+layer)*joints+joint
+
+layout(push_constant) uniform Push {
+  uint unit_count;
+  uint joint_count;
+  uint contributors_per_unit;  // stride of a unit's contributor slots
+  uint layer_count;            // stride of a unit's pose requests
+  uint row_invocations;        // invocations per dispatch row (2D dispatch, see invocation_index)
+  uint has_frozen;             // frozen_poses holds unit_count * layer_count * joint_count poses (I6)
+} pc;
+
+// Dispatches are 2D when one row would exceed maxComputeWorkGroupCount[0].
+uint invocation_index() { return gl_GlobalInvocationID.y * pc.row_invocations + gl_GlobalInvocationID.x; }
+
+// Affine 3x4 rows from TRS (T * R * S), as cpu::to_mat3x4 (same products, same order).
+Mat3x4 to_mat3x4(PoseTransform p) {
+  float x = p.r[0], y = p.r[1], z = p.r[2], w = p.r[3];
+  precise float xx = x * x, yy = y * y, zz = z * z;
+  precise float xy = x * y, xz = x * z, yz = y * z;
+  precise float wx = w * x, wy = w * y, wz = w * z;
+  precise Mat3x4 m;
+  m.m[0] = (1.0 - 2.0 * (yy + zz)) * p.s[0];
+  m.m[1] = (2.0 * (xy - wz)) * p.s[1];
+  m.m[2] = (2.0 * (xz + wy)) * p.s[2];
+  m.m[3] = p.t[0];
+  m.m[4] = (2.0 * (xy + wz)) * p.s[0];
+  m.m[5] = (1.0 - 2.0 * (xx + zz)) * p.s[1];
+  m.m[6] = (2.0 * (yz - wx)) * p.s[2];
+  m.m[7] = p.t[1];
+  m.m[8] = (2.0 * (xz - wy)) * p.s[0];
+  m.m[9] = (2.0 * (yz + wx)) * p.s[1];
+  m.m[10] = (1.0 - 2.0 * (xx + yy)) * p.s[2];
+  m.m[11] = p.t[2];
+  return m;
+}
+
+// a * b for affine 3x4 matrices, as cpu::mul:
+// c[r][j] = a[r][0]*b[0][j] + a[r][1]*b[1][j] + a[r][2]*b[2][j] + a[r][3]*e[j], e = (0,0,0,1).
+Mat3x4 mul(Mat3x4 a, Mat3x4 b) {
+  precise Mat3x4 c;
+  for (uint r = 0u; r < 3u; ++r) {
+    for (uint j = 0u; j < 4u; ++j) {
+      float e = j == 3u ? 1.0 : 0.0;
+      c.m[r * 4u + j] = a.m[r * 4u] * b.m[j] + a.m[r * 4u + 1u] * b.m[4u + j] + a.m[r * 4u + 2u] * b.m[8u + j] +
+                        a.m[r * 4u + 3u] * e;
+    }
+  }
+  return c;
+}
