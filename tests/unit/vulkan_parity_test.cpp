@@ -26,7 +26,10 @@ namespace {
 using namespace posecast::baked;
 using test::VulkanTest;
 
+// Issue 3's parity bounds: 1e-4 on rotation (quaternion / matrix basis) components and 1e-4 m
+// on translations, converted to the rig's units (the Fox is modelled in centimetres).
 constexpr float kTol = 1e-4f;
+constexpr float kTolMetres = 1e-4f;
 
 // Adds three layers to a rig baked without a controller: 0 override (3 slots), 1 additive with
 // a mask (2 slots), 2 override with a mask (2 slots).
@@ -207,24 +210,44 @@ RigInstances make_instances(std::shared_ptr<const BakedRig> rig, std::uint32_t u
   return r;
 }
 
-void expect_near_pose(const PoseTransform& g, const PoseTransform& c, std::uint32_t tick, std::uint32_t unit,
+void expect_near_pose(const PoseTransform& g, const PoseTransform& c, float tol_t, std::uint32_t tick, std::uint32_t unit,
                       std::uint32_t joint) {
-  for (int i = 0; i < 3; ++i) ASSERT_NEAR(g.t[i], c.t[i], kTol) << "t tick " << tick << " unit " << unit << " joint " << joint;
+  for (int i = 0; i < 3; ++i) ASSERT_NEAR(g.t[i], c.t[i], tol_t) << "t tick " << tick << " unit " << unit << " joint " << joint;
   for (int i = 0; i < 4; ++i) ASSERT_NEAR(g.r[i], c.r[i], kTol) << "r tick " << tick << " unit " << unit << " joint " << joint;
   for (int i = 0; i < 3; ++i) ASSERT_NEAR(g.s[i], c.s[i], kTol) << "s tick " << tick << " unit " << unit << " joint " << joint;
 }
 
-void expect_near_mat(const Mat3x4& g, const Mat3x4& c, const char* what, std::uint32_t tick, std::uint32_t unit,
-                     std::uint32_t joint) {
+void expect_near_mat(const Mat3x4& g, const Mat3x4& c, float tol_t, const char* what, std::uint32_t tick,
+                     std::uint32_t unit, std::uint32_t joint) {
   for (int i = 0; i < 12; ++i) {
-    ASSERT_NEAR(g.m[i], c.m[i], kTol) << what << " tick " << tick << " unit " << unit << " joint " << joint << " m[" << i << "]";
+    // The basis columns carry the joints' scale (the Fox's are ~100): bound them relatively.
+    const float tol = i % 4 == 3 ? tol_t : kTol * std::max(1.0f, std::fabs(c.m[i]));
+    ASSERT_NEAR(g.m[i], c.m[i], tol) << what << " tick " << tick << " unit " << unit << " joint " << joint << " m[" << i << "]";
+  }
+}
+
+// skin = model x inverse_bind: the model's per-entry bounds propagate through the inverse bind
+// matrix (whose entries are ~1/100 for the Fox, so skin entries are small differences of large
+// products).
+void expect_near_skin(const Mat3x4& g, const Mat3x4& c, const Mat3x4& model, const Mat3x4& inverse_bind, float tol_t,
+                      std::uint32_t tick, std::uint32_t unit, std::uint32_t joint) {
+  for (int r = 0; r < 3; ++r) {
+    for (int col = 0; col < 4; ++col) {
+      float tol = col == 3 ? tol_t : 0.0f;
+      for (int k = 0; k < 3; ++k)
+        tol += kTol * std::max(1.0f, std::fabs(model.m[r * 4 + k])) * std::fabs(inverse_bind.m[k * 4 + col]);
+      tol = std::max(tol, kTol);
+      ASSERT_NEAR(g.m[r * 4 + col], c.m[r * 4 + col], tol)
+          << "skin tick " << tick << " unit " << unit << " joint " << joint << " m[" << r * 4 + col << "]";
+    }
   }
 }
 
 // Runs `ticks` ticks on both backends from the same state and compares every unit each tick.
 void run_parity(vk::VulkanContext& ctx, std::shared_ptr<const BakedRig> rig, std::uint32_t units, std::uint32_t ticks,
-                std::uint32_t seed) {
+                std::uint32_t seed, float metres_per_unit) {
   ASSERT_TRUE(rig);
+  const float tol_t = kTolMetres / metres_per_unit;
   float max_time = 0.0f;
   for (const BakedClip& c : rig->clips) max_time = std::max(max_time, c.start_time + c.duration);
   RigInstances cpu = make_instances(rig, units);
@@ -245,9 +268,9 @@ void run_parity(vk::VulkanContext& ctx, std::shared_ptr<const BakedRig> rig, std
     for (std::uint32_t u = 0; u < units; ++u) {
       for (std::uint32_t j = 0; j < joints; ++j) {
         const std::size_t at = std::size_t{u} * joints + j;
-        expect_near_pose(gpu.local(u)[j], cpu.local_poses[at], tick, u, j);
-        expect_near_mat(gpu.model(u)[j], cpu.model_poses[at], "model", tick, u, j);
-        expect_near_mat(gpu.skin(u)[j], cpu.skinning[at], "skin", tick, u, j);
+        expect_near_pose(gpu.local(u)[j], cpu.local_poses[at], tol_t, tick, u, j);
+        expect_near_mat(gpu.model(u)[j], cpu.model_poses[at], tol_t, "model", tick, u, j);
+        expect_near_skin(gpu.skin(u)[j], cpu.skinning[at], cpu.model_poses[at], rig->inverse_bind[j], tol_t, tick, u, j);
       }
     }
     // No re-sync: the GPU's own persistent local and frozen poses feed the next tick (L6, I6).
@@ -256,12 +279,12 @@ void run_parity(vk::VulkanContext& ctx, std::shared_ptr<const BakedRig> rig, std
 
 TEST_F(VulkanTest, PoseParityWithCpuOnFox) {
   std::mt19937 rng(11);
-  run_parity(*ctx_, fox_rig(rng), 500, 5, 21);
+  run_parity(*ctx_, fox_rig(rng), 500, 5, 21, /*metres_per_unit=*/0.01f);
 }
 
 TEST_F(VulkanTest, PoseParityWithCpuOnAuthoredRig) {
   std::mt19937 rng(12);
-  run_parity(*ctx_, authored_rig(rng), 800, 5, 22);
+  run_parity(*ctx_, authored_rig(rng), 800, 5, 22, /*metres_per_unit=*/1.0f);
 }
 
 }  // namespace
