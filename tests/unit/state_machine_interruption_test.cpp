@@ -17,16 +17,6 @@ StateTransition trig(const std::string& dst, const std::string& trigger, float d
   return t;
 }
 
-Controller base(std::vector<Parameter> params, std::vector<State> states) {
-  Controller c;
-  c.parameters = std::move(params);
-  Layer l = layer("Base Layer");
-  l.state_machine.states = std::move(states);
-  l.state_machine.default_state = l.state_machine.states[0].name;
-  c.layers = {l};
-  return c;
-}
-
 std::vector<Parameter> triggers(std::initializer_list<const char*> names) {
   std::vector<Parameter> p;
   for (const char* n : names) p.push_back(param(n, ParameterType::kTrigger));
@@ -37,7 +27,7 @@ std::vector<Parameter> triggers(std::initializer_list<const char*> names) {
 Controller w3(bool ordered = true) {
   State a = state("A", "A");
   a.transitions = {trig("C", "X", 0.5f), trig("B", "Y", 1.0f, InterruptionSource::kSource, ordered), trig("D", "Z", 0.5f)};
-  return base(triggers({"X", "Y", "Z"}), {a, state("B", "B"), state("C", "C"), state("D", "D")});
+  return single_layer(triggers({"X", "Y", "Z"}), {a, state("B", "B"), state("C", "C"), state("D", "D")});
 }
 
 TEST(Interruption, W3_OrderedInterruption) {
@@ -115,7 +105,7 @@ TEST(Interruption, I1_NoneCannotBeInterrupted) {
   a.transitions = {trig("C", "X", 0.5f), trig("B", "Y", 1.0f)};
   State b = state("B", "B");
   b.transitions = {trig("D", "X", 0.5f)};
-  Controller c = base(triggers({"X", "Y"}), {a, b, state("C", "C"), state("D", "D")});
+  Controller c = single_layer(triggers({"X", "Y"}), {a, b, state("C", "C"), state("D", "D")});
   c.layers[0].state_machine.any_state_transitions = {trig("D", "X", 0.5f)};
   Sim sim(c);
   ASSERT_TRUE(sim.ok());
@@ -138,7 +128,7 @@ TEST(Interruption, I2_DestinationListUsesDestinationTime) {
   bc.exit_time = 0.3f;
   bc.duration = 0.2f;
   b.transitions = {bc};
-  Sim sim(base(triggers({"Y"}), {a, b, state("C", "C")}));
+  Sim sim(single_layer(triggers({"Y"}), {a, b, state("C", "C")}));
   ASSERT_TRUE(sim.ok());
   sim.tick();
   sim.set_trigger("Y");
@@ -155,7 +145,7 @@ TEST(Interruption, I2_SourceThenDestinationPriority) {
   a.transitions = {trig("C", "X", 0.5f), trig("B", "Y", 1.0f, InterruptionSource::kSourceThenDestination)};
   State b = state("B", "B");
   b.transitions = {trig("D", "X", 0.5f)};
-  Sim sim(base(triggers({"X", "Y"}), {a, b, state("C", "C"), state("D", "D")}));
+  Sim sim(single_layer(triggers({"X", "Y"}), {a, b, state("C", "C"), state("D", "D")}));
   ASSERT_TRUE(sim.ok());
   sim.tick();
   sim.set_trigger("Y");
@@ -170,7 +160,7 @@ TEST(Interruption, I2_DestinationThenSourcePriority) {
   a.transitions = {trig("C", "X", 0.5f), trig("B", "Y", 1.0f, InterruptionSource::kDestinationThenSource)};
   State b = state("B", "B");
   b.transitions = {trig("D", "X", 0.5f)};
-  Sim sim(base(triggers({"X", "Y"}), {a, b, state("C", "C"), state("D", "D")}));
+  Sim sim(single_layer(triggers({"X", "Y"}), {a, b, state("C", "C"), state("D", "D")}));
   ASSERT_TRUE(sim.ok());
   sim.tick();
   sim.set_trigger("Y");
@@ -183,7 +173,7 @@ TEST(Interruption, I2_DestinationThenSourcePriority) {
 TEST(Interruption, I4_AnyStateCheckedFirstWhenInterruptible) {
   State a = state("A", "A");
   a.transitions = {trig("C", "X", 0.5f), trig("B", "Y", 1.0f, InterruptionSource::kSource)};
-  Controller c = base(triggers({"X", "Y"}), {a, state("B", "B"), state("C", "C"), state("D", "D")});
+  Controller c = single_layer(triggers({"X", "Y"}), {a, state("B", "B"), state("C", "C"), state("D", "D")});
   c.layers[0].state_machine.any_state_transitions = {trig("D", "X", 0.5f)};
   Sim sim(c);
   ASSERT_TRUE(sim.ok());
@@ -198,7 +188,7 @@ TEST(Interruption, I4_AnyStateCheckedFirstWhenInterruptible) {
 TEST(Interruption, I4_AnyStateIgnoresInterruptionSourceOption) {
   State a = state("A", "A");
   a.transitions = {trig("B", "Y", 1.0f)};
-  Controller c = base(triggers({"X", "Y"}), {a, state("B", "B"), state("D", "D")});
+  Controller c = single_layer(triggers({"X", "Y"}), {a, state("B", "B"), state("D", "D")});
   c.layers[0].state_machine.any_state_transitions = {trig("D", "X", 0.5f)};
   c.options.any_state_ignores_interruption_source = true;
   Sim sim(c);
@@ -215,7 +205,7 @@ TEST(Interruption, I4_AnyStateIgnoresInterruptionSourceOption) {
 TEST(Interruption, I5_SameDestinationIsSkipped) {
   State a = state("A", "A");
   a.transitions = {trig("B", "X", 0.5f), trig("B", "Y", 1.0f, InterruptionSource::kSource)};
-  Sim sim(base(triggers({"X", "Y"}), {a, state("B", "B")}));
+  Sim sim(single_layer(triggers({"X", "Y"}), {a, state("B", "B")}));
   ASSERT_TRUE(sim.ok());
   sim.tick();
   sim.set_trigger("Y");
@@ -233,7 +223,7 @@ TEST(Interruption, I7_InterruptedAgainCapturesFrozenBlend) {
   b.transitions = {trig("C", "X", 1.0f, InterruptionSource::kDestination)};
   State cst = state("C", "C");
   cst.transitions = {trig("D", "Z", 1.0f)};
-  Sim sim(base(triggers({"X", "Y", "Z"}), {a, b, cst, state("D", "D")}));
+  Sim sim(single_layer(triggers({"X", "Y", "Z"}), {a, b, cst, state("D", "D")}));
   ASSERT_TRUE(sim.ok());
   sim.tick();
   sim.set_trigger("Y");
@@ -261,7 +251,7 @@ TEST(Interruption, I6_FrozenSourcesStopAndExitTimeCannotFire) {
   ad.exit_time = 0.9f;
   ad.duration = 0.5f;
   a.transitions = {trig("C", "X", 2.0f), ab, ad};
-  Sim sim(base(triggers({"X", "Y"}), {a, state("B", "B"), state("C", "C"), state("D", "D")}));
+  Sim sim(single_layer(triggers({"X", "Y"}), {a, state("B", "B"), state("C", "C"), state("D", "D")}));
   ASSERT_TRUE(sim.ok());
   sim.tick();
   sim.set_trigger("Y");
@@ -285,7 +275,7 @@ TEST(Interruption, I8_NormalizedDurationFrozenAtInterruption) {
   StateTransition ac = trig("C", "X", 0.5f);
   ac.has_fixed_duration = false;  // 0.5 x L(A) = 1 s with a 2 s clip
   a.transitions = {ac, trig("B", "Y", 1.0f, InterruptionSource::kSource)};
-  Sim sim(base(triggers({"X", "Y"}), {a, state("B", "B"), state("C", "C")}),
+  Sim sim(single_layer(triggers({"X", "Y"}), {a, state("B", "B"), state("C", "C")}),
           {{"A", 2.0f, true, {}}, {"B", 1.0f, true, {}}, {"C", 1.0f, true, {}}});
   ASSERT_TRUE(sim.ok());
   sim.tick();
@@ -318,7 +308,7 @@ TEST(Interruption, I9_FrozenBlendReportsNoCurrentClips) {
 TEST(Interruption, I6_ZeroDurationInterruptionNeedsNoFrozenPose) {
   State a = state("A", "A");
   a.transitions = {trig("C", "X", 0.0f), trig("B", "Y", 1.0f, InterruptionSource::kSource)};
-  Sim sim(base(triggers({"X", "Y"}), {a, state("B", "B"), state("C", "C")}));
+  Sim sim(single_layer(triggers({"X", "Y"}), {a, state("B", "B"), state("C", "C")}));
   ASSERT_TRUE(sim.ok());
   sim.tick();
   sim.set_trigger("Y");

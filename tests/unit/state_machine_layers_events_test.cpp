@@ -9,16 +9,6 @@ namespace {
 
 using baked::FiredEvent;
 
-Controller single(std::vector<Parameter> params, std::vector<State> states) {
-  Controller c;
-  c.parameters = std::move(params);
-  Layer l = layer("Base Layer");
-  l.state_machine.states = std::move(states);
-  l.state_machine.default_state = l.state_machine.states[0].name;
-  c.layers = {l};
-  return c;
-}
-
 std::vector<FiredEvent> anim_events(const std::vector<FiredEvent>& all) {
   std::vector<FiredEvent> out;
   for (const FiredEvent& e : all)
@@ -42,7 +32,7 @@ StateTransition go_to(const std::string& dst, const std::string& p, float durati
 // ---- layers -------------------------------------------------------------------------------
 
 TEST(Layers, L2_BaseLayerWeightIsAlwaysOne) {
-  Controller c = single({}, {state("A", "A")});
+  Controller c = single_layer({}, {state("A", "A")});
   c.layers[0].default_weight = 0.3f;
   Layer upper = c.layers[0];
   upper.name = "Upper";
@@ -61,7 +51,7 @@ TEST(Layers, L2_BaseLayerWeightIsAlwaysOne) {
 }
 
 TEST(Layers, L3_ZeroWeightLayerRunsItsStateMachine) {
-  Controller c = single({}, {state("A", "A"), state("B", "B")});
+  Controller c = single_layer({}, {state("A", "A"), state("B", "B")});
   StateTransition t = to_state("B");
   t.has_exit_time = true;
   t.exit_time = 0.5f;
@@ -80,7 +70,7 @@ TEST(Layers, L3_ZeroWeightLayerRunsItsStateMachine) {
 Controller synced_controller(bool affects_timing, bool override_a) {
   State a = state("A", "A");
   a.transitions = {go_to("B", "Go", 0.5f)};
-  Controller c = single({param("Go", ParameterType::kBool)}, {a, state("B", "B")});
+  Controller c = single_layer({param("Go", ParameterType::kBool)}, {a, state("B", "B")});
   Layer s = layer("Sync");
   s.synced_layer_index = 0;
   s.default_weight = 0.5f;
@@ -142,7 +132,7 @@ TEST(Layers, L8_SyncedLayerMirrorsInterruptionWithItsOwnFrozenPose) {
   a.transitions = {go_to("B", "X", 0.5f), ab};
   // A->B (X) has the same destination as the active A->B (Y): skipped (I5). Use C instead.
   a.transitions[0].target.path = "C";
-  Controller c = single({param("X", ParameterType::kTrigger), param("Y", ParameterType::kTrigger)},
+  Controller c = single_layer({param("X", ParameterType::kTrigger), param("Y", ParameterType::kTrigger)},
                         {a, state("B", "B"), state("C", "C")});
   Layer s = layer("Sync");
   s.synced_layer_index = 0;
@@ -176,13 +166,13 @@ TEST(Layers, L8_SyncedLayerMirrorsInterruptionWithItsOwnFrozenPose) {
 // ---- events -------------------------------------------------------------------------------
 
 TEST(Events, E2_LoopingClipFiresOncePerLoop) {
-  Sim sim(single({}, {state("A", "A")}), {{"A", 1.0f, true, {0.5f}}});
+  Sim sim(single_layer({}, {state("A", "A")}), {{"A", 1.0f, true, {0.5f}}});
   ASSERT_TRUE(sim.ok());
   EXPECT_EQ(count_anim_events(sim, 25), 2);  // tau up to 2.4: marks 0.5 and 1.5
 }
 
 TEST(Events, E3_EventAtStartFiresOnFirstEvaluation) {
-  Sim sim(single({}, {state("A", "A")}), {{"A", 1.0f, true, {0.0f}}});
+  Sim sim(single_layer({}, {state("A", "A")}), {{"A", 1.0f, true, {0.0f}}});
   ASSERT_TRUE(sim.ok());
   EXPECT_TRUE(anim_events(sim.tick()).empty());  // creation update: not advanced
   const auto ev = anim_events(sim.tick());
@@ -193,14 +183,14 @@ TEST(Events, E3_EventAtStartFiresOnFirstEvaluation) {
 }
 
 TEST(Events, E3_LargeStepFiresEveryWholeLoop) {
-  Sim sim(single({}, {state("A", "A")}), {{"A", 1.0f, true, {0.5f}}});
+  Sim sim(single_layer({}, {state("A", "A")}), {{"A", 1.0f, true, {0.5f}}});
   ASSERT_TRUE(sim.ok());
   sim.ticks(2);  // tau 0.1
   EXPECT_EQ(anim_events(sim.tick(2.5f)).size(), 3u);  // (0.1, 2.6]: 0.5, 1.5, 2.5
 }
 
 TEST(Events, E3_NonLoopingClipStopsAtEnd) {
-  Sim sim(single({}, {state("A", "A")}), {{"A", 1.0f, false, {0.5f, 1.0f}}});
+  Sim sim(single_layer({}, {state("A", "A")}), {{"A", 1.0f, false, {0.5f, 1.0f}}});
   ASSERT_TRUE(sim.ok());
   EXPECT_EQ(count_anim_events(sim, 40), 2);  // each once, none after clamping
 }
@@ -208,7 +198,7 @@ TEST(Events, E3_NonLoopingClipStopsAtEnd) {
 TEST(Events, E3_BackwardPlayMirrorsIntervals) {
   State a = state("A", "A");
   a.speed = -1.0f;
-  Sim sim(single({}, {a}), {{"A", 1.0f, true, {0.25f, 0.5f}}});
+  Sim sim(single_layer({}, {a}), {{"A", 1.0f, true, {0.25f, 0.5f}}});
   ASSERT_TRUE(sim.ok());
   sim.ticks(5);  // tau -0.4: crossed 0.75-1 (no event), -0.5 + ... 
   // Collect the order over a full backwards loop: 0.5 (at -0.5) comes before 0.25 (at -0.75).
@@ -223,7 +213,7 @@ TEST(Events, E3_BackwardPlayMirrorsIntervals) {
 TEST(Events, E3_BackwardLargeStepOrderedInPlayDirection) {
   State a = state("A", "A");
   a.speed = -1.0f;
-  Sim sim(single({}, {a}), {{"A", 1.0f, true, {0.25f, 0.5f}}});
+  Sim sim(single_layer({}, {a}), {{"A", 1.0f, true, {0.25f, 0.5f}}});
   ASSERT_TRUE(sim.ok());
   sim.ticks(2);                             // tau -0.1
   const auto ev = anim_events(sim.tick(1.0f));  // [-1.1, -0.1): 0.5 at -0.5 then 0.25 at -0.75
@@ -242,7 +232,7 @@ TEST(Events, E4_BlendLeavesWithPositiveWeightFire) {
   t->children = {w, r};
   State s = state("Move");
   s.motion.tree = t;
-  Sim sim(single({param("x", ParameterType::kFloat, 0.5f)}, {s}),
+  Sim sim(single_layer({param("x", ParameterType::kFloat, 0.5f)}, {s}),
           {{"walk", 1.0f, true, {0.5f}}, {"run", 1.0f, true, {0.5f}}});
   ASSERT_TRUE(sim.ok());
   std::vector<FiredEvent> all;
@@ -265,7 +255,7 @@ TEST(Events, E4_FrozenPoseFiresNothing) {
   StateTransition ab = go_to("B", "Y", 1.0f);
   ab.interruption_source = InterruptionSource::kSource;
   a.transitions = {go_to("C", "X", 2.0f), ab};
-  Controller c = single({param("X", ParameterType::kTrigger), param("Y", ParameterType::kTrigger)},
+  Controller c = single_layer({param("X", ParameterType::kTrigger), param("Y", ParameterType::kTrigger)},
                         {a, state("B", "B"), state("C", "C")});
   Sim sim(c, {{"A", 1.0f, true, {0.5f}}, {"B", 1.0f, true, {0.5f}}, {"C", 1.0f, true, {}}});
   ASSERT_TRUE(sim.ok());
@@ -279,7 +269,7 @@ TEST(Events, E4_FrozenPoseFiresNothing) {
 }
 
 TEST(Events, E5_EventsFireRegardlessOfLayerWeight) {
-  Controller c = single({}, {state("A")});
+  Controller c = single_layer({}, {state("A")});
   Layer upper = layer("Upper");
   upper.default_weight = 0.0f;
   upper.state_machine.states = {state("A", "A")};
@@ -296,7 +286,7 @@ TEST(Events, E5_EventsFireRegardlessOfLayerWeight) {
 }
 
 TEST(Events, E6_OrderLayerThenSourceThenDestination) {
-  Controller c = single({}, {state("A", "A")});
+  Controller c = single_layer({}, {state("A", "A")});
   Layer upper = layer("Upper");
   upper.state_machine.states = {state("U", "C")};
   c.layers.insert(c.layers.begin() + 1, upper);
@@ -314,7 +304,7 @@ TEST(Events, E6_OrderLayerThenSourceThenDestination) {
 TEST(Events, E6_SourceBeforeDestinationInOneUpdate) {
   State a = state("A", "A");
   a.transitions = {go_to("B", "Go", 1.0f)};
-  Sim sim(single({param("Go", ParameterType::kBool)}, {a, state("B", "B")}),
+  Sim sim(single_layer({param("Go", ParameterType::kBool)}, {a, state("B", "B")}),
           {{"A", 1.0f, true, {0.55f}}, {"B", 1.0f, true, {0.15f}}});
   ASSERT_TRUE(sim.ok());
   sim.ticks(4);  // A tau 0.3
@@ -334,7 +324,7 @@ TEST(Events, E6_SourceBeforeDestinationInOneUpdate) {
 TEST(Events, StateEnterAndExitEvents) {
   State a = state("A", "A");
   a.transitions = {go_to("B", "Go", 0.2f)};
-  Sim sim(single({param("Go", ParameterType::kBool)}, {a, state("B", "B")}));
+  Sim sim(single_layer({param("Go", ParameterType::kBool)}, {a, state("B", "B")}));
   ASSERT_TRUE(sim.ok());
   auto ev = sim.tick();
   ASSERT_EQ(ev.size(), 1u);
@@ -354,7 +344,7 @@ TEST(Events, StateEnterAndExitEvents) {
 }
 
 TEST(Events, E4_ReportsUnitSlot) {
-  Sim sim(single({}, {state("A", "A")}), {{"A", 1.0f, true, {0.5f}}}, 3);
+  Sim sim(single_layer({}, {state("A", "A")}), {{"A", 1.0f, true, {0.5f}}}, 3);
   ASSERT_TRUE(sim.ok());
   sim.ticks(5);
   const auto ev = anim_events(sim.tick());

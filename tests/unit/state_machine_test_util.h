@@ -96,6 +96,17 @@ inline Layer layer(const std::string& name) {
   return l;
 }
 
+// A one-layer controller whose root machine holds `states`, the first being the default.
+inline Controller single_layer(std::vector<Parameter> params, std::vector<State> states) {
+  Controller c;
+  c.parameters = std::move(params);
+  Layer l = layer("Base Layer");
+  l.state_machine.states = std::move(states);
+  l.state_machine.default_state = l.state_machine.states[0].name;
+  c.layers = {l};
+  return c;
+}
+
 class Sim {
  public:
   explicit Sim(const Controller& c, const std::vector<ClipSpec>& clips = default_clips(), std::uint32_t units = 1) {
