@@ -3,6 +3,7 @@
 // and copied out only when no error was found.
 #include "core/import/rig_loader.h"
 
+#include <algorithm>
 #include <filesystem>
 #include <map>
 
@@ -11,6 +12,7 @@
 #include "core/import/controller_json.h"
 #include "core/import/gltf_importer.h"
 #include "core/import/json_reader.h"
+#include "core/import/unity/unity_import.h"
 
 namespace posecast {
 
@@ -36,6 +38,11 @@ class ManifestLoader {
   bool load(Rig& out) {
     std::string text;
     if (!json::read_file(manifest_, text, diag_)) return false;
+    return load_text(text, out);
+  }
+
+  // `text` is the manifest's content (a folder rig builds it in memory).
+  bool load_text(const std::string& text, Rig& out) {
     Json j;
     if (!json::parse(text, manifest_, j, diag_)) return false;
     Rig rig;
@@ -51,6 +58,17 @@ class ManifestLoader {
     clips(o, rig, clip_origin);
     std::string controller_file;
     o.read_string("controller", controller_file, true);
+    std::map<std::string, std::string> clip_map;  // Unity controllers: unresolved clip -> rig clip
+    if (const Json* m = o.get("clipMap")) {
+      if (!m->is_object()) {
+        diag_.error(manifest_, "/clipMap", "expected an object {\"<unity clip>\": \"<rig clip>\"}");
+      } else {
+        for (const auto& [k, v] : m->items()) {
+          if (v.is_string()) clip_map[k] = v.get<std::string>();
+          else diag_.error(manifest_, "/clipMap/" + k, "expected a clip name (string)");
+        }
+      }
+    }
     o.finish();
     if (!diag_.ok()) return false;
 
@@ -70,7 +88,11 @@ class ManifestLoader {
     const std::string controller_path = resolve(controller_file, "/controller");
     if (controller_path.empty()) return false;
     Controller controller;
-    if (!load_controller_json(controller_path, controller, diag_)) return false;
+    if (fs::path(controller_path).extension() == ".controller") {
+      if (!unity_controller(controller_path, clip_map, rig, controller)) return false;
+    } else if (!load_controller_json(controller_path, controller, diag_)) {
+      return false;
+    }
     if (!validate_controller(controller, rig, controller_path, diag_)) return false;
     rig.controller = std::move(controller);
     if (!diag_.ok()) return false;
@@ -79,6 +101,47 @@ class ManifestLoader {
   }
 
  private:
+  // A Unity .controller read as it is (docs/unity-import.md): its .anim clips join the rig's
+  // clips; the clips it cannot read (inside FBX files, or missing) bind by name (or `clip_map`)
+  // to clips of the manifest's sources; missing ones left over are "no motion" (spec 16.1); any
+  // other unresolved clip is an error naming it.
+  bool unity_controller(const std::string& path, const std::map<std::string, std::string>& clip_map, Rig& rig,
+                        Controller& out) {
+    UnityImport u;
+    if (!import_unity_controller(path, "", UnityImportOptions{}, u, diag_)) return false;
+    for (Clip& c : u.clips) {
+      if (rig.find_clip(c.name) >= 0) {
+        diag_.error(manifest_, "/clips", "clip name \"" + c.name + "\" is used by a clip source and by " + c.source +
+                                             " (read through " + path + "); rename the source's clip with \"as\"");
+        continue;
+      }
+      const ClipBinding b = bind_clip(c, rig.skeleton, rig.name_map);
+      if (!b.unmatched.empty()) {
+        std::string list;
+        for (const auto& n : b.unmatched) list += (list.empty() ? "" : ", ") + n;
+        diag_.warning(c.source, "", "clip \"" + c.name + "\": " + std::to_string(b.unmatched.size()) +
+                                        " track(s) match no joint of the skeleton and are not played: " + list);
+      }
+      rig.clips.push_back(std::move(c));
+    }
+    std::vector<std::string> names;
+    for (const Clip& c : rig.clips) names.push_back(c.name);
+    bind_unresolved_clips(u.controller, u.unresolved, clip_map, names);
+    for (const auto& c : clear_missing_motions(u.controller, u.unresolved))
+      diag_.warning(path, c.used_by.empty() ? "" : c.used_by.front(),
+                    "clip \"" + c.name + "\" (guid " + c.guid + ") is not in the Assets folder: no motion (spec 16.1)");
+    for (const auto& c : u.unresolved) {
+      std::string users;
+      for (const auto& s : c.used_by) users += (users.empty() ? "" : ", ") + s;
+      diag_.error(path, users, "clip \"" + c.name + "\" cannot be read (" + c.reason + "; guid " + c.guid +
+                                   ") and no clip of the rig has that name: add a clip source with it, or map it in "
+                                   "\"clipMap\" of " + manifest_);
+    }
+    if (!diag_.ok()) return false;
+    out = std::move(u.controller);
+    return true;
+  }
+
   // Path relative to the manifest; reports a missing file at `pointer` and returns "".
   std::string resolve(const std::string& rel, const std::string& pointer) {
     if (rel.empty()) {
@@ -288,6 +351,71 @@ class ManifestLoader {
 };
 
 }  // namespace
+
+bool load_unity_folder_rig(const std::string& controller_path, Rig& out, Diagnostics& diag) {
+  const fs::path dir = fs::path(controller_path).parent_path();
+  std::vector<fs::path> models;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir.empty() ? fs::path(".") : dir, ec)) {
+    const auto ext = e.path().extension();
+    if (e.is_regular_file() && (ext == ".gltf" || ext == ".glb")) models.push_back(e.path().filename());
+  }
+  std::sort(models.begin(), models.end());
+  if (models.size() != 1) {
+    diag.error(controller_path, "",
+               models.empty() ? "no .gltf/.glb beside the controller for the skeleton (add one, or write a rig.json)"
+                              : "several .gltf/.glb files beside the controller: write a rig.json that names the "
+                                "skeleton and the clip sources");
+    return false;
+  }
+  Json m;
+  m["name"] = fs::path(controller_path).stem().string();
+  m["skeleton"] = {{"gltf", models[0].string()}};
+  m["clips"] = Json::array({Json{{"gltf", models[0].string()}}});
+  m["controller"] = fs::path(controller_path).filename().string();
+  // Messages about the synthesized manifest name the controller's folder.
+  Diagnostics local;
+  Rig rig;
+  const std::string where = (dir / "(folder rig)").string();
+  const bool ok = ManifestLoader(where, local).load_text(m.dump(), rig) && local.ok();
+  diag.append(local);
+  if (!ok) return false;
+  rig.manifest_path = controller_path;
+  out = std::move(rig);
+  return true;
+}
+
+std::vector<std::string> find_rig_sources(const std::string& folder) {
+  std::vector<std::string> out;
+  auto scan = [&](const fs::path& dir) {
+    std::vector<std::string> manifests, controllers;
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+      if (!e.is_regular_file()) continue;
+      const std::string name = e.path().filename().string();
+      if (name == "rig.json" || name.ends_with(".rig.json")) manifests.push_back(e.path().string());
+      else if (e.path().extension() == ".controller") controllers.push_back(e.path().string());
+    }
+    std::sort(manifests.begin(), manifests.end());
+    std::sort(controllers.begin(), controllers.end());
+    // A folder with a manifest is a rig package; its .controller files are the manifest's business.
+    const auto& chosen = manifests.empty() ? controllers : manifests;
+    out.insert(out.end(), chosen.begin(), chosen.end());
+  };
+  scan(folder);
+  std::error_code ec;
+  std::vector<fs::path> subdirs;
+  for (const auto& e : fs::directory_iterator(folder, ec))
+    if (e.is_directory()) subdirs.push_back(e.path());
+  std::sort(subdirs.begin(), subdirs.end());
+  for (const auto& d : subdirs) scan(d);
+  return out;
+}
+
+bool load_rig_source(const std::string& path, Rig& out, Diagnostics& diag) {
+  if (fs::path(path).extension() == ".controller") return load_unity_folder_rig(path, out, diag);
+  return load_rig(path, out, diag);
+}
 
 bool load_rig(const std::string& manifest_path, Rig& out, Diagnostics& diag) {
   Diagnostics local;

@@ -88,6 +88,7 @@ int import_one(const std::string& controller, const fs::path& dir, const ImportU
     for (const Clip& c : asset.clips) gltf_names.push_back(c.name);
   }
   const auto matched = match_unresolved_clips(u.unresolved, mapping, gltf_names);
+  const auto no_motion = clear_missing_motions(u.controller, u.unresolved);
 
   // Write the package.
   std::error_code ec;
@@ -147,6 +148,11 @@ int import_one(const std::string& controller, const fs::path& dir, const ImportU
   for (const auto& c : u.unresolved) {
     std::cout << "unresolved: clip \"" << c.name << "\" (" << c.reason << "; guid " << c.guid << ", fileID "
               << c.file_id << (c.source.empty() ? "" : ", " + c.source) << "), used by";
+    for (const auto& s : c.used_by) std::cout << ' ' << s;
+    std::cout << '\n';
+  }
+  for (const auto& c : no_motion) {
+    std::cout << "no motion: clip \"" << c.name << "\" (guid " << c.guid << " not in the Assets folder; spec 16.1), used by";
     for (const auto& s : c.used_by) std::cout << ' ' << s;
     std::cout << '\n';
   }

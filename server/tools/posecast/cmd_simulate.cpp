@@ -40,7 +40,7 @@ double percentile(std::vector<double> v, double p) {
 int run_simulate(const SimulateOptions& o) {
   Diagnostics diag;
   Rig rig;
-  if (!load_rig(o.manifest, rig, diag)) {
+  if (!load_rig_source(o.manifest, rig, diag)) {
     std::cerr << diag.to_string();
     return 1;
   }

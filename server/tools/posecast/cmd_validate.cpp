@@ -18,7 +18,7 @@ std::size_t count_states(const StateMachine& m) {
 int run_validate(const std::string& manifest) {
   Rig rig;
   Diagnostics diag;
-  const bool ok = load_rig(manifest, rig, diag);
+  const bool ok = load_rig_source(manifest, rig, diag);  // a manifest, or a .controller beside a glTF
   for (const auto& d : diag.all()) {
     (d.severity == Diagnostic::Severity::kError ? std::cerr : std::cout) << d.to_string() << '\n';
   }

@@ -209,6 +209,7 @@ std::string Importer::unresolved_name(const Target& t, const std::string& user, 
   u.file_id = t.file_id;
   u.source = t.asset_path;
   u.reason = reason;
+  u.missing_asset = t.kind == Target::Kind::kMissingGuid;
   u.used_by.push_back(user);
   std::string wanted;
   if (!t.asset_path.empty()) {
@@ -970,6 +971,43 @@ std::vector<std::pair<std::string, std::string>> match_unresolved_clips(
   }
   unresolved = std::move(left);
   return matched;
+}
+
+namespace {
+void clear_motion(Motion& m, const std::set<std::string>& names) {
+  if (!m.clip.empty() && names.count(m.clip)) m.clip.clear();
+  if (m.tree)
+    for (auto& c : m.tree->children) clear_motion(c.motion, names);
+}
+void clear_machine(StateMachine& sm, const std::set<std::string>& names) {
+  for (auto& s : sm.states) clear_motion(s.motion, names);
+  for (auto& m : sm.machines) clear_machine(m, names);
+}
+bool is_additive_reference(const UnityUnresolvedClip& u) {
+  for (const auto& user : u.used_by)
+    if (user.ends_with(" (additive reference)")) return true;
+  return false;
+}
+}  // namespace
+
+std::vector<UnityUnresolvedClip> clear_missing_motions(Controller& controller,
+                                                       std::vector<UnityUnresolvedClip>& unresolved) {
+  std::vector<UnityUnresolvedClip> cleared, left;
+  std::set<std::string> names;
+  for (auto& u : unresolved) {
+    if (u.missing_asset && !is_additive_reference(u)) {
+      names.insert(u.name);
+      cleared.push_back(std::move(u));
+    } else {
+      left.push_back(std::move(u));
+    }
+  }
+  unresolved = std::move(left);
+  for (auto& l : controller.layers) {
+    clear_machine(l.state_machine, names);
+    for (auto& mo : l.synced_motions) clear_motion(mo.motion, names);
+  }
+  return cleared;
 }
 
 void bind_unresolved_clips(Controller& controller, std::vector<UnityUnresolvedClip>& unresolved,

@@ -23,6 +23,7 @@ struct UnityUnresolvedClip {
   std::int64_t file_id = 0; // referenced fileID inside that asset
   std::string source;       // the referenced asset's path, or "" when the guid is unknown
   std::string reason;       // "clip inside an imported model (FBX)", "guid not found", ...
+  bool missing_asset = false;  // the guid is not in the Assets folder: "no motion" unless bound (§16.1)
   std::vector<std::string> used_by;  // "Base Layer/Walk" (state paths, blend-tree children)
 };
 
@@ -72,5 +73,12 @@ std::vector<std::pair<std::string, std::string>> match_unresolved_clips(
 void bind_unresolved_clips(Controller& controller, std::vector<UnityUnresolvedClip>& unresolved,
                            const std::map<std::string, std::string>& mapping,
                            const std::vector<std::string>& available);
+
+// Spec §16.1: a motion whose guid is not in the Assets folder is "no motion". Call after binding
+// stand-ins: clears every motion that names a still-unresolved missing-asset clip (the state then
+// plays nothing) and returns those clips (for the report), removing them from `unresolved`. Clips
+// inside FBX files that exist, and missing additive-reference clips, stay unresolved.
+std::vector<UnityUnresolvedClip> clear_missing_motions(Controller& controller,
+                                                       std::vector<UnityUnresolvedClip>& unresolved);
 
 }  // namespace posecast
