@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
+#include "core/bake/baked_rig.h"
 #include "core/import/clip_json.h"
 #include "core/import/controller_json.h"
 #include "core/import/gltf_importer.h"
@@ -173,7 +174,14 @@ int import_one(const std::string& controller, const fs::path& dir, const ImportU
     print_diag(check);
     return 1;
   }
-  std::cout << "check: the package loads (" << rig.clips.size() << " clips, " << rig.skeleton.joint_count()
+  // Baking is where runtime limits apply (e.g. K5 weighted tangents are rejected, naming the
+  // clip and curve): check it here rather than at the server's start.
+  if (!bake_rig(rig, check)) {
+    std::cerr << "the written package loads but does not bake:\n";
+    print_diag(check);
+    return 1;
+  }
+  std::cout << "check: the package loads and bakes (" << rig.clips.size() << " clips, " << rig.skeleton.joint_count()
             << " joints, " << check.warning_count() << " warnings)\n";
   if (check.warning_count() > 0) print_diag(check);
   return 0;
