@@ -24,7 +24,9 @@ int main(int argc, char** argv) {
 
   Diagnostics diag;
   GltfAsset asset;
-  const std::string fox = std::string(POSECAST_SHARED_DIR) + "/assets/gltf/Fox/Fox.gltf";
+  // POSECAST_SHARED_DIR in the environment overrides the build's (running on another machine).
+  const char* shared_env = std::getenv("POSECAST_SHARED_DIR");
+  const std::string fox = std::string(shared_env ? shared_env : POSECAST_SHARED_DIR) + "/assets/gltf/Fox/Fox.gltf";
   Rig rig;
   auto baked = std::make_shared<BakedRig>();
   if (!import_gltf(fox, {}, asset, diag)) {
