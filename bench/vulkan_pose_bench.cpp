@@ -1,6 +1,6 @@
 // Pose stage on the GPU vs cpu::evaluate_poses (one thread), Fox rig, one override layer
 // blending 2 clips per unit. Prints one JSON object; never fails on timing.
-//   posecast_bench_vulkan_pose [units] [ticks] [device selector]
+//   posecast_bench_vulkan_pose [units] [ticks] [device selector] [auto|fused|separate]
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -21,6 +21,10 @@ int main(int argc, char** argv) {
   const int ticks = argc > 2 ? std::atoi(argv[2]) : 20;
   vk::ContextOptions options;
   if (argc > 3) options.device_selector = argv[3];
+  const std::string passes_arg = argc > 4 ? argv[4] : "auto";
+  const vk::PosePasses passes = passes_arg == "fused"      ? vk::PosePasses::kFused
+                                : passes_arg == "separate" ? vk::PosePasses::kSeparate
+                                                           : vk::PosePasses::kAuto;
 
   Diagnostics diag;
   GltfAsset asset;
@@ -53,7 +57,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "%s\n", ctx.status().message.c_str());
     return 1;
   }
-  auto gpu = vk::GpuPoseEvaluator::create(*ctx.value(), baked, units);
+  auto gpu = vk::GpuPoseEvaluator::create(*ctx.value(), baked, units, passes);
   if (!gpu.ok()) {
     std::fprintf(stderr, "%s\n", gpu.status().message.c_str());
     return 1;
@@ -98,9 +102,9 @@ int main(int argc, char** argv) {
     for (std::size_t i = 0; i < timings.size(); ++i) pass_ms[i] += timings[i].ms;
   }
   const double n = std::max(1, ticks - 1);
-  std::printf("{\"device\": \"%s\", \"units\": %u, \"joints\": %u, \"gpu_ms_per_tick\": %.3f, "
+  std::printf("{\"device\": \"%s\", \"passes_mode\": \"%s\", \"units\": %u, \"joints\": %u, \"gpu_ms_per_tick\": %.3f, "
               "\"gpu_joints_per_second\": %.0f, \"cpu_1thread_ms_per_tick\": %.3f, \"passes\": {",
-              ctx.value()->info().name.c_str(), units, joints, gpu_ms / n,
+              ctx.value()->info().name.c_str(), gpu.value()->fused() ? "fused" : "separate", units, joints, gpu_ms / n,
               static_cast<double>(units) * joints / (gpu_ms / n) * 1e3, cpu_ms / n);
   const auto& timings = gpu.value()->timings();
   for (std::size_t i = 0; i < timings.size(); ++i) {

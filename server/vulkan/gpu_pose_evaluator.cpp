@@ -40,14 +40,15 @@ void memory_barrier(VkCommandBuffer cb, VkPipelineStageFlags src, VkAccessFlags 
 
 VkExpected<std::unique_ptr<GpuPoseEvaluator>> GpuPoseEvaluator::create(VulkanContext& ctx,
                                                                        std::shared_ptr<const BakedRig> rig,
-                                                                       std::uint32_t unit_count) {
+                                                                       std::uint32_t unit_count,
+                                                                       PosePasses passes) {
   std::unique_ptr<GpuPoseEvaluator> e(new GpuPoseEvaluator(ctx));
-  VkStatus s = e->init(std::move(rig), unit_count);
+  VkStatus s = e->init(std::move(rig), unit_count, passes);
   if (!s.ok()) return s;
   return e;
 }
 
-VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count) {
+VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, PosePasses passes) {
   if (!rig || rig->joint_count() == 0 || unit_count == 0) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator: empty rig or zero units");
   }
@@ -57,6 +58,14 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   contributors_per_unit_ = rig_->contributors_per_unit;
   layer_count_ = static_cast<std::uint32_t>(rig_->layers.size());
   has_frozen_ = rig_->needs_frozen_pose && layer_count_ > 0;
+  if (passes == PosePasses::kFused && joint_count_ > kLocalSize) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
+                             "GpuPoseEvaluator: the fused pose pass takes rigs of at most 64 joints");
+  }
+  // kAuto: fused on GPUs; on CPU implementations (lavapipe) workgroup barriers cost more than
+  // the device-memory round trips they save (fused measured 2.2x slower there, Fox, 10k units).
+  fused_ = passes == PosePasses::kFused ||
+           (passes == PosePasses::kAuto && joint_count_ <= kLocalSize && ctx_.info().type != VK_PHYSICAL_DEVICE_TYPE_CPU);
   {
     std::uint32_t slots = 0;
     for (const baked::BakedLayer& l : rig_->layers) {
@@ -148,10 +157,8 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
                                               VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryKind::kUpload, "pose staging");
     if (!b.ok()) return b.status();
     staging_ = b.take();
-    VkExpected<Buffer> rb = ctx_.create_buffer(sources[kLocal].bytes + sources[kModel].bytes + sources[kSkin].bytes,
-                                               VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryKind::kReadback, "pose readback");
-    if (!rb.ok()) return rb.status();
-    readback_ = rb.take();
+    VkStatus rs = reserve_readback(1);  // grows to the largest readback asked for, never the whole world
+    if (!rs.ok()) return rs;
   }
 
   auto layout = ctx_.create_storage_set_layout(kBindingCount, "pose set layout");
@@ -179,6 +186,11 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   auto p3 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_skinning_code(), "pose_skinning");
   if (!p3.ok()) return p3.status();
   skinning_ = p3.take();
+  if (fused_) {
+    auto p4 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_fused_code(), "pose_fused");
+    if (!p4.ok()) return p4.status();
+    fused_pipeline_ = p4.take();
+  }
 
   auto cp = ctx_.create_command_pool("pose commands");
   if (!cp.ok()) return cp.status();
@@ -240,17 +252,24 @@ VkStatus GpuPoseEvaluator::record(std::span<const std::uint32_t> readback_units,
     vkCmdDispatch(cb, gx, gy, 1);
   };
   const std::uint64_t unit_joints = static_cast<std::uint64_t>(unit_count_) * joint_count_;
-  // Each pass reads what the previous wrote: shader write -> shader read barriers between them.
-  dispatch(sample_blend_, unit_joints);
-  stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
-  memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
-                 VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
-  dispatch(hierarchy_, unit_count_);
-  stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
-  memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
-                 VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
-  dispatch(skinning_, unit_joints);
-  stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+  if (fused_) {
+    // One workgroup per floor(64 / joints) units (pose_fused.comp).
+    const std::uint64_t units_per_group = kLocalSize / joint_count_;
+    dispatch(fused_pipeline_, (unit_count_ + units_per_group - 1) / units_per_group * kLocalSize);
+    stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+  } else {
+    // Each pass reads what the previous wrote: shader write -> shader read barriers between them.
+    dispatch(sample_blend_, unit_joints);
+    stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+    memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+    dispatch(hierarchy_, unit_count_);
+    stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+    memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+    dispatch(skinning_, unit_joints);
+    stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+  }
 
   // Pass "readback": only the requested units, into their slots of the readback buffer.
   memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT,
@@ -258,8 +277,8 @@ VkStatus GpuPoseEvaluator::record(std::span<const std::uint32_t> readback_units,
   if (!readback_units.empty()) {
     const VkDeviceSize local_unit = VkDeviceSize{joint_count_} * sizeof(baked::PoseTransform);
     const VkDeviceSize mat_unit = VkDeviceSize{joint_count_} * sizeof(baked::Mat3x4);
-    const VkDeviceSize model_base = VkDeviceSize{unit_count_} * local_unit;
-    const VkDeviceSize skin_base = model_base + VkDeviceSize{unit_count_} * mat_unit;
+    const VkDeviceSize model_base = VkDeviceSize{readback_capacity_} * local_unit;
+    const VkDeviceSize skin_base = model_base + VkDeviceSize{readback_capacity_} * mat_unit;
     copies_.clear();
     for (std::size_t i = 0; i < readback_units.size(); ++i) {
       copies_.push_back({readback_units[i] * local_unit, i * local_unit, local_unit});
@@ -280,6 +299,7 @@ VkStatus GpuPoseEvaluator::record(std::span<const std::uint32_t> readback_units,
                     copies_.data());
   }
   stamp(VK_PIPELINE_STAGE_TRANSFER_BIT);
+  stamps_written_ = ts;
   memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
                  VK_ACCESS_HOST_READ_BIT);
   vr = vkEndCommandBuffer(cb);
@@ -330,6 +350,10 @@ VkStatus GpuPoseEvaluator::evaluate(std::span<const baked::Contributor> contribu
     }
   }
 
+  {
+    VkStatus rs = reserve_readback(static_cast<std::uint32_t>(readback_units.size()));
+    if (!rs.ok()) return rs;
+  }
   const VkDeviceSize contributor_bytes = contributors.size_bytes();
   const VkDeviceSize request_bytes = requests.size_bytes();
   auto* staging = static_cast<unsigned char*>(staging_.mapped());
@@ -349,13 +373,14 @@ VkStatus GpuPoseEvaluator::evaluate(std::span<const baked::Contributor> contribu
   timings_.clear();
   if (timestamps_) {
     std::uint64_t stamps[kTimestampCount] = {};
-    VkResult r = vkGetQueryPoolResults(ctx_.device(), queries_.get(), 0, kTimestampCount, sizeof(stamps), stamps,
+    VkResult r = vkGetQueryPoolResults(ctx_.device(), queries_.get(), 0, stamps_written_, sizeof(stamps), stamps,
                                        sizeof(std::uint64_t), VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT);
     if (r != VK_SUCCESS) return VkStatus::failure(r, "vkGetQueryPoolResults (pose)");
-    static constexpr const char* kNames[kTimestampCount - 1] = {"upload", "sample_blend", "hierarchy", "skinning",
-                                                                "readback"};
+    static constexpr const char* kSeparateNames[] = {"upload", "sample_blend", "hierarchy", "skinning", "readback"};
+    static constexpr const char* kFusedNames[] = {"upload", "pose", "readback"};
+    const char* const* kNames = fused_ ? kFusedNames : kSeparateNames;
     const double ns_per_tick = static_cast<double>(ctx_.info().timestamp_period_ns);
-    for (std::uint32_t i = 0; i + 1 < kTimestampCount; ++i) {
+    for (std::uint32_t i = 0; i + 1 < stamps_written_; ++i) {
       const double dt = static_cast<double>(stamps[i + 1] - stamps[i]) * ns_per_tick;
       timings_.push_back({kNames[i], dt * 1e-6});
     }
@@ -374,6 +399,19 @@ VkStatus GpuPoseEvaluator::upload_state(std::span<const baked::PoseTransform> lo
   return ctx_.upload(buffers_[kFrozen], 0, frozen.data(), frozen.size_bytes(), "frozen poses");
 }
 
+VkStatus GpuPoseEvaluator::reserve_readback(std::uint32_t units) {
+  if (units <= readback_capacity_ && readback_.get() != VK_NULL_HANDLE) return {};
+  units = std::max(units, std::max(readback_capacity_ * 2, 1u));  // geometric growth: rare reallocations
+  units = std::min(units, unit_count_);
+  const VkDeviceSize bytes =
+      VkDeviceSize{units} * joint_count_ * (sizeof(baked::PoseTransform) + 2 * sizeof(baked::Mat3x4));
+  VkExpected<Buffer> rb = ctx_.create_buffer(bytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryKind::kReadback, "pose readback");
+  if (!rb.ok()) return rb.status();
+  readback_ = rb.take();
+  readback_capacity_ = units;
+  return {};
+}
+
 std::span<const baked::PoseTransform> GpuPoseEvaluator::local(std::uint32_t i) const {
   if (i >= readback_count_) return {};
   const auto* base = static_cast<const baked::PoseTransform*>(readback_.mapped());
@@ -383,7 +421,7 @@ std::span<const baked::PoseTransform> GpuPoseEvaluator::local(std::uint32_t i) c
 std::span<const baked::Mat3x4> GpuPoseEvaluator::model(std::uint32_t i) const {
   if (i >= readback_count_) return {};
   const auto* bytes = static_cast<const unsigned char*>(readback_.mapped());
-  const std::size_t model_base = std::size_t{unit_count_} * joint_count_ * sizeof(baked::PoseTransform);
+  const std::size_t model_base = std::size_t{readback_capacity_} * joint_count_ * sizeof(baked::PoseTransform);
   const auto* base = reinterpret_cast<const baked::Mat3x4*>(bytes + model_base);
   return {base + std::size_t{i} * joint_count_, joint_count_};
 }
@@ -391,7 +429,7 @@ std::span<const baked::Mat3x4> GpuPoseEvaluator::model(std::uint32_t i) const {
 std::span<const baked::Mat3x4> GpuPoseEvaluator::skin(std::uint32_t i) const {
   if (i >= readback_count_) return {};
   const auto* bytes = static_cast<const unsigned char*>(readback_.mapped());
-  const std::size_t skin_base = std::size_t{unit_count_} * joint_count_ *
+  const std::size_t skin_base = std::size_t{readback_capacity_} * joint_count_ *
                                 (sizeof(baked::PoseTransform) + sizeof(baked::Mat3x4));
   const auto* base = reinterpret_cast<const baked::Mat3x4*>(bytes + skin_base);
   return {base + std::size_t{i} * joint_count_, joint_count_};

@@ -1,7 +1,8 @@
 // GpuPoseEvaluator: the pose stage (pipeline steps 3-5, cpu::evaluate_poses) on the GPU for the
 // units of one rig. Uploads the BakedRig buffers once; keeps the units' local poses (L6 needs
 // last tick's) and frozen poses (I6) on the GPU; per evaluate(): uploads the contributors and
-// pose requests, runs sample_blend -> hierarchy -> skinning in one command buffer, and copies back
+// pose requests, runs the pose passes (one fused pass, or sample_blend -> hierarchy -> skinning:
+// PosePasses) in one command buffer, and copies back
 // only the units asked for. Float curves are not evaluated on the GPU yet.
 #pragma once
 
@@ -19,8 +20,15 @@ namespace posecast::vk {
 
 // GPU time of one pass of the last evaluate(), from timestamp queries.
 struct PassTiming {
-  const char* name;  // "upload", "sample_blend", "hierarchy", "skinning", "readback"
+  const char* name;  // "upload", then "pose" (fused) or "sample_blend", "hierarchy", "skinning"; "readback"
   double ms;
+};
+
+// How the pose stage is dispatched. Both give the same bits (tests/unit/vulkan_pose_test.cpp).
+enum class PosePasses {
+  kAuto,      // kFused on GPUs for rigs of at most 64 joints, else kSeparate (CPU devices: lavapipe)
+  kFused,     // pose_fused.comp: one pass, units packed per workgroup, hierarchy in shared memory
+  kSeparate,  // sample_blend -> hierarchy -> skinning, three passes through device memory
 };
 
 class GpuPoseEvaluator {
@@ -30,7 +38,8 @@ class GpuPoseEvaluator {
   // frozen poses (allocated when rig.needs_frozen_pose) at zero.
   static VkExpected<std::unique_ptr<GpuPoseEvaluator>> create(VulkanContext& ctx,
                                                               std::shared_ptr<const BakedRig> rig,
-                                                              std::uint32_t unit_count);
+                                                              std::uint32_t unit_count,
+                                                              PosePasses passes = PosePasses::kAuto);
 
   // Replaces the units' persistent state: local (unit_count * joints) and, when the rig has
   // frozen poses, frozen (unit_count * layers * joints; empty = leave as is).
@@ -54,11 +63,13 @@ class GpuPoseEvaluator {
   const std::vector<PassTiming>& timings() const { return timings_; }
 
   std::uint32_t unit_count() const { return unit_count_; }
+  bool fused() const { return fused_; }
   std::uint32_t layer_count() const { return layer_count_; }
 
  private:
   explicit GpuPoseEvaluator(VulkanContext& ctx) : ctx_(ctx) {}
-  VkStatus init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count);
+  VkStatus init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, PosePasses passes);
+  VkStatus reserve_readback(std::uint32_t units);
   VkStatus record(std::span<const std::uint32_t> readback_units, VkDeviceSize contributor_bytes,
                   VkDeviceSize request_bytes);
 
@@ -78,13 +89,16 @@ class GpuPoseEvaluator {
   bool has_frozen_ = false;
   std::array<Buffer, kBindingCount> buffers_;
   Buffer staging_;   // contributors then requests, host-written every evaluate()
-  Buffer readback_;  // local, model, skin of the requested units, GPU-written
+  Buffer readback_;  // local, model, skin of the requested units, GPU-written; grows on demand
+  std::uint32_t readback_capacity_ = 0;  // units readback_ holds
   std::uint32_t readback_count_ = 0;
+  bool fused_ = false;
+  std::uint32_t stamps_written_ = 0;
   DescriptorSetLayout set_layout_;
   DescriptorPool descriptor_pool_;
   VkDescriptorSet set_ = VK_NULL_HANDLE;
   PipelineLayout pipeline_layout_;
-  Pipeline sample_blend_, hierarchy_, skinning_;
+  Pipeline sample_blend_, hierarchy_, skinning_, fused_pipeline_;
   CommandPool command_pool_;
   CommandBuffer cmd_;
   Fence fence_;

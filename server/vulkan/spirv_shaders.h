@@ -17,6 +17,7 @@ POSECAST_SPIRV(layout_probe)
 POSECAST_SPIRV(pose_sample_blend)
 POSECAST_SPIRV(pose_hierarchy)
 POSECAST_SPIRV(pose_skinning)
+POSECAST_SPIRV(pose_fused)
 
 #undef POSECAST_SPIRV
 

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <memory>
 #include <random>
 #include <vector>
@@ -366,26 +367,70 @@ void check_units(const Synthetic& syn, const vk::GpuPoseEvaluator& gpu, const Wo
 TEST_F(VulkanTest, GpuPoseMatchesReferenceOnSyntheticRig) {
   const Synthetic syn = make_synthetic(24, 5, 7);
   constexpr std::uint32_t kUnits = 3000, kSlots = 4;
-  auto created = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits);
-  ASSERT_TRUE(created.ok()) << created.status().message;
-  auto& gpu = *created.value();
+  // The fused pass (24 joints: two units per workgroup) and the three separate passes.
+  auto fused_made = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kFused);
+  auto separate_made = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kSeparate);
+  ASSERT_TRUE(fused_made.ok()) << fused_made.status().message;
+  ASSERT_TRUE(separate_made.ok()) << separate_made.status().message;
+  auto& fused = *fused_made.value();
+  auto& separate = *separate_made.value();
+  EXPECT_TRUE(fused.fused());
+  EXPECT_FALSE(separate.fused());
 
-  std::vector<std::uint32_t> readback = {0, kUnits - 1};
+  std::vector<std::uint32_t> readback = {0, 1, kUnits - 1};
   std::mt19937 rng(3);
   while (readback.size() < 300) readback.push_back(static_cast<std::uint32_t>(rng() % kUnits));
 
   for (std::uint32_t round = 0; round < 3; ++round) {  // buffers are reused between evaluations
     SCOPED_TRACE(round);
     const Workload w = random_workload(*syn.rig, kUnits, kSlots, 100 + round);
-    const vk::VkStatus s = gpu.evaluate(w.contributors, w.requests, readback);
-    ASSERT_TRUE(s.ok()) << s.message;
-    check_units(syn, gpu, w, kSlots, readback);
-    if (ctx_->info().timestamps) {
-      ASSERT_EQ(gpu.timings().size(), 5u);
-      for (const vk::PassTiming& t : gpu.timings()) EXPECT_GE(t.ms, 0.0) << t.name;
-      EXPECT_STREQ(gpu.timings()[1].name, "sample_blend");
+    for (vk::GpuPoseEvaluator* gpu : {&fused, &separate}) {
+      const vk::VkStatus s = gpu->evaluate(w.contributors, w.requests, readback);
+      ASSERT_TRUE(s.ok()) << s.message;
+      check_units(syn, *gpu, w, kSlots, readback);
+      if (ctx_->info().timestamps) {
+        ASSERT_EQ(gpu->timings().size(), gpu->fused() ? 3u : 5u);
+        for (const vk::PassTiming& t : gpu->timings()) EXPECT_GE(t.ms, 0.0) << t.name;
+        EXPECT_STREQ(gpu->timings()[1].name, gpu->fused() ? "pose" : "sample_blend");
+      }
+    }
+    // Same operations per joint in both forms: the same bits.
+    for (std::uint32_t i = 0; i < readback.size(); ++i) {
+      ASSERT_EQ(std::memcmp(fused.local(i).data(), separate.local(i).data(), fused.local(i).size_bytes()), 0) << i;
+      ASSERT_EQ(std::memcmp(fused.model(i).data(), separate.model(i).data(), fused.model(i).size_bytes()), 0) << i;
+      ASSERT_EQ(std::memcmp(fused.skin(i).data(), separate.skin(i).data(), fused.skin(i).size_bytes()), 0) << i;
     }
   }
+}
+
+TEST_F(VulkanTest, FusedPoseCoversEveryJointCountUpTo64) {
+  // Units per workgroup = floor(64 / joints): 64 (1 each), 33 (1, 31 idle), 21 (3), 5 (12), 1 (64).
+  for (std::uint32_t joints : {64u, 33u, 21u, 5u, 1u}) {
+    SCOPED_TRACE(joints);
+    const Synthetic syn = make_synthetic(joints, 3, joints + 1);
+    constexpr std::uint32_t kUnits = 131, kSlots = 4;
+    auto fused_made = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kFused);
+    auto separate_made = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kSeparate);
+    ASSERT_TRUE(fused_made.ok()) << fused_made.status().message;
+    ASSERT_TRUE(separate_made.ok()) << separate_made.status().message;
+    std::vector<std::uint32_t> all(kUnits);
+    for (std::uint32_t u = 0; u < kUnits; ++u) all[u] = u;
+    const Workload w = random_workload(*syn.rig, kUnits, kSlots, joints);
+    ASSERT_TRUE(fused_made.value()->evaluate(w.contributors, w.requests, all).ok());
+    ASSERT_TRUE(separate_made.value()->evaluate(w.contributors, w.requests, all).ok());
+    check_units(syn, *fused_made.value(), w, kSlots, all);
+    for (std::uint32_t u = 0; u < kUnits; ++u)
+      ASSERT_EQ(std::memcmp(fused_made.value()->skin(u).data(), separate_made.value()->skin(u).data(),
+                            fused_made.value()->skin(u).size_bytes()),
+                0)
+          << "unit " << u;
+  }
+  // More than 64 joints: the fused pass is refused, kAuto picks the separate passes.
+  const Synthetic big = make_synthetic(65, 2, 2);
+  EXPECT_FALSE(vk::GpuPoseEvaluator::create(*ctx_, big.rig, 4, vk::PosePasses::kFused).ok());
+  auto automatic = vk::GpuPoseEvaluator::create(*ctx_, big.rig, 4);
+  ASSERT_TRUE(automatic.ok());
+  EXPECT_FALSE(automatic.value()->fused());
 }
 
 TEST_F(VulkanTest, GpuPoseRejectsBadInputWithoutRunning) {

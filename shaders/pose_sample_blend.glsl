@@ -1,0 +1,212 @@
+// Sampling and blending of one joint of one unit: the per-joint transcription of
+// cpu::evaluate_poses (server/core/runtime/cpu/pose_stage.cpp) up to the local pose: for each
+// layer, sample its contributors at this joint (K2 bucket lookup, K4 Hermite, slerp without
+// acos/sin, K7 normalize), accumulate them (Q1-Q3, L6 pass-through of unwritten properties, I6
+// frozen pose, L5 additive deltas), fill and normalize, then composite onto the unit's pose
+// (L4 override / L5 additive, L7 mask). Float curves are not evaluated on the GPU yet.
+// Included by pose_sample_blend.comp and pose_fused.comp after pose_common.glsl.
+#include "pose_math.glsl"
+
+
+// K2: last key with time <= t through the uniform bucket index (cost independent of key count);
+// as cpu::locate_segment.
+uint find_key(BakedTimeGroup g, float t) {
+  uint k = buckets[g.first_bucket + bucket_index(t, g.t0, g.bucket_scale, g.bucket_count)];
+  while (k + 1u < g.key_count && key_times[g.first_time + k + 1u] <= t) ++k;
+  return k;
+}
+
+vec4 load4(uint i) { return vec4(coeffs[i], coeffs[i + 1u], coeffs[i + 2u], coeffs[i + 3u]); }
+
+// One channel at clip time t (4 components), as cpu::eval_channel.
+vec4 eval_channel(uint ci, float t) {
+  BakedChannel ch = channels[ci];
+  if (ch.mode == CHANNEL_MODE_CONSTANT) return load4(ch.first_coeff);  // constants are baked normalized
+  BakedTimeGroup g = time_groups[ch.time_group];
+  uint k = find_key(g, t);
+  float s = segment_param(t, key_times[g.first_time + k], key_inv_dt[g.first_time + k]);
+  precise vec4 y;
+  if (ch.mode == CHANNEL_MODE_HERMITE) {
+    uint base = ch.first_coeff + 16u * k;
+    for (uint i = 0u; i < 4u; ++i) {
+      y[i] = hermite(coeffs[base + i], coeffs[base + 4u + i], coeffs[base + 8u + i], coeffs[base + 12u + i], s);
+    }
+  } else {
+    uint k1 = k + 1u < g.key_count ? k + 1u : k;
+    y = quat_slerp(load4(ch.first_coeff + 4u * k), load4(ch.first_coeff + 4u * k1), s);
+  }
+  if ((ch.flags & CHANNEL_FLAG_ROTATION) != 0u) y = quat_normalize(y);  // K7
+  return y;
+}
+
+struct Acc {
+  vec3 t;
+  vec4 r;
+  vec3 s;
+};
+
+// Q2: acc = w*v for the first contributor, then acc += w*v.
+vec3 add_linear(vec3 acc, vec3 v, float w, bool first) {
+  precise vec3 o = first ? w * v : acc + w * v;
+  return o;
+}
+
+// Q3: acc += w * (dot(acc, q) < 0 ? -q : q); the first contributor sets acc = w*q.
+vec4 add_rotation(vec4 acc, vec4 q, float w, bool first) {
+  if (first) {
+    precise vec4 f = w * q;
+    return f;
+  }
+  float sw = quat_dot(acc, q) < 0.0 ? -w : w;
+  precise vec4 o = acc + sw * q;
+  return o;
+}
+
+vec3 v3(float a[3]) { return vec3(a[0], a[1], a[2]); }
+vec4 v4(float a[4]) { return vec4(a[0], a[1], a[2], a[3]); }
+
+// The local pose of joint j of `unit` (idx = unit * joint_count + j) after every layer;
+// writes frozen poses when a layer captures one. The caller stores the result (L6: the next
+// tick reads it back as `local_poses[idx]`).
+PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
+  BakedJoint bj = joints[j];
+
+  // The unit's pose so far: last tick's output, composited in place layer by layer (L6).
+  PoseTransform lp = local_poses[idx];
+  vec3 out_t = v3(lp.t);
+  vec4 out_r = v4(lp.r);
+  vec3 out_s = v3(lp.s);
+
+  uint slot = unit * pc.contributors_per_unit;
+  for (uint l = 0u; l < pc.layer_count; ++l) {
+    BakedLayer layer = layers[l];
+    LayerPoseRequest req = pose_requests[unit * pc.layer_count + l];
+    uint first_contrib = slot;
+    slot += layer.max_contributors;
+    uint n = min(req.contributor_count, layer.max_contributors);
+    bool has_frozen = pc.has_frozen != 0u && (req.flags & (LAYER_POSE_USE_FROZEN | LAYER_POSE_CAPTURE_FROZEN)) != 0u;
+    uint frozen_idx = (unit * pc.layer_count + l) * pc.joint_count + j;
+    bool use_frozen = has_frozen && (req.flags & LAYER_POSE_USE_FROZEN) != 0u;
+    bool capture = has_frozen && (req.flags & LAYER_POSE_CAPTURE_FROZEN) != 0u;
+    bool additive = layer.blending == LAYER_ADDITIVE;
+    bool wr_t = false, wr_r = false, wr_s = false;
+
+    if (n == 0u && !use_frozen) {
+      // Nothing written: the layer leaves every property untouched (L6); a capture stores the
+      // pass-through pose.
+      if (capture) {
+        PoseTransform f;
+        if (additive) {
+          f.t = float[3](0.0, 0.0, 0.0); f.r = float[4](0.0, 0.0, 0.0, 1.0); f.s = float[3](0.0, 0.0, 0.0);
+        } else {
+          f.t = float[3](out_t.x, out_t.y, out_t.z); f.r = float[4](out_r.x, out_r.y, out_r.z, out_r.w);
+          f.s = float[3](out_s.x, out_s.y, out_s.z);
+        }
+        frozen_poses[frozen_idx] = f;
+      }
+      continue;
+    }
+
+    Acc a;
+    a.t = vec3(0.0); a.r = vec4(0.0); a.s = vec3(0.0);
+    precise float wsum = 0.0;
+    bool first = true;
+    if (use_frozen) {  // I6: the frozen pose X writes every joint property
+      PoseTransform f = frozen_poses[frozen_idx];
+      a.t = add_linear(a.t, v3(f.t), req.frozen_weight, first);
+      a.r = add_rotation(a.r, v4(f.r), req.frozen_weight, first);
+      a.s = add_linear(a.s, v3(f.s), req.frozen_weight, first);
+      wr_t = wr_r = wr_s = true;
+      wsum = wsum + req.frozen_weight;
+      first = false;
+    }
+    for (uint c = 0u; c < n; ++c) {
+      Contributor con = contributors[first_contrib + c];
+      BakedClip clip = clips[con.clip];
+      uint ch = clip.first_channel + j * CHANNELS_PER_JOINT;
+      bool write_defaults = (con.flags & CONTRIB_WRITE_DEFAULTS) != 0u;
+      PoseTransform ref;
+      if (additive) ref = reference_poses[clip.reference_pose + j];
+      float w = con.weight;
+      // Translation
+      if ((channels[ch].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
+        vec3 v = eval_channel(ch, con.time).xyz;
+        wr_t = true;
+        if (additive) {
+          precise vec3 d = v - v3(ref.t);
+          a.t = add_linear(a.t, d, w, first);
+        } else {
+          a.t = add_linear(a.t, v, w, first);
+        }
+      } else {
+        a.t = add_linear(a.t, additive ? vec3(0.0) : out_t, w, first);  // L6 pass-through
+      }
+      // Rotation
+      if ((channels[ch + 1u].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
+        vec4 v = eval_channel(ch + 1u, con.time);
+        wr_r = true;
+        if (additive) {
+          a.r = add_rotation(a.r, quat_mul(quat_conjugate(v4(ref.r)), v), w, first);
+        } else {
+          a.r = add_rotation(a.r, v, w, first);
+        }
+      } else {
+        a.r = add_rotation(a.r, additive ? vec4(0.0, 0.0, 0.0, 1.0) : out_r, w, first);
+      }
+      // Scale
+      if ((channels[ch + 2u].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
+        vec3 v = eval_channel(ch + 2u, con.time).xyz;
+        wr_s = true;
+        if (additive) {
+          precise vec3 d = v - v3(ref.s);
+          a.s = add_linear(a.s, d, w, first);
+        } else {
+          a.s = add_linear(a.s, v, w, first);
+        }
+      } else {
+        a.s = add_linear(a.s, additive ? vec3(0.0) : out_s, w, first);
+      }
+      wsum = wsum + w;
+      first = false;
+    }
+
+    // Q2/Q3 default fill with the missing weight, then normalize (K7 rule for |acc| ~ 0).
+    if (wsum < 1.0) {
+      precise float missing = 1.0 - wsum;
+      a.t = add_linear(a.t, additive ? vec3(0.0) : v3(bj.bind_t), missing, false);
+      a.r = add_rotation(a.r, additive ? vec4(0.0, 0.0, 0.0, 1.0) : v4(bj.bind_r), missing, false);
+      a.s = add_linear(a.s, additive ? vec3(0.0) : v3(bj.bind_s), missing, false);
+    }
+    a.r = quat_normalize(a.r);
+    if (capture) {
+      PoseTransform f;
+      f.t = float[3](a.t.x, a.t.y, a.t.z); f.r = float[4](a.r.x, a.r.y, a.r.z, a.r.w);
+      f.s = float[3](a.s.x, a.s.y, a.s.z);
+      frozen_poses[frozen_idx] = f;
+    }
+
+    // L4 / L5 compositing onto the unit's pose, written properties only; L7 mask per joint.
+    float w_layer = l == 0u ? 1.0 : req.layer_weight;  // L2
+    if (!(w_layer > 0.0)) continue;
+    precise float aw = layer.mask == PC_NONE ? w_layer : w_layer * mask_weights[layer.mask + j];
+    if (additive) {
+      if (wr_t) out_t = out_t + aw * a.t;
+      if (wr_r) out_r = quat_normalize(quat_mul(out_r, quat_pow_nlerp(a.r, aw)));
+      if (wr_s) out_s = out_s + aw * a.s;
+    } else if (aw >= 1.0) {  // full override: the layer value exactly
+      if (wr_t) out_t = a.t;
+      if (wr_r) out_r = a.r;
+      if (wr_s) out_s = a.s;
+    } else {
+      if (wr_t) out_t = vec3(pc_lerp(out_t.x, a.t.x, aw), pc_lerp(out_t.y, a.t.y, aw), pc_lerp(out_t.z, a.t.z, aw));
+      if (wr_r) out_r = quat_nlerp(out_r, a.r, aw);
+      if (wr_s) out_s = vec3(pc_lerp(out_s.x, a.s.x, aw), pc_lerp(out_s.y, a.s.y, aw), pc_lerp(out_s.z, a.s.z, aw));
+    }
+  }
+
+  PoseTransform p;
+  p.t = float[3](out_t.x, out_t.y, out_t.z);
+  p.r = float[4](out_r.x, out_r.y, out_r.z, out_r.w);
+  p.s = float[3](out_s.x, out_s.y, out_s.z);
+  return p;
+}
