@@ -148,17 +148,23 @@ TEST_F(RigSources, FolderRigNeedsExactlyOneGltf) {
 }
 
 TEST_F(RigSources, FindRigSourcesPrefersManifestsPerFolder) {
-  write(dir_ / "rig.json", "{}");
-  write(dir_ / "a" / "fox.rig.json", "{}");
-  write(dir_ / "a" / "notes.json", "{}");
+  const std::string manifest = R"({"name": "x", "skeleton": {"gltf": "a.gltf"}, "controller": "c.json"})";
+  write(dir_ / "rig.json", manifest);
+  write(dir_ / "a" / "fox-layers.json", manifest);
+  write(dir_ / "a" / "fox.controller.json", R"({"parameters": [], "layers": []})");  // not a manifest
+  write(dir_ / "a" / "broken.json", "{ not json");                                 // not a manifest
   write(dir_ / "b" / "Hero.controller", "");
-  write(dir_ / "c" / "rig.json", "{}");
+  write(dir_ / "c" / "rig.json", manifest);
   write(dir_ / "c" / "Hero.controller", "");  // the manifest decides what c holds
-  write(dir_ / "d" / "deeper" / "rig.json", "{}");  // only one level down is scanned
+  write(dir_ / "d" / "deeper" / "rig.json", manifest);  // only one level down is scanned
   const auto found = find_rig_sources(dir_.string());
   std::vector<std::string> rel;
   for (const auto& f : found) rel.push_back(fs::relative(f, dir_).string());
-  EXPECT_EQ(rel, (std::vector<std::string>{"rig.json", "a/fox.rig.json", "b/Hero.controller", "c/rig.json"}));
+  EXPECT_EQ(rel, (std::vector<std::string>{"rig.json", "a/fox-layers.json", "b/Hero.controller", "c/rig.json"}));
+  // The demo folder: both Fox manifests.
+  std::vector<std::string> fox;
+  for (const auto& f : find_rig_sources(test::source_path("assets/fox"))) fox.push_back(fs::path(f).filename().string());
+  EXPECT_EQ(fox, (std::vector<std::string>{"rig-layers.json", "rig.json"}));
 }
 
 TEST_F(RigSources, LoadRigSourceDispatchesOnTheFileKind) {

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <fstream>
 #include <map>
 
 #include "core/import/binding.h"
@@ -385,6 +386,17 @@ bool load_unity_folder_rig(const std::string& controller_path, Rig& out, Diagnos
   return true;
 }
 
+namespace {
+// Whether `path` looks like a rig manifest: a JSON object with "skeleton" and "controller".
+// Anything unreadable or unparsable is not one (load_rig reports errors for real manifests).
+bool is_rig_manifest(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return false;
+  const Json j = Json::parse(in, nullptr, /*allow_exceptions=*/false);
+  return j.is_object() && j.contains("skeleton") && j.contains("controller");
+}
+}  // namespace
+
 std::vector<std::string> find_rig_sources(const std::string& folder) {
   std::vector<std::string> out;
   auto scan = [&](const fs::path& dir) {
@@ -392,8 +404,7 @@ std::vector<std::string> find_rig_sources(const std::string& folder) {
     std::error_code ec;
     for (const auto& e : fs::directory_iterator(dir, ec)) {
       if (!e.is_regular_file()) continue;
-      const std::string name = e.path().filename().string();
-      if (name == "rig.json" || name.ends_with(".rig.json")) manifests.push_back(e.path().string());
+      if (e.path().extension() == ".json" && is_rig_manifest(e.path())) manifests.push_back(e.path().string());
       else if (e.path().extension() == ".controller") controllers.push_back(e.path().string());
     }
     std::sort(manifests.begin(), manifests.end());

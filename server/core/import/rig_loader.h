@@ -19,7 +19,8 @@ bool load_rig(const std::string& manifest_path, Rig& out, Diagnostics& diag);
 bool load_unity_folder_rig(const std::string& controller_path, Rig& out, Diagnostics& diag);
 
 // What a rigs folder holds, sorted: in the folder and in each direct sub-folder, its manifests
-// (rig.json, *.rig.json), or, where there is none, its .controller files.
+// (*.json objects with "skeleton" and "controller"), or, where there is none, its .controller
+// files (each a folder rig, load_unity_folder_rig).
 std::vector<std::string> find_rig_sources(const std::string& folder);
 
 // load_rig for a manifest, load_unity_folder_rig for a .controller.
