@@ -14,6 +14,7 @@ option(POSECAST_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanit
 option(POSECAST_BUILD_TESTS "Build the unit tests" ON)
 option(POSECAST_BUILD_BENCH "Build the benchmarks" ON)
 option(POSECAST_WITH_VULKAN "Build the Vulkan compute backend (posecast_vulkan)" ON)
+option(POSECAST_WITH_GRPC "Build the gRPC wire contract (posecast_proto) and the server (posecastd)" ON)
 
 include(cmake/CompilerOptions.cmake)
 
@@ -26,6 +27,9 @@ find_package(CLI11 CONFIG QUIET)
 # Where the shared assets live (../shared beside the checkout); tests read real models from it.
 set(POSECAST_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "The shared folder with spec and assets")
 
+if(POSECAST_WITH_GRPC)
+  add_subdirectory(proto)
+endif()
 add_subdirectory(client-sdk)
 add_subdirectory(server)
 if(POSECAST_BUILD_TESTS)
