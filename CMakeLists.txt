@@ -28,6 +28,9 @@ find_package(CLI11 CONFIG QUIET)
 set(POSECAST_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "The shared folder with spec and assets")
 
 if(POSECAST_WITH_GRPC)
+  # Found here so that the imported targets are visible to proto/, server/ and client-sdk/.
+  find_package(Protobuf REQUIRED)
+  find_package(gRPC CONFIG REQUIRED)
   add_subdirectory(proto)
 endif()
 add_subdirectory(client-sdk)
