@@ -34,3 +34,13 @@ if(TARGET posecast)
      echo \"$out\" | grep -qF 'FAILED: 2 error(s)'")
   set_tests_properties(tool_validate_bad_rig PROPERTIES LABELS tool)
 endif()
+
+# End-to-end tests of posecastd on loopback (in-process server, ephemeral port): label "service".
+if(TARGET posecast_service)
+  file(GLOB POSECAST_SERVICE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/service/*.cpp)
+  add_executable(posecast_service_tests ${POSECAST_SERVICE_TEST_SOURCES})
+  target_link_libraries(posecast_service_tests PRIVATE posecast_service posecast_options GTest::gtest GTest::gtest_main)
+  target_include_directories(posecast_service_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(posecast_service_tests PRIVATE POSECAST_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  gtest_discover_tests(posecast_service_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS service TIMEOUT 120)
+endif()

@@ -163,17 +163,6 @@ void fill_summary(const RigEntry& r, v1::RigSummary* s) {
   s->set_source(r.source);
 }
 
-// Reads the optional "metresPerUnit" of a rig manifest (the rig loader ignores it).
-float manifest_metres_per_unit(const std::string& path) {
-  std::ifstream in(path);
-  nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
-  if (j.is_object() && j.contains("metresPerUnit") && j["metresPerUnit"].is_number()) {
-    const double v = j["metresPerUnit"].get<double>();
-    if (std::isfinite(v) && v > 0.0) return static_cast<float>(v);
-  }
-  return 1.0f;
-}
-
 Status prepare_manifest(const std::string& path, float metres_per_unit, PreparedRig& out) {
   Rig rig;
   Diagnostics diag;
@@ -183,7 +172,7 @@ Status prepare_manifest(const std::string& path, float metres_per_unit, Prepared
   out.baked = std::move(baked);
   out.name = rig.name.empty() ? fs::path(path).stem().string() : rig.name;
   out.source = path;
-  out.metres_per_unit = metres_per_unit > 0.0f ? metres_per_unit : manifest_metres_per_unit(path);
+  out.metres_per_unit = metres_per_unit > 0.0f ? metres_per_unit : rig.metres_per_unit;
   return {};
 }
 

@@ -25,6 +25,7 @@ struct Rig {
   std::vector<Clip> clips;  // unique names
   Controller controller;
   NameMap name_map;
+  float metres_per_unit = 1.0f;  // rig units in metres (manifest "metresPerUnit"; the Fox sample: 0.01)
   std::string manifest_path;  // file it was loaded from ("" when built in code)
 
   int find_clip(const std::string& clip_name) const;  // -1 if absent

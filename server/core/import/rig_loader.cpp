@@ -45,6 +45,8 @@ class ManifestLoader {
     std::string schema;
     o.read_string("$schema", schema);
     o.read_string("name", rig.name, true);
+    if (o.read_float("metresPerUnit", rig.metres_per_unit) && !(rig.metres_per_unit > 0.0f))
+      o.error("/metresPerUnit", "must be > 0");
     const bool skeleton_ok = skeleton(o, rig);
     name_map(o, rig.name_map);
     std::vector<std::string> clip_origin;  // manifest pointer each clip came from
