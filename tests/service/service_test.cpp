@@ -301,7 +301,7 @@ TEST_F(ServiceTest, QueryPoseEqualsTheFrameStreamedAtThatTick) {
   const auto units = create(2, 0.7f);
   StreamClient& matrix = subscribe(v1::POSE_FORMAT_MATRIX, units);
   StreamClient& model = subscribe(v1::POSE_FORMAT_MODEL, units);
-  ASSERT_TRUE(matrix.wait_for([&] { return matrix.frames.size() >= 10; }));
+  ASSERT_TRUE(matrix.wait_for([&] { return matrix.frames.size() >= 40; }));  // more than a second of history
   ASSERT_TRUE(model.wait_for([&] { return model.frames.size() >= 10; }));
   std::uint64_t t = 0;
   {

@@ -5,3 +5,10 @@ target_compile_definitions(posecast PRIVATE POSECAST_SHARED_DIR="${POSECAST_SHAR
 if(POSECAST_WITH_VULKAN)
   target_link_libraries(posecast PRIVATE posecast_vulkan)
 endif()
+# posecast watch is a gRPC client of posecastd.
+if(TARGET posecast_proto)
+  target_link_libraries(posecast PRIVATE posecast_proto)
+  target_compile_definitions(posecast PRIVATE POSECAST_WITH_GRPC=1)
+else()
+  target_compile_definitions(posecast PRIVATE POSECAST_WITH_GRPC=0)
+endif()

@@ -14,5 +14,6 @@ void add_bench_command(CLI::App& app, int& exit_code);
 void add_stream_stats_command(CLI::App& app, int& exit_code);
 void add_import_unity_command(CLI::App& app, int& exit_code);
 void add_devices_command(CLI::App& app, int& exit_code);
+void add_watch_command(CLI::App& app, int& exit_code);
 
 }  // namespace posecast::tool
