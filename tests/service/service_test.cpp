@@ -13,6 +13,8 @@
 #include "service/server.h"
 #include "stream_client.h"
 
+#include <grpcpp/generic/generic_stub.h>
+
 namespace posecast::test {
 namespace {
 
@@ -722,6 +724,34 @@ TEST_F(ServiceTest, DemoUnitsWanderAndEventsStream) {
   EXPECT_TRUE(got);
   EXPECT_GT(b.tick(), 0u);
   ctx.TryCancel();
+}
+
+// grpc.health.v1.Health/Check through a generic call (the health protos are not installed as
+// headers): HealthCheckRequest{service} in, HealthCheckResponse{status = SERVING (1)} out.
+TEST_F(ServiceTest, HealthServiceReportsServing) {
+  start();
+  grpc::GenericStub stub(channel);
+  for (const std::string service : {"", "posecast.v1.Control", "posecast.v1.Stream"}) {
+    std::string req;
+    if (!service.empty()) {
+      req.push_back(0x0a);
+      req.push_back(static_cast<char>(service.size()));
+      req += service;
+    }
+    grpc::Slice slice(req.data(), req.size());
+    grpc::ByteBuffer in(&slice, 1), out;
+    grpc::ClientContext ctx;
+    std::promise<grpc::Status> done;
+    stub.UnaryCall(&ctx, "/grpc.health.v1.Health/Check", grpc::StubOptions(), &in, &out,
+                   [&done](grpc::Status s) { done.set_value(s); });
+    const grpc::Status st = done.get_future().get();
+    ASSERT_TRUE(st.ok()) << service << ": " << st.error_message();
+    std::vector<grpc::Slice> slices;
+    ASSERT_TRUE(out.Dump(&slices).ok());
+    std::string bytes;
+    for (const auto& sl : slices) bytes.append(reinterpret_cast<const char*>(sl.begin()), sl.size());
+    EXPECT_EQ(bytes, std::string("\x08\x01", 2)) << service;
+  }
 }
 
 }  // namespace
