@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <string>
 #include <thread>
@@ -24,7 +25,9 @@ std::unique_ptr<service::Server> start_server(double hz, std::uint32_t units) {
   o.listen = "127.0.0.1:0";
   o.tick_hz = hz;
   o.demo_units = units;
-  o.demo_rig = std::string(POSECAST_SOURCE_DIR) + "/assets/fox/rig.json";
+  // POSECAST_FOX_RIG: where the Fox is when the binary runs outside its checkout.
+  const char* env = std::getenv("POSECAST_FOX_RIG");
+  o.demo_rig = env ? env : std::string(POSECAST_SOURCE_DIR) + "/assets/fox/rig.json";
   o.max_subscribers = 4096;
   std::string error;
   auto s = service::Server::start(o, error);

@@ -302,7 +302,11 @@ void Engine::run() {
     impl_->tick_finished(std::chrono::duration<double, std::milli>(clock::now() - begin).count());
     next += period;
     const auto now = clock::now();
-    if (now > next + period) next = now;  // far behind: do not try to catch up in a burst
+    if (now > next + period) {
+      // Far behind: the ticks that could not start on time are late; do not catch up in a burst.
+      impl_->late_ticks += static_cast<std::uint64_t>((now - next) / period);
+      next = now;
+    }
   }
 }
 
