@@ -208,10 +208,8 @@ class SubscribeReactor final : public grpc::ServerBidiReactor<grpc::ByteBuffer, 
   }
 
   void OnReadDone(bool ok) override {
-    if (!ok) {
-      sink_->end_from_client();
-      return;
-    }
+    // The client half-closed (no more setting changes): frames go on until it cancels.
+    if (!ok) return;
     auto req = std::make_shared<v1::SubscribeRequest>();
     if (!grpc::SerializationTraits<v1::SubscribeRequest>::Deserialize(&read_buf_, req.get()).ok()) {
       sink_->finish(Status{kInvalidArgument, "SubscribeRequest does not parse"});

@@ -1,0 +1,74 @@
+// posecastd configuration (--config YAML / JSON) and rig folder loading (LoadRig's paths).
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <unistd.h>
+
+#include "service/engine.h"
+#include "service/options.h"
+
+namespace posecast::test {
+namespace {
+
+std::string write_temp(const std::string& name, const std::string& text) {
+  const auto p = std::filesystem::temp_directory_path() / ("posecast-" + std::to_string(::getpid()) + "-" + name);
+  std::ofstream(p) << text;
+  return p.string();
+}
+
+TEST(ServiceOptions, YamlAndJsonConfigsSetTheSameKeys) {
+  service::ServiceOptions y, j;
+  std::string error;
+  ASSERT_TRUE(service::load_config(write_temp("c.yaml", "listen: \"127.0.0.1:1234\"\ntick_hz: 60\ndemo: 5\nbackend: cpu\n"), y, error)) << error;
+  ASSERT_TRUE(service::load_config(write_temp("c.json", R"({"listen": "127.0.0.1:1234", "tick_hz": 60, "demo": 5})"), j, error)) << error;
+  for (const auto* o : {&y, &j}) {
+    EXPECT_EQ(o->listen, "127.0.0.1:1234");
+    EXPECT_EQ(o->tick_hz, 60.0);
+    EXPECT_EQ(o->demo_units, 5u);
+  }
+}
+
+TEST(ServiceOptions, BadConfigsNameTheKeyAndChangeNothing) {
+  service::ServiceOptions o;
+  o.tick_hz = 42;
+  std::string error;
+  EXPECT_FALSE(service::load_config(write_temp("bad1.json", R"({"tick_hz": 60, "tick_rate": 5})"), o, error));
+  EXPECT_NE(error.find("tick_rate: unknown option"), std::string::npos) << error;
+  EXPECT_FALSE(service::load_config(write_temp("bad2.yaml", "tick_hz: fast\n"), o, error));
+  EXPECT_NE(error.find("tick_hz"), std::string::npos) << error;
+  EXPECT_FALSE(service::load_config(write_temp("bad3.yaml", "demo: 2.5\n"), o, error));
+  EXPECT_NE(error.find("demo: expected an integer"), std::string::npos) << error;
+  EXPECT_FALSE(service::load_config("/nonexistent.yaml", o, error));
+  EXPECT_EQ(o.tick_hz, 42.0);
+  service::ServiceOptions v;
+  v.backend = "metal";
+  EXPECT_FALSE(service::validate_options(v, error));
+  EXPECT_NE(error.find("--backend"), std::string::npos);
+}
+
+TEST(ServiceRigs, FolderLoadsEveryManifestAllOrNothing) {
+  std::vector<service::PreparedRig> rigs;
+  const service::Status s = service::prepare_rigs(std::string(POSECAST_SOURCE_DIR) + "/assets/fox", "", 0.0f, rigs);
+  ASSERT_TRUE(s.ok()) << s.message;
+  ASSERT_EQ(rigs.size(), 2u);
+  EXPECT_EQ(rigs[0].name, "fox-layers");
+  EXPECT_EQ(rigs[1].name, "fox");
+  EXPECT_FLOAT_EQ(rigs[1].metres_per_unit, 0.01f);
+  // Relative paths resolve against the rigs folder.
+  std::vector<service::PreparedRig> one;
+  ASSERT_TRUE(service::prepare_rigs("rig.json", std::string(POSECAST_SOURCE_DIR) + "/assets/fox", 2.0f, one).ok());
+  EXPECT_FLOAT_EQ(one.at(0).metres_per_unit, 2.0f);
+}
+
+TEST(ServiceRigs, UnityFolderWithoutManifestIsAClearError) {
+  std::vector<service::PreparedRig> rigs;
+  const service::Status s = service::prepare_rigs(std::string(POSECAST_SHARED_DIR) + "/assets/unity/open-project-1", "", 0.0f, rigs);
+  EXPECT_EQ(s.code, service::kFailedPrecondition);
+  EXPECT_NE(s.message.find(".controller"), std::string::npos) << s.message;
+  EXPECT_NE(s.message.find("posecast import-unity"), std::string::npos) << s.message;
+  EXPECT_TRUE(rigs.empty());
+}
+
+}  // namespace
+}  // namespace posecast::test
