@@ -9,5 +9,5 @@ add_library(posecast_codec STATIC
 target_include_directories(posecast_codec PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
-target_link_libraries(posecast_codec PRIVATE posecast_options)
+target_link_libraries(posecast_codec PRIVATE $<BUILD_INTERFACE:posecast_options>)
 target_compile_features(posecast_codec PUBLIC cxx_std_20)

@@ -26,6 +26,8 @@ class InterpolationBuffer {
   // Adds a decoded frame; frames must arrive in increasing tick order (older ones are ignored).
   void push(const DecodedPose& frame);
   bool empty() const { return size_ == 0; }
+  // Forgets all frames (e.g. the unit left the view and comes back: do not blend across the gap).
+  void clear() { size_ = 0; }
   // Newest frame's time in seconds, and the render time it implies.
   double latest_time() const;
   double render_time() const { return latest_time() - options_.delay_s; }
