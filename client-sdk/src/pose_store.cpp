@@ -15,6 +15,13 @@ PoseStore::PoseStore(codec::InterpolationOptions interpolation) : interpolation_
 }
 
 Status PoseStore::set_layout(std::uint32_t rig, std::span<const std::uint8_t> layout_blob) {
+  {
+    std::lock_guard lock(mutex_);
+    const auto it = rigs_.find(rig);
+    if (it != rigs_.end() && it->second.layout && std::equal(layout_blob.begin(), layout_blob.end(),
+                                                             it->second.blob.begin(), it->second.blob.end()))
+      return {};  // the same layout again (e.g. after a settings change): the units keep their streams
+  }
   auto layout = std::make_shared<codec::StreamLayout>();
   if (Status s = codec::parse_layout(layout_blob, *layout); !s.ok())
     return Status::error("rig " + std::to_string(rig) + ": stream layout: " + s.message);
@@ -24,6 +31,7 @@ Status PoseStore::set_layout(std::uint32_t rig, std::span<const std::uint8_t> la
     return Status::error("rig " + std::to_string(rig) + ": stream layout has " + std::to_string(layout->joint_count()) +
                          " joints, the rig's metadata " + std::to_string(r.info->joint_count()));
   r.layout = std::move(layout);
+  r.blob.assign(layout_blob.begin(), layout_blob.end());
   return {};
 }
 
@@ -122,6 +130,18 @@ FrameResult PoseStore::apply(const FrameView& frame) {
     return result;
   }
   for (UnitId u : frame.removed) units_.erase(u);
+  if (frame.full_key) {
+    // The server lists units in ascending order; search that way when it holds.
+    const auto by_unit = [](const PacketView& a, const PacketView& b) { return a.unit < b.unit; };
+    const bool sorted = std::is_sorted(frame.units.begin(), frame.units.end(), by_unit);
+    std::erase_if(units_, [&](const auto& entry) {
+      if (sorted) {
+        const PacketView key{entry.first, 0, {}, false, {}};
+        return !std::binary_search(frame.units.begin(), frame.units.end(), key, by_unit);
+      }
+      return std::none_of(frame.units.begin(), frame.units.end(), [&](const PacketView& p) { return p.unit == entry.first; });
+    });
+  }
   for (const PacketView& p : frame.units) {
     if (Status s = apply_packet(p, frame.tick); !s.ok()) {
       if (result.failed++ == 0) result.first_error = s.message;

@@ -34,6 +34,7 @@ struct FrameView {
   std::uint64_t tick = 0;
   std::span<const PacketView> units;
   std::span<const UnitId> removed;  // units that left the interest set or were destroyed
+  bool full_key = false;            // every unit of the interest, as key packets: drop all others
 };
 
 // What applying a frame did. Errors are per unit: a unit whose packet fails to decode is dropped
@@ -58,8 +59,8 @@ class PoseStore {
   // Changes the tick period (from the subscription's ack); forgets all units.
   void set_tick_seconds(double tick_seconds);
 
-  // Decodes a frame: units in `removed` are dropped first, then each packet is decoded in
-  // order. A key packet of an unknown unit (or of a unit whose rig has a new layout) starts it;
+  // Decodes a frame: units in `removed` (or, for a full key frame, all units not in it) are
+  // dropped first, then each packet is decoded in order. A key packet of an unknown unit (or of a unit whose rig has a new layout) starts it;
   // a delta of an unknown unit is an error for that unit.
   FrameResult apply(const FrameView& frame);
   void clear();
@@ -96,6 +97,7 @@ class PoseStore {
   };
   struct Rig {
     std::shared_ptr<const codec::StreamLayout> layout;  // current layout, null until sent
+    std::vector<std::uint8_t> blob;                     // its serialized form (resending it changes nothing)
     std::shared_ptr<const RigInfo> info;                // metadata, may be null
   };
   Status apply_packet(const PacketView& p, std::uint64_t tick);

@@ -14,6 +14,7 @@
 namespace posecast::client {
 
 struct RigInfo {
+  std::uint32_t id = 0;                  // the server's rig id
   std::string name;                      // the rig's name on the server
   std::vector<std::string> joint_names;  // per joint, in the server's joint order (parents first)
   std::vector<std::uint32_t> parents;    // per joint, codec::kNoParent for a root; parent < child
