@@ -14,3 +14,11 @@ if(POSECAST_GLSLANG_VALIDATOR)
       -o ${CMAKE_CURRENT_BINARY_DIR}/skinning.vert.spv)
   set_tests_properties(sdk_skinning_shader_compiles PROPERTIES LABELS sdk)
 endif()
+
+# The SDK installs and exports: an outside project finds it with find_package(posecast_client)
+# and builds the example against the installed headers and libraries.
+add_test(NAME sdk_installed_example_builds
+  COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/build_installed_example.sh ${CMAKE_COMMAND} ${CMAKE_BINARY_DIR}
+    ${CMAKE_SOURCE_DIR}/client-sdk/examples/print_poses ${CMAKE_CURRENT_BINARY_DIR}/installed_example
+    ${CMAKE_GENERATOR} ${CMAKE_MAKE_PROGRAM})
+set_tests_properties(sdk_installed_example_builds PROPERTIES LABELS sdk TIMEOUT 300)
