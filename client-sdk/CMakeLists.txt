@@ -51,7 +51,7 @@ install(DIRECTORY ${POSECAST_PROTO_GENERATED_DIR}/posecast
 install(DIRECTORY ${POSECAST_PROTO_SOURCE_DIR}/posecast
   DESTINATION ${CMAKE_INSTALL_DATADIR}/posecast/proto COMPONENT posecast_sdk
   FILES_MATCHING PATTERN "*.proto")
-install(FILES shaders/skinning.vert
+install(FILES shaders/skinning.vert shaders/skinning.glsl
   DESTINATION ${CMAKE_INSTALL_DATADIR}/posecast/shaders COMPONENT posecast_sdk)
 install(EXPORT posecast_clientTargets
   NAMESPACE posecast::

@@ -22,3 +22,29 @@ add_test(NAME sdk_installed_example_builds
     ${CMAKE_SOURCE_DIR}/client-sdk/examples/print_poses ${CMAKE_CURRENT_BINARY_DIR}/installed_example
     ${CMAKE_GENERATOR} ${CMAKE_MAKE_PROGRAM})
 set_tests_properties(sdk_installed_example_builds PROPERTIES LABELS sdk TIMEOUT 300)
+
+# The shader's math on a Vulkan device against the CPU reference (optional: with the backend).
+if(TARGET posecast_vulkan)
+  set(spv ${CMAKE_CURRENT_BINARY_DIR}/skinning_check.spv)
+  set(spv_cpp ${CMAKE_CURRENT_BINARY_DIR}/skinning_check.spv.cpp)
+  add_custom_command(
+    OUTPUT ${spv}
+    COMMAND ${GLSLANG_VALIDATOR} -V --target-env vulkan1.2 --quiet
+            -I${CMAKE_SOURCE_DIR}/client-sdk/shaders
+            --depfile ${spv}.d -o ${spv} ${CMAKE_CURRENT_SOURCE_DIR}/vulkan/skinning_check.comp
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/vulkan/skinning_check.comp
+    DEPFILE ${spv}.d
+    COMMENT "glslang skinning_check.comp"
+    VERBATIM)
+  add_custom_command(
+    OUTPUT ${spv_cpp}
+    COMMAND ${CMAKE_COMMAND} -DSPV=${spv} -DOUT=${spv_cpp} -DNAME=skinning_check
+            -P ${CMAKE_SOURCE_DIR}/cmake/EmbedSpirv.cmake
+    DEPENDS ${spv} ${CMAKE_SOURCE_DIR}/cmake/EmbedSpirv.cmake
+    VERBATIM)
+  add_executable(posecast_sdk_vulkan_tests vulkan/sdk_skinning_vulkan_test.cpp ${spv_cpp})
+  target_link_libraries(posecast_sdk_vulkan_tests PRIVATE posecast_client posecast_vulkan posecast_options
+    GTest::gtest GTest::gtest_main)
+  target_include_directories(posecast_sdk_vulkan_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
+  gtest_discover_tests(posecast_sdk_vulkan_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "sdk;vulkan")
+endif()
