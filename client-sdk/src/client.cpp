@@ -99,13 +99,6 @@ Status get_rig_call(pb::Control::Stub& control, std::chrono::milliseconds timeou
   return rig_from_proto(response.rig(), out);
 }
 
-// TEMPORARY until the proto's Frame.full_key is committed on branch server.
-template <typename F>
-bool full_key_of(const F& f) {
-  if constexpr (requires { f.full_key(); }) return f.full_key();
-  else return false;
-}
-
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
@@ -254,7 +247,7 @@ void Subscription::Impl::on_frame(const pb::Frame& frame, std::size_t bytes) {
   view.tick = frame.tick();
   view.units = views;
   view.removed = removed;
-  view.full_key = full_key_of(frame);
+  view.full_key = frame.full_key();
   const FrameResult result = store.apply(view);
   const double arrival = local_seconds();
   FrameEvent event;
