@@ -322,20 +322,21 @@ Status Subscription::set_interest(const Interest& interest, std::uint64_t* seque
 
 Status Subscription::wait_for_ack(std::uint64_t sequence, std::chrono::milliseconds timeout) {
   std::unique_lock lock(impl_->mutex);
-  const bool done = impl_->cv.wait_for(lock, timeout, [&] { return impl_->acks.count(sequence) || impl_->ended; });
+  impl_->cv.wait_for(lock, timeout, [&] { return impl_->acks.count(sequence) || impl_->ended; });
   const auto it = impl_->acks.find(sequence);
   if (it != impl_->acks.end()) return it->second;
   if (impl_->ended) return impl_->end_status.ok() ? Status::error("Subscribe: the stream has ended") : impl_->end_status;
-  (void)done;
   return Status::error("Subscribe: no answer to request " + std::to_string(sequence) + " within " +
                        std::to_string(timeout.count()) + " ms");
 }
 
 bool Subscription::wait_for_frame(std::uint64_t min_tick, std::chrono::milliseconds timeout, std::uint64_t min_sequence) {
   std::unique_lock lock(impl_->mutex);
-  return impl_->cv.wait_for(lock, timeout, [&] {
-    return impl_->ended || (impl_->last_tick >= min_tick && impl_->last_sequence >= min_sequence && impl_->stats.frames > 0);
-  }) && impl_->last_tick >= min_tick && impl_->last_sequence >= min_sequence && impl_->stats.frames > 0;
+  const auto reached = [&] {
+    return impl_->stats.frames > 0 && impl_->last_tick >= min_tick && impl_->last_sequence >= min_sequence;
+  };
+  impl_->cv.wait_for(lock, timeout, [&] { return impl_->ended || reached(); });
+  return reached();
 }
 
 void Subscription::close() { impl_->stop(); }

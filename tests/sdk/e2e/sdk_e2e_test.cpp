@@ -222,6 +222,31 @@ TEST_F(SdkEndToEnd, InterestChangesOnTheSameStreamTakeEffect) {
   EXPECT_EQ(sub->stats().packets_failed, 0u) << sub->stats().last_error;
 }
 
+TEST_F(SdkEndToEnd, AFormatChangeSwitchesLayoutsOnTheSameStream) {
+  const UnitId unit = (*units_)[0];
+  auto sub = subscribe(Format::kModel, ids({unit}));
+  ASSERT_TRUE(sub);
+  ASSERT_TRUE(sub->wait_for_frame(0, milliseconds(3000)));
+  StreamSettings matrix = sub->settings();
+  matrix.format = Format::kMatrix;
+  std::uint64_t seq = 0;
+  ASSERT_TRUE(sub->update(matrix, &seq).ok());
+  ASSERT_TRUE(sub->wait_for_ack(seq, milliseconds(3000)).ok());
+  ASSERT_TRUE(sub->wait_for_frame(0, milliseconds(3000), seq));
+  const std::size_t n = sub->poses().joint_count(unit);
+  ASSERT_EQ(n, 24u);
+  std::vector<Mat34> skin(n);
+  std::vector<Trs> model(n);
+  std::uint64_t tick = 0;
+  EXPECT_FALSE(sub->poses().latest(unit, PoseOut{model, {}, {}}, &tick).ok()) << "MATRIX frames have no TRS";
+  ASSERT_TRUE(sub->poses().latest(unit, PoseOut{{}, {}, skin}, &tick).ok());
+  const pb::UnitPose want = query(unit, tick);
+  ASSERT_EQ(want.skinning_size(), static_cast<int>(12 * n));
+  for (std::size_t j = 0; j < n; ++j)
+    for (int k = 0; k < 12; ++k) ASSERT_EQ(skin[j].m[k], want.skinning(static_cast<int>(12 * j) + k)) << j;
+  EXPECT_EQ(sub->stats().packets_failed, 0u) << sub->stats().last_error;
+}
+
 TEST_F(SdkEndToEnd, ARootChangeShowsInTheFrameOfTheTickTheServerNamed) {
   const UnitId unit = (*units_)[1];
   auto sub = subscribe(Format::kModel, ids({unit}));
