@@ -82,11 +82,7 @@ class SdkEndToEnd : public ::testing::Test {
     return sub;
   }
 
-  static Interest ids(std::vector<UnitId> v) {
-    Interest i;
-    i.unit_ids = std::move(v);
-    return i;
-  }
+  static Interest ids(std::vector<UnitId> v) { return Interest::units(std::move(v)); }
 
   // The server's exact pose of `unit` at `tick`.
   static pb::UnitPose query(UnitId unit, std::uint64_t tick) {
@@ -201,9 +197,7 @@ TEST_F(SdkEndToEnd, InterestChangesOnTheSameStreamTakeEffect) {
   EXPECT_EQ(stream_units(*sub), (std::vector<UnitId>{u[1], u[2]}));
 
   // A sphere around the third unit's root.
-  Interest sphere;
-  sphere.spheres.push_back(Sphere{{2 * kSpacing, 0, 0}, 100.0f});
-  ASSERT_TRUE(sub->set_interest(sphere, &seq).ok());
+  ASSERT_TRUE(sub->set_interest(Interest::sphere(2 * kSpacing, 0, 0, 100.0f), &seq).ok());
   ASSERT_TRUE(sub->wait_for_ack(seq, milliseconds(3000)).ok());
   ASSERT_TRUE(sub->wait_for_frame(0, milliseconds(3000), seq));
   EXPECT_EQ(stream_units(*sub), std::vector<UnitId>{u[2]});

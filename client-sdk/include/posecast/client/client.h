@@ -54,6 +54,22 @@ struct Interest {
   std::vector<UnitId> unit_ids;     // these units (unknown ids are an error)
   std::vector<Sphere> spheres;      // units whose root translation lies inside, re-evaluated
   std::vector<Box> boxes;           //   by the server every tick as units move
+
+  static Interest all() {
+    Interest i;
+    i.all_units = true;
+    return i;
+  }
+  static Interest units(std::vector<UnitId> ids) {
+    Interest i;
+    i.unit_ids = std::move(ids);
+    return i;
+  }
+  static Interest sphere(float x, float y, float z, float radius) {
+    Interest i;
+    i.spheres.push_back(Sphere{{x, y, z}, radius});
+    return i;
+  }
 };
 
 // What the server streams (replaced as a whole by Subscription::update).
