@@ -6,3 +6,11 @@ if(POSECAST_WITH_VULKAN)
   target_link_libraries(posecast_bench_vulkan_pose PRIVATE posecast_vulkan)
   target_compile_definitions(posecast_bench_vulkan_pose PRIVATE POSECAST_SHARED_DIR="${POSECAST_SHARED_DIR}")
 endif()
+
+# Client SDK: frame decode and palette sampling per unit (synthetic Fox-shaped rig).
+if(TARGET posecast_client)
+  find_package(benchmark REQUIRED)
+  add_executable(posecast_bench_sdk sdk_client_bench.cpp)
+  target_link_libraries(posecast_bench_sdk PRIVATE posecast_client posecast_options benchmark::benchmark)
+  target_include_directories(posecast_bench_sdk PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+endif()
