@@ -156,6 +156,8 @@ struct Subscription::Impl {
   mutable ServerClock clock;
   double tick_seconds = 1.0 / 30.0;
 
+  double last_resync = -1e300;        // local time of the last resync request (receive thread)
+
   std::thread reader;
   std::vector<PacketView> views;      // scratch of on_frame
   std::vector<UnitId> removed;
@@ -268,6 +270,19 @@ void Subscription::Impl::on_frame(const pb::Frame& frame, std::size_t bytes) {
     if (!result.first_error.empty()) stats.last_error = result.first_error;
     stats.server_frames_replaced = frame.counters().frames_replaced();
     cv.notify_all();
+  }
+  if (result.failed > 0 && options.resync_interval.count() > 0 &&
+      arrival - last_resync >= std::chrono::duration<double>(options.resync_interval).count()) {
+    last_resync = arrival;
+    StreamSettings current;
+    {
+      std::lock_guard lock(write_mutex);
+      current = settings;
+    }
+    if (write(current, nullptr).ok()) {
+      std::lock_guard lock(mutex);
+      ++stats.resyncs;
+    }
   }
   if (options.on_frame) options.on_frame(event);
 }

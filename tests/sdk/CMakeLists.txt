@@ -52,9 +52,10 @@ endif()
 # End to end on loopback against the in-process server (posecast_service). The SDK itself never
 # links server code; only this test does.
 if(TARGET posecast_service)
-  add_executable(posecast_sdk_e2e_tests e2e/sdk_e2e_test.cpp)
+  add_executable(posecast_sdk_e2e_tests e2e/sdk_e2e_test.cpp e2e/sdk_scripted_server_test.cpp)
   target_link_libraries(posecast_sdk_e2e_tests PRIVATE posecast_client posecast_service posecast_proto posecast_options
     GTest::gtest GTest::gtest_main)
+  target_include_directories(posecast_sdk_e2e_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
   target_compile_definitions(posecast_sdk_e2e_tests PRIVATE POSECAST_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   gtest_discover_tests(posecast_sdk_e2e_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "sdk;e2e")
 endif()

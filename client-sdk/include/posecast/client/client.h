@@ -97,6 +97,11 @@ struct SubscribeOptions {
   // GetRig for every rig the stream announces, so that MODEL / LOCAL give skinning matrices
   // (inverse binds). Off: model-space poses only (MATRIX needs nothing).
   bool fetch_rig_metadata = true;
+  // When a packet fails to decode, its unit is dropped until its next key packet. The protocol
+  // has no per-unit resync request, but the server answers any settings request with a full key
+  // frame: the receive thread re-sends the current settings, at most once per this interval
+  // (0: never; the unit then waits for the periodic key frame).
+  std::chrono::milliseconds resync_interval{1000};
   // Called on the receive thread after each frame was decoded (keep it short; no locks of the
   // subscription are held). Empty: none.
   std::function<void(const FrameEvent&)> on_frame;
@@ -110,6 +115,7 @@ struct SubscriptionStats {
   std::uint64_t packets_failed = 0;     // unit packets that failed (units dropped until a key)
   std::string last_error;               // the last decode / metadata error, "" if none
   std::uint64_t server_frames_replaced = 0;  // the server's count for this stream (latest wins)
+  std::uint64_t resyncs = 0;            // settings re-sent to recover from decode failures
   std::uint64_t subscriber_id = 0;      // the server's id of this stream
   double tick_hz = 0.0;                 // the server's tick rate
   std::uint32_t tick_divisor = 1;       // frames every N ticks
