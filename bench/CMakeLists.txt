@@ -7,6 +7,13 @@ if(POSECAST_WITH_VULKAN)
   target_compile_definitions(posecast_bench_vulkan_pose PRIVATE POSECAST_SHARED_DIR="${POSECAST_SHARED_DIR}")
 endif()
 
+if(TARGET posecast_service)
+  add_executable(posecast_bench_service service_bench.cpp)
+  target_link_libraries(posecast_bench_service PRIVATE posecast_service)
+  target_include_directories(posecast_bench_service PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+  target_compile_definitions(posecast_bench_service PRIVATE POSECAST_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+endif()
+
 # Client SDK: frame decode and palette sampling per unit (synthetic Fox-shaped rig).
 if(TARGET posecast_client)
   find_package(benchmark REQUIRED)
