@@ -86,6 +86,35 @@ TEST_F(StoreTest, UnitsStartAtKeyPacketsAndLeaveWhenRemoved) {
   EXPECT_FALSE(store_.sample_skinning(11, 0.2, out));
 }
 
+TEST_F(StoreTest, AFullKeyFrameDropsTheUnitsItDoesNotList) {
+  start(Format::kModel, 3);
+  ASSERT_EQ(frame(1).failed, 0u);
+  // The same layout sent again (the server does after a settings change): streams continue.
+  ASSERT_TRUE(store_.set_layout(kRig, codec::serialize_layout(*layout_)).ok());
+  ASSERT_EQ(frame(2).failed, 0u) << "deltas still decode";
+  server_[0]->encoder().force_key();
+  server_[2]->encoder().force_key();
+  std::vector<PacketView> views;
+  for (std::size_t i : {0u, 2u}) {
+    ASSERT_TRUE(server_[i]->step(3, 0.1f));
+    ASSERT_TRUE(server_[i]->key());
+    views.push_back(PacketView{static_cast<UnitId>(10 + i), kRig, server_[i]->packet(), true, {}});
+  }
+  FrameView full{3, views, {}};
+  full.full_key = true;
+  const FrameResult r = store_.apply(full);
+  EXPECT_EQ(r.decoded, 2u);
+  EXPECT_EQ(r.failed, 0u) << r.first_error;
+  std::vector<UnitId> ids;
+  store_.units(ids);
+  EXPECT_EQ(ids, (std::vector<UnitId>{10, 12}));
+  // A key packet keeps the unit's interpolation history: tick 2 is still there to blend from.
+  std::vector<Trs> at2(rig_.joint_count()), at3(rig_.joint_count());
+  ASSERT_TRUE(store_.sample_model(10, 0.2, at2));
+  ASSERT_TRUE(store_.sample_model(10, 0.3, at3));
+  EXPECT_NE(std::memcmp(at2.data(), at3.data(), at2.size() * sizeof(Trs)), 0);
+}
+
 TEST_F(StoreTest, ADeltaWithoutAKeyFailsForThatUnitOnly) {
   start(Format::kLocal, 2);
   ASSERT_EQ(frame(1).failed, 0u);
