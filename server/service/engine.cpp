@@ -166,7 +166,9 @@ void fill_summary(const RigEntry& r, v1::RigSummary* s) {
 Status prepare_manifest(const std::string& path, float metres_per_unit, PreparedRig& out) {
   Rig rig;
   Diagnostics diag;
-  if (!load_rig(path, rig, diag)) return error(kFailedPrecondition, path + ": rig package has errors:\n" + diag.to_string());
+  // A manifest, or a Unity .controller beside the glTF that gives its skeleton (issue 5).
+  if (!load_rig_source(path, rig, diag))
+    return error(kFailedPrecondition, path + ": rig package has errors:\n" + diag.to_string());
   std::shared_ptr<const BakedRig> baked = bake_rig(rig, diag);
   if (!baked || !diag.ok()) return error(kFailedPrecondition, path + ": rig does not bake:\n" + diag.to_string());
   out.baked = std::move(baked);
@@ -174,13 +176,6 @@ Status prepare_manifest(const std::string& path, float metres_per_unit, Prepared
   out.source = path;
   out.metres_per_unit = metres_per_unit > 0.0f ? metres_per_unit : rig.metres_per_unit;
   return {};
-}
-
-bool is_rig_manifest(const fs::path& p) {
-  if (p.extension() != ".json") return false;
-  std::ifstream in(p);
-  nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
-  return j.is_object() && j.contains("skeleton") && j.contains("controller");
 }
 
 }  // namespace
@@ -196,27 +191,16 @@ Status prepare_rigs(const std::string& path_in, const std::string& rigs_dir, flo
   if (!fs::exists(path, ec)) return error(kNotFound, path.string() + ": no such file or folder");
   std::vector<PreparedRig> rigs;
   if (fs::is_directory(path, ec)) {
-    // Every rig manifest in the folder and its sub-folders, in name order.
-    std::vector<fs::path> manifests, controllers;
-    for (auto it = fs::recursive_directory_iterator(path, ec); !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
-      if (!it->is_regular_file()) continue;
-      if (is_rig_manifest(it->path())) manifests.push_back(it->path());
-      else if (it->path().extension() == ".controller") controllers.push_back(it->path());
-    }
-    std::sort(manifests.begin(), manifests.end());
-    if (manifests.empty()) {
-      if (!controllers.empty()) {
-        // Hook for Unity folders: a .controller brings state machines and clips but no
-        // skeleton, which a rig needs; `posecast import-unity` writes the rig package.
-        return error(kFailedPrecondition,
-                     controllers.front().string() + ": a Unity controller without a rig manifest; the server does not "
-                     "import Unity folders yet: run `posecast import-unity " + path.string() + " -o <dir>` and load <dir>");
-      }
-      return error(kNotFound, path.string() + ": no rig manifest (*.json with \"skeleton\" and \"controller\") in this folder");
-    }
-    for (const fs::path& m : manifests) {
+    // The folder's and its direct sub-folders' rig manifests, or where a folder has none, its
+    // Unity .controller files (find_rig_sources, docs/rig-package.md#rigs-folders).
+    const std::vector<std::string> sources = find_rig_sources(path.string());
+    if (sources.empty())
+      return error(kNotFound, path.string() +
+                                  ": no rig manifest (*.json with \"skeleton\" and \"controller\") and no Unity "
+                                  ".controller in this folder or its direct sub-folders");
+    for (const std::string& m : sources) {
       PreparedRig r;
-      if (Status s = prepare_manifest(m.string(), metres_per_unit, r); !s.ok()) return s;
+      if (Status s = prepare_manifest(m, metres_per_unit, r); !s.ok()) return s;
       rigs.push_back(std::move(r));
     }
   } else {

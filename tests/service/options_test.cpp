@@ -61,12 +61,34 @@ TEST(ServiceRigs, FolderLoadsEveryManifestAllOrNothing) {
   EXPECT_FLOAT_EQ(one.at(0).metres_per_unit, 2.0f);
 }
 
-TEST(ServiceRigs, UnityFolderWithoutManifestIsAClearError) {
+// Issue 5: --rigs accepts a folder that holds a Unity .controller directly (with the glTF that
+// gives the skeleton and stand-in clips beside it).
+TEST(ServiceRigs, UnityControllerFolderLoadsAsARig) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("posecast-unity-rigs-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "slime");
+  const std::string unity = std::string(POSECAST_SHARED_DIR) + "/assets/unity/open-project-1/";
+  for (const char* f : {"SlimeCritter.controller", "SlimeCritter.controller.meta"})
+    fs::copy_file(unity + f, dir / "slime" / f);
+  for (const char* f : {"Fox.gltf", "Fox.bin"})
+    fs::copy_file(std::string(POSECAST_SOURCE_DIR) + "/assets/fox/" + f, dir / "slime" / f);
+  std::vector<service::PreparedRig> rigs;
+  const service::Status s = service::prepare_rigs(dir.string(), "", 0.0f, rigs);
+  fs::remove_all(dir);
+  ASSERT_TRUE(s.ok()) << s.message;
+  ASSERT_EQ(rigs.size(), 1u);
+  EXPECT_EQ(rigs[0].name, "SlimeCritter");
+  EXPECT_EQ(rigs[0].baked->joint_count(), 24u);
+  EXPECT_FALSE(rigs[0].baked->parameters.empty());
+}
+
+TEST(ServiceRigs, UnityFolderWithoutSkeletonIsAClearError) {
   std::vector<service::PreparedRig> rigs;
   const service::Status s = service::prepare_rigs(std::string(POSECAST_SHARED_DIR) + "/assets/unity/open-project-1", "", 0.0f, rigs);
   EXPECT_EQ(s.code, service::kFailedPrecondition);
   EXPECT_NE(s.message.find(".controller"), std::string::npos) << s.message;
-  EXPECT_NE(s.message.find("posecast import-unity"), std::string::npos) << s.message;
+  EXPECT_NE(s.message.find("no .gltf"), std::string::npos) << s.message;
   EXPECT_TRUE(rigs.empty());
 }
 
