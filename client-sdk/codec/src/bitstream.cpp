@@ -1,6 +1,7 @@
 #include "posecast/codec/bitstream.h"
 
 #include <bit>
+#include <cmath>
 #include <cstring>
 
 namespace posecast::codec {
@@ -106,5 +107,169 @@ bool BitReader::at_clean_end() const {
     if ((in_[p >> 3] >> (p & 7u)) & 1u) return false;
   return true;
 }
+
+// ---------------------------------------------------------------------------------------------
+// Range coder
+// ---------------------------------------------------------------------------------------------
+namespace {
+constexpr std::uint32_t kTop = 1u << 24;
+}
+
+void RangeEncoder::shift_low() {
+  ++shifts_;
+  if (static_cast<std::uint32_t>(low_) < 0xFF000000u || (low_ >> 32) != 0) {
+    const auto carry = static_cast<std::uint8_t>(low_ >> 32);
+    std::uint8_t temp = cache_;
+    do {
+      if (first_) {
+        first_ = false;  // always 0 (the code value stays below 1): not written
+      } else {
+        out_.push_back(static_cast<std::uint8_t>(temp + carry));
+      }
+      temp = 0xFF;
+    } while (--cache_size_ != 0);
+    cache_ = static_cast<std::uint8_t>(low_ >> 24);
+  }
+  ++cache_size_;
+  low_ = (low_ & 0x00FFFFFFu) << 8;
+}
+
+void RangeEncoder::encode_bit(std::uint16_t& prob, unsigned bit) {
+  const std::uint32_t bound = (range_ >> kProbBits) * prob;
+  if (bit == 0) {
+    range_ = bound;
+    prob = static_cast<std::uint16_t>(prob + (((1u << kProbBits) - prob) >> kProbShift));
+  } else {
+    low_ += bound;
+    range_ -= bound;
+    prob = static_cast<std::uint16_t>(prob - (prob >> kProbShift));
+  }
+  while (range_ < kTop) {
+    range_ <<= 8;
+    shift_low();
+  }
+}
+
+void RangeEncoder::write(std::uint64_t value, unsigned bits) {
+  for (unsigned i = bits; i-- > 0;) {
+    range_ >>= 1;
+    if ((value >> i) & 1u) low_ += range_;
+    while (range_ < kTop) {
+      range_ <<= 8;
+      shift_low();
+    }
+  }
+}
+
+void RangeEncoder::write_rice(std::uint64_t value, unsigned k) {
+  const std::uint64_t q = k >= 64 ? 0 : value >> k;
+  if (q < kRiceEscape) {
+    for (std::uint64_t i = 0; i < q; ++i) write(1, 1);
+    write(0, 1);
+    write(value, k);
+    return;
+  }
+  for (unsigned i = 0; i < kRiceEscape; ++i) write(1, 1);
+  const auto n = static_cast<unsigned>(64 - std::countl_zero(value));
+  write(n, 6);
+  write(value, n);
+}
+
+void RangeEncoder::write_exp_golomb(std::uint64_t value) {
+  const std::uint64_t v = value + 1u;
+  const auto n = static_cast<unsigned>(64 - std::countl_zero(v));
+  write(0, n - 1);
+  write(v, n);
+}
+
+void RangeEncoder::finish() {
+  // The code value may be any number in [low, low + range): take a multiple of 2^24 (one lies in
+  // it, as range >= 2^24). Its last three bytes are zero; they are not sent (the decoder reads
+  // zeros past the end), which also pins the length: the decoder reads exactly 3 bytes past it.
+  const std::uint64_t m = std::uint64_t{1} << 24;
+  low_ = (low_ + m - 1) & ~(m - 1);
+  for (int i = 0; i < 5; ++i) shift_low();
+  out_.resize(out_.size() - 3);
+}
+
+double RangeEncoder::bits() const {
+  return 8.0 * static_cast<double>(shifts_) + 32.0 - std::log2(static_cast<double>(range_));
+}
+
+RangeDecoder::RangeDecoder(std::span<const std::uint8_t> in) : in_(in) {
+  for (int i = 0; i < 4; ++i) code_ = (code_ << 8) | next();
+}
+
+std::uint8_t RangeDecoder::next() {
+  const std::uint8_t b = pos_ < in_.size() ? in_[pos_] : 0;
+  ++pos_;
+  return b;
+}
+
+void RangeDecoder::normalize() {
+  while (range_ < kTop) {
+    range_ <<= 8;
+    code_ = (code_ << 8) | next();
+  }
+}
+
+unsigned RangeDecoder::decode_bit(std::uint16_t& prob) {
+  const std::uint32_t bound = (range_ >> kProbBits) * prob;
+  unsigned bit;
+  if (code_ < bound) {
+    range_ = bound;
+    prob = static_cast<std::uint16_t>(prob + (((1u << kProbBits) - prob) >> kProbShift));
+    bit = 0;
+  } else {
+    code_ -= bound;
+    range_ -= bound;
+    prob = static_cast<std::uint16_t>(prob - (prob >> kProbShift));
+    bit = 1;
+  }
+  normalize();
+  return bit;
+}
+
+std::uint64_t RangeDecoder::read(unsigned bits) {
+  std::uint64_t v = 0;
+  for (unsigned i = 0; i < bits; ++i) {
+    range_ >>= 1;
+    unsigned bit = 0;
+    if (code_ >= range_) {
+      code_ -= range_;
+      bit = 1;
+    }
+    v = (v << 1) | bit;
+    normalize();
+  }
+  return failed_ ? 0 : v;
+}
+
+std::uint64_t RangeDecoder::read_rice(unsigned k) {
+  unsigned q = 0;
+  while (q < kRiceEscape && read(1) == 1) ++q;
+  if (failed_) return 0;
+  if (q < kRiceEscape) {
+    const std::uint64_t low = read(k);
+    return (static_cast<std::uint64_t>(q) << k) | low;
+  }
+  const auto n = static_cast<unsigned>(read(6));
+  return read(n);
+}
+
+std::uint64_t RangeDecoder::read_exp_golomb() {
+  unsigned zeros = 0;
+  while (read(1) == 0) {
+    if (failed_ || ++zeros > 63) {
+      failed_ = true;
+      return 0;
+    }
+  }
+  const std::uint64_t rest = read(zeros);
+  return failed_ ? 0 : ((std::uint64_t{1} << zeros) | rest) - 1u;
+}
+
+// The encoder ended on the first multiple of 2^24 at or above low, so code = value - low < 2^24.
+bool RangeDecoder::at_clean_end() const { return !failed_ && pos_ == in_.size() + 3 && code_ < kTop; }
 
 }  // namespace posecast::codec

@@ -1,6 +1,7 @@
 #include "posecast/codec/codec.h"
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 #include <cstring>
@@ -15,15 +16,29 @@ constexpr int kComponents = 9;              // per joint: rotation 3, translatio
 constexpr std::int64_t kMaxFixed = std::int64_t{1} << 40;  // |quantized translation/scale|
 constexpr std::int64_t kMaxResidual = std::int64_t{1} << 42;
 constexpr unsigned kMaxRiceK = 40;
-constexpr std::uint32_t kAdaptLimit = 8;   // halve the Rice state every 8 samples
+// Adaptive probabilities of delta residuals (stream-format.md §5.4).
+constexpr unsigned kLenK = 16;         // Rice-parameter contexts of the length bits (k clamped)
+constexpr unsigned kLenPos = 24;       // position contexts of the length bits (clamped)
+constexpr unsigned kMaxLength = 44;    // |r| < 2^43: the length's unary code stops there
+constexpr unsigned kMantissaProb = kLenK * kLenPos;     // + min(b, 23): the bit below the leading one
+constexpr unsigned kQuietProb = kMantissaProb + kLenPos;  // the quiet flag
+constexpr unsigned kSignProb = kQuietProb + 1;  // + min(k, 15) * 3 + the previous residual's sign
+constexpr unsigned kProbCount = kSignProb + kLenK * 3;
+constexpr std::uint32_t kAdaptLimit = 4;   // halve the Rice state every 4 samples (residuals drift fast)
 constexpr std::uint32_t kAdaptInitSum = 4;  // initial mean magnitude (k = 2) after a key frame
-constexpr std::uint32_t kMaxRotationBits = 30;
-constexpr std::uint32_t kMinRotationBits = 4;
+constexpr std::uint32_t kMaxRotationQmax = (1u << 29) - 1;  // raw components fit 30 bits
+constexpr std::uint32_t kMinRotationQmax = 7;
+// LOCAL noise shaping: weight of one bit against the squared error of one rotation step at the
+// joint's levers (tuned on the Fox crowd: p99 error against bits, docs/performance.md).
+constexpr double kRateWeight = 0.1;
 
 const std::uint8_t kLayoutMagic[4] = {'P', 'C', 'S', 'L'};
-constexpr std::uint8_t kLayoutVersion = 1;
+constexpr std::uint8_t kLayoutVersion = 2;
 
-std::int64_t rotation_qmax(unsigned bits) { return (std::int64_t{1} << (bits - 1)) - 1; }
+// Width of a raw rotation component (the field holds q + qmax in 0..2 qmax).
+std::uint8_t raw_rotation_bits(std::uint32_t qmax) {
+  return static_cast<std::uint8_t>(64 - std::countl_zero(std::uint64_t{2} * qmax));
+}
 
 bool finite(const float* v, int n) {
   for (int i = 0; i < n; ++i)
@@ -31,9 +46,11 @@ bool finite(const float* v, int n) {
   return true;
 }
 
+// Smallest k with 2^k >= 2/3 of the mean magnitude: the residuals are peaked, and a k that covers
+// the mean wastes about 0.17 bit per value (measured on the Fox crowd, docs/performance.md).
 unsigned rice_k(std::uint32_t sum, std::uint32_t count) {
   unsigned k = 0;
-  while (k < kMaxRiceK && (static_cast<std::uint64_t>(count) << k) < sum) ++k;
+  while (k < kMaxRiceK && ((std::uint64_t{3} * count) << k) < std::uint64_t{2} * sum) ++k;
   return k;
 }
 
@@ -51,6 +68,64 @@ bool quiet(const StreamState& s, std::size_t c) { return s.sum[c] <= 1; }
 void reset_adaptation(StreamState& s) {
   std::fill(s.sum.begin(), s.sum.end(), kAdaptInitSum);
   std::fill(s.count.begin(), s.count.end(), 1u);
+  s.probs.assign(kProbCount, kProbInit);
+  std::fill(s.last_sign.begin(), s.last_sign.end(), std::uint8_t{0});
+}
+
+// Residual of a delta frame (stream-format.md §5.4): the bit length b of |r| in unary (adaptive
+// bits in the context of the component's Rice parameter k and the position), the bit below the
+// leading one (adaptive, context b), the other bits direct, then the sign (adaptive, context k
+// and the sign of the component's previous residual: prediction errors tend to repeat).
+unsigned length_context(unsigned k, unsigned i) { return std::min(k, kLenK - 1) * kLenPos + std::min(i, kLenPos - 1); }
+
+std::uint8_t sign_of(std::int64_t r) { return r > 0 ? 1 : r < 0 ? 2 : 0; }
+unsigned sign_context(unsigned k, std::uint8_t last) { return kSignProb + std::min(k, kLenK - 1) * 3 + last; }
+
+void write_residual(RangeEncoder& w, std::vector<std::uint16_t>& p, std::int64_t r, unsigned k, std::uint8_t last) {
+  const std::uint64_t a = r < 0 ? static_cast<std::uint64_t>(-r) : static_cast<std::uint64_t>(r);
+  const auto b = static_cast<unsigned>(64 - std::countl_zero(a));
+  for (unsigned i = 0; i < b; ++i) w.encode_bit(p[length_context(k, i)], 1);
+  if (b < kMaxLength) w.encode_bit(p[length_context(k, b)], 0);
+  if (b >= 2) {
+    w.encode_bit(p[kMantissaProb + std::min(b, kLenPos - 1)], static_cast<unsigned>((a >> (b - 2)) & 1u));
+    w.write(a, b - 2);
+  }
+  if (a > 0) w.encode_bit(p[sign_context(k, last)], r < 0 ? 1 : 0);
+}
+
+// Bits write_residual would spend (probabilities as they stand; the encoder's rate estimate).
+double residual_cost(const std::vector<std::uint16_t>& p, std::int64_t r, unsigned k, std::uint8_t last) {
+  static const auto table = [] {
+    std::array<float, (1u << kProbBits) + 1> t{};
+    for (unsigned i = 1; i < t.size(); ++i) t[i] = static_cast<float>(-std::log2(static_cast<double>(i) / (1u << kProbBits)));
+    t[0] = 16.0f;
+    return t;
+  }();
+  auto bit_cost = [&](std::uint16_t prob, unsigned bit) {
+    return static_cast<double>(table[bit ? (1u << kProbBits) - prob : prob]);
+  };
+  const std::uint64_t a = r < 0 ? static_cast<std::uint64_t>(-r) : static_cast<std::uint64_t>(r);
+  const auto b = static_cast<unsigned>(64 - std::countl_zero(a));
+  double c = 0;
+  for (unsigned i = 0; i < b; ++i) c += bit_cost(p[length_context(k, i)], 1);
+  if (b < kMaxLength) c += bit_cost(p[length_context(k, b)], 0);
+  if (b >= 2) c += bit_cost(p[kMantissaProb + std::min(b, kLenPos - 1)], static_cast<unsigned>((a >> (b - 2)) & 1u)) + (b - 2);
+  if (a > 0) c += bit_cost(p[sign_context(k, last)], r < 0 ? 1 : 0);
+  return c;
+}
+
+bool read_residual(RangeDecoder& rd, std::vector<std::uint16_t>& p, unsigned k, std::uint8_t last, std::int64_t& r) {
+  unsigned b = 0;
+  while (b < kMaxLength && rd.decode_bit(p[length_context(k, b)]) == 1) ++b;
+  std::uint64_t a = b == 0 ? 0 : 1;
+  if (b >= 2) {
+    a = (a << 1) | rd.decode_bit(p[kMantissaProb + std::min(b, kLenPos - 1)]);
+    a = (a << (b - 2)) | rd.read(b - 2);
+  }
+  const bool negative = a > 0 && rd.decode_bit(p[sign_context(k, last)]) == 1;
+  if (rd.failed() || a > static_cast<std::uint64_t>(kMaxResidual)) return false;
+  r = negative ? -static_cast<std::int64_t>(a) : static_cast<std::int64_t>(a);
+  return true;
 }
 
 void init_state(StreamState& s, std::uint32_t joints) {
@@ -61,6 +136,8 @@ void init_state(StreamState& s, std::uint32_t joints) {
   s.prev_ok.assign(joints, 0);
   s.sum.assign(std::size_t{joints} * kComponents, kAdaptInitSum);
   s.count.assign(std::size_t{joints} * kComponents, 1u);
+  s.probs.assign(kProbCount, kProbInit);
+  s.last_sign.assign(std::size_t{joints} * kComponents, 0);
 }
 
 std::int64_t quantize_fixed(float v, int exp) { return std::llround(std::ldexp(static_cast<double>(v), -exp)); }
@@ -101,25 +178,28 @@ int choose_index(const float q[4], int ref_index) {
   return largest;
 }
 
-void quantize_rotation(const float in[4], unsigned bits, int ref_index, std::uint8_t& index, std::int64_t* out) {
+// Also yields the unrounded components (`exact`, in steps) for the encoder's candidate search.
+void quantize_rotation(const float in[4], std::uint32_t qmax_u, int ref_index, std::uint8_t& index, std::int64_t* out,
+                       double* exact) {
   float q[4];
   const double n = std::sqrt(static_cast<double>(in[0]) * in[0] + static_cast<double>(in[1]) * in[1] +
                              static_cast<double>(in[2]) * in[2] + static_cast<double>(in[3]) * in[3]);
   for (int i = 0; i < 4; ++i) q[i] = static_cast<float>(in[i] / n);
   const int i = choose_index(q, ref_index);
   const float sign = q[i] < 0 ? -1.0f : 1.0f;
-  const std::int64_t qmax = rotation_qmax(bits);
+  const std::int64_t qmax = qmax_u;
   int o = 0;
   for (int c = 0; c < 4; ++c) {
     if (c == i) continue;
     const double v = static_cast<double>(q[c] * sign) / static_cast<double>(kRotationRange) * static_cast<double>(qmax);
+    exact[o] = v;
     out[o++] = std::clamp<std::int64_t>(std::llround(v), -qmax, qmax);
   }
   index = static_cast<std::uint8_t>(i);
 }
 
-void dequantize_rotation(std::uint8_t index, const std::int64_t* v, unsigned bits, float out[4]) {
-  const float scale = kRotationRange / static_cast<float>(rotation_qmax(bits));
+void dequantize_rotation(std::uint8_t index, const std::int64_t* v, std::uint32_t qmax, float out[4]) {
+  const float scale = kRotationRange / static_cast<float>(qmax);
   float c[3];
   float sum = 0;
   for (int k = 0; k < 3; ++k) {
@@ -168,7 +248,7 @@ bool streamed(const JointLayout& jl, int comp) {
 
 void range_of(const JointLayout& jl, int comp, std::int64_t& lo, std::int64_t& hi) {
   if (comp < 3) {
-    hi = rotation_qmax(jl.rotation_bits);
+    hi = jl.rotation_qmax;
   } else {
     hi = kMaxFixed;
   }
@@ -227,6 +307,8 @@ Status make_layout(const CodecRig& rig, Format format, const LayoutOptions& opti
   StreamLayout l;
   l.format = format;
   l.key_interval = options.key_interval;
+  l.vertex_distance_m = options.vertex_distance_m;
+  l.root_vertex_distance_m = options.root_vertex_distance_m;
   l.metres_per_unit = rig.metres_per_unit;
   l.parents = rig.parents;
   l.joints.assign(n, JointLayout{});
@@ -251,11 +333,13 @@ Status make_layout(const CodecRig& rig, Format format, const LayoutOptions& opti
                           : format == Format::kLocal ? kDefaultLocalErrorMm : kDefaultModelErrorMm;
   const double E = static_cast<double>(budget_mm) / 1000.0;  // metres
   const double mpu = rig.metres_per_unit;
-  auto rotation_bits_for = [](double theta) {
+  auto set_rotation = [](JointLayout& jl, double theta) {
     // Angle error bound of a smallest-three component step: about 4 * step (stream-format.md).
-    unsigned b = kMinRotationBits;
-    while (b < kMaxRotationBits && 4.0 * kRotationRange / static_cast<double>(rotation_qmax(b)) > theta) ++b;
-    return static_cast<std::uint8_t>(b);
+    // Any qmax, not only 2^b - 1: the step meets the budget without rounding it down to a power
+    // of two (on average half a bit per component saved).
+    const double q = std::ceil(4.0 * static_cast<double>(kRotationRange) / theta);
+    jl.rotation_qmax = static_cast<std::uint32_t>(std::clamp(q, double{kMinRotationQmax}, double{kMaxRotationQmax}));
+    jl.rotation_bits = raw_rotation_bits(jl.rotation_qmax);
   };
   auto exp_for = [](double step) {  // largest power of two <= step
     return static_cast<std::int8_t>(std::clamp(std::floor(std::log2(step)), -60.0, 60.0));
@@ -267,7 +351,7 @@ Status make_layout(const CodecRig& rig, Format format, const LayoutOptions& opti
       jl.streams = kStreamRotation | kStreamTranslation | (scale_chain[j] ? kStreamScale : 0);
       const double parts = scale_chain[j] ? 3.0 : 2.0;
       const double e = E / parts;
-      jl.rotation_bits = rotation_bits_for(e / dist[j]);
+      set_rotation(jl, e / dist[j]);
       jl.translation_exp = exp_for(e / (0.8660254 * mpu));
       jl.scale_exp = exp_for(e / (0.8660254 * dist[j]));
       l.fixed[j] = model[j];
@@ -297,7 +381,7 @@ Status make_layout(const CodecRig& rig, Format format, const LayoutOptions& opti
       const double chain = static_cast<double>(depth[j] + 1 + height[j]);
       const double parts = 1.0 + (t ? 1.0 : 0.0) + (s ? 1.0 : 0.0);
       const double e = E / std::sqrt(chain) / parts;
-      jl.rotation_bits = rotation_bits_for(e / reach[j]);
+      set_rotation(jl, e / reach[j]);
       jl.translation_exp = exp_for(e / (0.8660254 * mpu));
       jl.scale_exp = exp_for(e / (0.8660254 * reach[j]));
       l.fixed[j] = rig.bind[j];
@@ -319,10 +403,11 @@ std::vector<std::uint8_t> serialize_layout(const StreamLayout& l) {
   for (std::uint32_t j = 0; j < l.joint_count(); ++j) {
     put_u32(o, l.parents[j]);
     const JointLayout& jl = l.joints[j];
-    o.push_back(jl.rotation_bits);
+    put_u32(o, jl.rotation_qmax);
     o.push_back(static_cast<std::uint8_t>(jl.translation_exp));
     o.push_back(static_cast<std::uint8_t>(jl.scale_exp));
     o.push_back(jl.streams);
+    o.push_back(0);
     const Trs& f = l.fixed[j];
     for (float v : f.t) put_f32(o, v);
     for (float v : f.r) put_f32(o, v);
@@ -358,7 +443,7 @@ Status parse_layout(std::span<const std::uint8_t> b, StreamLayout& out) {
   l.metres_per_unit = f32();
   const std::uint32_t n = u32();
   if (!(l.metres_per_unit > 0) || !std::isfinite(l.metres_per_unit)) return Status::error("layout: bad metres_per_unit");
-  constexpr std::size_t kJointBytes = 4 + 4 + 40;
+  constexpr std::size_t kJointBytes = 4 + 4 + 4 + 40;
   if (n == 0 || (b.size() - at) / kJointBytes < n || b.size() - at != std::size_t{n} * kJointBytes)
     return Status::error("layout: joint count does not match the size");
   l.parents.resize(n);
@@ -368,14 +453,16 @@ Status parse_layout(std::span<const std::uint8_t> b, StreamLayout& out) {
     l.parents[j] = u32();
     if (l.parents[j] != kNoParent && l.parents[j] >= j) return Status::error("layout: joint " + std::to_string(j) + ": bad parent");
     JointLayout& jl = l.joints[j];
-    jl.rotation_bits = b[at];
-    jl.translation_exp = static_cast<std::int8_t>(b[at + 1]);
-    jl.scale_exp = static_cast<std::int8_t>(b[at + 2]);
-    jl.streams = b[at + 3];
+    jl.rotation_qmax = u32();
+    jl.rotation_bits = raw_rotation_bits(jl.rotation_qmax);
+    jl.translation_exp = static_cast<std::int8_t>(b[at]);
+    jl.scale_exp = static_cast<std::int8_t>(b[at + 1]);
+    jl.streams = b[at + 2];
+    const std::uint8_t reserved = b[at + 3];
     at += 4;
-    if ((jl.streams & kStreamRotation) && (jl.rotation_bits < kMinRotationBits || jl.rotation_bits > kMaxRotationBits))
-      return Status::error("layout: joint " + std::to_string(j) + ": rotation bits out of range");
-    if (jl.streams > 7 || jl.translation_exp < -60 || jl.translation_exp > 60 || jl.scale_exp < -60 || jl.scale_exp > 60)
+    if ((jl.streams & kStreamRotation) && (jl.rotation_qmax < kMinRotationQmax || jl.rotation_qmax > kMaxRotationQmax))
+      return Status::error("layout: joint " + std::to_string(j) + ": rotation qmax out of range");
+    if (reserved != 0 || jl.streams > 7 || jl.translation_exp < -60 || jl.translation_exp > 60 || jl.scale_exp < -60 || jl.scale_exp > 60)
       return Status::error("layout: joint " + std::to_string(j) + ": bad field");
     if (l.format == Format::kModel && !(jl.streams & kStreamRotation))
       return Status::error("layout: joint " + std::to_string(j) + ": rotation must be streamed");
@@ -397,7 +484,7 @@ namespace {
 Trs dequantize_joint(const StreamLayout& l, std::uint32_t j, std::uint8_t rot_index, const std::int64_t* v) {
   const JointLayout& jl = l.joints[j];
   Trs x = l.fixed[j];
-  if (jl.streams & kStreamRotation) dequantize_rotation(rot_index, v, jl.rotation_bits, x.r);
+  if (jl.streams & kStreamRotation) dequantize_rotation(rot_index, v, jl.rotation_qmax, x.r);
   if (jl.streams & kStreamTranslation)
     for (int c = 0; c < 3; ++c) x.t[c] = dequantize_fixed(v[3 + c], jl.translation_exp);
   if (jl.streams & kStreamScale)
@@ -449,6 +536,107 @@ void reconstruct(const StreamLayout& l, const StreamState& s, DecodedPose& out) 
 Encoder::Encoder(std::shared_ptr<const StreamLayout> layout) : layout_(std::move(layout)) {
   init_state(committed_, layout_->joint_count());
   candidate_ = committed_;
+  // Children whose origin follows the joint's rotation (translation not streamed), each weighted
+  // by the joints its origin carries (its subtree).
+  const StreamLayout& l = *layout_;
+  const std::uint32_t n = l.joint_count();
+  std::vector<float> subtree(n, 1.0f);
+  for (std::uint32_t j = n; j-- > 0;)
+    if (l.parents[j] != kNoParent) subtree[l.parents[j]] += subtree[j];
+  child_begin_.assign(n + 1, 0);
+  for (std::uint32_t k = 0; k < n; ++k)
+    if (l.parents[k] != kNoParent && !(l.joints[k].streams & kStreamTranslation)) ++child_begin_[l.parents[k] + 1];
+  for (std::uint32_t j = 0; j < n; ++j) child_begin_[j + 1] += child_begin_[j];
+  child_.assign(child_begin_[n], 0);
+  child_weight_.assign(child_begin_[n], 0.0f);
+  std::vector<std::uint32_t> fill(child_begin_.begin(), child_begin_.end() - 1);
+  for (std::uint32_t k = 0; k < n; ++k) {
+    const std::uint32_t p = l.parents[k];
+    if (p == kNoParent || (l.joints[k].streams & kStreamTranslation)) continue;
+    child_[fill[p]] = k;
+    child_weight_[fill[p]++] = subtree[k];
+  }
+  vertex_distance_.resize(n);
+  for (std::uint32_t j = 0; j < n; ++j)
+    vertex_distance_[j] = (l.parents[j] == kNoParent ? l.root_vertex_distance_m : l.vertex_distance_m) / l.metres_per_unit;
+}
+
+// LOCAL noise shaping: of the 8 lattice points around the exact rotation (each component rounded
+// down or up), take the one whose reconstruction best places the joint's own virtual vertices
+// and its children's origins, which it alone decides (their translations are not streamed).
+// The parent's rotation error moved this joint's origin; choosing the rounding directions
+// partly cancels it for the children instead of letting it add up down the chain. Any lattice
+// point decodes the same way, so this is invisible to the decoder.
+void Encoder::shape_rotation(std::uint32_t j, std::uint8_t index, const double exact[3], std::int64_t* v, std::uint64_t tick,
+                             bool key) {
+  const StreamLayout& l = *layout_;
+  const JointLayout& jl = l.joints[j];
+  const std::uint32_t parent = l.parents[j];
+  const auto qmax = static_cast<std::int64_t>(jl.rotation_qmax);
+  std::int64_t lo[3];
+  for (int c = 0; c < 3; ++c) lo[c] = static_cast<std::int64_t>(std::floor(exact[c]));
+  const Trs& truth = true_model_[j];
+  const float d2 = vertex_distance_[j] * vertex_distance_[j];
+  double best_cost = 0;
+  std::int64_t best[3] = {v[0], v[1], v[2]};
+  bool have = false;
+  // Rate term (delta frames where the index is kept): the Rice bits of the residuals, weighed
+  // against distortion in units of one step's squared error at the joint's levers.
+  const bool coded = !key && committed_.valid && index == committed_.rot_index[j];
+  std::int64_t pred[3] = {0, 0, 0};
+  unsigned kk[3] = {0, 0, 0};
+  const double step = static_cast<double>(kRotationRange) / static_cast<double>(qmax);
+  double lever2 = static_cast<double>(d2);
+  for (std::uint32_t i = child_begin_[j]; i < child_begin_[j + 1]; ++i) {
+    const Trs& ck = l.fixed[child_[i]];
+    lever2 += static_cast<double>(child_weight_[i]) *
+              static_cast<double>(ck.t[0] * ck.t[0] + ck.t[1] * ck.t[1] + ck.t[2] * ck.t[2]);
+  }
+  const double lambda = kRateWeight * 4.0 * step * step * lever2;
+  if (coded)
+    for (int c = 0; c < 3; ++c) {
+      const std::size_t at = std::size_t{j} * kComponents + static_cast<std::size_t>(c);
+      pred[c] = predict(committed_, j, c, tick, -qmax, qmax);
+      kk[c] = rice_k(committed_.sum[at], committed_.count[at]);
+    }
+  for (unsigned m = 0; m < 8; ++m) {
+    std::int64_t cand[kComponents];
+    for (int c = 0; c < kComponents; ++c) cand[c] = v[c];
+    for (int c = 0; c < 3; ++c) cand[c] = std::clamp<std::int64_t>(lo[c] + ((m >> c) & 1u), -qmax, qmax);
+    const Trs rec = dequantize_joint(l, j, index, cand);
+    const Trs mj = parent == kNoParent ? rec : compose(rec_model_[parent], rec);
+    // Rotation error: |q - (+-q')|^2 is about (angle / 2)^2.
+    const float dot = mj.r[0] * truth.r[0] + mj.r[1] * truth.r[1] + mj.r[2] * truth.r[2] + mj.r[3] * truth.r[3];
+    const float sg = dot < 0 ? -1.0f : 1.0f;
+    double dq = 0;
+    for (int c = 0; c < 4; ++c) {
+      const double e = static_cast<double>(mj.r[c] - sg * truth.r[c]);
+      dq += e * e;
+    }
+    double cost = 4.0 * dq * static_cast<double>(d2);
+    for (std::uint32_t i = child_begin_[j]; i < child_begin_[j + 1]; ++i) {
+      const std::uint32_t k = child_[i];
+      const float st[3] = {mj.s[0] * l.fixed[k].t[0], mj.s[1] * l.fixed[k].t[1], mj.s[2] * l.fixed[k].t[2]};
+      float r[3];
+      rotate(mj.r, st, r);
+      double e2 = 0;
+      for (int c = 0; c < 3; ++c) {
+        const double e = static_cast<double>(mj.t[c] + r[c] - true_model_[k].t[c]);
+        e2 += e * e;
+      }
+      cost += static_cast<double>(child_weight_[i]) * e2;
+    }
+    if (coded)
+      for (int c = 0; c < 3; ++c)
+        cost += lambda * residual_cost(committed_.probs, cand[c] - pred[c], kk[c],
+                                       committed_.last_sign[std::size_t{j} * kComponents + static_cast<std::size_t>(c)]);
+    if (!have || cost < best_cost) {
+      have = true;
+      best_cost = cost;
+      for (int c = 0; c < 3; ++c) best[c] = cand[c];
+    }
+  }
+  for (int c = 0; c < 3; ++c) v[c] = best[c];
 }
 
 Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<std::uint8_t>& out, EncodeInfo* info) {
@@ -511,14 +699,11 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
   if (l.format == Format::kLocal) {
     true_model_.resize(n);
     rec_model_.resize(n);
-  }
-  for (std::uint32_t j = 0; j < n; ++j) {
-    const JointLayout& jl = l.joints[j];
-    Trs x = scratch_[j];
-    const std::uint32_t parent = l.parents[j];
-    if (l.format == Format::kLocal) {
-      // What is not streamed is the rig's fixed value; a pose that changes it contradicts the
-      // rig's flags (the stream would be wrong), so it is an error.
+    // What is not streamed is the rig's fixed value; a pose that changes it contradicts the
+    // rig's flags (the stream would be wrong), so it is an error.
+    for (std::uint32_t j = 0; j < n; ++j) {
+      const JointLayout& jl = l.joints[j];
+      Trs& x = scratch_[j];
       const Trs& fx = l.fixed[j];
       bool same = true;
       for (int c = 0; c < 3; ++c) {
@@ -538,7 +723,15 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
       }
       if (!(jl.streams & kStreamRotation))
         for (int c = 0; c < 4; ++c) x.r[c] = fx.r[c];
+      const std::uint32_t parent = l.parents[j];
       true_model_[j] = parent == kNoParent ? x : compose(true_model_[parent], x);
+    }
+  }
+  for (std::uint32_t j = 0; j < n; ++j) {
+    const JointLayout& jl = l.joints[j];
+    Trs x = scratch_[j];
+    const std::uint32_t parent = l.parents[j];
+    if (l.format == Format::kLocal) {
       Trs target;
       if (parent != kNoParent && relative_to(rec_model_[parent], true_model_[j], target)) {
         for (int c = 0; c < 4; ++c) x.r[c] = target.r[c];
@@ -550,7 +743,6 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
       }
     }
     std::int64_t* v = &value[std::size_t{j} * kComponents];
-    if (jl.streams & kStreamRotation) quantize_rotation(x.r, jl.rotation_bits, key ? -1 : committed_.rot_index[j], index[j], v);
     for (int c = 0; c < 3; ++c) {
       if (jl.streams & kStreamTranslation) {
         if (!(std::fabs(std::ldexp(static_cast<double>(x.t[c]), -jl.translation_exp)) < static_cast<double>(kMaxFixed)))
@@ -563,6 +755,11 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
         v[6 + c] = quantize_fixed(x.s[c], jl.scale_exp);
       }
     }
+    if (jl.streams & kStreamRotation) {
+      double exact[3];
+      quantize_rotation(x.r, jl.rotation_qmax, key ? -1 : committed_.rot_index[j], index[j], v, exact);
+      if (l.format == Format::kLocal) shape_rotation(j, index[j], exact, v, tick, key);
+    }
     if (l.format == Format::kLocal) {
       const Trs rec = dequantize_joint(l, j, index[j], v);
       rec_model_[j] = parent == kNoParent ? rec : compose(rec_model_[parent], rec);
@@ -570,8 +767,8 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
   }
 
   out.clear();
-  BitWriter w(out);
-  w.write_bit(key);
+  RangeEncoder w(out);
+  w.write(key ? 1 : 0, 1);
   candidate_ = committed_;
   if (key) {
     std::vector<std::uint64_t>& tv = work_.key_t;
@@ -590,7 +787,7 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
       const std::int64_t* v = &value[std::size_t{j} * kComponents];
       if (jl.streams & kStreamRotation) {
         w.write(index[j], 2);
-        for (int c = 0; c < 3; ++c) w.write(static_cast<std::uint64_t>(v[c] + (std::int64_t{1} << (jl.rotation_bits - 1))), jl.rotation_bits);
+        for (int c = 0; c < 3; ++c) w.write(static_cast<std::uint64_t>(v[c] + jl.rotation_qmax), jl.rotation_bits);
       }
       for (int c = 3; c < 9; ++c)
         if (streamed(jl, c)) w.write_rice(zigzag(v[c] - key_base(l, j, c)), c < 6 ? kt : ks);
@@ -607,10 +804,10 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
       const std::uint32_t j = rekey[i];
       w.write_exp_golomb(i == 0 ? j : j - last - 1);
       last = j;
-      const unsigned bits = l.joints[j].rotation_bits;
+      const JointLayout& jl = l.joints[j];
       w.write(index[j], 2);
       for (int c = 0; c < 3; ++c)
-        w.write(static_cast<std::uint64_t>(value[std::size_t{j} * kComponents + static_cast<std::size_t>(c)] + (std::int64_t{1} << (bits - 1))), bits);
+        w.write(static_cast<std::uint64_t>(value[std::size_t{j} * kComponents + static_cast<std::size_t>(c)] + jl.rotation_qmax), jl.rotation_bits);
     }
     // Quiet components (their recent residuals were all zero) share one flag: 0 = all of them
     // are zero again this frame and are not coded.
@@ -626,7 +823,7 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
         quiet_moves = quiet_moves || value[at] != predict(committed_, j, c, tick, lo, hi);
       }
     }
-    if (any_quiet) w.write_bit(quiet_moves);
+    if (any_quiet) w.encode_bit(candidate_.probs[kQuietProb], quiet_moves ? 1 : 0);
     for (std::uint32_t j = 0; j < n; ++j) {
       const JointLayout& jl = l.joints[j];
       const bool rekeyed = index[j] != committed_.rot_index[j];
@@ -635,19 +832,22 @@ Status Encoder::encode(std::uint64_t tick, const PoseInput& pose, std::vector<st
         std::int64_t lo, hi;
         range_of(jl, c, lo, hi);
         const std::size_t at = std::size_t{j} * kComponents + static_cast<std::size_t>(c);
-        const std::uint64_t u = zigzag(value[at] - predict(committed_, j, c, tick, lo, hi));
+        const std::int64_t residual = value[at] - predict(committed_, j, c, tick, lo, hi);
         if (quiet(committed_, at) && !quiet_moves) {
           adapt(candidate_, at, 0);
+          candidate_.last_sign[at] = 0;
           continue;
         }
-        w.write_rice(u, rice_k(candidate_.sum[at], candidate_.count[at]));
-        adapt(candidate_, at, u);
+        write_residual(w, candidate_.probs, residual, rice_k(candidate_.sum[at], candidate_.count[at]), candidate_.last_sign[at]);
+        adapt(candidate_, at, zigzag(residual));
+        candidate_.last_sign[at] = sign_of(residual);
       }
     }
   }
+  w.finish();
   advance(candidate_, tick, key, index, value);
   has_candidate_ = true;
-  if (info) *info = EncodeInfo{key, w.bit_count()};
+  if (info) *info = EncodeInfo{key, out.size() * 8};
   return {};
 }
 
@@ -670,12 +870,9 @@ Status Decoder::decode(std::uint64_t tick, std::span<const std::uint8_t> bytes, 
   const std::uint32_t n = l.joint_count();
   if (state_.valid && tick <= state_.tick)
     return Status::error("decode: tick " + std::to_string(tick) + " is not after the reference tick " + std::to_string(state_.tick));
-  BitReader r(bytes);
-  const bool key = r.read_bit();
-  if (r.failed()) return Status::error("decode: empty frame");
-
   if (l.format == Format::kMatrix) {
-    if (!key || r.read(7) != 0) return Status::error("decode: MATRIX frames are key frames with a zero-padded first byte");
+    BitReader r(bytes);
+    if (r.read(8) != 1 || r.failed()) return Status::error("decode: MATRIX frames are key frames with a zero-padded first byte");
     if (bytes.size() != 1 + std::size_t{n} * 48) return Status::error("decode: MATRIX frame has the wrong size");
     scratch_.skinning.resize(n);
     for (std::uint32_t j = 0; j < n; ++j)
@@ -696,6 +893,8 @@ Status Decoder::decode(std::uint64_t tick, std::span<const std::uint8_t> bytes, 
     return {};
   }
 
+  RangeDecoder r(bytes);
+  const bool key = r.read(1) == 1;
   if (!key && !state_.valid) return Status::error("decode: delta frame without a reference (no key frame yet)");
   next_ = state_;
   std::vector<std::uint8_t>& index = work_.index;
@@ -703,11 +902,11 @@ Status Decoder::decode(std::uint64_t tick, std::span<const std::uint8_t> bytes, 
   std::vector<std::int64_t>& value = work_.value;
   value.assign(std::size_t{n} * kComponents, 0);
   auto read_rotation = [&](std::uint32_t j) -> bool {
-    const unsigned bits = l.joints[j].rotation_bits;
+    const JointLayout& jl = l.joints[j];
     index[j] = static_cast<std::uint8_t>(r.read(2));
-    const std::int64_t qmax = rotation_qmax(bits);
+    const std::int64_t qmax = jl.rotation_qmax;
     for (int c = 0; c < 3; ++c) {
-      const std::int64_t q = static_cast<std::int64_t>(r.read(bits)) - (std::int64_t{1} << (bits - 1));
+      const std::int64_t q = static_cast<std::int64_t>(r.read(jl.rotation_bits)) - qmax;
       if (q < -qmax || q > qmax) return false;
       value[std::size_t{j} * kComponents + static_cast<std::size_t>(c)] = q;
     }
@@ -757,7 +956,7 @@ Status Decoder::decode(std::uint64_t tick, std::span<const std::uint8_t> bytes, 
       for (int c = 0; c < 9; ++c)
         any_quiet = any_quiet || (streamed(l.joints[j], c) && !(c < 3 && rekeyed[j]) &&
                                   quiet(state_, std::size_t{j} * kComponents + static_cast<std::size_t>(c)));
-    const bool quiet_moves = any_quiet ? r.read_bit() : false;
+    const bool quiet_moves = any_quiet ? r.decode_bit(next_.probs[kQuietProb]) == 1 : false;
     for (std::uint32_t j = 0; j < n; ++j) {
       const JointLayout& jl = l.joints[j];
       for (int c = 0; c < 9; ++c) {
@@ -768,12 +967,15 @@ Status Decoder::decode(std::uint64_t tick, std::span<const std::uint8_t> bytes, 
         if (quiet(state_, at) && !quiet_moves) {
           value[at] = predict(state_, j, c, tick, lo, hi);
           adapt(next_, at, 0);
+          next_.last_sign[at] = 0;
           continue;
         }
-        const std::uint64_t u = r.read_rice(rice_k(next_.sum[at], next_.count[at]));
-        if (r.failed() || !checked_add(predict(state_, j, c, tick, lo, hi), u, lo, hi, value[at]))
+        std::int64_t residual = 0;
+        if (!read_residual(r, next_.probs, rice_k(next_.sum[at], next_.count[at]), next_.last_sign[at], residual) ||
+            !checked_add(predict(state_, j, c, tick, lo, hi), zigzag(residual), lo, hi, value[at]))
           return Status::error("decode: delta frame: joint " + std::to_string(j) + ": bad residual");
-        adapt(next_, at, u);
+        adapt(next_, at, zigzag(residual));
+        next_.last_sign[at] = sign_of(residual);
       }
     }
   }

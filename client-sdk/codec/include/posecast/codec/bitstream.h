@@ -47,6 +47,59 @@ class BitReader {
   bool failed_ = false;
 };
 
+// Binary adaptive range coder (LZMA's), used by MODEL / LOCAL packets (stream-format.md §2.2).
+// Adaptive bits carry an 11-bit probability of a zero that moves by 1/32 of the distance after
+// each bit; direct bits have probability 1/2. finish() ends on a code value whose last three
+// bytes are zero and drops them: the decoder reads zeros past the end, exactly three.
+inline constexpr unsigned kProbBits = 11;
+inline constexpr std::uint16_t kProbInit = 1u << (kProbBits - 1);
+inline constexpr unsigned kProbShift = 4;
+
+class RangeEncoder {
+ public:
+  explicit RangeEncoder(std::vector<std::uint8_t>& out) : out_(out) {}
+  void encode_bit(std::uint16_t& prob, unsigned bit);
+  void write(std::uint64_t value, unsigned bits);  // direct bits, most significant first
+  void write_rice(std::uint64_t value, unsigned k);  // Rice with escape, as BitWriter, in direct bits
+  void write_exp_golomb(std::uint64_t value);
+  void finish();
+  // Information written so far in bits (for statistics; finish() adds at most a byte or two).
+  double bits() const;
+
+ private:
+  void shift_low();
+  std::vector<std::uint8_t>& out_;
+  std::uint64_t low_ = 0;
+  std::uint32_t range_ = 0xFFFFFFFFu;
+  std::uint8_t cache_ = 0;
+  std::uint64_t cache_size_ = 1;
+  bool first_ = true;  // the first byte the coder produces is always 0 and is not written
+  std::uint64_t shifts_ = 0;
+};
+
+class RangeDecoder {
+ public:
+  explicit RangeDecoder(std::span<const std::uint8_t> in);
+  unsigned decode_bit(std::uint16_t& prob);
+  std::uint64_t read(unsigned bits);
+  std::uint64_t read_rice(unsigned k);
+  std::uint64_t read_exp_golomb();
+  bool failed() const { return failed_; }
+  void fail() { failed_ = true; }
+  // A well-formed packet: the decoder has read exactly 3 bytes past its end (the ones the
+  // encoder drops), so a cut or extended packet is rejected.
+  bool at_clean_end() const;
+
+ private:
+  std::uint8_t next();
+  void normalize();
+  std::span<const std::uint8_t> in_;
+  std::size_t pos_ = 0;
+  std::uint32_t range_ = 0xFFFFFFFFu;
+  std::uint32_t code_ = 0;
+  bool failed_ = false;
+};
+
 // Zigzag map of signed to unsigned: 0, -1, 1, -2, 2 ... -> 0, 1, 2, 3, 4 ...
 inline std::uint64_t zigzag(std::int64_t v) {
   return (static_cast<std::uint64_t>(v) << 1) ^ static_cast<std::uint64_t>(v >> 63);

@@ -43,7 +43,7 @@ enum class Format : std::uint8_t {
 const char* format_name(Format f);
 
 inline constexpr float kDefaultModelErrorMm = 0.2f;  // MODEL: a bound (errors do not chain)
-inline constexpr float kDefaultLocalErrorMm = 0.35f;  // LOCAL: split over sqrt(chain length)
+inline constexpr float kDefaultLocalErrorMm = 0.55f;  // LOCAL: split over sqrt(chain length)
 
 struct LayoutOptions {
   // Budget of the virtual-vertex error per joint from which bit widths are chosen; 0 picks the
@@ -57,7 +57,8 @@ struct LayoutOptions {
 
 // Per joint quantization. Present components per format: see stream-format.md §Layout.
 struct JointLayout {
-  std::uint8_t rotation_bits = 0;     // bits per smallest-three component (range ±kRotationRange)
+  std::uint32_t rotation_qmax = 0;    // smallest-three components are integers in ±qmax for ±kRotationRange
+  std::uint8_t rotation_bits = 0;     // width of a raw rotation component (bit length of 2 * qmax; derived)
   std::int8_t translation_exp = 0;    // translation step = 2^translation_exp rig units
   std::int8_t scale_exp = 0;          // scale step = 2^scale_exp
   std::uint8_t streams = 0;           // kStream* bits: which components are on the wire
@@ -76,6 +77,9 @@ struct StreamLayout {
   // Per joint values of what is not streamed, and the base of key-frame translations / scales:
   // LOCAL: the bind local TRS; MODEL: the bind model-space TRS. Unused for MATRIX.
   std::vector<Trs> fixed;
+  // Encoder only (not in the layout blob): the metric's virtual vertex distances, in metres.
+  float vertex_distance_m = 0.03f;
+  float root_vertex_distance_m = 1.0f;
   std::uint32_t joint_count() const { return static_cast<std::uint32_t>(parents.size()); }
 };
 
@@ -121,6 +125,8 @@ struct StreamState {
   std::vector<std::uint8_t> prev_ok;   // per joint: prev rotation has the same rot_index
   std::vector<std::uint32_t> sum;      // per component: adaptive Rice state, sum of magnitudes
   std::vector<std::uint32_t> count;    // per component: adaptive Rice state, sample count
+  std::vector<std::uint16_t> probs;    // range coder probabilities of delta residuals (stream-format.md §5.4)
+  std::vector<std::uint8_t> last_sign; // per component: sign of its last coded residual (0 zero, 1 +, 2 -)
 };
 
 // Per-call scratch of an encoder or decoder, kept so that steady-state frames do not allocate.
@@ -158,6 +164,12 @@ class Encoder {
   std::vector<Trs> scratch_;
   std::vector<Trs> true_model_, rec_model_;  // LOCAL closed-loop quantization
   CodecScratch work_;
+  // LOCAL noise shaping (shape_rotation): per joint its children whose origins it places, CSR.
+  std::vector<std::uint32_t> child_begin_, child_;
+  std::vector<float> child_weight_;     // per child entry: joints its origin carries
+  std::vector<float> vertex_distance_;  // per joint, rig units
+  void shape_rotation(std::uint32_t joint, std::uint8_t index, const double exact[3], std::int64_t* value, std::uint64_t tick,
+                      bool key);
 };
 
 class Decoder {
