@@ -63,12 +63,22 @@ void adapt(StreamState& s, std::size_t c, std::uint64_t u) {
 }
 
 // A component is quiet when its recent residuals were all zero (the Rice state decayed to 1).
+// Initial probability states (stream-format.md §5.4): the length bits start where a residual of
+// about 2^k would put them (continue below k, stop above), the others at 1/2. Learning them from
+// 1/2 after every key frame cost 0.1 bit per joint on the Fox crowd.
+void init_probs(std::vector<std::uint16_t>& p) {
+  p.assign(kProbCount, kProbInit);
+  for (unsigned k = 0; k < kLenK; ++k)
+    for (unsigned i = 0; i < kLenPos; ++i)
+      p[k * kLenPos + i] = i + 1 < k ? 128 : i + 1 == k ? 512 : i == k ? 1280 : 1792;
+}
+
 bool quiet(const StreamState& s, std::size_t c) { return s.sum[c] <= 1; }
 
 void reset_adaptation(StreamState& s) {
   std::fill(s.sum.begin(), s.sum.end(), kAdaptInitSum);
   std::fill(s.count.begin(), s.count.end(), 1u);
-  s.probs.assign(kProbCount, kProbInit);
+  init_probs(s.probs);
   std::fill(s.last_sign.begin(), s.last_sign.end(), std::uint8_t{0});
 }
 
@@ -136,7 +146,7 @@ void init_state(StreamState& s, std::uint32_t joints) {
   s.prev_ok.assign(joints, 0);
   s.sum.assign(std::size_t{joints} * kComponents, kAdaptInitSum);
   s.count.assign(std::size_t{joints} * kComponents, 1u);
-  s.probs.assign(kProbCount, kProbInit);
+  init_probs(s.probs);
   s.last_sign.assign(std::size_t{joints} * kComponents, 0);
 }
 
@@ -220,7 +230,10 @@ std::int64_t predict(const StreamState& s, std::size_t joint, int comp, std::uin
   const auto n = static_cast<std::int64_t>(tick - s.tick);
   const auto m = static_cast<std::int64_t>(s.tick - s.prev_tick);
   if (m <= 0 || m > 65536 || n > 4 * m) return v;  // no velocity across long gaps
-  const std::int64_t p = v + (v - s.prev[at]) * n / m;
+  // 7/8 of the velocity, truncated toward zero: a velocity of one step (quantization noise on a
+  // joint at rest) predicts no motion, and overshoot at the clips' key frames is smaller
+  // (-0.4 bit per joint on the Fox crowd, docs/performance.md).
+  const std::int64_t p = v + (v - s.prev[at]) * n * 7 / (8 * m);
   return std::clamp(p, lo, hi);
 }
 

@@ -53,7 +53,7 @@ class BitReader {
 // bytes are zero and drops them: the decoder reads zeros past the end, exactly three.
 inline constexpr unsigned kProbBits = 11;
 inline constexpr std::uint16_t kProbInit = 1u << (kProbBits - 1);
-inline constexpr unsigned kProbShift = 4;
+inline constexpr unsigned kProbShift = 5;
 
 class RangeEncoder {
  public:

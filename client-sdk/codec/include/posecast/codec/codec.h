@@ -42,7 +42,7 @@ enum class Format : std::uint8_t {
 };
 const char* format_name(Format f);
 
-inline constexpr float kDefaultModelErrorMm = 0.2f;  // MODEL: a bound (errors do not chain)
+inline constexpr float kDefaultModelErrorMm = 0.27f;  // MODEL: a bound (errors do not chain)
 inline constexpr float kDefaultLocalErrorMm = 0.55f;  // LOCAL: split over sqrt(chain length)
 
 struct LayoutOptions {
