@@ -9,6 +9,7 @@
 #include <random>
 
 #include "codec_test_support.h"
+#include "posecast/codec/bitstream.h"
 #include "posecast/codec/codec.h"
 
 namespace posecast::codec {
@@ -38,6 +39,8 @@ void expect_same_state(const StreamState& a, const StreamState& b, const char* w
   EXPECT_EQ(a.prev_ok, b.prev_ok) << what;
   EXPECT_EQ(a.sum, b.sum) << what;
   EXPECT_EQ(a.count, b.count) << what;
+  EXPECT_EQ(a.probs, b.probs) << what;
+  EXPECT_EQ(a.last_sign, b.last_sign) << what;
 }
 
 void normalize(float q[4]) {
@@ -203,6 +206,65 @@ TEST_P(CodecProperty, CorruptPacketsNeverChangeTheDecoderState) {
     ASSERT_EQ(dec.reference().value, enc.reference().value) << "frame " << frame;
   }
   EXPECT_GT(rejected, 2500u * 3u);  // most corruptions are detected (padding, ranges, lengths)
+}
+
+TEST(RangeCoder, RandomMixesOfAdaptiveAndDirectBitsRoundTripAndPinTheirLength) {
+  std::mt19937_64 rng(11);
+  for (int round = 0; round < 300; ++round) {
+    // A random program of fields: adaptive bits with skewed sources (the probabilities must
+    // learn them), direct fields of 0..64 bits, Rice and Exp-Golomb codes.
+    const int fields = static_cast<int>(rng() % 400);
+    std::vector<int> kind(static_cast<std::size_t>(fields));
+    std::vector<std::uint64_t> value(kind.size()), width(kind.size());
+    for (std::size_t i = 0; i < kind.size(); ++i) {
+      kind[i] = static_cast<int>(rng() % 4);
+      width[i] = rng() % 65;
+      const std::uint64_t r = rng();
+      value[i] = kind[i] == 0 ? (r % 100 < 3 + 90 * (i % 2) ? 1u : 0u) : kind[i] == 1 ? r : (r >> (1 + rng() % 63));
+    }
+    std::vector<std::uint16_t> pe(8, kProbInit), pd(8, kProbInit);
+    std::vector<std::uint8_t> bytes;
+    RangeEncoder w(bytes);
+    for (std::size_t i = 0; i < kind.size(); ++i) {
+      switch (kind[i]) {
+        case 0: w.encode_bit(pe[i % 8], static_cast<unsigned>(value[i])); break;
+        case 1: w.write(value[i], static_cast<unsigned>(width[i])); break;
+        case 2: w.write_rice(value[i], static_cast<unsigned>(width[i] % 24)); break;
+        default: w.write_exp_golomb(value[i] >> 2); break;
+      }
+    }
+    w.finish();
+    ASSERT_FALSE(bytes.empty());
+    RangeDecoder r(bytes);
+    for (std::size_t i = 0; i < kind.size(); ++i) {
+      switch (kind[i]) {
+        case 0: ASSERT_EQ(r.decode_bit(pd[i % 8]), value[i]) << "round " << round << " field " << i; break;
+        case 1: {
+          const std::uint64_t mask = width[i] == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << width[i]) - 1;
+          ASSERT_EQ(r.read(static_cast<unsigned>(width[i])), value[i] & mask) << "round " << round << " field " << i;
+          break;
+        }
+        case 2: ASSERT_EQ(r.read_rice(static_cast<unsigned>(width[i] % 24)), value[i]) << "round " << round; break;
+        default: ASSERT_EQ(r.read_exp_golomb(), value[i] >> 2) << "round " << round; break;
+      }
+    }
+    EXPECT_TRUE(r.at_clean_end()) << "round " << round;
+    EXPECT_EQ(pd, pe);  // both sides' probabilities moved alike
+    // The same reads over a packet one byte longer or shorter do not end cleanly.
+    for (int delta : {-1, 1}) {
+      std::vector<std::uint8_t> other = bytes;
+      if (delta < 0) other.pop_back(); else other.push_back(static_cast<std::uint8_t>(1 + rng() % 255));
+      RangeDecoder o(other);
+      std::vector<std::uint16_t> po(8, kProbInit);
+      for (std::size_t i = 0; i < kind.size(); ++i) {
+        if (kind[i] == 0) o.decode_bit(po[i % 8]);
+        else if (kind[i] == 1) o.read(static_cast<unsigned>(width[i]));
+        else if (kind[i] == 2) o.read_rice(static_cast<unsigned>(width[i] % 24));
+        else o.read_exp_golomb();
+      }
+      EXPECT_FALSE(o.at_clean_end()) << "round " << round << " length change " << delta;
+    }
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(All, CodecProperty, ::testing::Values(Format::kModel, Format::kLocal),
