@@ -189,7 +189,7 @@ void RangeEncoder::finish() {
   const std::uint64_t m = std::uint64_t{1} << 24;
   low_ = (low_ + m - 1) & ~(m - 1);
   for (int i = 0; i < 5; ++i) shift_low();
-  out_.resize(out_.size() - 3);
+  for (int i = 0; i < 3; ++i) out_.pop_back();  // at least 4 bytes were written (the 5 shifts)
 }
 
 double RangeEncoder::bits() const {
