@@ -562,6 +562,7 @@ Encoder::Encoder(std::shared_ptr<const StreamLayout> layout) : layout_(std::move
   for (std::uint32_t j = 0; j < n; ++j) child_begin_[j + 1] += child_begin_[j];
   child_.assign(child_begin_[n], 0);
   child_weight_.assign(child_begin_[n], 0.0f);
+  child_st_.assign(std::size_t{child_begin_[n]} * 3, 0.0f);
   std::vector<std::uint32_t> fill(child_begin_.begin(), child_begin_.end() - 1);
   for (std::uint32_t k = 0; k < n; ++k) {
     const std::uint32_t p = l.parents[k];
@@ -593,6 +594,10 @@ void Encoder::shape_rotation(std::uint32_t j, std::uint8_t index, const double e
   double best_cost = 0;
   std::int64_t best[3] = {v[0], v[1], v[2]};
   bool have = false;
+  const Trs rec0 = dequantize_joint(l, j, index, v);
+  const Trs base = parent == kNoParent ? rec0 : compose(rec_model_[parent], rec0);
+  for (std::uint32_t i = child_begin_[j]; i < child_begin_[j + 1]; ++i)
+    for (int c = 0; c < 3; ++c) child_st_[3 * i + static_cast<std::uint32_t>(c)] = base.s[c] * l.fixed[child_[i]].t[c];
   // Rate term (delta frames where the index is kept): the Rice bits of the residuals, weighed
   // against distortion in units of one step's squared error at the joint's levers.
   const bool coded = !key && committed_.valid && index == committed_.rot_index[j];
@@ -616,8 +621,19 @@ void Encoder::shape_rotation(std::uint32_t j, std::uint8_t index, const double e
     std::int64_t cand[kComponents];
     for (int c = 0; c < kComponents; ++c) cand[c] = v[c];
     for (int c = 0; c < 3; ++c) cand[c] = std::clamp<std::int64_t>(lo[c] + ((m >> c) & 1u), -qmax, qmax);
-    const Trs rec = dequantize_joint(l, j, index, cand);
-    const Trs mj = parent == kNoParent ? rec : compose(rec_model_[parent], rec);
+    // Only the rotation differs between candidates: compose's translation and scale are `base`'s.
+    float lr[4];
+    dequantize_rotation(index, cand, jl.rotation_qmax, lr);
+    Trs mj = base;
+    if (parent == kNoParent) {
+      for (int c = 0; c < 4; ++c) mj.r[c] = lr[c];
+    } else {  // compose's rotation product, term for term
+      const float* pr = rec_model_[parent].r;
+      mj.r[0] = pr[3] * lr[0] + pr[0] * lr[3] + pr[1] * lr[2] - pr[2] * lr[1];
+      mj.r[1] = pr[3] * lr[1] - pr[0] * lr[2] + pr[1] * lr[3] + pr[2] * lr[0];
+      mj.r[2] = pr[3] * lr[2] + pr[0] * lr[1] - pr[1] * lr[0] + pr[2] * lr[3];
+      mj.r[3] = pr[3] * lr[3] - pr[0] * lr[0] - pr[1] * lr[1] - pr[2] * lr[2];
+    }
     // Rotation error: |q - (+-q')|^2 is about (angle / 2)^2.
     const float dot = mj.r[0] * truth.r[0] + mj.r[1] * truth.r[1] + mj.r[2] * truth.r[2] + mj.r[3] * truth.r[3];
     const float sg = dot < 0 ? -1.0f : 1.0f;
@@ -629,9 +645,8 @@ void Encoder::shape_rotation(std::uint32_t j, std::uint8_t index, const double e
     double cost = 4.0 * dq * static_cast<double>(d2);
     for (std::uint32_t i = child_begin_[j]; i < child_begin_[j + 1]; ++i) {
       const std::uint32_t k = child_[i];
-      const float st[3] = {mj.s[0] * l.fixed[k].t[0], mj.s[1] * l.fixed[k].t[1], mj.s[2] * l.fixed[k].t[2]};
       float r[3];
-      rotate(mj.r, st, r);
+      rotate(mj.r, &child_st_[3 * i], r);
       double e2 = 0;
       for (int c = 0; c < 3; ++c) {
         const double e = static_cast<double>(mj.t[c] + r[c] - true_model_[k].t[c]);

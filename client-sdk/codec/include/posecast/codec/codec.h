@@ -167,6 +167,7 @@ class Encoder {
   // LOCAL noise shaping (shape_rotation): per joint its children whose origins it places, CSR.
   std::vector<std::uint32_t> child_begin_, child_;
   std::vector<float> child_weight_;     // per child entry: joints its origin carries
+  std::vector<float> child_st_;         // per child entry: parent scale * child translation (scratch)
   std::vector<float> vertex_distance_;  // per joint, rig units
   void shape_rotation(std::uint32_t joint, std::uint8_t index, const double exact[3], std::int64_t* value, std::uint64_t tick,
                       bool key);
