@@ -148,10 +148,6 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
                                               VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryKind::kUpload, "pose staging");
     if (!b.ok()) return b.status();
     staging_ = b.take();
-    VkExpected<Buffer> rb = ctx_.create_buffer(sources[kLocal].bytes + sources[kModel].bytes + sources[kSkin].bytes,
-                                               VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryKind::kReadback, "pose readback");
-    if (!rb.ok()) return rb.status();
-    readback_ = rb.take();
   }
 
   auto layout = ctx_.create_storage_set_layout(kBindingCount, "pose set layout");
@@ -195,13 +191,29 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     if (!q.ok()) return q.status();
     queries_ = q.take();
   }
-  copies_.reserve(static_cast<std::size_t>(unit_count_) * 3);
   timings_.reserve(kTimestampCount - 1);
   return {};
 }
 
-VkStatus GpuPoseEvaluator::record(std::span<const std::uint32_t> readback_units, VkDeviceSize contributor_bytes,
-                                  VkDeviceSize request_bytes) {
+void GpuPoseEvaluator::add_copies(VkCommandBuffer cb, const Buffer& src, VkDeviceSize unit_bytes,
+                                  VkDeviceSize dst_base, std::span<const std::uint32_t> units) {
+  copies_.clear();
+  for (std::size_t i = 0; i < units.size(); ++i) {
+    const VkDeviceSize from = units[i] * unit_bytes;
+    const VkDeviceSize to = dst_base + i * unit_bytes;
+    if (!copies_.empty() && copies_.back().srcOffset + copies_.back().size == from &&
+        copies_.back().dstOffset + copies_.back().size == to) {
+      copies_.back().size += unit_bytes;  // consecutive units: one region
+    } else {
+      copies_.push_back({from, to, unit_bytes});
+    }
+  }
+  if (!copies_.empty())
+    vkCmdCopyBuffer(cb, src.get(), readback_.get(), static_cast<std::uint32_t>(copies_.size()), copies_.data());
+}
+
+VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, VkDeviceSize contributor_bytes, VkDeviceSize request_bytes) {
+  std::span<const std::uint32_t> readback_units = o.readback_units;
   VkCommandBuffer cb = cmd_.handle;
   VkResult vr = vkResetCommandBuffer(cb, 0);
   if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkResetCommandBuffer (pose)");
@@ -226,6 +238,9 @@ VkStatus GpuPoseEvaluator::record(std::span<const std::uint32_t> readback_units,
   stamp(VK_PIPELINE_STAGE_TRANSFER_BIT);
   memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
                  VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+  if (o.before != nullptr) {
+    o.before->record(cb);  // ends with its writes made visible to compute reads
+  }
 
   vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_.get(), 0, 1, &set_, 0, nullptr);
   const std::uint32_t max_x = std::max<std::uint32_t>(ctx_.limits().maxComputeWorkGroupCount[0], 1u);
@@ -258,27 +273,17 @@ VkStatus GpuPoseEvaluator::record(std::span<const std::uint32_t> readback_units,
   if (!readback_units.empty()) {
     const VkDeviceSize local_unit = VkDeviceSize{joint_count_} * sizeof(baked::PoseTransform);
     const VkDeviceSize mat_unit = VkDeviceSize{joint_count_} * sizeof(baked::Mat3x4);
-    const VkDeviceSize model_base = VkDeviceSize{unit_count_} * local_unit;
-    const VkDeviceSize skin_base = model_base + VkDeviceSize{unit_count_} * mat_unit;
-    copies_.clear();
-    for (std::size_t i = 0; i < readback_units.size(); ++i) {
-      copies_.push_back({readback_units[i] * local_unit, i * local_unit, local_unit});
-    }
-    vkCmdCopyBuffer(cb, buffers_[kLocal].get(), readback_.get(), static_cast<std::uint32_t>(copies_.size()),
-                    copies_.data());
-    copies_.clear();
-    for (std::size_t i = 0; i < readback_units.size(); ++i) {
-      copies_.push_back({readback_units[i] * mat_unit, model_base + i * mat_unit, mat_unit});
-    }
-    vkCmdCopyBuffer(cb, buffers_[kModel].get(), readback_.get(), static_cast<std::uint32_t>(copies_.size()),
-                    copies_.data());
-    copies_.clear();
-    for (std::size_t i = 0; i < readback_units.size(); ++i) {
-      copies_.push_back({readback_units[i] * mat_unit, skin_base + i * mat_unit, mat_unit});
-    }
-    vkCmdCopyBuffer(cb, buffers_[kSkin].get(), readback_.get(), static_cast<std::uint32_t>(copies_.size()),
-                    copies_.data());
+    const VkDeviceSize model_base = VkDeviceSize{readback_capacity_} * local_unit;
+    const VkDeviceSize skin_base = model_base + VkDeviceSize{readback_capacity_} * mat_unit;
+    add_copies(cb, buffers_[kLocal], local_unit, 0, readback_units);
+    add_copies(cb, buffers_[kModel], mat_unit, model_base, readback_units);
+    add_copies(cb, buffers_[kSkin], mat_unit, skin_base, readback_units);
   }
+  if (o.readback_frozen && has_frozen_) {
+    const VkBufferCopy all{0, 0, buffers_[kFrozen].size()};
+    vkCmdCopyBuffer(cb, buffers_[kFrozen].get(), frozen_readback_.get(), 1, &all);
+  }
+  if (o.after != nullptr) o.after->record(cb);
   stamp(VK_PIPELINE_STAGE_TRANSFER_BIT);
   memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
                  VK_ACCESS_HOST_READ_BIT);
@@ -290,10 +295,43 @@ VkStatus GpuPoseEvaluator::record(std::span<const std::uint32_t> readback_units,
 VkStatus GpuPoseEvaluator::evaluate(std::span<const baked::Contributor> contributors,
                                     std::span<const baked::LayerPoseRequest> requests,
                                     std::span<const std::uint32_t> readback_units) {
+  PoseRunOptions o;
+  o.contributors = contributors;
+  o.requests = requests;
+  o.readback_units = readback_units;
+  return run(o);
+}
+
+VkStatus GpuPoseEvaluator::ensure_readback(std::uint32_t units, bool frozen) {
+  if (units > readback_capacity_) {
+    const VkDeviceSize per_unit =
+        VkDeviceSize{joint_count_} * (sizeof(baked::PoseTransform) + 2 * sizeof(baked::Mat3x4));
+    readback_ = Buffer();
+    readback_capacity_ = 0;
+    VkExpected<Buffer> rb = ctx_.create_buffer(per_unit * units, VK_BUFFER_USAGE_TRANSFER_DST_BIT,
+                                               MemoryKind::kReadback, "pose readback");
+    if (!rb.ok()) return rb.status();
+    readback_ = rb.take();
+    readback_capacity_ = units;
+  }
+  if (frozen && has_frozen_ && !frozen_readback_.get()) {
+    VkExpected<Buffer> rb = ctx_.create_buffer(buffers_[kFrozen].size(), VK_BUFFER_USAGE_TRANSFER_DST_BIT,
+                                               MemoryKind::kReadback, "frozen pose readback");
+    if (!rb.ok()) return rb.status();
+    frozen_readback_ = rb.take();
+  }
+  return {};
+}
+
+VkStatus GpuPoseEvaluator::run(const PoseRunOptions& o) {
   readback_count_ = 0;  // until this evaluation has completed, nothing is readable
+  frozen_valid_ = false;
+  std::span<const baked::Contributor> contributors = o.contributors;
+  std::span<const baked::LayerPoseRequest> requests = o.requests;
+  std::span<const std::uint32_t> readback_units = o.readback_units;
   const std::size_t want_contrib = std::size_t{unit_count_} * contributors_per_unit_;
   const std::size_t want_requests = std::size_t{unit_count_} * layer_count_;
-  if (contributors.size() != want_contrib || requests.size() != want_requests ||
+  if ((o.upload_inputs && (contributors.size() != want_contrib || requests.size() != want_requests)) ||
       readback_units.size() > unit_count_) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
                              "GpuPoseEvaluator::evaluate: expected " + std::to_string(want_contrib) +
@@ -302,7 +340,7 @@ VkStatus GpuPoseEvaluator::evaluate(std::span<const baked::Contributor> contribu
   }
   // Validate what the shaders index with, so bad input cannot read out of bounds on the GPU.
   const std::uint32_t clip_count = static_cast<std::uint32_t>(rig_->clips.size());
-  for (std::uint32_t u = 0; u < unit_count_; ++u) {
+  for (std::uint32_t u = 0; o.upload_inputs && u < unit_count_; ++u) {
     std::size_t slot = std::size_t{u} * contributors_per_unit_;
     for (std::uint32_t l = 0; l < layer_count_; ++l) {
       const baked::BakedLayer& layer = rig_->layers[l];
@@ -330,20 +368,29 @@ VkStatus GpuPoseEvaluator::evaluate(std::span<const baked::Contributor> contribu
     }
   }
 
-  const VkDeviceSize contributor_bytes = contributors.size_bytes();
-  const VkDeviceSize request_bytes = requests.size_bytes();
+  VkStatus s = ensure_readback(static_cast<std::uint32_t>(readback_units.size()), o.readback_frozen);
+  if (!s.ok()) return s;
+  const VkDeviceSize contributor_bytes = o.upload_inputs ? contributors.size_bytes() : 0;
+  const VkDeviceSize request_bytes = o.upload_inputs ? requests.size_bytes() : 0;
   auto* staging = static_cast<unsigned char*>(staging_.mapped());
-  std::memcpy(staging, contributors.data(), contributor_bytes);
-  std::memcpy(staging + contributor_bytes, requests.data(), request_bytes);
+  if (contributor_bytes > 0) std::memcpy(staging, contributors.data(), contributor_bytes);
+  if (request_bytes > 0) std::memcpy(staging + contributor_bytes, requests.data(), request_bytes);
 
-  VkStatus s = record(readback_units, contributor_bytes, request_bytes);
+  s = record(o, contributor_bytes, request_bytes);
   if (!s.ok()) return s;
   s = ctx_.submit(cmd_, fence_, "pose");
   if (!s.ok()) return s;
   s = ctx_.wait_and_reset(fence_, UINT64_MAX, "pose");
   if (!s.ok()) return s;
-  s = readback_.invalidate();
-  if (!s.ok()) return s;
+  if (readback_.get()) {
+    s = readback_.invalidate();
+    if (!s.ok()) return s;
+  }
+  if (o.readback_frozen && frozen_readback_.get()) {
+    s = frozen_readback_.invalidate();
+    if (!s.ok()) return s;
+    frozen_valid_ = true;
+  }
   readback_count_ = static_cast<std::uint32_t>(readback_units.size());
 
   timings_.clear();
@@ -374,6 +421,27 @@ VkStatus GpuPoseEvaluator::upload_state(std::span<const baked::PoseTransform> lo
   return ctx_.upload(buffers_[kFrozen], 0, frozen.data(), frozen.size_bytes(), "frozen poses");
 }
 
+VkStatus GpuPoseEvaluator::download_state(std::span<baked::PoseTransform> local, std::span<baked::Mat3x4> model,
+                                          std::span<baked::Mat3x4> skin, std::span<baked::PoseTransform> frozen) {
+  const std::size_t unit_joints = std::size_t{unit_count_} * joint_count_;
+  auto bad = [&](std::size_t n, std::size_t want) { return n != 0 && n != want; };
+  if (bad(local.size(), unit_joints) || bad(model.size(), unit_joints) || bad(skin.size(), unit_joints) ||
+      (!frozen.empty() && (!has_frozen_ || frozen.size() != unit_joints * layer_count_))) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator::download_state: wrong sizes");
+  }
+  VkStatus s = ctx_.download(buffers_[kLocal], 0, local.data(), local.size_bytes(), "local poses");
+  if (s.ok()) s = ctx_.download(buffers_[kModel], 0, model.data(), model.size_bytes(), "model poses");
+  if (s.ok()) s = ctx_.download(buffers_[kSkin], 0, skin.data(), skin.size_bytes(), "skinning matrices");
+  if (s.ok()) s = ctx_.download(buffers_[kFrozen], 0, frozen.data(), frozen.size_bytes(), "frozen poses");
+  return s;
+}
+
+std::span<const baked::PoseTransform> GpuPoseEvaluator::frozen() const {
+  if (!frozen_valid_) return {};
+  return {static_cast<const baked::PoseTransform*>(frozen_readback_.mapped()),
+          std::size_t{unit_count_} * layer_count_ * joint_count_};
+}
+
 std::span<const baked::PoseTransform> GpuPoseEvaluator::local(std::uint32_t i) const {
   if (i >= readback_count_) return {};
   const auto* base = static_cast<const baked::PoseTransform*>(readback_.mapped());
@@ -383,7 +451,7 @@ std::span<const baked::PoseTransform> GpuPoseEvaluator::local(std::uint32_t i) c
 std::span<const baked::Mat3x4> GpuPoseEvaluator::model(std::uint32_t i) const {
   if (i >= readback_count_) return {};
   const auto* bytes = static_cast<const unsigned char*>(readback_.mapped());
-  const std::size_t model_base = std::size_t{unit_count_} * joint_count_ * sizeof(baked::PoseTransform);
+  const std::size_t model_base = std::size_t{readback_capacity_} * joint_count_ * sizeof(baked::PoseTransform);
   const auto* base = reinterpret_cast<const baked::Mat3x4*>(bytes + model_base);
   return {base + std::size_t{i} * joint_count_, joint_count_};
 }
@@ -391,7 +459,7 @@ std::span<const baked::Mat3x4> GpuPoseEvaluator::model(std::uint32_t i) const {
 std::span<const baked::Mat3x4> GpuPoseEvaluator::skin(std::uint32_t i) const {
   if (i >= readback_count_) return {};
   const auto* bytes = static_cast<const unsigned char*>(readback_.mapped());
-  const std::size_t skin_base = std::size_t{unit_count_} * joint_count_ *
+  const std::size_t skin_base = std::size_t{readback_capacity_} * joint_count_ *
                                 (sizeof(baked::PoseTransform) + sizeof(baked::Mat3x4));
   const auto* base = reinterpret_cast<const baked::Mat3x4*>(bytes + skin_base);
   return {base + std::size_t{i} * joint_count_, joint_count_};

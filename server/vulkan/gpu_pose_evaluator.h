@@ -23,6 +23,29 @@ struct PassTiming {
   double ms;
 };
 
+// Records extra commands into the evaluation's command buffer (e.g. the state-machine passes
+// that produce the contributors on the GPU), so that a whole tick is one submission.
+class PassRecorder {
+ public:
+  virtual void record(VkCommandBuffer cb) = 0;
+
+ protected:
+  ~PassRecorder() = default;
+};
+
+// What one GpuPoseEvaluator::run() does.
+struct PoseRunOptions {
+  // true: copy `contributors`/`requests` (layouts as RigInstances) to the GPU first; false: they
+  // are already in contributor_buffer()/request_buffer() (written by `before`).
+  bool upload_inputs = true;
+  std::span<const baked::Contributor> contributors;
+  std::span<const baked::LayerPoseRequest> requests;
+  std::span<const std::uint32_t> readback_units;  // units whose local/model/skin the host reads
+  bool readback_frozen = false;                   // also copy every unit's frozen poses back
+  PassRecorder* before = nullptr;                 // recorded after the upload, before sample_blend
+  PassRecorder* after = nullptr;                  // recorded after the pose readback copies
+};
+
 class GpuPoseEvaluator {
  public:
   // unit_count units of rig (layouts as RigInstances: rig.contributors_per_unit contributor
@@ -44,11 +67,25 @@ class GpuPoseEvaluator {
   VkStatus evaluate(std::span<const baked::Contributor> contributors,
                     std::span<const baked::LayerPoseRequest> requests,
                     std::span<const std::uint32_t> readback_units);
+  // The general form of evaluate(): see PoseRunOptions. Inputs produced on the GPU are trusted
+  // (the state-machine pass writes only baked clip indices).
+  VkStatus run(const PoseRunOptions& options);
+
+  // Copies the units' poses back (unit_count * joints each, frozen unit_count * layers * joints;
+  // empty spans are skipped): the inverse of upload_state plus the last model/skinning output.
+  VkStatus download_state(std::span<baked::PoseTransform> local, std::span<baked::Mat3x4> model,
+                          std::span<baked::Mat3x4> skin, std::span<baked::PoseTransform> frozen);
+
+  // The per-tick input buffers of sample_blend (for passes that write them on the GPU).
+  const Buffer& contributor_buffer() const { return buffers_[kContributors]; }
+  const Buffer& request_buffer() const { return buffers_[kRequests]; }
 
   // Results of the i-th unit of the last evaluate()'s readback_units (joint_count entries).
   std::span<const baked::PoseTransform> local(std::uint32_t i) const;
   std::span<const baked::Mat3x4> model(std::uint32_t i) const;
   std::span<const baked::Mat3x4> skin(std::uint32_t i) const;
+  // Every unit's frozen poses of the last run() with readback_frozen (unit_count * layers * joints).
+  std::span<const baked::PoseTransform> frozen() const;
 
   // Per-pass GPU times of the last evaluate(); empty if the queue has no timestamps.
   const std::vector<PassTiming>& timings() const { return timings_; }
@@ -59,8 +96,10 @@ class GpuPoseEvaluator {
  private:
   explicit GpuPoseEvaluator(VulkanContext& ctx) : ctx_(ctx) {}
   VkStatus init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count);
-  VkStatus record(std::span<const std::uint32_t> readback_units, VkDeviceSize contributor_bytes,
-                  VkDeviceSize request_bytes);
+  VkStatus record(const PoseRunOptions& o, VkDeviceSize contributor_bytes, VkDeviceSize request_bytes);
+  VkStatus ensure_readback(std::uint32_t units, bool frozen);
+  void add_copies(VkCommandBuffer cb, const Buffer& src, VkDeviceSize unit_bytes, VkDeviceSize dst_base,
+                  std::span<const std::uint32_t> units);
 
   enum Binding : std::uint32_t {
     kJoints, kInverseBind, kClips, kChannels, kTimeGroups, kKeyTimes, kKeyInvDt, kBuckets, kCoeffs,
@@ -78,8 +117,11 @@ class GpuPoseEvaluator {
   bool has_frozen_ = false;
   std::array<Buffer, kBindingCount> buffers_;
   Buffer staging_;   // contributors then requests, host-written every evaluate()
-  Buffer readback_;  // local, model, skin of the requested units, GPU-written
+  Buffer readback_;  // local, model, skin of up to readback_capacity_ requested units, GPU-written
+  std::uint32_t readback_capacity_ = 0;  // grows on demand (a 1M-unit world rarely reads all)
   std::uint32_t readback_count_ = 0;
+  Buffer frozen_readback_;  // every unit's frozen poses, allocated on the first request
+  bool frozen_valid_ = false;
   DescriptorSetLayout set_layout_;
   DescriptorPool descriptor_pool_;
   VkDescriptorSet set_ = VK_NULL_HANDLE;
@@ -91,7 +133,7 @@ class GpuPoseEvaluator {
   QueryPool queries_;
   bool timestamps_ = false;
   std::vector<PassTiming> timings_;
-  std::vector<VkBufferCopy> copies_;  // scratch for readback regions, reserved for unit_count * 3
+  std::vector<VkBufferCopy> copies_;  // scratch for readback regions (adjacent units merged)
 };
 
 }  // namespace posecast::vk

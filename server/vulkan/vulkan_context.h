@@ -222,6 +222,8 @@ class VulkanContext {
   // Records + submits + waits for a one-off copy host data -> device buffer (through staging).
   VkStatus upload(const Buffer& dst, VkDeviceSize dst_offset, const void* data, VkDeviceSize bytes,
                   const char* what);
+  // Records + submits + waits for a one-off copy device buffer -> host memory (through readback).
+  VkStatus download(const Buffer& src, VkDeviceSize src_offset, void* data, VkDeviceSize bytes, const char* what);
 
  private:
   VulkanContext() = default;

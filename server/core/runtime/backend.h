@@ -21,6 +21,11 @@ class Backend {
   // Called after units were added, removed or moved between slots, and before the first tick
   // after a switch to this backend, so a backend holding copies (the GPU) can resynchronise.
   virtual void on_world_changed(WorldData& /*world*/) {}
+
+  // Writes back into `world` every piece of unit state the backend keeps only in its own copies
+  // (the GPU's layer states, parameters, poses), so WorldData is complete. Called before units
+  // are added, removed or moved, and before the world switches to another backend.
+  virtual void sync_to_world(WorldData& /*world*/) {}
 };
 
 }  // namespace posecast

@@ -62,6 +62,7 @@ World::World(WorldOptions options)
 World::~World() = default;
 
 RigId World::add_rig(std::shared_ptr<const BakedRig> rig) {
+  backend_->sync_to_world(data_);
   RigInstances r;
   r.rig = std::move(rig);
   data_.rigs.push_back(std::move(r));
@@ -74,6 +75,7 @@ UnitId World::create_unit(RigId rig_id) {
   if (rig_id >= data_.rigs.size()) return kInvalidUnit;
   RigInstances& r = data_.rigs[rig_id];
   const BakedRig& rig = *r.rig;
+  backend_->sync_to_world(data_);
   const std::uint32_t slot = r.unit_count;
   resize_all(r, slot + 1);
   r.unit_count = slot + 1;
@@ -105,6 +107,7 @@ bool World::destroy_unit(UnitId unit) {
   if (!loc) return false;
   const RigId rig_id = loc->rig;
   const std::uint32_t slot = loc->slot;
+  backend_->sync_to_world(data_);
   RigInstances& r = data_.rigs[rig_id];
   const BakedRig& rig = *r.rig;
   const std::uint32_t last = r.unit_count - 1;
@@ -354,6 +357,7 @@ std::string_view World::backend_name() const { return backend_->name(); }
 
 void World::set_backend(std::unique_ptr<Backend> backend) {
   if (!backend) return;
+  backend_->sync_to_world(data_);
   backend_ = std::move(backend);
   backend_->on_world_changed(data_);
 }

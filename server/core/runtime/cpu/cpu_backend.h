@@ -17,6 +17,9 @@ class CpuBackend final : public Backend {
   ~CpuBackend() override;
   std::string_view name() const override { return "cpu"; }
   void tick(WorldData& world, float dt) override;
+  // One tick of one rig's units (tick() without advancing world.tick): what another backend
+  // runs when it falls back to the CPU in the middle of a tick.
+  void tick_rig(RigInstances& r, float dt);
   unsigned threads() const;
 
  private:

@@ -1,0 +1,110 @@
+// GpuStateMachine: the state-machine stage (cpu::update_state_machines) on the GPU for the units
+// of one rig: shaders/state_machine.comp, one invocation per unit, a line-by-line port of
+// state_machine_stage.cpp + motion_eval.cpp + blend_tree_weights.cpp. It writes the contributors
+// and pose requests straight into the GpuPoseEvaluator's buffers, and records its passes into the
+// evaluator's command buffer (PassRecorder), so a tick is one submission:
+//   upload    - the parameter and layer-weight writes of this tick (deduplicated, last wins, P8)
+//   state_machine - U2 per unit and layer; consumed triggers cleared (P7); fired events appended
+//               to a compact list (atomic counter + array + per-unit sequence numbers)
+// Layer states and parameters are double buffered (read `in`, write `out`, swapped per tick), so
+// an event list that overflows its capacity is regenerated exactly by re-running the pass on the
+// same inputs with a larger list.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "core/bake/baked_rig.h"
+#include "core/runtime/world_data.h"
+#include "vulkan/gpu_pose_evaluator.h"
+#include "vulkan/vulkan_context.h"
+
+namespace posecast::vk {
+
+class GpuStateMachine final : public PassRecorder {
+ public:
+  // contributors / requests: the GpuPoseEvaluator's input buffers (written here, read there).
+  static VkExpected<std::unique_ptr<GpuStateMachine>> create(VulkanContext& ctx, std::shared_ptr<const BakedRig> rig,
+                                                             std::uint32_t unit_count, const Buffer& contributors,
+                                                             const Buffer& requests);
+  ~GpuStateMachine();
+
+  // Replaces the units' parameters (unit_count * parameter_count) and layer states.
+  VkStatus upload_state(std::span<const std::uint32_t> params, std::span<const baked::LayerState> layer_states);
+  // Reads them back, with the last tick's contributors and pose requests (empty spans skipped).
+  VkStatus download_state(std::span<std::uint32_t> params, std::span<baked::LayerState> layer_states,
+                          std::span<baked::Contributor> contributors, std::span<baked::LayerPoseRequest> requests);
+
+  // Before recording a tick: this tick's writes (in host order) and dt. readback_state: also copy
+  // the new parameters, layer states, contributors and requests back (copy_state after finish).
+  VkStatus prepare(std::span<const ParameterWrite> writes, std::span<const LayerWeightWrite> weights, float dt,
+                   bool readback_state);
+  // Records the upload and state_machine passes (PassRecorder), ending with a barrier that makes
+  // their writes visible to the pose passes and the host.
+  void record(VkCommandBuffer cb) override;
+  // After the submission completed: the fired events in E6 order (units ascending, each unit's in
+  // the order the CPU stage appends them); swaps the double buffers.
+  VkStatus finish(std::vector<baked::FiredEvent>& fired);
+  // After finish(), with prepare(readback_state = true): the tick's state as the CPU holds it.
+  void copy_state(std::span<std::uint32_t> params, std::span<baked::LayerState> layer_states,
+                  std::span<baked::Contributor> contributors, std::span<baked::LayerPoseRequest> requests) const;
+
+  // GPU times of "upload" and "state_machine" of the last tick (timestamps; empty without).
+  const std::vector<PassTiming>& timings() const { return timings_; }
+  std::uint32_t event_capacity() const { return event_capacity_; }
+  std::uint32_t overflow_reruns() const { return overflow_reruns_; }  // how often the list was too small
+
+ private:
+  explicit GpuStateMachine(VulkanContext& ctx) : ctx_(ctx) {}
+  VkStatus init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, const Buffer& contributors,
+                const Buffer& requests);
+  VkStatus grow_events(std::uint32_t capacity);
+  void record_state_machine(VkCommandBuffer cb, bool with_timestamps);
+  void write_sets();
+
+  enum Binding : std::uint32_t {
+    kParameters, kConditions, kTransitions, kRoutings, kStates, kMachines, kLayers, kBlendNodes, kBlendChildren,
+    kSyncedMotions, kClips, kEvents, kParamsIn, kParamsOut, kStatesIn, kStatesOut, kConsumed, kContributors,
+    kRequests, kFired, kFiredSeq, kCounter, kWrites, kBindingCount
+  };
+  static constexpr std::uint32_t kTimestampCount = 3;
+
+  VulkanContext& ctx_;
+  std::shared_ptr<const BakedRig> rig_;
+  std::uint32_t unit_count_ = 0;
+  std::uint32_t param_count_ = 0;
+  std::uint32_t layer_count_ = 0;
+  float dt_ = 0.0f;
+  std::vector<Buffer> owned_;           // rig constants, in binding order up to kEvents
+  Buffer params_[2], states_[2];        // double buffered: [cur_] is this tick's input
+  Buffer consumed_;
+  Buffer fired_, fired_seq_, counter_;  // host-visible: the shader appends, the host reads
+  Buffer writes_;                       // host-visible upload of the deduplicated writes
+  std::uint32_t writes_capacity_ = 0;   // (index, bits) pairs
+  std::uint32_t param_write_count_ = 0, weight_write_count_ = 0;
+  std::uint32_t event_capacity_ = 0;
+  std::uint32_t overflow_reruns_ = 0;
+  int cur_ = 0;
+  VkBuffer contributors_ = VK_NULL_HANDLE, requests_ = VK_NULL_HANDLE;
+  VkDeviceSize contributor_bytes_ = 0, request_bytes_ = 0;
+  bool readback_state_ = false;
+  Buffer state_readback_;  // params, layer states, contributors, requests after the tick
+  DescriptorSetLayout set_layout_;
+  DescriptorPool descriptor_pool_;
+  VkDescriptorSet sets_[2] = {VK_NULL_HANDLE, VK_NULL_HANDLE};  // [cur_] reads in = cur_
+  PipelineLayout pipeline_layout_;
+  Pipeline apply_writes_, state_machine_;
+  CommandPool command_pool_;  // for overflow re-runs
+  CommandBuffer rerun_cmd_;
+  Fence rerun_fence_;
+  QueryPool queries_;
+  bool timestamps_ = false;
+  std::vector<PassTiming> timings_;
+  // Host scratch, reserved once and reused (no allocation per tick in steady state).
+  std::vector<std::uint64_t> write_keys_;  // (word index << 32 | host order) for deduplication
+  std::vector<std::uint32_t> order_;       // event sort order
+};
+
+}  // namespace posecast::vk

@@ -1,0 +1,253 @@
+#include "vulkan/vulkan_backend.h"
+
+#include <cstring>
+#include <iostream>
+
+#include "core/runtime/cpu/state_machine_stage.h"
+#include "vulkan/gpu_state_machine.h"
+
+namespace posecast::vk {
+
+struct VulkanBackend::RigGpu {
+  std::shared_ptr<const BakedRig> rig;  // the rig these copies were built for
+  std::uint32_t units = 0;              // unit_count they were built for
+  std::unique_ptr<GpuPoseEvaluator> pose;
+  std::unique_ptr<GpuStateMachine> sm;  // StateMachineStage::kGpu
+  std::vector<std::uint32_t> all;       // 0..units-1: the readback list of Readback::kEverything
+  std::vector<std::uint32_t> subscribed;  // this tick's valid subscribed slots (Readback::kEvents)
+  std::vector<PassTiming> timings;      // last tick
+};
+
+VulkanBackend::VulkanBackend(std::unique_ptr<VulkanContext> owned, VulkanContext& ctx, VulkanBackendOptions options)
+    : owned_ctx_(std::move(owned)), ctx_(&ctx), options_(std::move(options)) {}
+
+VulkanBackend::~VulkanBackend() {
+  rigs_.clear();  // GPU resources go before an owned context
+}
+
+VkExpected<std::unique_ptr<VulkanBackend>> VulkanBackend::create(VulkanBackendOptions options) {
+  ContextOptions co;
+  co.device_selector = options.device_selector;
+  co.validation = options.validation;
+  auto ctx = VulkanContext::create(co);
+  if (!ctx.ok()) return ctx.status();
+  std::unique_ptr<VulkanContext> owned = ctx.take();
+  VulkanContext& ref = *owned;
+  return std::unique_ptr<VulkanBackend>(new VulkanBackend(std::move(owned), ref, std::move(options)));
+}
+
+std::unique_ptr<VulkanBackend> VulkanBackend::create(VulkanContext& ctx, VulkanBackendOptions options) {
+  return std::unique_ptr<VulkanBackend>(new VulkanBackend(nullptr, ctx, std::move(options)));
+}
+
+std::string_view VulkanBackend::name() const { return fell_back_ ? "cpu" : "vulkan"; }
+
+void VulkanBackend::log(const std::string& line) const {
+  if (options_.log) {
+    options_.log(line);
+  } else {
+    std::cerr << "posecast: " << line << "\n";
+  }
+}
+
+VkStatus VulkanBackend::hook(std::string_view step) const {
+  if (!failure_hook_) return {};
+  const VkResult r = failure_hook_(step);
+  if (r == VK_SUCCESS) return {};
+  return VkStatus::failure(r, "injected failure at " + std::string(step));
+}
+
+void VulkanBackend::subscribe(std::uint32_t rig, std::vector<std::uint32_t> slots) {
+  if (subscribed_.size() <= rig) subscribed_.resize(rig + 1);
+  subscribed_[rig] = std::move(slots);
+}
+
+void VulkanBackend::on_world_changed(WorldData& /*world*/) { dirty_ = true; }
+
+void VulkanBackend::fall_back(const VkStatus& why) {
+  fell_back_ = true;
+  fallback_reason_ = why.message;
+  log("Vulkan backend failed (" + why.message + "); the world continues on the CPU backend");
+  rigs_.clear();
+  cpu_ = std::make_unique<CpuBackend>(options_.fallback_threads);
+}
+
+VkStatus VulkanBackend::resync(WorldData& world) {
+  VkStatus s = hook("resync");
+  if (!s.ok()) return s;
+  rigs_.resize(world.rigs.size());
+  for (std::size_t i = 0; i < world.rigs.size(); ++i) {
+    RigInstances& r = world.rigs[i];
+    std::unique_ptr<RigGpu>& g = rigs_[i];
+    if (!g || g->rig != r.rig || g->units != r.unit_count) {
+      g = std::make_unique<RigGpu>();
+      g->rig = r.rig;
+      g->units = r.unit_count;
+      if (r.unit_count == 0) continue;
+      auto pose = GpuPoseEvaluator::create(*ctx_, r.rig, r.unit_count);
+      if (!pose.ok()) return pose.status();
+      g->pose = pose.take();
+      if (options_.state_machines == StateMachineStage::kGpu) {
+        auto sm = GpuStateMachine::create(*ctx_, r.rig, r.unit_count, g->pose->contributor_buffer(),
+                                          g->pose->request_buffer());
+        if (!sm.ok()) return sm.status();
+        g->sm = sm.take();
+      }
+      g->all.resize(r.unit_count);
+      for (std::uint32_t u = 0; u < r.unit_count; ++u) g->all[u] = u;
+    }
+    if (r.unit_count == 0) continue;
+    std::span<const baked::PoseTransform> frozen;
+    if (r.rig->needs_frozen_pose) frozen = r.frozen_poses;
+    s = g->pose->upload_state(r.local_poses, frozen);
+    if (!s.ok()) return s;
+    if (g->sm) {
+      s = g->sm->upload_state(r.params, r.layer_states);
+      if (!s.ok()) return s;
+    }
+  }
+  dirty_ = false;
+  host_stale_ = false;
+  return {};
+}
+
+VkStatus VulkanBackend::download(WorldData& world) {
+  VkStatus s = hook("sync");
+  if (!s.ok()) return s;
+  for (std::size_t i = 0; i < world.rigs.size() && i < rigs_.size(); ++i) {
+    RigInstances& r = world.rigs[i];
+    RigGpu* g = rigs_[i].get();
+    if (!g || !g->pose || g->units != r.unit_count) continue;
+    std::span<baked::PoseTransform> frozen;
+    if (r.rig->needs_frozen_pose) frozen = r.frozen_poses;
+    s = g->pose->download_state(r.local_poses, r.model_poses, r.skinning, frozen);
+    if (!s.ok()) return s;
+    if (g->sm) {
+      s = g->sm->download_state(r.params, r.layer_states, r.contributors, r.pose_requests);
+      if (!s.ok()) return s;
+    }
+  }
+  return {};
+}
+
+void VulkanBackend::sync_to_world(WorldData& world) {
+  if (fell_back_ || !host_stale_) return;
+  const VkStatus s = download(world);
+  host_stale_ = false;
+  if (!s.ok()) {
+    fall_back(s);
+    log("unit state since the last readback was lost; units continue from it");
+  }
+}
+
+VkStatus VulkanBackend::gpu_tick_rig(std::size_t index, RigGpu& g, RigInstances& r, float dt) {
+  const bool everything = options_.readback == Readback::kEverything;
+  PoseRunOptions o;
+  if (everything) {
+    o.readback_units = g.all;
+    o.readback_frozen = r.rig->needs_frozen_pose;
+  } else if (index < subscribed_.size()) {
+    g.subscribed.clear();
+    for (std::uint32_t slot : subscribed_[index])
+      if (slot < r.unit_count) g.subscribed.push_back(slot);
+    o.readback_units = g.subscribed;
+  }
+  VkStatus s;
+  if (g.sm) {
+    s = g.sm->prepare(r.pending_writes, r.pending_layer_weights, dt, everything);
+    if (!s.ok()) return s;
+    o.upload_inputs = false;
+    o.before = g.sm.get();
+    s = hook("tick");
+    if (s.ok()) s = g.pose->run(o);
+    if (s.ok()) s = g.sm->finish(r.fired);
+    if (!s.ok()) return s;  // WorldData untouched: the CPU can run this tick from the start
+    r.pending_writes.clear();
+    r.pending_layer_weights.clear();
+    if (everything) {
+      g.sm->copy_state(r.params, r.layer_states, r.contributors, r.pose_requests);
+    } else {
+      host_stale_ = true;
+    }
+  } else {
+    // State machines on the host (exactly the CPU backend's), poses on the GPU.
+    for (const LayerWeightWrite& w : r.pending_layer_weights)
+      r.layer_states[w.slot * r.layer_count() + w.layer].weight = w.weight;
+    r.pending_layer_weights.clear();
+    cpu::apply_pending_writes(r);
+    r.fired.clear();
+    cpu::update_state_machines(r, 0, r.unit_count, dt, r.fired);
+    o.upload_inputs = true;
+    o.contributors = r.contributors;
+    o.requests = r.pose_requests;
+    s = hook("tick");
+    if (s.ok()) s = g.pose->run(o);
+    if (!s.ok()) {
+      // The state machines already advanced: finish the tick's poses on the CPU.
+      scratch_.reserve(r.joint_count(), static_cast<std::uint32_t>(r.rig->float_curve_names.size()));
+      cpu::evaluate_poses(r, 0, r.unit_count, scratch_);
+      fall_back(s);
+      return {};
+    }
+    if (!everything) host_stale_ = true;
+  }
+  const std::size_t joints = r.joint_count();
+  if (everything) {
+    const std::size_t n = std::size_t{r.unit_count} * joints;
+    std::memcpy(r.local_poses.data(), g.pose->local(0).data(), n * sizeof(baked::PoseTransform));
+    std::memcpy(r.model_poses.data(), g.pose->model(0).data(), n * sizeof(baked::Mat3x4));
+    std::memcpy(r.skinning.data(), g.pose->skin(0).data(), n * sizeof(baked::Mat3x4));
+    if (o.readback_frozen) {
+      std::span<const baked::PoseTransform> f = g.pose->frozen();
+      std::memcpy(r.frozen_poses.data(), f.data(), f.size_bytes());
+    }
+  } else {
+    for (std::uint32_t i = 0; i < g.subscribed.size(); ++i) {
+      const std::size_t at = std::size_t{g.subscribed[i]} * joints;
+      std::memcpy(r.local_poses.data() + at, g.pose->local(i).data(), joints * sizeof(baked::PoseTransform));
+      std::memcpy(r.model_poses.data() + at, g.pose->model(i).data(), joints * sizeof(baked::Mat3x4));
+      std::memcpy(r.skinning.data() + at, g.pose->skin(i).data(), joints * sizeof(baked::Mat3x4));
+    }
+  }
+  g.timings.clear();
+  if (g.sm) g.timings = g.sm->timings();
+  for (const PassTiming& t : g.pose->timings()) {
+    if (g.sm && std::strcmp(t.name, "upload") == 0) continue;  // nothing uploaded by the pose stage
+    g.timings.push_back(t);
+  }
+  return {};
+}
+
+void VulkanBackend::tick(WorldData& world, float dt) {
+  if (!fell_back_ && dirty_) {
+    const VkStatus s = resync(world);
+    if (!s.ok()) fall_back(s);  // WorldData is complete here (synced before every change)
+  }
+  for (std::size_t i = 0; i < world.rigs.size(); ++i) {
+    RigInstances& r = world.rigs[i];
+    if (fell_back_) {
+      cpu_->tick_rig(r, dt);
+      continue;
+    }
+    RigGpu& g = *rigs_[i];
+    if (r.unit_count == 0) {
+      r.pending_writes.clear();
+      r.pending_layer_weights.clear();
+      r.fired.clear();
+      continue;
+    }
+    const VkStatus s = gpu_tick_rig(i, g, r, dt);
+    if (!s.ok()) {
+      fall_back(s);
+      cpu_->tick_rig(r, dt);
+    }
+  }
+  ++world.tick;
+}
+
+std::vector<PassTiming> VulkanBackend::timings(std::uint32_t rig) const {
+  if (rig >= rigs_.size() || !rigs_[rig]) return {};
+  return rigs_[rig]->timings;
+}
+
+}  // namespace posecast::vk

@@ -1,0 +1,102 @@
+// VulkanBackend: posecast::Backend on a Vulkan device. Per rig, the state-machine stage
+// (GpuStateMachine, or the CPU reference when asked) feeds the GPU pose stage
+// (GpuPoseEvaluator) inside one command buffer per rig and tick. Unit state lives on the GPU;
+// WorldData is brought up to date every tick (Readback::kEverything) or only on
+// sync_to_world() (Readback::kEvents: events and the subscribed units' poses per tick).
+// A failed GPU operation (device loss, out of memory, or the test hook) switches the backend to
+// the CPU reference for good, logs why, and computes the failed tick on the CPU.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "core/runtime/backend.h"
+#include "core/runtime/cpu/cpu_backend.h"
+#include "core/runtime/cpu/pose_stage.h"
+#include "vulkan/gpu_pose_evaluator.h"
+#include "vulkan/vulkan_context.h"
+
+namespace posecast::vk {
+
+class GpuStateMachine;
+
+enum class StateMachineStage : std::uint8_t {
+  kGpu,  // shaders/state_machine.comp
+  kCpu,  // cpu::update_state_machines on the host, contributors uploaded each tick
+};
+
+enum class Readback : std::uint8_t {
+  kEverything,  // after every tick WorldData holds all state and poses (World getters are exact)
+  kEvents,      // per tick only fired events and the subscribed units' poses come back
+};
+
+struct VulkanBackendOptions {
+  std::string device_selector;  // see ContextOptions (used when the backend creates its context)
+  bool validation = false;      // ditto
+  StateMachineStage state_machines = StateMachineStage::kCpu;
+  Readback readback = Readback::kEverything;
+  unsigned fallback_threads = 0;  // worker threads of the CPU backend after a fallback (0 = all)
+  // Where fallback reasons go; default: one line on stderr.
+  std::function<void(const std::string&)> log;
+};
+
+class VulkanBackend final : public Backend {
+ public:
+  // Creates its own VulkanContext from options.device_selector / validation.
+  static VkExpected<std::unique_ptr<VulkanBackend>> create(VulkanBackendOptions options);
+  // Runs on an existing context that outlives the backend (tests share theirs).
+  static std::unique_ptr<VulkanBackend> create(VulkanContext& ctx, VulkanBackendOptions options);
+  ~VulkanBackend() override;
+
+  // "vulkan", or "cpu" once the backend has fallen back.
+  std::string_view name() const override;
+  void tick(WorldData& world, float dt) override;
+  void on_world_changed(WorldData& world) override;
+  void sync_to_world(WorldData& world) override;
+
+  bool fell_back() const { return fell_back_; }
+  const std::string& fallback_reason() const { return fallback_reason_; }
+
+  // Readback::kEvents: the slots of rig `rig` whose local/model/skinning poses are copied into
+  // WorldData every tick (the units a client subscribes to).
+  void subscribe(std::uint32_t rig, std::vector<std::uint32_t> slots);
+
+  // Test hook: called before each GPU step with its name ("resync", "tick", "sync"); a result
+  // other than VK_SUCCESS is treated as if that step had failed with it.
+  using FailureHook = std::function<VkResult(std::string_view step)>;
+  void set_failure_hook(FailureHook hook) { failure_hook_ = std::move(hook); }
+
+  // GPU time per pass of rig `rig` in the last tick (timestamp queries; empty without them).
+  std::vector<PassTiming> timings(std::uint32_t rig) const;
+
+  const VulkanContext& context() const { return *ctx_; }
+
+ private:
+  struct RigGpu;
+  VulkanBackend(std::unique_ptr<VulkanContext> owned, VulkanContext& ctx, VulkanBackendOptions options);
+  VkStatus hook(std::string_view step) const;
+  VkStatus resync(WorldData& world);
+  VkStatus gpu_tick_rig(std::size_t index, RigGpu& g, RigInstances& r, float dt);
+  VkStatus download(WorldData& world);
+  void fall_back(const VkStatus& why);
+  void log(const std::string& line) const;
+
+  std::unique_ptr<VulkanContext> owned_ctx_;
+  VulkanContext* ctx_;
+  VulkanBackendOptions options_;
+  std::vector<std::unique_ptr<RigGpu>> rigs_;  // parallel to WorldData::rigs
+  bool dirty_ = true;        // WorldData changed: GPU copies must be rebuilt / re-uploaded
+  bool host_stale_ = false;  // the GPU holds state WorldData lacks (Readback::kEvents)
+  bool fell_back_ = false;
+  std::string fallback_reason_;
+  std::unique_ptr<CpuBackend> cpu_;  // created on fallback
+  FailureHook failure_hook_;
+  std::vector<std::vector<std::uint32_t>> subscribed_;  // per rig, Readback::kEvents
+  cpu::PoseScratch scratch_;
+};
+
+}  // namespace posecast::vk

@@ -1,0 +1,42 @@
+// Shared declarations of the state-machine passes (GpuStateMachine): the baked controller
+// buffers (baked_layout.h, uploaded unchanged from BakedRig), the double-buffered unit state, the
+// pose evaluator's contributor/request buffers, the compact fired-event list and the writes.
+#include "core/bake/baked_layout.h"
+
+layout(std430, set = 0, binding = 0) readonly buffer ParametersBuf { BakedParameter parameters[]; };
+layout(std430, set = 0, binding = 1) readonly buffer ConditionsBuf { BakedCondition conditions[]; };
+layout(std430, set = 0, binding = 2) readonly buffer TransitionsBuf { BakedTransition transitions[]; };
+layout(std430, set = 0, binding = 3) readonly buffer RoutingsBuf { BakedRouting routings[]; };
+layout(std430, set = 0, binding = 4) readonly buffer StatesBuf { BakedState states[]; };
+layout(std430, set = 0, binding = 5) readonly buffer MachinesBuf { BakedMachine machines[]; };
+layout(std430, set = 0, binding = 6) readonly buffer LayersBuf { BakedLayer layers[]; };
+layout(std430, set = 0, binding = 7) readonly buffer BlendNodesBuf { BakedBlendNode blend_nodes[]; };
+layout(std430, set = 0, binding = 8) readonly buffer BlendChildrenBuf { BakedBlendChild blend_children[]; };
+layout(std430, set = 0, binding = 9) readonly buffer SyncedBuf { uint synced_motions[]; };
+layout(std430, set = 0, binding = 10) readonly buffer ClipsBuf { BakedClip clips[]; };
+layout(std430, set = 0, binding = 11) readonly buffer EventsBuf { BakedEvent events[]; };
+layout(std430, set = 0, binding = 12) buffer ParamsInBuf { uint params_in[]; };     // this tick's snapshot (P7)
+layout(std430, set = 0, binding = 13) buffer ParamsOutBuf { uint params_out[]; };   // after trigger clearing
+layout(std430, set = 0, binding = 14) buffer StatesInBuf { LayerState states_in[]; };
+layout(std430, set = 0, binding = 15) buffer StatesOutBuf { LayerState states_out[]; };
+layout(std430, set = 0, binding = 16) buffer ConsumedBuf { uint consumed[]; };      // per unit and parameter
+layout(std430, set = 0, binding = 17) buffer ContributorsBuf { Contributor contributors[]; };
+layout(std430, set = 0, binding = 18) buffer RequestsBuf { LayerPoseRequest pose_requests[]; };
+layout(std430, set = 0, binding = 19) buffer FiredBuf { FiredEvent fired[]; };
+layout(std430, set = 0, binding = 20) buffer FiredSeqBuf { uint fired_seq[]; };     // per event: its rank in its unit
+layout(std430, set = 0, binding = 21) buffer CounterBuf { uint fired_count; };      // may exceed the capacity
+layout(std430, set = 0, binding = 22) readonly buffer WritesBuf { uint writes[]; }; // (word index, bits) pairs
+
+layout(push_constant) uniform Push {
+  uint unit_count;
+  uint param_count;
+  uint layer_count;
+  uint contributors_per_unit;
+  uint row_invocations;     // invocations per dispatch row (2D dispatch)
+  uint param_write_count;   // writes[0 .. 2*param_write_count): into params_in
+  uint weight_write_count;  // then layer weights: (unit*layer_count + layer, float bits) into states_in
+  uint event_capacity;      // entries of fired / fired_seq
+  float dt;
+} pc;
+
+uint invocation_index() { return gl_GlobalInvocationID.y * pc.row_invocations + gl_GlobalInvocationID.x; }

@@ -1,0 +1,1003 @@
+#version 450
+// Pass "state_machine": one invocation per unit. A line-by-line port of
+// server/core/runtime/cpu/state_machine_stage.cpp (U2 per layer, synced layers L8, P7),
+// motion_eval.cpp (B2-B4 with an explicit stack) and blend_tree_weights.cpp (B10-B50) in the same
+// fp32 order of operations: every float result is `precise` (no contraction or reassociation,
+// D1); floor/sqrt/atan2 as server/core/runtime/math/scalar_math.h (D2). Function names follow the
+// CPU code; where C++ passes pointers, indices into the buffers are passed instead.
+#extension GL_GOOGLE_include_directive : require
+#include "sm_common.glsl"
+
+layout(local_size_x = 64) in;
+
+// ---- scalar_math.h ----------------------------------------------------------------------------
+// Constants by bit pattern, so that GLSL and C++ literals cannot round differently.
+const float kPi = uintBitsToFloat(0x40490FDBu);
+const float kHalfPi = uintBitsToFloat(0x3FC90FDBu);
+const float kQuarterPi = uintBitsToFloat(0x3F490FDBu);
+
+float floor_f(float x) { return floor(x); }
+float sqrt_f(float x) { precise float r = sqrt(x); return r; }
+float abs_f(float x) { return x < 0.0 ? -x : x; }
+float min_f(float a, float b) { return b < a ? b : a; }
+float max_f(float a, float b) { return a < b ? b : a; }
+float clamp_f(float x, float lo, float hi) { return x < lo ? lo : (x > hi ? hi : x); }
+float frac_f(float x) { precise float r = x - floor_f(x); return r; }
+
+float atan_unit(float t_in) {
+  precise float t = t_in;
+  precise float base = 0.0;
+  if (t > uintBitsToFloat(0x3ED413CDu)) {  // tan(pi/8)
+    base = kQuarterPi;
+    t = (t - 1.0) / (t + 1.0);
+  }
+  precise float z = t * t;
+  precise float p = (((uintBitsToFloat(0x3DA4F0D1u) * z - uintBitsToFloat(0x3E0E1B85u)) * z +
+                      uintBitsToFloat(0x3E4C925Fu)) * z - uintBitsToFloat(0x3EAAAA2Au)) * z * t + t;
+  precise float r = base + p;
+  return r;
+}
+
+float atan2_f(float y, float x) {
+  float ax = abs_f(x);
+  float ay = abs_f(y);
+  float hi = max_f(ax, ay);
+  if (hi == 0.0) return 0.0;
+  float lo = min_f(ax, ay);
+  precise float q = lo / hi;
+  precise float r = atan_unit(q);
+  if (ay > ax) r = kHalfPi - r;
+  if (x < 0.0) r = kPi - r;
+  if (y < 0.0) r = -r;
+  return r;
+}
+
+// ---- the unit being updated (C++ struct Unit) ---------------------------------------------------
+uint g_unit;   // slot
+uint g_pbase;  // unit * param_count
+uint g_sbase;  // unit * layer_count
+uint g_seq;    // events fired by this unit so far (their E6 rank)
+
+// motion_eval.cpp: parameter_value
+float parameter_value(uint p) {
+  if (p == PC_NONE) return 0.0;
+  uint bits = params_in[g_pbase + p];
+  uint type = parameters[p].type;
+  if (type == PARAM_FLOAT) return uintBitsToFloat(bits);
+  if (type == PARAM_INT) return float(int(bits));
+  return bits != 0u ? 1.0 : 0.0;
+}
+
+// ---- blend_tree_weights.cpp ------------------------------------------------------------------------
+// `cb` = index of the node's first child in blend_children.
+void blend_weights_1d(uint cb, uint n, float x_in, inout float w[BLEND_MAX_CHILDREN]) {
+  for (uint i = 0u; i < n; ++i) w[i] = 0.0;
+  if (n == 0u) return;
+  if (n == 1u) {
+    w[0] = 1.0;
+    return;
+  }
+  float x = clamp_f(x_in, blend_children[cb].threshold, blend_children[cb + n - 1u].threshold);
+  precise float on = 0.0;
+  for (uint i = 0u; i < n; ++i)
+    if (blend_children[cb + i].threshold == x) on += 1.0;
+  if (on > 0.0) {
+    precise float share = 1.0 / on;
+    for (uint i = 0u; i < n; ++i)
+      if (blend_children[cb + i].threshold == x) w[i] = share;
+    return;
+  }
+  for (uint i = 0u; i + 1u < n; ++i) {
+    float t0 = blend_children[cb + i].threshold;
+    float t1 = blend_children[cb + i + 1u].threshold;
+    if (t0 < x && x < t1) {
+      precise float inv = 1.0 / (t1 - t0);
+      precise float a = (t1 - x) * inv;
+      precise float b = (x - t0) * inv;
+      w[i] = a;
+      w[i + 1u] = b;
+      return;
+    }
+  }
+}
+
+bool at_origin(uint c) { return blend_children[c].position_x == 0.0 && blend_children[c].position_y == 0.0; }
+
+void blend_weights_simple_directional(uint cb, uint n, float bx, float by, inout float w[BLEND_MAX_CHILDREN]) {
+  for (uint i = 0u; i < n; ++i) w[i] = 0.0;
+  if (n == 0u) return;
+  if (n == 1u) {
+    w[0] = 1.0;
+    return;
+  }
+  uint origin = PC_NONE;
+  uint origin_count = 0u;
+  for (uint i = 0u; i < n; ++i) {
+    if (at_origin(cb + i)) {
+      if (origin == PC_NONE) origin = i;
+      ++origin_count;
+    }
+  }
+  if (bx == 0.0 && by == 0.0) {
+    if (origin != PC_NONE) {
+      w[origin] = 1.0;
+    } else {
+      precise float share = 1.0 / float(n);
+      for (uint i = 0u; i < n; ++i) w[i] = share;
+    }
+    return;
+  }
+  if (origin_count > 1u) return;
+
+  uint a = PC_NONE;
+  uint b = PC_NONE;
+  float best_a = 0.0;
+  float best_b = 0.0;
+  for (uint i = 0u; i < n; ++i) {
+    if (at_origin(cb + i)) continue;
+    float px = blend_children[cb + i].position_x;
+    float py = blend_children[cb + i].position_y;
+    precise float inv_len = 1.0 / sqrt_f(px * px + py * py);
+    precise float ux = px * inv_len;
+    precise float uy = py * inv_len;
+    precise float d = ux * bx + uy * by;
+    precise float cr = ux * by - uy * bx;
+    if (cr > 0.0) {
+      if (a == PC_NONE || d > best_a) { a = i; best_a = d; }
+    } else {
+      if (b == PC_NONE || d > best_b) { b = i; best_b = d; }
+    }
+  }
+  precise float center = 1.0;
+  precise float wa = 0.0;
+  precise float wb = 0.0;
+  if (a != PC_NONE && b != PC_NONE) {
+    float ax = blend_children[cb + a].position_x, ay = blend_children[cb + a].position_y;
+    float qx = blend_children[cb + b].position_x, qy = blend_children[cb + b].position_y;
+    precise float det = qy * ax - qx * ay;
+    if (det != 0.0) {
+      wa = (qy * bx - qx * by) / det;
+      wb = (ax * by - ay * bx) / det;
+      center = 1.0 - wa - wb;
+      if (center < 0.0) {
+        center = 0.0;
+        precise float s = wa + wb;
+        wa = wa / s;
+        wb = wb / s;
+      } else if (center > 1.0) {
+        center = 1.0;
+        wa = 0.0;
+        wb = 0.0;
+      }
+    }
+  }
+  if (a != PC_NONE) { precise float v = w[a] + wa; w[a] = v; }
+  if (b != PC_NONE) { precise float v = w[b] + wb; w[b] = v; }
+  if (origin != PC_NONE) {
+    precise float v = w[origin] + center;
+    w[origin] = v;
+  } else {
+    precise float share = center / float(n);
+    for (uint i = 0u; i < n; ++i) { precise float v = w[i] + share; w[i] = v; }
+  }
+}
+
+void nearest_child(uint cb, uint n, float bx, float by, inout float w[BLEND_MAX_CHILDREN]) {
+  uint best = 0u;
+  float best_d = 0.0;
+  for (uint i = 0u; i < n; ++i) {
+    precise float dx = bx - blend_children[cb + i].position_x;
+    precise float dy = by - blend_children[cb + i].position_y;
+    precise float d = dx * dx + dy * dy;
+    if (i == 0u || d < best_d) { best = i; best_d = d; }
+  }
+  for (uint i = 0u; i < n; ++i) w[i] = 0.0;
+  w[best] = 1.0;
+}
+
+void normalize_or_nearest(uint cb, uint n, float bx, float by, inout float w[BLEND_MAX_CHILDREN]) {
+  precise float sum = 0.0;
+  for (uint i = 0u; i < n; ++i) sum += w[i];
+  if (sum > 0.0) {
+    for (uint i = 0u; i < n; ++i) { precise float v = w[i] / sum; w[i] = v; }
+  } else {
+    nearest_child(cb, n, bx, by, w);
+  }
+}
+
+void blend_weights_freeform_cartesian(uint cb, uint n, float bx, float by, inout float w[BLEND_MAX_CHILDREN]) {
+  if (n == 0u) return;
+  for (uint i = 0u; i < n; ++i) {
+    precise float ox = bx - blend_children[cb + i].position_x;
+    precise float oy = by - blend_children[cb + i].position_y;
+    float h = 1.0;
+    for (uint j = 0u; j < n; ++j) {
+      if (j == i) continue;
+      precise float vx = blend_children[cb + j].position_x - blend_children[cb + i].position_x;
+      precise float vy = blend_children[cb + j].position_y - blend_children[cb + i].position_y;
+      precise float len2 = vx * vx + vy * vy;
+      if (len2 == 0.0) continue;
+      precise float term = 1.0 - (ox * vx + oy * vy) / len2;
+      h = min_f(h, term);
+    }
+    w[i] = h > 0.0 ? h : 0.0;
+  }
+  normalize_or_nearest(cb, n, bx, by, w);
+}
+
+float signed_angle(float ax, float ay, float cx, float cy) {
+  if ((ax == 0.0 && ay == 0.0) || (cx == 0.0 && cy == 0.0)) return 0.0;
+  precise float y = ax * cy - ay * cx;
+  precise float x = ax * cx + ay * cy;
+  return atan2_f(y, x);
+}
+
+void blend_weights_freeform_directional(uint cb, uint n, float bx, float by, inout float w[BLEND_MAX_CHILDREN]) {
+  if (n == 0u) return;
+  precise float r = sqrt_f(bx * bx + by * by);
+  bool b_zero = bx == 0.0 && by == 0.0;
+  for (uint i = 0u; i < n; ++i) {
+    float pix = blend_children[cb + i].position_x;
+    float piy = blend_children[cb + i].position_y;
+    precise float ri = sqrt_f(pix * pix + piy * piy);
+    bool i_zero = pix == 0.0 && piy == 0.0;
+    float theta_ib = signed_angle(pix, piy, bx, by);
+    precise float h = 1.0 - abs_f(theta_ib) / kPi;
+    for (uint j = 0u; j < n; ++j) {
+      if (j == i) continue;
+      float pjx = blend_children[cb + j].position_x;
+      float pjy = blend_children[cb + j].position_y;
+      precise float rj = sqrt_f(pjx * pjx + pjy * pjy);
+      bool j_zero = pjx == 0.0 && pjy == 0.0;
+      precise float rsum = ri + rj;
+      if (rsum == 0.0) continue;
+      precise float s = 2.0 / rsum;
+      float vij_x = signed_angle(pix, piy, pjx, pjy);
+      precise float vij_y = (rj - ri) * s;
+      float vio_x = theta_ib;
+      precise float vio_y = (r - ri) * s;
+      if (i_zero) {
+        vij_x = signed_angle(pjx, pjy, bx, by);
+        vio_x = 0.0;
+      } else if (j_zero) {
+        vij_x = theta_ib;
+        vio_x = theta_ib;
+      } else if (vij_x == 0.0 || b_zero) {
+        vio_x = vij_x;
+      }
+      precise float len2 = vij_x * vij_x + vij_y * vij_y;
+      if (len2 == 0.0) continue;
+      precise float term = 1.0 - (vio_x * vij_x + vio_y * vij_y) / len2;
+      h = min_f(h, term);
+    }
+    w[i] = h > 0.0 ? h : 0.0;
+  }
+  normalize_or_nearest(cb, n, bx, by, w);
+}
+
+void blend_weights_direct(float values[BLEND_MAX_CHILDREN], uint n, bool normalized, inout float w[BLEND_MAX_CHILDREN]) {
+  precise float sum = 0.0;
+  for (uint i = 0u; i < n; ++i) {
+    w[i] = values[i];
+    sum += values[i];
+  }
+  if (normalized && sum != 0.0)
+    for (uint i = 0u; i < n; ++i) { precise float v = values[i] / sum; w[i] = v; }
+}
+
+// ---- motion_eval.cpp ---------------------------------------------------------------------------------
+struct MotionLeaf {
+  uint clip;
+  float weight;
+  float sign;
+  float offset;
+};
+
+struct MotionEval {
+  MotionLeaf leaves[STATE_MAX_LEAVES];
+  uint count;
+  float duration;
+};
+
+struct Frame {
+  uint node;
+  uint next;
+  float weight;
+  float sign;
+  float offset;
+  float time_scale;
+  float acc;
+  float wsum;
+  float w[BLEND_MAX_CHILDREN];
+};
+
+void node_weights(uint node_index, inout float w[BLEND_MAX_CHILDREN]) {
+  BakedBlendNode node = blend_nodes[node_index];
+  uint cb = node.first_child;
+  uint n = node.child_count;
+  float x = parameter_value(node.parameter_x);
+  float y = parameter_value(node.parameter_y);
+  if (node.type == BLEND_1D) {
+    blend_weights_1d(cb, n, x, w);
+  } else if (node.type == BLEND_SIMPLE_DIRECTIONAL_2D) {
+    blend_weights_simple_directional(cb, n, x, y, w);
+  } else if (node.type == BLEND_FREEFORM_DIRECTIONAL_2D) {
+    blend_weights_freeform_directional(cb, n, x, y, w);
+  } else if (node.type == BLEND_FREEFORM_CARTESIAN_2D) {
+    blend_weights_freeform_cartesian(cb, n, x, y, w);
+  } else {
+    float values[BLEND_MAX_CHILDREN];
+    for (uint i = 0u; i < n; ++i) values[i] = parameter_value(blend_children[cb + i].direct_parameter);
+    blend_weights_direct(values, n, (node.flags & BLEND_FLAG_NORMALIZED) != 0u, w);
+  }
+}
+
+Frame g_stack[BLEND_MAX_DEPTH];
+
+void push_frame(inout uint depth, uint node, float weight, float sign, float offset, float time_scale) {
+  uint d = depth++;
+  g_stack[d].node = node;
+  g_stack[d].next = 0u;
+  g_stack[d].weight = weight;
+  g_stack[d].sign = sign;
+  g_stack[d].offset = offset;
+  g_stack[d].time_scale = time_scale;
+  g_stack[d].acc = 0.0;
+  g_stack[d].wsum = 0.0;
+  node_weights(node, g_stack[d].w);
+}
+
+void evaluate_motion(uint kind, uint index, out MotionEval me) {
+  me.count = 0u;
+  me.duration = 1.0;
+  if (kind == MOTION_CLIP) {
+    me.leaves[0] = MotionLeaf(index, 1.0, 1.0, 0.0);
+    me.count = 1u;
+    me.duration = clips[index].duration;
+    return;
+  }
+  if (kind != MOTION_BLEND_TREE) return;
+
+  uint depth = 0u;
+  push_frame(depth, index, 1.0, 1.0, 0.0, 1.0);
+  float duration = 1.0;
+  while (depth > 0u) {
+    uint fi = depth - 1u;
+    BakedBlendNode node = blend_nodes[g_stack[fi].node];
+    if (g_stack[fi].next == node.child_count) {
+      precise float len = g_stack[fi].acc;
+      if (node.type == BLEND_DIRECT) len = g_stack[fi].wsum > 0.0 ? g_stack[fi].acc / g_stack[fi].wsum : node.fallback_duration;
+      float ts = g_stack[fi].time_scale;
+      --depth;
+      if (depth == 0u) {
+        duration = len;
+        break;
+      }
+      uint pi = depth - 1u;
+      precise float q = len / ts;
+      precise float acc = g_stack[pi].acc + g_stack[pi].w[g_stack[pi].next - 1u] * abs_f(q);
+      g_stack[pi].acc = acc;
+      continue;
+    }
+    uint i = g_stack[fi].next++;
+    BakedBlendChild c = blend_children[node.first_child + i];
+    float wi = g_stack[fi].w[i];
+    precise float wsum = g_stack[fi].wsum + wi;
+    g_stack[fi].wsum = wsum;
+    if (wi == 0.0) continue;
+    precise float eff = g_stack[fi].weight * wi;
+    float sign = c.time_scale < 0.0 ? -g_stack[fi].sign : g_stack[fi].sign;
+    precise float offset = g_stack[fi].offset + c.cycle_offset;
+    if (c.motion_kind == MOTION_CLIP) {
+      precise float q = clips[c.motion_index].duration / c.time_scale;
+      precise float acc = g_stack[fi].acc + wi * abs_f(q);
+      g_stack[fi].acc = acc;
+      if (me.count < STATE_MAX_LEAVES) me.leaves[me.count++] = MotionLeaf(c.motion_index, eff, sign, offset);
+    } else if (c.motion_kind == MOTION_BLEND_TREE && depth < BLEND_MAX_DEPTH) {
+      push_frame(depth, c.motion_index, eff, sign, offset, c.time_scale);
+    } else {
+      precise float q = 1.0 / c.time_scale;
+      precise float acc = g_stack[fi].acc + wi * abs_f(q);
+      g_stack[fi].acc = acc;
+    }
+  }
+  me.duration = duration > 0.0 ? duration : 1.0;
+}
+
+// ---- state_machine_stage.cpp ----------------------------------------------------------------------
+struct InstanceTimes {
+  float tau;
+  float tau_prev;
+  bool has_prev;
+  bool looping;
+};
+
+// Conditions (C1-C6)
+bool condition_passes(BakedCondition c) {
+  float v = parameter_value(c.parameter);
+  if (c.mode == COND_IF) return v != 0.0;
+  if (c.mode == COND_IF_NOT) return v == 0.0;
+  if (c.mode == COND_GREATER) return v > c.threshold;
+  if (c.mode == COND_LESS) return v < c.threshold;
+  if (c.mode == COND_EQUALS) return v == c.threshold;
+  if (c.mode == COND_NOT_EQUAL) return v != c.threshold;
+  return false;
+}
+
+bool conditions_pass(uint first, uint count) {
+  for (uint i = 0u; i < count; ++i)
+    if (!condition_passes(conditions[first + i])) return false;
+  return true;
+}
+
+void consume_triggers(uint first, uint count) {
+  for (uint i = 0u; i < count; ++i) {
+    BakedCondition c = conditions[first + i];
+    if (c.param_type == PARAM_TRIGGER && c.mode != COND_IF_NOT) consumed[g_pbase + c.parameter] = 1u;
+  }
+}
+
+// Routing (SM1-SM4)
+struct Route {
+  uint state;
+  uint routings[ROUTING_MAX_HOPS];
+  uint routing_count;
+};
+
+bool routing_passes(BakedRouting r) {
+  return (r.flags & TRANS_IGNORED) == 0u && conditions_pass(r.first_condition, r.condition_count);
+}
+
+bool resolve_route(uint kind_in, uint index_in, inout Route route) {
+  uint kind = kind_in;
+  uint index = index_in;
+  route.routing_count = 0u;
+  for (uint hop = 0u; hop <= ROUTING_MAX_HOPS; ++hop) {
+    if (kind == TARGET_STATE) {
+      route.state = index;
+      return true;
+    }
+    if (hop == ROUTING_MAX_HOPS) break;
+    BakedMachine m = machines[index];
+    uint first = 0u;
+    uint count = 0u;
+    uint fallback_kind = TARGET_STATE;
+    uint fallback_index = m.default_state;
+    if (kind == TARGET_MACHINE) {
+      first = m.first_entry;
+      count = m.entry_count;
+      if (m.default_state == PC_NONE) fallback_kind = PC_NONE;
+    } else {
+      if (m.parent == PC_NONE) {
+        kind = TARGET_MACHINE;
+        continue;
+      }
+      first = m.first_exit_routing;
+      count = m.exit_routing_count;
+      fallback_kind = TARGET_MACHINE;
+      fallback_index = m.parent;
+    }
+    bool picked = false;
+    for (uint i = 0u; i < count; ++i) {
+      BakedRouting r = routings[first + i];
+      if (!routing_passes(r)) continue;
+      route.routings[route.routing_count++] = first + i;
+      kind = r.target_kind;
+      index = r.target_index;
+      picked = true;
+      break;
+    }
+    if (!picked) {
+      if (fallback_kind == PC_NONE) return false;
+      kind = fallback_kind;
+      index = fallback_index;
+    }
+  }
+  return false;
+}
+
+// Exit time (T5, T6)
+bool exit_time_crossed(float e, InstanceTimes t) {
+  if (!t.has_prev) return false;
+  float a = t.tau_prev;
+  float b = t.tau;
+  if (a == b) return false;
+  bool forward = b > a;
+  if (t.looping && e < 1.0) {
+    precise float ae = a - e;
+    float k0 = floor_f(ae);
+    for (int d = -1; d <= 1; ++d) {
+      precise float m = k0 + float(d) + e;
+      if (forward ? (a < m && m <= b) : (b <= m && m < a)) return true;
+    }
+    return false;
+  }
+  return forward ? (a < e && e <= b) : (b <= e && e < a);
+}
+
+// State time (S1-S7)
+float state_speed(BakedState s) {
+  float mult = s.speed_parameter != PC_NONE ? parameter_value(s.speed_parameter) : 1.0;
+  precise float r = s.speed * mult;
+  return r;
+}
+
+float state_cycle_offset(BakedState s) {
+  return s.cycle_offset_parameter != PC_NONE ? parameter_value(s.cycle_offset_parameter) : s.cycle_offset;
+}
+
+float state_length(uint layer, uint state, float own_length) {
+  precise float len = own_length;
+  for (uint k = 0u; k < pc.layer_count; ++k) {
+    BakedLayer L = layers[k];
+    if (L.synced_layer != layer || (L.flags & LAYER_FLAG_SYNC_AFFECTS_TIMING) == 0u) continue;
+    MotionEval me;
+    uint base = L.first_synced_motion + 2u * state;
+    evaluate_motion(synced_motions[base], synced_motions[base + 1u], me);
+    float w = states_out[g_sbase + k].weight;
+    len = (1.0 - w) * len + w * me.duration;
+  }
+  return len;
+}
+
+float state_length_now(uint layer, uint state) {
+  BakedState s = states[state];
+  MotionEval me;
+  evaluate_motion(s.motion_kind, s.motion_index, me);
+  return state_length(layer, state, me.duration);
+}
+
+void advance_instance(BakedState s, float len, inout float tau, inout float tau_prev, inout uint flags, uint is_new,
+                      uint has_prev) {
+  if ((flags & is_new) != 0u) {
+    flags &= ~is_new;
+  } else {
+    flags |= has_prev;
+  }
+  tau_prev = tau;
+  if (s.time_parameter != PC_NONE) {
+    tau = parameter_value(s.time_parameter);
+  } else {
+    precise float t = tau + pc.dt * state_speed(s) / len;
+    tau = t;
+  }
+}
+
+float leaf_phase(BakedClip clip, MotionLeaf leaf, float tau, float state_offset) {
+  precise float r = leaf.sign * tau + state_offset + leaf.offset + clip.cycle_offset;
+  return r;
+}
+
+float clip_time(BakedClip clip, float phase) {
+  float f = (clip.flags & CLIP_FLAG_LOOP) != 0u ? frac_f(phase) : clamp_f(phase, 0.0, 1.0);
+  precise float r = clip.start_time + f * clip.duration;
+  return r;
+}
+
+// Events (E2-E6): appended to the compact list with this unit's running rank.
+void fire(uint kind, uint layer, uint state, uint clip, uint event_index, float weight, float layer_weight) {
+  uint at = atomicAdd(fired_count, 1u);
+  if (at < pc.event_capacity) {
+    fired[at] = FiredEvent(g_unit, kind, layer, state, clip, event_index, weight, layer_weight);
+    fired_seq[at] = g_seq;
+  }
+  ++g_seq;
+}
+
+void clip_events(uint layer, uint state, uint clip_index, float a_in, float b_in, bool first, float weight,
+                 float layer_weight) {
+  BakedClip clip = clips[clip_index];
+  if (clip.event_count == 0u) return;
+  float a = a_in;
+  float b = b_in;
+  bool forward = b >= a;
+  bool loop = (clip.flags & CLIP_FLAG_LOOP) != 0u;
+  if (!loop) {
+    a = clamp_f(a, 0.0, 1.0);
+    b = clamp_f(b, 0.0, 1.0);
+  }
+  float k_first = loop ? floor_f(a) : 0.0;
+  precise float span_d = (loop ? floor_f(b) : 0.0) - k_first;
+  float span = abs_f(span_d);
+  uint loops = span < float(EVENT_MAX_LOOPS) ? uint(span) : EVENT_MAX_LOOPS;
+  float step = forward ? 1.0 : -1.0;
+  uint n = clip.event_count;
+  for (uint i = 0u; i <= loops; ++i) {
+    precise float k = k_first + step * float(i);
+    for (uint j = 0u; j < n; ++j) {
+      uint ei = clip.first_event + (forward ? j : n - 1u - j);
+      precise float e = k + (events[ei].time - clip.start_time) * clip.inv_duration;
+      bool hit = forward ? ((first ? a <= e : a < e) && e <= b) : ((first ? e <= a : e < a) && e >= b);
+      if (hit) fire(FIRED_ANIMATION_EVENT, layer, state, clip_index, ei, weight, layer_weight);
+    }
+  }
+}
+
+void instance_events(uint layer, uint state, MotionEval me, float tau_prev, float tau, bool has_prev,
+                     float instance_weight, float layer_weight) {
+  float state_offset = state_cycle_offset(states[state]);
+  for (uint i = 0u; i < me.count; ++i) {
+    MotionLeaf leaf = me.leaves[i];
+    precise float w = instance_weight * leaf.weight;
+    if (w <= 0.0) continue;
+    BakedClip clip = clips[leaf.clip];
+    clip_events(layer, state, leaf.clip, leaf_phase(clip, leaf, tau_prev, state_offset),
+                leaf_phase(clip, leaf, tau, state_offset), !has_prev, w, layer_weight);
+  }
+}
+
+// Contributors (Q1): `out_base` = first contributor slot of the layer.
+void emit_contributors(uint state, MotionEval me, float tau, float instance_weight, uint out_base, inout uint count,
+                       uint capacity) {
+  BakedState s = states[state];
+  float state_offset = state_cycle_offset(s);
+  uint flags = (s.flags & STATE_WRITE_DEFAULTS) != 0u ? CONTRIB_WRITE_DEFAULTS : 0u;
+  for (uint i = 0u; i < me.count; ++i) {
+    MotionLeaf leaf = me.leaves[i];
+    precise float w = instance_weight * leaf.weight;
+    if (w == 0.0 || count >= capacity) continue;
+    BakedClip clip = clips[leaf.clip];
+    contributors[out_base + count++] = Contributor(leaf.clip, clip_time(clip, leaf_phase(clip, leaf, tau, state_offset)),
+                                                   w, flags);
+  }
+}
+
+// MotionSource: synced_base == PC_NONE for the states' own motions, else a synced layer's.
+void motion_eval_of(uint synced_base, uint state, out MotionEval me) {
+  if (synced_base == PC_NONE) {
+    BakedState s = states[state];
+    evaluate_motion(s.motion_kind, s.motion_index, me);
+  } else {
+    uint base = synced_base + 2u * state;
+    evaluate_motion(synced_motions[base], synced_motions[base + 1u], me);
+  }
+}
+
+void write_pose(LayerState ls, uint synced_base, bool capture, uint out_base, uint capacity, uint req_index) {
+  uint count = 0u;
+  LayerPoseRequest req;
+  req.flags = capture ? LAYER_POSE_CAPTURE_FROZEN : 0u;
+  req.frozen_weight = 0.0;
+  req.layer_weight = ls.weight;
+  if ((ls.flags & LAYER_STATE_STARTED) != 0u) {
+    MotionEval me;
+    bool in_tr = (ls.flags & LAYER_STATE_IN_TRANSITION) != 0u;
+    float p = ls.progress;
+    if ((ls.flags & LAYER_STATE_FROM_FROZEN) != 0u) {
+      req.flags |= LAYER_POSE_USE_FROZEN;
+      precise float fw = 1.0 - p;
+      req.frozen_weight = fw;
+    } else {
+      motion_eval_of(synced_base, ls.current_state, me);
+      precise float iw = in_tr ? 1.0 - p : 1.0;
+      emit_contributors(ls.current_state, me, ls.tau, iw, out_base, count, capacity);
+    }
+    if (in_tr) {
+      motion_eval_of(synced_base, ls.dst_state, me);
+      emit_contributors(ls.dst_state, me, ls.dst_tau, p, out_base, count, capacity);
+    }
+  }
+  req.contributor_count = count;
+  pose_requests[req_index] = req;
+}
+
+// Choosing (T1-T8, I2-I5)
+struct Choice {
+  uint transition;
+  Route route;
+};
+
+bool candidate_passes(uint ti, bool has_times, InstanceTimes times, uint self_state, uint active_dst, inout Route route) {
+  BakedTransition t = transitions[ti];
+  if ((t.flags & TRANS_IGNORED) != 0u) return false;
+  if ((t.flags & TRANS_HAS_EXIT_TIME) != 0u) {
+    if (!has_times || !exit_time_crossed(t.exit_time, times)) return false;
+  }
+  if (!conditions_pass(t.first_condition, t.condition_count)) return false;
+  if (!resolve_route(t.target_kind, t.target_index, route)) return false;
+  if ((t.flags & TRANS_FROM_ANY_STATE) != 0u && (t.flags & TRANS_CAN_TRANSITION_TO_SELF) == 0u && route.state == self_state)
+    return false;
+  if (active_dst != PC_NONE && route.state == active_dst) return false;
+  return true;
+}
+
+bool scan_list(uint first, uint count, uint limit, uint exclude, bool has_times, InstanceTimes times, uint self_state,
+               uint active_dst, inout Choice c) {
+  for (uint i = 0u; i < count && i < limit; ++i) {
+    if (first + i == exclude) continue;
+    if (candidate_passes(first + i, has_times, times, self_state, active_dst, c.route)) {
+      c.transition = first + i;
+      return true;
+    }
+  }
+  return false;
+}
+
+InstanceTimes times_of(uint state, float tau, float tau_prev, uint flags, uint has_prev_bit) {
+  return InstanceTimes(tau, tau_prev, (flags & has_prev_bit) != 0u, (states[state].flags & STATE_LOOPING) != 0u);
+}
+
+// One layer
+struct LayerPass {
+  LayerState pre;
+  bool advanced;
+  bool captured;
+};
+
+LayerPass g_passes[LAYER_MAX];
+
+void enter_instance_events(uint layer, uint state, float layer_weight) {
+  fire(FIRED_STATE_ENTER, layer, state, PC_NONE, PC_NONE, 0.0, layer_weight);
+}
+void exit_instance_events(uint layer, uint state, float layer_weight) {
+  fire(FIRED_STATE_EXIT, layer, state, PC_NONE, PC_NONE, 0.0, layer_weight);
+}
+
+// U2 for layer l on states_out[g_sbase + l]; the pass record goes to g_passes[l].
+void update_layer(uint l) {
+  BakedLayer layer = layers[l];
+  LayerState ls = states_out[g_sbase + l];
+  g_passes[l].advanced = false;
+  g_passes[l].captured = false;
+
+  if ((ls.flags & LAYER_STATE_STARTED) == 0u) {
+    Route route;
+    if (resolve_route(TARGET_MACHINE, layer.root_machine, route)) {
+      for (uint i = 0u; i < route.routing_count; ++i) {
+        BakedRouting r = routings[route.routings[i]];
+        consume_triggers(r.first_condition, r.condition_count);
+      }
+      ls.current_state = route.state;
+      ls.tau = 0.0;
+      ls.tau_prev = 0.0;
+      ls.flags = LAYER_STATE_STARTED | LAYER_STATE_CUR_NEW;
+      ls.transition = PC_NONE;
+      ls.dst_state = PC_NONE;
+      ls.progress = 0.0;
+      enter_instance_events(l, route.state, ls.weight);
+    }
+    g_passes[l].pre = ls;
+    states_out[g_sbase + l] = ls;
+    return;
+  }
+
+  // U2.1
+  bool frozen = (ls.flags & LAYER_STATE_FROM_FROZEN) != 0u;
+  bool in_tr = (ls.flags & LAYER_STATE_IN_TRANSITION) != 0u;
+  MotionEval cur_me;
+  MotionEval dst_me;
+  cur_me.count = 0u;
+  dst_me.count = 0u;
+  cur_me.duration = 1.0;
+  dst_me.duration = 1.0;
+  if (!frozen) {
+    BakedState s = states[ls.current_state];
+    evaluate_motion(s.motion_kind, s.motion_index, cur_me);
+    float len = state_length(l, ls.current_state, cur_me.duration);
+    advance_instance(s, len, ls.tau, ls.tau_prev, ls.flags, LAYER_STATE_CUR_NEW, LAYER_STATE_CUR_HAS_PREV);
+  }
+  if (in_tr) {
+    BakedState s = states[ls.dst_state];
+    evaluate_motion(s.motion_kind, s.motion_index, dst_me);
+    float len = state_length(l, ls.dst_state, dst_me.duration);
+    advance_instance(s, len, ls.dst_tau, ls.dst_tau_prev, ls.flags, LAYER_STATE_DST_NEW, LAYER_STATE_DST_HAS_PREV);
+  }
+  g_passes[l].advanced = true;
+
+  // U2.2
+  bool cur_is_dst_eval = false;
+  if (in_tr) {
+    BakedTransition t = transitions[ls.transition];
+    if (frozen) {
+      precise float p = ls.progress + pc.dt / ls.frozen_duration;
+      ls.progress = ls.frozen_duration > 0.0 ? p : 1.0;
+    } else if ((t.flags & TRANS_FIXED_DURATION) != 0u) {
+      precise float p = ls.progress + pc.dt / t.duration;
+      ls.progress = t.duration > 0.0 ? p : 1.0;
+    } else {
+      precise float d = ls.tau - ls.tau_prev;
+      precise float p = ls.progress + abs_f(d) / t.duration;
+      ls.progress = t.duration > 0.0 ? p : 1.0;
+    }
+    if (ls.progress >= 1.0) {
+      if (!frozen) exit_instance_events(l, ls.current_state, ls.weight);
+      ls.current_state = ls.dst_state;
+      ls.tau = ls.dst_tau;
+      ls.tau_prev = ls.dst_tau_prev;
+      uint f = ls.flags & ~(LAYER_STATE_CUR_NEW | LAYER_STATE_CUR_HAS_PREV | LAYER_STATE_DST_NEW |
+                            LAYER_STATE_DST_HAS_PREV | LAYER_STATE_IN_TRANSITION | LAYER_STATE_FROM_FROZEN);
+      if ((ls.flags & LAYER_STATE_DST_HAS_PREV) != 0u) f |= LAYER_STATE_CUR_HAS_PREV;
+      if ((ls.flags & LAYER_STATE_DST_NEW) != 0u) f |= LAYER_STATE_CUR_NEW;
+      ls.flags = f;
+      ls.transition = PC_NONE;
+      ls.dst_state = PC_NONE;
+      ls.progress = 0.0;
+      in_tr = false;
+      cur_is_dst_eval = true;
+    }
+  }
+  bool cur_running = (ls.flags & LAYER_STATE_FROM_FROZEN) == 0u;
+
+  if (cur_running) {
+    precise float iw = in_tr ? 1.0 - ls.progress : 1.0;
+    if (cur_is_dst_eval) {
+      instance_events(l, ls.current_state, dst_me, ls.tau_prev, ls.tau, (ls.flags & LAYER_STATE_CUR_HAS_PREV) != 0u, iw,
+                      ls.weight);
+    } else {
+      instance_events(l, ls.current_state, cur_me, ls.tau_prev, ls.tau, (ls.flags & LAYER_STATE_CUR_HAS_PREV) != 0u, iw,
+                      ls.weight);
+    }
+  }
+  if (in_tr)
+    instance_events(l, ls.dst_state, dst_me, ls.dst_tau_prev, ls.dst_tau, (ls.flags & LAYER_STATE_DST_HAS_PREV) != 0u,
+                    ls.progress, ls.weight);
+  g_passes[l].pre = ls;
+
+  // U2.3
+  Choice choice;
+  choice.transition = PC_NONE;
+  choice.route.routing_count = 0u;
+  choice.route.state = PC_NONE;
+  uint any_first = layer.first_any_state;
+  uint any_count = layer.any_state_count;
+  if (!in_tr) {
+    InstanceTimes cur_t = times_of(ls.current_state, ls.tau, ls.tau_prev, ls.flags, LAYER_STATE_CUR_HAS_PREV);
+    BakedState s = states[ls.current_state];
+    if (!scan_list(any_first, any_count, any_count, PC_NONE, true, cur_t, ls.current_state, PC_NONE, choice))
+      scan_list(s.first_transition, s.transition_count, s.transition_count, PC_NONE, true, cur_t, ls.current_state,
+                PC_NONE, choice);
+  } else {
+    BakedTransition t = transitions[ls.transition];
+    bool any_ignores = (layer.flags & LAYER_FLAG_ANY_STATE_IGNORES_INTERRUPTION_SOURCE) != 0u;
+    InstanceTimes dst_t = times_of(ls.dst_state, ls.dst_tau, ls.dst_tau_prev, ls.flags, LAYER_STATE_DST_HAS_PREV);
+    bool found = false;
+    if (t.interruption_source != INTERRUPT_NONE || any_ignores)
+      found = scan_list(any_first, any_count, any_count, ls.transition, true, dst_t, ls.dst_state, ls.dst_state, choice);
+    InstanceTimes src_t = InstanceTimes(0.0, 0.0, false, false);
+    bool src_has_times = false;
+    if (!frozen && ls.source_list_owner == ls.current_state) {
+      src_t = times_of(ls.current_state, ls.tau, ls.tau_prev, ls.flags, LAYER_STATE_CUR_HAS_PREV);
+      src_has_times = true;
+    }
+    uint src_first = any_first;
+    uint src_count = any_count;
+    if (ls.source_list_owner != PC_NONE) {
+      src_first = states[ls.source_list_owner].first_transition;
+      src_count = states[ls.source_list_owner].transition_count;
+    }
+    uint src_limit = (t.flags & TRANS_ORDERED_INTERRUPTION) != 0u ? t.list_index : src_count;
+    BakedState ds = states[ls.dst_state];
+    uint lists[2] = uint[2](PC_NONE, PC_NONE);
+    if (t.interruption_source == INTERRUPT_SOURCE) {
+      lists[0] = INTERRUPT_SOURCE;
+    } else if (t.interruption_source == INTERRUPT_DESTINATION) {
+      lists[0] = INTERRUPT_DESTINATION;
+    } else if (t.interruption_source == INTERRUPT_SOURCE_THEN_DESTINATION) {
+      lists[0] = INTERRUPT_SOURCE;
+      lists[1] = INTERRUPT_DESTINATION;
+    } else if (t.interruption_source == INTERRUPT_DESTINATION_THEN_SOURCE) {
+      lists[0] = INTERRUPT_DESTINATION;
+      lists[1] = INTERRUPT_SOURCE;
+    }
+    for (uint k = 0u; k < 2u && !found; ++k) {
+      if (lists[k] == INTERRUPT_SOURCE)
+        found = scan_list(src_first, src_count, src_limit, ls.transition, src_has_times, src_t, ls.dst_state,
+                          ls.dst_state, choice);
+      else if (lists[k] == INTERRUPT_DESTINATION)
+        found = scan_list(ds.first_transition, ds.transition_count, ds.transition_count, ls.transition, true, dst_t,
+                          ls.dst_state, ls.dst_state, choice);
+    }
+  }
+  if (choice.transition == PC_NONE) {
+    states_out[g_sbase + l] = ls;
+    return;
+  }
+
+  // U2.4 / T9
+  BakedTransition nt = transitions[choice.transition];
+  consume_triggers(nt.first_condition, nt.condition_count);
+  for (uint i = 0u; i < choice.route.routing_count; ++i) {
+    BakedRouting r = routings[choice.route.routings[i]];
+    consume_triggers(r.first_condition, r.condition_count);
+  }
+  uint dest = choice.route.state;
+  if (in_tr) {
+    float len_src = 0.0;
+    if ((nt.flags & TRANS_FIXED_DURATION) == 0u) {
+      uint owner = nt.list_owner != PC_NONE ? nt.list_owner : ls.dst_state;
+      len_src = state_length_now(l, owner);
+    }
+    if (!frozen) exit_instance_events(l, ls.current_state, ls.weight);
+    exit_instance_events(l, ls.dst_state, ls.weight);
+    precise float fd = nt.duration * len_src;
+    ls.frozen_duration = (nt.flags & TRANS_FIXED_DURATION) != 0u ? nt.duration : fd;
+    ls.flags |= LAYER_STATE_FROM_FROZEN;
+    ls.flags &= ~(LAYER_STATE_CUR_NEW | LAYER_STATE_CUR_HAS_PREV);
+    g_passes[l].captured = true;
+  }
+  ls.flags |= LAYER_STATE_IN_TRANSITION | LAYER_STATE_DST_NEW;
+  ls.flags &= ~LAYER_STATE_DST_HAS_PREV;
+  ls.transition = choice.transition;
+  ls.source_list_owner = nt.list_owner;
+  ls.dst_state = dest;
+  ls.dst_tau = nt.offset;
+  ls.dst_tau_prev = nt.offset;
+  ls.progress = 0.0;
+  enter_instance_events(l, dest, ls.weight);
+  bool immediate = (ls.flags & LAYER_STATE_FROM_FROZEN) != 0u ? !(ls.frozen_duration > 0.0) : !(nt.duration > 0.0);
+  if (immediate) {
+    if ((ls.flags & LAYER_STATE_FROM_FROZEN) == 0u) exit_instance_events(l, ls.current_state, ls.weight);
+    ls.current_state = dest;
+    ls.tau = nt.offset;
+    ls.tau_prev = nt.offset;
+    ls.flags = (ls.flags & ~(LAYER_STATE_IN_TRANSITION | LAYER_STATE_FROM_FROZEN | LAYER_STATE_DST_NEW |
+                             LAYER_STATE_CUR_HAS_PREV)) |
+               LAYER_STATE_CUR_NEW;
+    ls.transition = PC_NONE;
+    ls.dst_state = PC_NONE;
+    g_passes[l].captured = false;
+  }
+  states_out[g_sbase + l] = ls;
+}
+
+void main() {
+  uint slot = invocation_index();
+  if (slot >= pc.unit_count) return;
+  g_unit = slot;
+  g_pbase = slot * pc.param_count;
+  g_sbase = slot * pc.layer_count;
+  g_seq = 0u;
+  uint lc = pc.layer_count;
+  uint pcount = pc.param_count;
+  for (uint p = 0u; p < pcount; ++p) consumed[g_pbase + p] = 0u;
+  for (uint l = 0u; l < lc; ++l) states_out[g_sbase + l] = states_in[g_sbase + l];
+
+  uint layer_offset[LAYER_MAX];
+  uint acc = 0u;
+  for (uint l = 0u; l < lc && l < LAYER_MAX; ++l) {
+    layer_offset[l] = acc;
+    acc += layers[l].max_contributors;
+  }
+  uint contrib_base = slot * pc.contributors_per_unit;
+
+  for (uint l = 0u; l < lc; ++l) {
+    BakedLayer layer = layers[l];
+    if (layer.synced_layer != PC_NONE) continue;
+    update_layer(l);
+    LayerState basis = g_passes[l].captured ? g_passes[l].pre : states_out[g_sbase + l];
+    write_pose(basis, PC_NONE, g_passes[l].captured, contrib_base + layer_offset[l], layer.max_contributors,
+               g_sbase + l);
+  }
+  for (uint l = 0u; l < lc; ++l) {
+    BakedLayer layer = layers[l];
+    if (layer.synced_layer == PC_NONE) continue;
+    uint src = layer.synced_layer;
+    float weight = states_out[g_sbase + l].weight;
+    uint synced_base = layer.first_synced_motion;
+    if (g_passes[src].advanced) {
+      LayerState pre = g_passes[src].pre;
+      bool in_tr = (pre.flags & LAYER_STATE_IN_TRANSITION) != 0u;
+      MotionEval me;
+      if ((pre.flags & LAYER_STATE_FROM_FROZEN) == 0u) {
+        motion_eval_of(synced_base, pre.current_state, me);
+        precise float iw = in_tr ? 1.0 - pre.progress : 1.0;
+        instance_events(l, pre.current_state, me, pre.tau_prev, pre.tau, (pre.flags & LAYER_STATE_CUR_HAS_PREV) != 0u, iw,
+                        weight);
+      }
+      if (in_tr) {
+        motion_eval_of(synced_base, pre.dst_state, me);
+        instance_events(l, pre.dst_state, me, pre.dst_tau_prev, pre.dst_tau, (pre.flags & LAYER_STATE_DST_HAS_PREV) != 0u,
+                        pre.progress, weight);
+      }
+    }
+    LayerState mirrored = states_out[g_sbase + src];
+    mirrored.weight = weight;
+    states_out[g_sbase + l] = mirrored;
+    LayerState basis = g_passes[src].captured ? g_passes[src].pre : states_out[g_sbase + src];
+    basis.weight = weight;
+    write_pose(basis, synced_base, g_passes[src].captured, contrib_base + layer_offset[l], layer.max_contributors,
+               g_sbase + l);
+  }
+  for (uint p = 0u; p < pcount; ++p)
+    params_out[g_pbase + p] = consumed[g_pbase + p] != 0u ? 0u : params_in[g_pbase + p];
+}
