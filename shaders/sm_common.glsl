@@ -26,6 +26,7 @@ layout(std430, set = 0, binding = 19) buffer FiredBuf { FiredEvent fired[]; };
 layout(std430, set = 0, binding = 20) buffer FiredSeqBuf { uint fired_seq[]; };     // per event: its rank in its unit
 layout(std430, set = 0, binding = 21) buffer CounterBuf { uint fired_count; };      // may exceed the capacity
 layout(std430, set = 0, binding = 22) readonly buffer WritesBuf { uint writes[]; }; // (word index, bits) pairs
+layout(std430, set = 0, binding = 23) buffer BlendWeightsBuf { float blend_weights[]; };  // unit * child_count + child
 
 layout(push_constant) uniform Push {
   uint unit_count;
@@ -37,6 +38,8 @@ layout(push_constant) uniform Push {
   uint weight_write_count;  // then layer weights: (unit*layer_count + layer, float bits) into states_in
   uint event_capacity;      // entries of fired / fired_seq
   float dt;
+  uint blend_node_count;    // rig's blend nodes
+  uint blend_child_count;   // rig's blend children: stride of a unit's blend_weights
 } pc;
 
 uint invocation_index() { return gl_GlobalInvocationID.y * pc.row_invocations + gl_GlobalInvocationID.x; }

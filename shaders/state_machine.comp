@@ -6,15 +6,17 @@
 // D1); floor/sqrt/atan2 as server/core/runtime/math/scalar_math.h (D2). Function names follow the
 // CPU code; where C++ passes pointers, indices into the buffers are passed instead.
 #extension GL_GOOGLE_include_directive : require
+#extension GL_EXT_control_flow_attributes : require
 #include "sm_common.glsl"
 
 layout(local_size_x = 64) in;
 
 // ---- scalar_math.h ----------------------------------------------------------------------------
-// Constants by bit pattern, so that GLSL and C++ literals cannot round differently.
-const float kPi = uintBitsToFloat(0x40490FDBu);
-const float kHalfPi = uintBitsToFloat(0x3FC90FDBu);
-const float kQuarterPi = uintBitsToFloat(0x3F490FDBu);
+// The float values of the C++ constants, written with 9 significant digits (round-trip exact);
+// the polynomial coefficients below are given by bit pattern.
+const float kPi = 3.14159274;         // 0x40490FDB
+const float kHalfPi = 1.57079637;     // 0x3FC90FDB
+const float kQuarterPi = 0.785398185; // 0x3F490FDB
 
 float floor_f(float x) { return floor(x); }
 float sqrt_f(float x) { precise float r = sqrt(x); return r; }
@@ -293,11 +295,14 @@ struct MotionLeaf {
   float offset;
 };
 
-struct MotionEval {
-  MotionLeaf leaves[STATE_MAX_LEAVES];
-  uint count;
-  float duration;
-};
+// MotionEval storage: slot 0 = current instance, 1 = destination instance, 2 = scratch. Global
+// (not passed by value) so that no function copies 64 leaves.
+const uint ME_CUR = 0u;
+const uint ME_DST = 1u;
+const uint ME_TMP = 2u;
+MotionLeaf g_leaves[3][STATE_MAX_LEAVES];
+uint g_me_count[3];
+float g_me_duration[3];
 
 struct Frame {
   uint node;
@@ -308,8 +313,8 @@ struct Frame {
   float time_scale;
   float acc;
   float wsum;
-  float w[BLEND_MAX_CHILDREN];
 };
+
 
 void node_weights(uint node_index, inout float w[BLEND_MAX_CHILDREN]) {
   BakedBlendNode node = blend_nodes[node_index];
@@ -332,6 +337,21 @@ void node_weights(uint node_index, inout float w[BLEND_MAX_CHILDREN]) {
   }
 }
 
+// Child weights of every blend node of the rig at this update's parameter snapshot (P7: the
+// parameters do not change during the update, so each node's weights are the same wherever
+// evaluate_motion meets it). Computed once per unit, at one place, then read by the walk.
+uint g_wbase;  // unit * blend_child_count
+float child_weight(uint node_first_child, uint i) { return blend_weights[g_wbase + node_first_child + i]; }
+
+void compute_blend_weights() {
+  for (uint nd = 0u; nd < pc.blend_node_count; ++nd) {
+    float w[BLEND_MAX_CHILDREN];
+    node_weights(nd, w);
+    uint first = blend_nodes[nd].first_child;
+    for (uint i = 0u; i < blend_nodes[nd].child_count; ++i) blend_weights[g_wbase + first + i] = w[i];
+  }
+}
+
 Frame g_stack[BLEND_MAX_DEPTH];
 
 void push_frame(inout uint depth, uint node, float weight, float sign, float offset, float time_scale) {
@@ -344,24 +364,31 @@ void push_frame(inout uint depth, uint node, float weight, float sign, float off
   g_stack[d].time_scale = time_scale;
   g_stack[d].acc = 0.0;
   g_stack[d].wsum = 0.0;
-  node_weights(node, g_stack[d].w);
 }
 
-void evaluate_motion(uint kind, uint index, out MotionEval me) {
-  me.count = 0u;
-  me.duration = 1.0;
+// Writes slot `m`. The frame push is deferred to the top of the loop so that the node weights
+// are computed at one place (same operations, same order as the C++ recursion-free walk).
+void evaluate_motion(uint kind, uint index, uint m) {
+  g_me_count[m] = 0u;
+  g_me_duration[m] = 1.0;
   if (kind == MOTION_CLIP) {
-    me.leaves[0] = MotionLeaf(index, 1.0, 1.0, 0.0);
-    me.count = 1u;
-    me.duration = clips[index].duration;
+    g_leaves[m][0] = MotionLeaf(index, 1.0, 1.0, 0.0);
+    g_me_count[m] = 1u;
+    g_me_duration[m] = clips[index].duration;
     return;
   }
   if (kind != MOTION_BLEND_TREE) return;
 
   uint depth = 0u;
-  push_frame(depth, index, 1.0, 1.0, 0.0, 1.0);
+  bool push = true;
+  uint p_node = index;
+  float p_weight = 1.0, p_sign = 1.0, p_offset = 0.0, p_ts = 1.0;
   float duration = 1.0;
-  while (depth > 0u) {
+  for (;;) {
+    if (push) {
+      push_frame(depth, p_node, p_weight, p_sign, p_offset, p_ts);
+      push = false;
+    }
     uint fi = depth - 1u;
     BakedBlendNode node = blend_nodes[g_stack[fi].node];
     if (g_stack[fi].next == node.child_count) {
@@ -375,13 +402,14 @@ void evaluate_motion(uint kind, uint index, out MotionEval me) {
       }
       uint pi = depth - 1u;
       precise float q = len / ts;
-      precise float acc = g_stack[pi].acc + g_stack[pi].w[g_stack[pi].next - 1u] * abs_f(q);
+      uint parent_first = blend_nodes[g_stack[pi].node].first_child;
+      precise float acc = g_stack[pi].acc + child_weight(parent_first, g_stack[pi].next - 1u) * abs_f(q);
       g_stack[pi].acc = acc;
       continue;
     }
     uint i = g_stack[fi].next++;
     BakedBlendChild c = blend_children[node.first_child + i];
-    float wi = g_stack[fi].w[i];
+    float wi = child_weight(node.first_child, i);
     precise float wsum = g_stack[fi].wsum + wi;
     g_stack[fi].wsum = wsum;
     if (wi == 0.0) continue;
@@ -392,16 +420,25 @@ void evaluate_motion(uint kind, uint index, out MotionEval me) {
       precise float q = clips[c.motion_index].duration / c.time_scale;
       precise float acc = g_stack[fi].acc + wi * abs_f(q);
       g_stack[fi].acc = acc;
-      if (me.count < STATE_MAX_LEAVES) me.leaves[me.count++] = MotionLeaf(c.motion_index, eff, sign, offset);
+      uint n = g_me_count[m];
+      if (n < STATE_MAX_LEAVES) {
+        g_leaves[m][n] = MotionLeaf(c.motion_index, eff, sign, offset);
+        g_me_count[m] = n + 1u;
+      }
     } else if (c.motion_kind == MOTION_BLEND_TREE && depth < BLEND_MAX_DEPTH) {
-      push_frame(depth, c.motion_index, eff, sign, offset, c.time_scale);
+      push = true;
+      p_node = c.motion_index;
+      p_weight = eff;
+      p_sign = sign;
+      p_offset = offset;
+      p_ts = c.time_scale;
     } else {
       precise float q = 1.0 / c.time_scale;
       precise float acc = g_stack[fi].acc + wi * abs_f(q);
       g_stack[fi].acc = acc;
     }
   }
-  me.duration = duration > 0.0 ? duration : 1.0;
+  g_me_duration[m] = duration > 0.0 ? duration : 1.0;
 }
 
 // ---- state_machine_stage.cpp ----------------------------------------------------------------------
@@ -531,20 +568,18 @@ float state_length(uint layer, uint state, float own_length) {
   for (uint k = 0u; k < pc.layer_count; ++k) {
     BakedLayer L = layers[k];
     if (L.synced_layer != layer || (L.flags & LAYER_FLAG_SYNC_AFFECTS_TIMING) == 0u) continue;
-    MotionEval me;
     uint base = L.first_synced_motion + 2u * state;
-    evaluate_motion(synced_motions[base], synced_motions[base + 1u], me);
+    evaluate_motion(synced_motions[base], synced_motions[base + 1u], ME_TMP);
     float w = states_out[g_sbase + k].weight;
-    len = (1.0 - w) * len + w * me.duration;
+    len = (1.0 - w) * len + w * g_me_duration[ME_TMP];
   }
   return len;
 }
 
 float state_length_now(uint layer, uint state) {
   BakedState s = states[state];
-  MotionEval me;
-  evaluate_motion(s.motion_kind, s.motion_index, me);
-  return state_length(layer, state, me.duration);
+  evaluate_motion(s.motion_kind, s.motion_index, ME_TMP);
+  return state_length(layer, state, g_me_duration[ME_TMP]);
 }
 
 void advance_instance(BakedState s, float len, inout float tau, inout float tau_prev, inout uint flags, uint is_new,
@@ -613,11 +648,11 @@ void clip_events(uint layer, uint state, uint clip_index, float a_in, float b_in
   }
 }
 
-void instance_events(uint layer, uint state, MotionEval me, float tau_prev, float tau, bool has_prev,
+void instance_events(uint layer, uint state, uint m, float tau_prev, float tau, bool has_prev,
                      float instance_weight, float layer_weight) {
   float state_offset = state_cycle_offset(states[state]);
-  for (uint i = 0u; i < me.count; ++i) {
-    MotionLeaf leaf = me.leaves[i];
+  for (uint i = 0u; i < g_me_count[m]; ++i) {
+    MotionLeaf leaf = g_leaves[m][i];
     precise float w = instance_weight * leaf.weight;
     if (w <= 0.0) continue;
     BakedClip clip = clips[leaf.clip];
@@ -627,13 +662,13 @@ void instance_events(uint layer, uint state, MotionEval me, float tau_prev, floa
 }
 
 // Contributors (Q1): `out_base` = first contributor slot of the layer.
-void emit_contributors(uint state, MotionEval me, float tau, float instance_weight, uint out_base, inout uint count,
+void emit_contributors(uint state, uint m, float tau, float instance_weight, uint out_base, inout uint count,
                        uint capacity) {
   BakedState s = states[state];
   float state_offset = state_cycle_offset(s);
   uint flags = (s.flags & STATE_WRITE_DEFAULTS) != 0u ? CONTRIB_WRITE_DEFAULTS : 0u;
-  for (uint i = 0u; i < me.count; ++i) {
-    MotionLeaf leaf = me.leaves[i];
+  for (uint i = 0u; i < g_me_count[m]; ++i) {
+    MotionLeaf leaf = g_leaves[m][i];
     precise float w = instance_weight * leaf.weight;
     if (w == 0.0 || count >= capacity) continue;
     BakedClip clip = clips[leaf.clip];
@@ -643,14 +678,17 @@ void emit_contributors(uint state, MotionEval me, float tau, float instance_weig
 }
 
 // MotionSource: synced_base == PC_NONE for the states' own motions, else a synced layer's.
-void motion_eval_of(uint synced_base, uint state, out MotionEval me) {
+void motion_eval_of(uint synced_base, uint state, uint m) {
+  uint kind, index;
   if (synced_base == PC_NONE) {
-    BakedState s = states[state];
-    evaluate_motion(s.motion_kind, s.motion_index, me);
+    kind = states[state].motion_kind;
+    index = states[state].motion_index;
   } else {
     uint base = synced_base + 2u * state;
-    evaluate_motion(synced_motions[base], synced_motions[base + 1u], me);
+    kind = synced_motions[base];
+    index = synced_motions[base + 1u];
   }
+  evaluate_motion(kind, index, m);
 }
 
 void write_pose(LayerState ls, uint synced_base, bool capture, uint out_base, uint capacity, uint req_index) {
@@ -660,21 +698,20 @@ void write_pose(LayerState ls, uint synced_base, bool capture, uint out_base, ui
   req.frozen_weight = 0.0;
   req.layer_weight = ls.weight;
   if ((ls.flags & LAYER_STATE_STARTED) != 0u) {
-    MotionEval me;
     bool in_tr = (ls.flags & LAYER_STATE_IN_TRANSITION) != 0u;
     float p = ls.progress;
     if ((ls.flags & LAYER_STATE_FROM_FROZEN) != 0u) {
       req.flags |= LAYER_POSE_USE_FROZEN;
       precise float fw = 1.0 - p;
       req.frozen_weight = fw;
-    } else {
-      motion_eval_of(synced_base, ls.current_state, me);
-      precise float iw = in_tr ? 1.0 - p : 1.0;
-      emit_contributors(ls.current_state, me, ls.tau, iw, out_base, count, capacity);
     }
-    if (in_tr) {
-      motion_eval_of(synced_base, ls.dst_state, me);
-      emit_contributors(ls.dst_state, me, ls.dst_tau, p, out_base, count, capacity);
+    // Source (unless frozen), then destination: one evaluation site for both.
+    [[dont_unroll]] for (uint inst = 0u; inst < 2u; ++inst) {
+      if (inst == 0u ? (ls.flags & LAYER_STATE_FROM_FROZEN) != 0u : !in_tr) continue;
+      uint st = inst == 0u ? ls.current_state : ls.dst_state;
+      motion_eval_of(synced_base, st, ME_TMP);
+      precise float iw = inst == 0u ? (in_tr ? 1.0 - p : 1.0) : p;
+      emit_contributors(st, ME_TMP, inst == 0u ? ls.tau : ls.dst_tau, iw, out_base, count, capacity);
     }
   }
   req.contributor_count = count;
@@ -764,23 +801,21 @@ void update_layer(uint l) {
   // U2.1
   bool frozen = (ls.flags & LAYER_STATE_FROM_FROZEN) != 0u;
   bool in_tr = (ls.flags & LAYER_STATE_IN_TRANSITION) != 0u;
-  MotionEval cur_me;
-  MotionEval dst_me;
-  cur_me.count = 0u;
-  dst_me.count = 0u;
-  cur_me.duration = 1.0;
-  dst_me.duration = 1.0;
-  if (!frozen) {
-    BakedState s = states[ls.current_state];
-    evaluate_motion(s.motion_kind, s.motion_index, cur_me);
-    float len = state_length(l, ls.current_state, cur_me.duration);
-    advance_instance(s, len, ls.tau, ls.tau_prev, ls.flags, LAYER_STATE_CUR_NEW, LAYER_STATE_CUR_HAS_PREV);
-  }
-  if (in_tr) {
-    BakedState s = states[ls.dst_state];
-    evaluate_motion(s.motion_kind, s.motion_index, dst_me);
-    float len = state_length(l, ls.dst_state, dst_me.duration);
-    advance_instance(s, len, ls.dst_tau, ls.dst_tau_prev, ls.flags, LAYER_STATE_DST_NEW, LAYER_STATE_DST_HAS_PREV);
+  g_me_count[ME_CUR] = 0u;
+  g_me_count[ME_DST] = 0u;
+  g_me_duration[ME_CUR] = 1.0;
+  g_me_duration[ME_DST] = 1.0;
+  [[dont_unroll]] for (uint inst = 0u; inst < 2u; ++inst) {  // current (unless frozen), then destination
+    if (inst == 0u ? frozen : !in_tr) continue;
+    uint st = inst == 0u ? ls.current_state : ls.dst_state;
+    BakedState s = states[st];
+    evaluate_motion(s.motion_kind, s.motion_index, inst);
+    float len = state_length(l, st, g_me_duration[inst]);
+    if (inst == 0u) {
+      advance_instance(s, len, ls.tau, ls.tau_prev, ls.flags, LAYER_STATE_CUR_NEW, LAYER_STATE_CUR_HAS_PREV);
+    } else {
+      advance_instance(s, len, ls.dst_tau, ls.dst_tau_prev, ls.flags, LAYER_STATE_DST_NEW, LAYER_STATE_DST_HAS_PREV);
+    }
   }
   g_passes[l].advanced = true;
 
@@ -818,19 +853,19 @@ void update_layer(uint l) {
   }
   bool cur_running = (ls.flags & LAYER_STATE_FROM_FROZEN) == 0u;
 
-  if (cur_running) {
-    precise float iw = in_tr ? 1.0 - ls.progress : 1.0;
-    if (cur_is_dst_eval) {
-      instance_events(l, ls.current_state, dst_me, ls.tau_prev, ls.tau, (ls.flags & LAYER_STATE_CUR_HAS_PREV) != 0u, iw,
-                      ls.weight);
+  // Events: source (its evaluation is the destination's when the transition completed), then
+  // destination; one call site for both.
+  [[dont_unroll]] for (uint inst = 0u; inst < 2u; ++inst) {
+    if (inst == 0u ? !cur_running : !in_tr) continue;
+    if (inst == 0u) {
+      precise float iw = in_tr ? 1.0 - ls.progress : 1.0;
+      instance_events(l, ls.current_state, cur_is_dst_eval ? ME_DST : ME_CUR, ls.tau_prev, ls.tau,
+                      (ls.flags & LAYER_STATE_CUR_HAS_PREV) != 0u, iw, ls.weight);
     } else {
-      instance_events(l, ls.current_state, cur_me, ls.tau_prev, ls.tau, (ls.flags & LAYER_STATE_CUR_HAS_PREV) != 0u, iw,
-                      ls.weight);
+      instance_events(l, ls.dst_state, ME_DST, ls.dst_tau_prev, ls.dst_tau, (ls.flags & LAYER_STATE_DST_HAS_PREV) != 0u,
+                      ls.progress, ls.weight);
     }
   }
-  if (in_tr)
-    instance_events(l, ls.dst_state, dst_me, ls.dst_tau_prev, ls.dst_tau, (ls.flags & LAYER_STATE_DST_HAS_PREV) != 0u,
-                    ls.progress, ls.weight);
   g_passes[l].pre = ls;
 
   // U2.3
@@ -947,6 +982,8 @@ void main() {
   g_pbase = slot * pc.param_count;
   g_sbase = slot * pc.layer_count;
   g_seq = 0u;
+  g_wbase = slot * pc.blend_child_count;
+  compute_blend_weights();
   uint lc = pc.layer_count;
   uint pcount = pc.param_count;
   for (uint p = 0u; p < pcount; ++p) consumed[g_pbase + p] = 0u;
@@ -960,43 +997,46 @@ void main() {
   }
   uint contrib_base = slot * pc.contributors_per_unit;
 
-  for (uint l = 0u; l < lc; ++l) {
-    BakedLayer layer = layers[l];
-    if (layer.synced_layer != PC_NONE) continue;
-    update_layer(l);
-    LayerState basis = g_passes[l].captured ? g_passes[l].pre : states_out[g_sbase + l];
-    write_pose(basis, PC_NONE, g_passes[l].captured, contrib_base + layer_offset[l], layer.max_contributors,
-               g_sbase + l);
-  }
-  for (uint l = 0u; l < lc; ++l) {
-    BakedLayer layer = layers[l];
-    if (layer.synced_layer == PC_NONE) continue;
-    uint src = layer.synced_layer;
-    float weight = states_out[g_sbase + l].weight;
-    uint synced_base = layer.first_synced_motion;
-    if (g_passes[src].advanced) {
-      LayerState pre = g_passes[src].pre;
-      bool in_tr = (pre.flags & LAYER_STATE_IN_TRANSITION) != 0u;
-      MotionEval me;
-      if ((pre.flags & LAYER_STATE_FROM_FROZEN) == 0u) {
-        motion_eval_of(synced_base, pre.current_state, me);
-        precise float iw = in_tr ? 1.0 - pre.progress : 1.0;
-        instance_events(l, pre.current_state, me, pre.tau_prev, pre.tau, (pre.flags & LAYER_STATE_CUR_HAS_PREV) != 0u, iw,
-                        weight);
+  // Round 0: every non-synced layer (U2, then its pose); round 1: synced layers mirror their
+  // source layer with their own motions, weight and frozen pose (L8). One call site each.
+  [[dont_unroll]] for (uint round = 0u; round < 2u; ++round) {
+    for (uint l = 0u; l < lc; ++l) {
+      BakedLayer layer = layers[l];
+      bool synced = layer.synced_layer != PC_NONE;
+      if (synced != (round == 1u)) continue;
+      uint src = synced ? layer.synced_layer : l;
+      float weight = states_out[g_sbase + l].weight;
+      uint synced_base = synced ? layer.first_synced_motion : PC_NONE;
+      if (!synced) {
+        update_layer(l);
+      } else if (g_passes[src].advanced) {  // events of the mirrored instances with this layer's leaves
+        LayerState pre = g_passes[src].pre;
+        bool in_tr = (pre.flags & LAYER_STATE_IN_TRANSITION) != 0u;
+        [[dont_unroll]] for (uint inst = 0u; inst < 2u; ++inst) {
+          if (inst == 0u ? (pre.flags & LAYER_STATE_FROM_FROZEN) != 0u : !in_tr) continue;
+          uint st = inst == 0u ? pre.current_state : pre.dst_state;
+          motion_eval_of(synced_base, st, ME_TMP);
+          precise float iw = inst == 0u ? (in_tr ? 1.0 - pre.progress : 1.0) : pre.progress;
+          bool has_prev = (pre.flags & (inst == 0u ? LAYER_STATE_CUR_HAS_PREV : LAYER_STATE_DST_HAS_PREV)) != 0u;
+          instance_events(l, st, ME_TMP, inst == 0u ? pre.tau_prev : pre.dst_tau_prev, inst == 0u ? pre.tau : pre.dst_tau,
+                          has_prev, iw, weight);
+        }
       }
-      if (in_tr) {
-        motion_eval_of(synced_base, pre.dst_state, me);
-        instance_events(l, pre.dst_state, me, pre.dst_tau_prev, pre.dst_tau, (pre.flags & LAYER_STATE_DST_HAS_PREV) != 0u,
-                        pre.progress, weight);
+      if (synced) {
+        LayerState mirrored = states_out[g_sbase + src];
+        mirrored.weight = weight;
+        states_out[g_sbase + l] = mirrored;
       }
+      LayerState basis;  // (no ?: between a block struct and a local one: glslang emits invalid SPIR-V)
+      if (g_passes[src].captured) {
+        basis = g_passes[src].pre;
+      } else {
+        basis = states_out[g_sbase + src];
+      }
+      if (synced) basis.weight = weight;
+      write_pose(basis, synced_base, g_passes[src].captured, contrib_base + layer_offset[l], layer.max_contributors,
+                 g_sbase + l);
     }
-    LayerState mirrored = states_out[g_sbase + src];
-    mirrored.weight = weight;
-    states_out[g_sbase + l] = mirrored;
-    LayerState basis = g_passes[src].captured ? g_passes[src].pre : states_out[g_sbase + src];
-    basis.weight = weight;
-    write_pose(basis, synced_base, g_passes[src].captured, contrib_base + layer_offset[l], layer.max_contributors,
-               g_sbase + l);
   }
   for (uint p = 0u; p < pcount; ++p)
     params_out[g_pbase + p] = consumed[g_pbase + p] != 0u ? 0u : params_in[g_pbase + p];

@@ -1,25 +1,503 @@
 #include "vulkan/gpu_state_machine.h"
 
+#include <algorithm>
+#include <bit>
+#include <cstring>
+#include <utility>
+
+#include "vulkan/spirv_shaders.h"
+
 namespace posecast::vk {
 
-// Milestone placeholder: the shader port lands in the next commit; until then creating the GPU
-// stage fails, and the backend falls back (StateMachineStage::kCpu is the default).
-VkExpected<std::unique_ptr<GpuStateMachine>> GpuStateMachine::create(VulkanContext&, std::shared_ptr<const BakedRig>,
-                                                                     std::uint32_t, const Buffer&, const Buffer&) {
-  return VkStatus::failure(VK_ERROR_FEATURE_NOT_PRESENT, "GPU state-machine stage not built yet");
+namespace {
+
+// Mirrors `Push` in shaders/sm_common.glsl.
+struct PushConstants {
+  std::uint32_t unit_count;
+  std::uint32_t param_count;
+  std::uint32_t layer_count;
+  std::uint32_t contributors_per_unit;
+  std::uint32_t row_invocations;
+  std::uint32_t param_write_count;
+  std::uint32_t weight_write_count;
+  std::uint32_t event_capacity;
+  float dt;
+  std::uint32_t blend_node_count;
+  std::uint32_t blend_child_count;
+};
+
+constexpr std::uint32_t kLocalSize = 64;  // local_size_x of the state-machine shaders
+
+template <class T>
+VkDeviceSize bytes_of(const std::vector<T>& v) {
+  return static_cast<VkDeviceSize>(v.size() * sizeof(T));
 }
+
+void barrier(VkCommandBuffer cb, VkPipelineStageFlags src, VkAccessFlags src_access, VkPipelineStageFlags dst,
+             VkAccessFlags dst_access) {
+  VkMemoryBarrier b{};
+  b.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
+  b.srcAccessMask = src_access;
+  b.dstAccessMask = dst_access;
+  vkCmdPipelineBarrier(cb, src, dst, 0, 1, &b, 0, nullptr, 0, nullptr);
+}
+
+constexpr VkBufferUsageFlags kStorage =
+    VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
+
+}  // namespace
+
+VkExpected<std::shared_ptr<GpuStateMachinePipelines>> GpuStateMachinePipelines::create(VulkanContext& ctx) {
+  auto p = std::make_shared<GpuStateMachinePipelines>();
+  auto layout = ctx.create_storage_set_layout(GpuStateMachine::kBindingCount, "state-machine set layout");
+  if (!layout.ok()) return layout.status();
+  p->set_layout = layout.take();
+  auto pl = ctx.create_pipeline_layout(p->set_layout, sizeof(PushConstants), "state-machine pipeline layout");
+  if (!pl.ok()) return pl.status();
+  p->pipeline_layout = pl.take();
+  auto p1 = ctx.create_compute_pipeline(p->pipeline_layout, spirv::sm_apply_writes_code(), "sm_apply_writes");
+  if (!p1.ok()) return p1.status();
+  p->apply_writes = p1.take();
+  auto p2 = ctx.create_compute_pipeline(p->pipeline_layout, spirv::state_machine_code(), "state_machine");
+  if (!p2.ok()) return p2.status();
+  p->state_machine = p2.take();
+  return p;
+}
+
+VkExpected<std::unique_ptr<GpuStateMachine>> GpuStateMachine::create(
+    VulkanContext& ctx, std::shared_ptr<const GpuStateMachinePipelines> pipelines, std::shared_ptr<const BakedRig> rig,
+    std::uint32_t unit_count, const Buffer& contributors, const Buffer& requests) {
+  std::unique_ptr<GpuStateMachine> sm(new GpuStateMachine(ctx));
+  if (!pipelines) {
+    auto p = GpuStateMachinePipelines::create(ctx);
+    if (!p.ok()) return p.status();
+    pipelines = p.take();
+  }
+  sm->pipelines_ = std::move(pipelines);
+  VkStatus s = sm->init(std::move(rig), unit_count, contributors, requests);
+  if (!s.ok()) return s;
+  return sm;
+}
+
 GpuStateMachine::~GpuStateMachine() = default;
-VkStatus GpuStateMachine::upload_state(std::span<const std::uint32_t>, std::span<const baked::LayerState>) { return {}; }
-VkStatus GpuStateMachine::download_state(std::span<std::uint32_t>, std::span<baked::LayerState>,
-                                         std::span<baked::Contributor>, std::span<baked::LayerPoseRequest>) {
+
+VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count,
+                               const Buffer& contributors, const Buffer& requests) {
+  if (!rig || unit_count == 0 || rig->layers.empty()) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuStateMachine: no layers or zero units");
+  }
+  rig_ = std::move(rig);
+  const BakedRig& r = *rig_;
+  unit_count_ = unit_count;
+  param_count_ = static_cast<std::uint32_t>(r.parameters.size());
+  layer_count_ = static_cast<std::uint32_t>(r.layers.size());
+  contributors_ = &contributors;
+  requests_ = &requests;
+  contributor_bytes_ = VkDeviceSize{unit_count_} * r.contributors_per_unit * sizeof(baked::Contributor);
+  request_bytes_ = VkDeviceSize{unit_count_} * layer_count_ * sizeof(baked::LayerPoseRequest);
+  const VkDeviceSize range = ctx_.limits().maxStorageBufferRange;
+  auto make = [&](Buffer& out, VkDeviceSize bytes, MemoryKind kind, const char* what) -> VkStatus {
+    const VkDeviceSize size = std::max<VkDeviceSize>(bytes, 16);  // empty arrays still bind a buffer
+    if (size > range) {
+      return VkStatus::failure(VK_ERROR_OUT_OF_DEVICE_MEMORY,
+                               std::string("GpuStateMachine: ") + what + " needs " + std::to_string(size) +
+                                   " bytes, more than maxStorageBufferRange " + std::to_string(range));
+    }
+    VkExpected<Buffer> b = ctx_.create_buffer(size, kStorage, kind, what);
+    if (!b.ok()) return b.status();
+    out = b.take();
+    return {};
+  };
+  struct Source {
+    const void* data;
+    VkDeviceSize bytes;
+    const char* what;
+  };
+  const Source constants[] = {
+      {r.parameters.data(), bytes_of(r.parameters), "parameters"},
+      {r.conditions.data(), bytes_of(r.conditions), "conditions"},
+      {r.transitions.data(), bytes_of(r.transitions), "transitions"},
+      {r.routings.data(), bytes_of(r.routings), "routings"},
+      {r.states.data(), bytes_of(r.states), "states"},
+      {r.machines.data(), bytes_of(r.machines), "machines"},
+      {r.layers.data(), bytes_of(r.layers), "layers"},
+      {r.blend_nodes.data(), bytes_of(r.blend_nodes), "blend_nodes"},
+      {r.blend_children.data(), bytes_of(r.blend_children), "blend_children"},
+      {r.synced_motions.data(), bytes_of(r.synced_motions), "synced_motions"},
+      {r.clips.data(), bytes_of(r.clips), "clips"},
+      {r.events.data(), bytes_of(r.events), "events"},
+  };
+  owned_.resize(std::size(constants));
+  for (std::size_t i = 0; i < std::size(constants); ++i) {
+    VkStatus s = make(owned_[i], constants[i].bytes, MemoryKind::kDevice, constants[i].what);
+    if (!s.ok()) return s;
+    if (constants[i].bytes > 0) {
+      s = ctx_.upload(owned_[i], 0, constants[i].data, constants[i].bytes, constants[i].what);
+      if (!s.ok()) return s;
+    }
+  }
+  const VkDeviceSize param_bytes = VkDeviceSize{unit_count_} * param_count_ * sizeof(std::uint32_t);
+  const VkDeviceSize state_bytes = VkDeviceSize{unit_count_} * layer_count_ * sizeof(baked::LayerState);
+  for (int i = 0; i < 2; ++i) {
+    VkStatus s = make(params_[i], param_bytes, MemoryKind::kDevice, "parameters (per unit)");
+    if (s.ok()) s = make(states_[i], state_bytes, MemoryKind::kDevice, "layer states");
+    if (!s.ok()) return s;
+  }
+  VkStatus s = make(consumed_, param_bytes, MemoryKind::kDevice, "consumed triggers");
+  if (s.ok())
+    s = make(blend_weights_, VkDeviceSize{unit_count_} * r.blend_children.size() * sizeof(float), MemoryKind::kDevice,
+             "blend weights");
+  if (s.ok()) s = make(counter_, sizeof(std::uint32_t), MemoryKind::kDevice, "fired event counter");
+  if (s.ok()) s = make(writes_, 16, MemoryKind::kUpload, "parameter writes");
+  if (!s.ok()) return s;
+  writes_capacity_ = 2;
+  // Most ticks fire far fewer events than units; the list grows (and the pass re-runs) if not.
+  s = grow_events(std::max<std::uint32_t>(1024, std::min<std::uint32_t>(unit_count_, 1u << 20)));
+  if (!s.ok()) return s;
+  s = grow_readback(std::min<std::uint32_t>(event_capacity_, 4096));
+  if (!s.ok()) return s;
+
+  auto pool = ctx_.create_descriptor_pool(2, 2 * kBindingCount, "state-machine descriptor pool");
+  if (!pool.ok()) return pool.status();
+  descriptor_pool_ = pool.take();
+  for (int i = 0; i < 2; ++i) {
+    auto set = ctx_.allocate_descriptor_set(descriptor_pool_, pipelines_->set_layout, "state-machine set");
+    if (!set.ok()) return set.status();
+    sets_[i] = set.value();
+  }
+  write_sets();
+  auto cp = ctx_.create_command_pool("state-machine re-run");
+  if (!cp.ok()) return cp.status();
+  command_pool_ = cp.take();
+  auto cb = ctx_.allocate_command_buffer(command_pool_, "state-machine re-run");
+  if (!cb.ok()) return cb.status();
+  rerun_cmd_ = cb.value();
+  auto f = ctx_.create_fence("state-machine re-run");
+  if (!f.ok()) return f.status();
+  rerun_fence_ = f.take();
+  timestamps_ = ctx_.info().timestamps;
+  if (timestamps_) {
+    auto q = ctx_.create_timestamp_pool(kTimestampCount, "state-machine timestamps");
+    if (!q.ok()) return q.status();
+    queries_ = q.take();
+  }
+  timings_.reserve(kTimestampCount - 1);
   return {};
 }
-VkStatus GpuStateMachine::prepare(std::span<const ParameterWrite>, std::span<const LayerWeightWrite>, float, bool) {
+
+VkStatus GpuStateMachine::grow_events(std::uint32_t capacity) {
+  const VkDeviceSize range = ctx_.limits().maxStorageBufferRange;
+  const VkDeviceSize max_events = range / sizeof(baked::FiredEvent);
+  if (capacity > max_events) capacity = static_cast<std::uint32_t>(max_events);
+  VkExpected<Buffer> f = ctx_.create_buffer(VkDeviceSize{capacity} * sizeof(baked::FiredEvent), kStorage,
+                                            MemoryKind::kDevice, "fired events");
+  if (!f.ok()) return f.status();
+  VkExpected<Buffer> q = ctx_.create_buffer(VkDeviceSize{capacity} * sizeof(std::uint32_t), kStorage,
+                                            MemoryKind::kDevice, "fired event ranks");
+  if (!q.ok()) return q.status();
+  fired_ = f.take();
+  fired_seq_ = q.take();
+  event_capacity_ = capacity;
+  if (sets_[0] != VK_NULL_HANDLE) write_sets();
   return {};
 }
-void GpuStateMachine::record(VkCommandBuffer) {}
-VkStatus GpuStateMachine::finish(std::vector<baked::FiredEvent>&) { return {}; }
-void GpuStateMachine::copy_state(std::span<std::uint32_t>, std::span<baked::LayerState>, std::span<baked::Contributor>,
-                                 std::span<baked::LayerPoseRequest>) const {}
+
+VkStatus GpuStateMachine::grow_readback(std::uint32_t events) {
+  const VkDeviceSize bytes = 16 + VkDeviceSize{events} * (sizeof(baked::FiredEvent) + sizeof(std::uint32_t));
+  VkExpected<Buffer> b = ctx_.create_buffer(bytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryKind::kReadback,
+                                            "fired event readback");
+  if (!b.ok()) return b.status();
+  event_readback_ = b.take();
+  copy_hint_ = events;
+  return {};
+}
+
+void GpuStateMachine::write_sets() {
+  for (int c = 0; c < 2; ++c) {
+    VkBuffer h[kBindingCount];
+    for (std::uint32_t i = 0; i < kParamsIn; ++i) h[i] = owned_[i].get();
+    h[kParamsIn] = params_[c].get();
+    h[kParamsOut] = params_[1 - c].get();
+    h[kStatesIn] = states_[c].get();
+    h[kStatesOut] = states_[1 - c].get();
+    h[kConsumed] = consumed_.get();
+    h[kContributors] = contributors_->get();
+    h[kRequests] = requests_->get();
+    h[kFired] = fired_.get();
+    h[kFiredSeq] = fired_seq_.get();
+    h[kCounter] = counter_.get();
+    h[kWrites] = writes_.get();
+    h[kBlendWeights] = blend_weights_.get();
+    ctx_.write_storage_set(sets_[c], h);
+  }
+}
+
+VkStatus GpuStateMachine::upload_state(std::span<const std::uint32_t> params,
+                                       std::span<const baked::LayerState> layer_states) {
+  if (params.size() != std::size_t{unit_count_} * param_count_ ||
+      layer_states.size() != std::size_t{unit_count_} * layer_count_) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuStateMachine::upload_state: wrong sizes");
+  }
+  VkStatus s = ctx_.upload(params_[cur_], 0, params.data(), params.size_bytes(), "parameters (per unit)");
+  if (!s.ok()) return s;
+  return ctx_.upload(states_[cur_], 0, layer_states.data(), layer_states.size_bytes(), "layer states");
+}
+
+VkStatus GpuStateMachine::download_state(std::span<std::uint32_t> params, std::span<baked::LayerState> layer_states,
+                                         std::span<baked::Contributor> contributors,
+                                         std::span<baked::LayerPoseRequest> requests) {
+  auto bad = [](std::size_t n, VkDeviceSize bytes, std::size_t elem) { return n != 0 && n * elem != bytes; };
+  if (bad(params.size(), VkDeviceSize{unit_count_} * param_count_ * 4, 4) ||
+      bad(layer_states.size(), VkDeviceSize{unit_count_} * layer_count_ * sizeof(baked::LayerState),
+          sizeof(baked::LayerState)) ||
+      bad(contributors.size(), contributor_bytes_, sizeof(baked::Contributor)) ||
+      bad(requests.size(), request_bytes_, sizeof(baked::LayerPoseRequest))) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuStateMachine::download_state: wrong sizes");
+  }
+  VkStatus s = ctx_.download(params_[cur_], 0, params.data(), params.size_bytes(), "parameters (per unit)");
+  if (s.ok()) s = ctx_.download(states_[cur_], 0, layer_states.data(), layer_states.size_bytes(), "layer states");
+  if (s.ok()) s = ctx_.download(*contributors_, 0, contributors.data(), contributors.size_bytes(), "contributors");
+  if (s.ok()) s = ctx_.download(*requests_, 0, requests.data(), requests.size_bytes(), "pose requests");
+  return s;
+}
+
+VkStatus GpuStateMachine::prepare(std::span<const ParameterWrite> writes, std::span<const LayerWeightWrite> weights,
+                                  float dt, bool readback_state) {
+  dt_ = dt;
+  readback_state_ = readback_state;
+  // P8: the last write of each word wins; keys sort by word, then by host order.
+  auto dedupe = [&](auto&& key_of, std::size_t n, std::uint32_t*& out) {
+    write_keys_.clear();
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::uint64_t key = key_of(i);
+      if (key != ~std::uint64_t{0}) write_keys_.push_back(key << 24 | i);
+    }
+    std::sort(write_keys_.begin(), write_keys_.end());
+    std::uint32_t count = 0;
+    for (std::size_t k = 0; k < write_keys_.size(); ++k) {
+      const std::uint64_t word = write_keys_[k] >> 24;
+      if (k + 1 < write_keys_.size() && (write_keys_[k + 1] >> 24) == word) continue;  // a later write wins
+      out[0] = static_cast<std::uint32_t>(word);
+      out[1] = static_cast<std::uint32_t>(write_keys_[k] & 0xFFFFFFu);  // host index; replaced below
+      out += 2;
+      ++count;
+    }
+    return count;
+  };
+  const std::size_t need = writes.size() + weights.size();
+  if (need >= (1u << 24)) return VkStatus::failure(VK_ERROR_OUT_OF_HOST_MEMORY, "GpuStateMachine: too many writes");
+  if (need > writes_capacity_) {
+    const std::uint32_t cap = static_cast<std::uint32_t>(std::max<std::size_t>(need, 2 * writes_capacity_));
+    VkExpected<Buffer> b = ctx_.create_buffer(VkDeviceSize{cap} * 8, kStorage, MemoryKind::kUpload, "parameter writes");
+    if (!b.ok()) return b.status();
+    writes_ = b.take();
+    writes_capacity_ = cap;
+    write_sets();
+  }
+  auto* base = static_cast<std::uint32_t*>(writes_.mapped());
+  std::uint32_t* out = base;
+  const std::uint32_t pw = dedupe(
+      [&](std::size_t i) {
+        const ParameterWrite& w = writes[i];
+        if (w.slot >= unit_count_ || w.parameter >= param_count_) return ~std::uint64_t{0};
+        return std::uint64_t{w.slot} * param_count_ + w.parameter;
+      },
+      writes.size(), out);
+  for (std::uint32_t i = 0; i < pw; ++i) base[2 * i + 1] = writes[base[2 * i + 1]].bits;
+  std::uint32_t* wbase = out;
+  const std::uint32_t ww = dedupe(
+      [&](std::size_t i) {
+        const LayerWeightWrite& w = weights[i];
+        if (w.slot >= unit_count_ || w.layer >= layer_count_) return ~std::uint64_t{0};
+        return std::uint64_t{w.slot} * layer_count_ + w.layer;
+      },
+      weights.size(), out);
+  for (std::uint32_t i = 0; i < ww; ++i) wbase[2 * i + 1] = std::bit_cast<std::uint32_t>(weights[wbase[2 * i + 1]].weight);
+  recorded_writes_[0] = pw;
+  recorded_writes_[1] = ww;
+  if (readback_state_ && !state_readback_.get()) {
+    const VkDeviceSize bytes = params_[0].size() + states_[0].size() + contributor_bytes_ + request_bytes_;
+    VkExpected<Buffer> b = ctx_.create_buffer(bytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryKind::kReadback,
+                                              "state readback");
+    if (!b.ok()) return b.status();
+    state_readback_ = b.take();
+  }
+  return {};
+}
+
+void GpuStateMachine::dispatch(VkCommandBuffer cb, const Pipeline& p, std::uint32_t invocations,
+                               std::uint32_t param_writes, std::uint32_t weight_writes) {
+  const std::uint32_t max_x = std::max<std::uint32_t>(ctx_.limits().maxComputeWorkGroupCount[0], 1u);
+  const std::uint32_t groups = (invocations + kLocalSize - 1) / kLocalSize;
+  const std::uint32_t gx = std::min(groups, max_x);
+  const std::uint32_t gy = (groups + gx - 1) / gx;
+  const PushConstants push{unit_count_,
+                           param_count_,
+                           layer_count_,
+                           rig_->contributors_per_unit,
+                           gx * kLocalSize,
+                           param_writes,
+                           weight_writes,
+                           event_capacity_,
+                           dt_,
+                           static_cast<std::uint32_t>(rig_->blend_nodes.size()),
+                           static_cast<std::uint32_t>(rig_->blend_children.size())};
+  vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, p.get());
+  vkCmdPushConstants(cb, pipelines_->pipeline_layout.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
+  vkCmdDispatch(cb, gx, gy, 1);
+}
+
+// The state_machine dispatch and the copy of the event list (shared by record() and a re-run).
+void GpuStateMachine::record_state_machine(VkCommandBuffer cb) {
+  vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipelines_->pipeline_layout.get(), 0, 1, &sets_[cur_], 0, nullptr);
+  dispatch(cb, pipelines_->state_machine, unit_count_, recorded_writes_[0], recorded_writes_[1]);
+}
+
+void GpuStateMachine::record(VkCommandBuffer cb) {
+  std::uint32_t ts = 0;
+  auto stamp = [&](VkPipelineStageFlagBits stage) {
+    if (timestamps_) vkCmdWriteTimestamp(cb, stage, queries_.get(), ts++);
+  };
+  if (timestamps_) vkCmdResetQueryPool(cb, queries_.get(), 0, kTimestampCount);
+  stamp(VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT);
+  // Pass "upload": the deduplicated writes (host-visible buffer, written before submission).
+  vkCmdFillBuffer(cb, counter_.get(), 0, sizeof(std::uint32_t), 0u);
+  vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipelines_->pipeline_layout.get(), 0, 1, &sets_[cur_], 0, nullptr);
+  const std::uint32_t writes = recorded_writes_[0] + recorded_writes_[1];
+  if (writes > 0) dispatch(cb, pipelines_->apply_writes, writes, recorded_writes_[0], recorded_writes_[1]);
+  barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
+          VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+          VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
+  stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+  // Pass "state_machine".
+  record_state_machine(cb);
+  stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+  // Contributors/requests feed sample_blend; the event list and state go to the host.
+  barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+          VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
+          VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT);
+  const VkBufferCopy count_copy{0, 0, sizeof(std::uint32_t)};
+  vkCmdCopyBuffer(cb, counter_.get(), event_readback_.get(), 1, &count_copy);
+  const std::uint32_t n = std::min(copy_hint_, event_capacity_);
+  if (n > 0) {
+    const VkBufferCopy ev{0, 16, VkDeviceSize{n} * sizeof(baked::FiredEvent)};
+    vkCmdCopyBuffer(cb, fired_.get(), event_readback_.get(), 1, &ev);
+    const VkBufferCopy seq{0, 16 + VkDeviceSize{copy_hint_} * sizeof(baked::FiredEvent),
+                           VkDeviceSize{n} * sizeof(std::uint32_t)};
+    vkCmdCopyBuffer(cb, fired_seq_.get(), event_readback_.get(), 1, &seq);
+  }
+  if (readback_state_) {
+    const int out = 1 - cur_;
+    VkDeviceSize at = 0;
+    const VkBufferCopy p{0, at, params_[out].size()};
+    vkCmdCopyBuffer(cb, params_[out].get(), state_readback_.get(), 1, &p);
+    at += params_[out].size();
+    const VkBufferCopy s{0, at, states_[out].size()};
+    vkCmdCopyBuffer(cb, states_[out].get(), state_readback_.get(), 1, &s);
+    at += states_[out].size();
+    if (contributor_bytes_ > 0) {
+      const VkBufferCopy c{0, at, contributor_bytes_};
+      vkCmdCopyBuffer(cb, contributors_->get(), state_readback_.get(), 1, &c);
+    }
+    at += contributor_bytes_;
+    const VkBufferCopy q{0, at, request_bytes_};
+    vkCmdCopyBuffer(cb, requests_->get(), state_readback_.get(), 1, &q);
+  }
+  // The pose evaluator ends the command buffer with transfer -> host.
+}
+
+VkStatus GpuStateMachine::finish(std::vector<baked::FiredEvent>& fired) {
+  VkStatus s = event_readback_.invalidate();
+  if (s.ok() && readback_state_) s = state_readback_.invalidate();
+  if (!s.ok()) return s;
+  timings_.clear();
+  if (timestamps_) {
+    std::uint64_t stamps[kTimestampCount] = {};
+    VkResult r = vkGetQueryPoolResults(ctx_.device(), queries_.get(), 0, kTimestampCount, sizeof(stamps), stamps,
+                                       sizeof(std::uint64_t), VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT);
+    if (r != VK_SUCCESS) return VkStatus::failure(r, "vkGetQueryPoolResults (state machine)");
+    const double ns = static_cast<double>(ctx_.info().timestamp_period_ns);
+    timings_.push_back({"upload", static_cast<double>(stamps[1] - stamps[0]) * ns * 1e-6});
+    timings_.push_back({"state_machine", static_cast<double>(stamps[2] - stamps[1]) * ns * 1e-6});
+  }
+  std::uint32_t count = 0;
+  std::memcpy(&count, event_readback_.mapped(), sizeof count);
+  if (count > event_capacity_) {
+    // The list overflowed: grow it and re-run the pass on the same (double-buffered) inputs; it
+    // rewrites the same outputs and the complete list.
+    ++overflow_reruns_;
+    s = grow_events(std::max(count + count / 2, 2 * event_capacity_));
+    if (!s.ok()) return s;
+    if (count > event_capacity_) {
+      return VkStatus::failure(VK_ERROR_OUT_OF_DEVICE_MEMORY,
+                               "GpuStateMachine: " + std::to_string(count) + " events exceed the largest list");
+    }
+    VkCommandBuffer cb = rerun_cmd_.handle;
+    VkResult vr = vkResetCommandBuffer(cb, 0);
+    if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkResetCommandBuffer (state-machine re-run)");
+    VkCommandBufferBeginInfo bi{};
+    bi.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
+    bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+    vr = vkBeginCommandBuffer(cb, &bi);
+    if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkBeginCommandBuffer (state-machine re-run)");
+    vkCmdFillBuffer(cb, counter_.get(), 0, sizeof(std::uint32_t), 0u);
+    barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+            VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
+    record_state_machine(cb);
+    vr = vkEndCommandBuffer(cb);
+    if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkEndCommandBuffer (state-machine re-run)");
+    s = ctx_.submit(rerun_cmd_, rerun_fence_, "state-machine re-run");
+    if (s.ok()) s = ctx_.wait_and_reset(rerun_fence_, UINT64_MAX, "state-machine re-run");
+    if (!s.ok()) return s;
+    copy_hint_ = 0;  // everything comes through the download below
+  }
+  // Events beyond what the tick's submission copied back are downloaded now (rare: the hint grows).
+  const std::uint32_t in_readback = std::min(count, copy_hint_);
+  const auto* bytes = static_cast<const unsigned char*>(event_readback_.mapped());
+  const auto* ev = reinterpret_cast<const baked::FiredEvent*>(bytes + 16);
+  const auto* seq = reinterpret_cast<const std::uint32_t*>(bytes + 16 + VkDeviceSize{copy_hint_} * sizeof(baked::FiredEvent));
+  extra_events_.clear();
+  extra_seq_.clear();
+  if (count > in_readback) {
+    const std::uint32_t extra = count - in_readback;
+    extra_events_.resize(extra);
+    extra_seq_.resize(extra);
+    s = ctx_.download(fired_, VkDeviceSize{in_readback} * sizeof(baked::FiredEvent), extra_events_.data(),
+                      VkDeviceSize{extra} * sizeof(baked::FiredEvent), "fired events");
+    if (s.ok())
+      s = ctx_.download(fired_seq_, VkDeviceSize{in_readback} * sizeof(std::uint32_t), extra_seq_.data(),
+                        VkDeviceSize{extra} * sizeof(std::uint32_t), "fired event ranks");
+    if (!s.ok()) return s;
+  }
+  order_.clear();
+  for (std::uint32_t i = 0; i < count; ++i) {
+    const baked::FiredEvent& e = i < in_readback ? ev[i] : extra_events_[i - in_readback];
+    const std::uint32_t rank = i < in_readback ? seq[i] : extra_seq_[i - in_readback];
+    order_.push_back({std::uint64_t{e.unit} << 32 | rank, i});
+  }
+  std::sort(order_.begin(), order_.end());
+  fired.clear();
+  for (const auto& [key, i] : order_) fired.push_back(i < in_readback ? ev[i] : extra_events_[i - in_readback]);
+  if (count > copy_hint_) {
+    // Copy more in the tick's own submission from now on.
+    s = grow_readback(std::min(event_capacity_, std::max(count + count / 2, 2 * copy_hint_)));
+    if (!s.ok()) return s;
+  }
+  cur_ = 1 - cur_;
+  return {};
+}
+
+void GpuStateMachine::copy_state(std::span<std::uint32_t> params, std::span<baked::LayerState> layer_states,
+                                 std::span<baked::Contributor> contributors,
+                                 std::span<baked::LayerPoseRequest> requests) const {
+  if (!state_readback_.get()) return;
+  const auto* bytes = static_cast<const unsigned char*>(state_readback_.mapped());
+  const VkDeviceSize pb = params_[0].size(), sb = states_[0].size();
+  std::memcpy(params.data(), bytes, std::min<VkDeviceSize>(params.size_bytes(), pb));
+  std::memcpy(layer_states.data(), bytes + pb, std::min<VkDeviceSize>(layer_states.size_bytes(), sb));
+  std::memcpy(contributors.data(), bytes + pb + sb, std::min<VkDeviceSize>(contributors.size_bytes(), contributor_bytes_));
+  std::memcpy(requests.data(), bytes + pb + sb + contributor_bytes_,
+              std::min<VkDeviceSize>(requests.size_bytes(), request_bytes_));
+}
 
 }  // namespace posecast::vk

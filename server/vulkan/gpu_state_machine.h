@@ -23,10 +23,22 @@
 
 namespace posecast::vk {
 
+// The compiled state-machine pipelines of one context, shared by all GpuStateMachines on it (the
+// state_machine shader takes a while to compile on lavapipe; units come and go more often).
+struct GpuStateMachinePipelines {
+  DescriptorSetLayout set_layout;
+  PipelineLayout pipeline_layout;
+  Pipeline apply_writes, state_machine;
+  static VkExpected<std::shared_ptr<GpuStateMachinePipelines>> create(VulkanContext& ctx);
+};
+
 class GpuStateMachine final : public PassRecorder {
  public:
   // contributors / requests: the GpuPoseEvaluator's input buffers (written here, read there).
-  static VkExpected<std::unique_ptr<GpuStateMachine>> create(VulkanContext& ctx, std::shared_ptr<const BakedRig> rig,
+  // pipelines: shared compiled pipelines (null: compiled for this object).
+  static VkExpected<std::unique_ptr<GpuStateMachine>> create(VulkanContext& ctx,
+                                                             std::shared_ptr<const GpuStateMachinePipelines> pipelines,
+                                                             std::shared_ptr<const BakedRig> rig,
                                                              std::uint32_t unit_count, const Buffer& contributors,
                                                              const Buffer& requests);
   ~GpuStateMachine();
@@ -60,14 +72,18 @@ class GpuStateMachine final : public PassRecorder {
   explicit GpuStateMachine(VulkanContext& ctx) : ctx_(ctx) {}
   VkStatus init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, const Buffer& contributors,
                 const Buffer& requests);
+  friend struct GpuStateMachinePipelines;
   VkStatus grow_events(std::uint32_t capacity);
-  void record_state_machine(VkCommandBuffer cb, bool with_timestamps);
+  VkStatus grow_readback(std::uint32_t events);
+  void dispatch(VkCommandBuffer cb, const Pipeline& p, std::uint32_t invocations, std::uint32_t param_writes,
+                std::uint32_t weight_writes);
+  void record_state_machine(VkCommandBuffer cb);
   void write_sets();
 
   enum Binding : std::uint32_t {
     kParameters, kConditions, kTransitions, kRoutings, kStates, kMachines, kLayers, kBlendNodes, kBlendChildren,
     kSyncedMotions, kClips, kEvents, kParamsIn, kParamsOut, kStatesIn, kStatesOut, kConsumed, kContributors,
-    kRequests, kFired, kFiredSeq, kCounter, kWrites, kBindingCount
+    kRequests, kFired, kFiredSeq, kCounter, kWrites, kBlendWeights, kBindingCount
   };
   static constexpr std::uint32_t kTimestampCount = 3;
 
@@ -80,6 +96,7 @@ class GpuStateMachine final : public PassRecorder {
   std::vector<Buffer> owned_;           // rig constants, in binding order up to kEvents
   Buffer params_[2], states_[2];        // double buffered: [cur_] is this tick's input
   Buffer consumed_;
+  Buffer blend_weights_;                // per unit: every blend child's weight this update
   Buffer fired_, fired_seq_, counter_;  // host-visible: the shader appends, the host reads
   Buffer writes_;                       // host-visible upload of the deduplicated writes
   std::uint32_t writes_capacity_ = 0;   // (index, bits) pairs
@@ -87,15 +104,17 @@ class GpuStateMachine final : public PassRecorder {
   std::uint32_t event_capacity_ = 0;
   std::uint32_t overflow_reruns_ = 0;
   int cur_ = 0;
-  VkBuffer contributors_ = VK_NULL_HANDLE, requests_ = VK_NULL_HANDLE;
+  const Buffer* contributors_ = nullptr;  // the pose evaluator's (outlives this object)
+  const Buffer* requests_ = nullptr;
   VkDeviceSize contributor_bytes_ = 0, request_bytes_ = 0;
+  Buffer event_readback_;               // counter, then copy_hint_ events and their ranks
+  std::uint32_t copy_hint_ = 0;         // events copied back in the tick's own submission
   bool readback_state_ = false;
   Buffer state_readback_;  // params, layer states, contributors, requests after the tick
-  DescriptorSetLayout set_layout_;
+  std::shared_ptr<const GpuStateMachinePipelines> pipelines_;
   DescriptorPool descriptor_pool_;
   VkDescriptorSet sets_[2] = {VK_NULL_HANDLE, VK_NULL_HANDLE};  // [cur_] reads in = cur_
-  PipelineLayout pipeline_layout_;
-  Pipeline apply_writes_, state_machine_;
+  std::uint32_t recorded_writes_[2] = {0, 0};  // param / weight writes of the recorded tick
   CommandPool command_pool_;  // for overflow re-runs
   CommandBuffer rerun_cmd_;
   Fence rerun_fence_;
@@ -104,7 +123,9 @@ class GpuStateMachine final : public PassRecorder {
   std::vector<PassTiming> timings_;
   // Host scratch, reserved once and reused (no allocation per tick in steady state).
   std::vector<std::uint64_t> write_keys_;  // (word index << 32 | host order) for deduplication
-  std::vector<std::uint32_t> order_;       // event sort order
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> order_;  // ((unit << 32 | rank), event) to sort
+  std::vector<baked::FiredEvent> extra_events_;  // events beyond copy_hint_, downloaded on demand
+  std::vector<std::uint32_t> extra_seq_;
 };
 
 }  // namespace posecast::vk

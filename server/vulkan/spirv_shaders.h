@@ -17,6 +17,8 @@ POSECAST_SPIRV(layout_probe)
 POSECAST_SPIRV(pose_sample_blend)
 POSECAST_SPIRV(pose_hierarchy)
 POSECAST_SPIRV(pose_skinning)
+POSECAST_SPIRV(sm_apply_writes)
+POSECAST_SPIRV(state_machine)
 
 #undef POSECAST_SPIRV
 

@@ -22,7 +22,8 @@ VulkanBackend::VulkanBackend(std::unique_ptr<VulkanContext> owned, VulkanContext
     : owned_ctx_(std::move(owned)), ctx_(&ctx), options_(std::move(options)) {}
 
 VulkanBackend::~VulkanBackend() {
-  rigs_.clear();  // GPU resources go before an owned context
+  rigs_.clear();
+  sm_pipelines_.reset();  // GPU resources go before an owned context
 }
 
 VkExpected<std::unique_ptr<VulkanBackend>> VulkanBackend::create(VulkanBackendOptions options) {
@@ -69,6 +70,7 @@ void VulkanBackend::fall_back(const VkStatus& why) {
   fallback_reason_ = why.message;
   log("Vulkan backend failed (" + why.message + "); the world continues on the CPU backend");
   rigs_.clear();
+  sm_pipelines_.reset();
   cpu_ = std::make_unique<CpuBackend>(options_.fallback_threads);
 }
 
@@ -88,7 +90,12 @@ VkStatus VulkanBackend::resync(WorldData& world) {
       if (!pose.ok()) return pose.status();
       g->pose = pose.take();
       if (options_.state_machines == StateMachineStage::kGpu) {
-        auto sm = GpuStateMachine::create(*ctx_, r.rig, r.unit_count, g->pose->contributor_buffer(),
+        if (!sm_pipelines_) {
+          auto p = GpuStateMachinePipelines::create(*ctx_);
+          if (!p.ok()) return p.status();
+          sm_pipelines_ = p.take();
+        }
+        auto sm = GpuStateMachine::create(*ctx_, sm_pipelines_, r.rig, r.unit_count, g->pose->contributor_buffer(),
                                           g->pose->request_buffer());
         if (!sm.ok()) return sm.status();
         g->sm = sm.take();

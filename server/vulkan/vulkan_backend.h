@@ -23,6 +23,7 @@
 namespace posecast::vk {
 
 class GpuStateMachine;
+struct GpuStateMachinePipelines;
 
 enum class StateMachineStage : std::uint8_t {
   kGpu,  // shaders/state_machine.comp
@@ -37,7 +38,7 @@ enum class Readback : std::uint8_t {
 struct VulkanBackendOptions {
   std::string device_selector;  // see ContextOptions (used when the backend creates its context)
   bool validation = false;      // ditto
-  StateMachineStage state_machines = StateMachineStage::kCpu;
+  StateMachineStage state_machines = StateMachineStage::kGpu;
   Readback readback = Readback::kEverything;
   unsigned fallback_threads = 0;  // worker threads of the CPU backend after a fallback (0 = all)
   // Where fallback reasons go; default: one line on stderr.
@@ -89,6 +90,7 @@ class VulkanBackend final : public Backend {
   VulkanContext* ctx_;
   VulkanBackendOptions options_;
   std::vector<std::unique_ptr<RigGpu>> rigs_;  // parallel to WorldData::rigs
+  std::shared_ptr<const GpuStateMachinePipelines> sm_pipelines_;  // compiled once per backend
   bool dirty_ = true;        // WorldData changed: GPU copies must be rebuilt / re-uploaded
   bool host_stale_ = false;  // the GPU holds state WorldData lacks (Readback::kEvents)
   bool fell_back_ = false;

@@ -95,6 +95,16 @@ TEST_F(VulkanTest, BackendSwitchCpuVulkanCpuContinuesExactlyLayeredFoxCpuStateMa
              40, 90, 20, 60);
 }
 
+TEST_F(VulkanTest, BackendSwitchCpuVulkanCpuContinuesExactlyFox) {
+  run_switch(*ctx_, load_baked(test::source_path("assets/fox/rig.json")), 0.01f, vk::StateMachineStage::kGpu, 40,
+             90, 20, 60);
+}
+
+TEST_F(VulkanTest, BackendSwitchCpuVulkanCpuContinuesExactlyLayeredFox) {
+  run_switch(*ctx_, load_baked(test::source_path("assets/fox/rig-layers.json")), 0.01f, vk::StateMachineStage::kGpu,
+             40, 90, 20, 60);
+}
+
 // Device loss / allocation failure (through the injection hook): the world logs why, switches
 // to the CPU backend and continues as if nothing happened.
 void run_fallback(vk::VulkanContext& ctx, vk::StateMachineStage stage, const char* failing_step,
@@ -135,8 +145,12 @@ TEST_F(VulkanTest, BackendDeviceLossFallsBackToCpuAndKeepsTickingCpuStateMachine
   run_fallback(*ctx_, vk::StateMachineStage::kCpu, "tick", 25);
 }
 
+TEST_F(VulkanTest, BackendDeviceLossFallsBackToCpuAndKeepsTicking) {
+  run_fallback(*ctx_, vk::StateMachineStage::kGpu, "tick", 25);
+}
+
 TEST_F(VulkanTest, BackendAllocationFailureFallsBackToCpuAndKeepsTicking) {
-  run_fallback(*ctx_, vk::StateMachineStage::kCpu, "resync", 30);
+  run_fallback(*ctx_, vk::StateMachineStage::kGpu, "resync", 30);
 }
 
 }  // namespace
