@@ -256,15 +256,15 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, VkDeviceSize contribu
   };
   const std::uint64_t unit_joints = static_cast<std::uint64_t>(unit_count_) * joint_count_;
   // Each pass reads what the previous wrote: shader write -> shader read barriers between them.
-  dispatch(sample_blend_, unit_joints);
+  if (o.pose_passes) dispatch(sample_blend_, unit_joints);
   stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
   memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
                  VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
-  dispatch(hierarchy_, unit_count_);
+  if (o.pose_passes) dispatch(hierarchy_, unit_count_);
   stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
   memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
                  VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
-  dispatch(skinning_, unit_joints);
+  if (o.pose_passes) dispatch(skinning_, unit_joints);
   stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
 
   // Pass "readback": only the requested units, into their slots of the readback buffer.

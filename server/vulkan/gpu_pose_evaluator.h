@@ -44,6 +44,7 @@ struct PoseRunOptions {
   bool readback_frozen = false;                   // also copy every unit's frozen poses back
   PassRecorder* before = nullptr;                 // recorded after the upload, before sample_blend
   PassRecorder* after = nullptr;                  // recorded after the pose readback copies
+  bool pose_passes = true;  // false: only upload, `before` and `after` (state machines alone, benchmarks)
 };
 
 class GpuPoseEvaluator {

@@ -31,3 +31,45 @@ struct Divergence {
 Divergence compare(const RigInstances& a, const RigInstances& b, const Tolerance& tol);
 
 }  // namespace posecast::parity
+
+#include <functional>
+#include <memory>
+
+#include "core/scenario/parameter_script.h"
+#include "vulkan/vulkan_backend.h"
+
+namespace posecast::parity {
+
+// A randomized parameter script for any rig (fixed seed => same writes every run): floats
+// wander over [-0.5, 2] (negative speeds play backwards), triggers fire often, and every 0.25 s
+// a random fifth of the units gets new int values in [0, 4] and bools flipped.
+ParameterScript randomized_script(const BakedRig& rig, std::uint32_t units, float seconds, std::uint64_t seed);
+
+struct RunOptions {
+  std::uint32_t units = 1000;
+  std::uint64_t ticks = 1000;
+  std::uint64_t seed = 1;
+  float dt = 1.0f / 30.0f;
+  Tolerance tol;
+  vk::VulkanBackendOptions backend;  // state_machines / device; readback is forced to kEverything
+  vk::VulkanContext* context = nullptr;  // run on this context (else the backend creates one)
+};
+
+struct RunResult {
+  std::string error;          // non-empty: could not run (no device, ...)
+  bool diverged = false;
+  std::uint64_t tick = 0;     // the first divergent tick
+  std::uint32_t unit = 0;     // its unit slot
+  std::string what;
+  std::uint64_t ticks_run = 0;
+  // What the comparison covered (a run that fires nothing proves little).
+  std::uint64_t events = 0, state_enters = 0, animation_events = 0, interruptions = 0;
+  std::string device;         // the Vulkan device used
+  bool fell_back = false;     // the Vulkan world fell back to the CPU (counts as a failure)
+};
+
+// Two worlds of `rig` (CPU backend vs Vulkan backend) driven by the same randomized script,
+// compared after every tick; stops at the first divergence.
+RunResult run(std::shared_ptr<const BakedRig> rig, const RunOptions& options);
+
+}  // namespace posecast::parity

@@ -150,6 +150,7 @@ void VulkanBackend::sync_to_world(WorldData& world) {
 VkStatus VulkanBackend::gpu_tick_rig(std::size_t index, RigGpu& g, RigInstances& r, float dt) {
   const bool everything = options_.readback == Readback::kEverything;
   PoseRunOptions o;
+  o.pose_passes = options_.evaluate_poses;
   if (everything) {
     o.readback_units = g.all;
     o.readback_frozen = r.rig->needs_frozen_pose;
@@ -220,6 +221,7 @@ VkStatus VulkanBackend::gpu_tick_rig(std::size_t index, RigGpu& g, RigInstances&
   if (g.sm) g.timings = g.sm->timings();
   for (const PassTiming& t : g.pose->timings()) {
     if (g.sm && std::strcmp(t.name, "upload") == 0) continue;  // nothing uploaded by the pose stage
+    if (!options_.evaluate_poses && std::strcmp(t.name, "readback") != 0) continue;
     g.timings.push_back(t);
   }
   return {};

@@ -40,6 +40,7 @@ struct VulkanBackendOptions {
   bool validation = false;      // ditto
   StateMachineStage state_machines = StateMachineStage::kGpu;
   Readback readback = Readback::kEverything;
+  bool evaluate_poses = true;  // false: state machines only (benchmarks; poses keep their last values)
   unsigned fallback_threads = 0;  // worker threads of the CPU backend after a fallback (0 = all)
   // Where fallback reasons go; default: one line on stderr.
   std::function<void(const std::string&)> log;

@@ -1,7 +1,7 @@
 file(GLOB POSECAST_TOOL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(posecast ${POSECAST_TOOL_SOURCES})
 target_link_libraries(posecast PRIVATE posecast_core posecast_codec CLI11::CLI11)
-target_compile_definitions(posecast PRIVATE POSECAST_SHARED_DIR="${POSECAST_SHARED_DIR}")
+target_compile_definitions(posecast PRIVATE POSECAST_SHARED_DIR="${POSECAST_SHARED_DIR}" POSECAST_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 if(POSECAST_WITH_VULKAN)
   target_link_libraries(posecast PRIVATE posecast_vulkan)
 endif()

@@ -129,6 +129,7 @@ void add_bench_command(CLI::App& app, int& exit_code) {
   cpu->add_option("--fox", opts->fox_path, "path of Fox.gltf");
   cpu->add_flag("--json", opts->json, "print one JSON object");
   cpu->callback([opts, &exit_code] { exit_code = run_bench(*opts); });
+  add_bench_vulkan_command(bench, exit_code);
 }
 
 }  // namespace posecast::tool

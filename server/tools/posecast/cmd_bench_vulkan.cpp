@@ -1,0 +1,322 @@
+// posecast bench vulkan --workload dense64|fox --units N [--state-machines-only] [--json]
+//
+// A World on the Vulkan backend (state machines and poses on the GPU, Readback::kEvents: only
+// the fired events come back, as for a server with no subscriber) ticked at 30 Hz for --seconds,
+// driven by the randomized parameter script. Prints wall ms per tick, joints per second, the GPU
+// time of each pass (timestamp queries) and the bytes each pass must read and write per tick with
+// the time that takes at --bandwidth GB/s (the roofline; H100 HBM3 ~3350). --compare-cpu also
+// runs the same world on the CPU backend (all cores) and prints the ratio.
+//   dense64: the 64-joint synthetic rig of `bench cpu` with a controller: a 1D blend tree of two
+//            clips (the CPU benchmark's workload) and a second tree state reached by transitions.
+//   fox:     assets/fox/rig.json (24 joints, 1D blend tree Walk/Run, Survey state).
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "commands.h"
+
+#ifdef POSECAST_WITH_VULKAN
+#include "core/import/rig_loader.h"
+#include "core/runtime/cpu/cpu_backend.h"
+#include "core/runtime/world.h"
+#include "core/workloads/pose_workloads.h"
+#include "vulkan/parity.h"
+#include "vulkan/vulkan_backend.h"
+#endif
+
+namespace posecast::tool {
+
+#ifndef POSECAST_WITH_VULKAN
+void add_bench_vulkan_command(CLI::App* bench, int& exit_code) {
+  bench->add_subcommand("vulkan", "Vulkan backend (needs POSECAST_WITH_VULKAN)")->callback([&exit_code] {
+    std::fprintf(stderr, "posecast bench vulkan: built without Vulkan (POSECAST_WITH_VULKAN=OFF)\n");
+    exit_code = 2;
+  });
+}
+#else
+namespace {
+
+struct VulkanBenchOptions {
+  std::string workload = "dense64";
+  std::uint32_t units = 10000;
+  double seconds = 3.0;
+  bool state_machines_only = false;
+  bool json = false;
+  bool compare_cpu = false;
+  std::string device;
+  double bandwidth_gbs = 3350.0;
+  std::string fox_manifest = std::string(POSECAST_SOURCE_DIR) + "/assets/fox/rig.json";
+};
+
+// dense64 with a controller: Move = 1D tree (clip0, clip1) on "blend"; Other = 1D tree (clip2,
+// clip3); Move -> Other when blend > 1.6, back when blend < 0.
+std::shared_ptr<const BakedRig> dense64_with_controller(Diagnostics& diag) {
+  Rig rig = workloads::dense64_rig();
+  Controller& c = rig.controller;
+  c.name = "dense64";
+  Parameter blend;
+  blend.name = "blend";
+  blend.type = ParameterType::kFloat;
+  blend.default_float = 0.5f;
+  c.parameters.push_back(blend);
+  auto tree = [](const std::string& a, const std::string& b) {
+    auto t = std::make_shared<BlendTree>();
+    t->type = BlendTreeType::kSimple1D;
+    t->parameter = "blend";
+    ChildMotion ca, cb;
+    ca.motion.clip = a;
+    ca.threshold = 0.0f;
+    cb.motion.clip = b;
+    cb.threshold = 1.0f;
+    t->children = {ca, cb};
+    return t;
+  };
+  State move;
+  move.name = "Move";
+  move.motion.tree = tree("clip0", "clip1");
+  State other;
+  other.name = "Other";
+  other.motion.tree = tree("clip2", "clip3");
+  StateTransition to_other;
+  to_other.target = {TransitionTarget::Kind::kState, "Other"};
+  to_other.conditions.push_back({ConditionMode::kGreater, "blend", 1.6f});
+  to_other.duration = 0.25f;
+  move.transitions.push_back(to_other);
+  StateTransition to_move;
+  to_move.target = {TransitionTarget::Kind::kState, "Move"};
+  to_move.conditions.push_back({ConditionMode::kLess, "blend", 0.0f});
+  to_move.duration = 0.25f;
+  other.transitions.push_back(to_move);
+  Layer base;
+  base.name = "Base";
+  base.state_machine.name = "Base";
+  base.state_machine.states = {move, other};
+  base.state_machine.default_state = "Move";
+  c.layers.push_back(base);
+  return bake_rig(rig, diag);
+}
+
+struct PassTotals {
+  double ms = 0.0;
+  std::uint64_t samples = 0;
+};
+
+// Bytes a pass must move per tick (what the data layout forces, not what caches save): per-unit
+// state and poses; the rig's baked clips and controller are shared by all units and cache-resident.
+struct PassBytes {
+  double read = 0.0, written = 0.0;
+};
+std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, std::uint32_t units, double writes_per_tick,
+                                            double events_per_tick) {
+  const double u = units, j = rig.joint_count(), l = static_cast<double>(rig.layers.size());
+  const double p = static_cast<double>(rig.parameters.size());
+  const double slots = rig.contributors_per_unit, children = static_cast<double>(rig.blend_children.size());
+  const double pose = sizeof(baked::PoseTransform), mat = sizeof(baked::Mat3x4);
+  std::map<std::string, PassBytes> m;
+  m["upload"] = {writes_per_tick * 8.0, writes_per_tick * 4.0};
+  // state_machine: parameters in/out, layer states in/out, consumed triggers, blend weights,
+  // contributors (all slots, upper bound) and pose requests, plus the compact event list.
+  m["state_machine"] = {u * (p * 4 + l * sizeof(baked::LayerState) + p * 4 + children * 4),
+                        u * (p * 4 + l * sizeof(baked::LayerState) + p * 4 + children * 4 +
+                             slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) +
+                            events_per_tick * (sizeof(baked::FiredEvent) + 4)};
+  m["sample_blend"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + u * j * pose,
+                       u * j * pose};
+  m["hierarchy"] = {u * j * pose, u * j * mat};
+  m["skinning"] = {u * j * mat, u * j * mat};
+  m["readback"] = {0.0, 0.0};
+  return m;
+}
+
+int run_vulkan_bench(const VulkanBenchOptions& o) {
+  Diagnostics diag;
+  std::shared_ptr<const BakedRig> rig;
+  if (o.workload == "dense64") {
+    rig = dense64_with_controller(diag);
+  } else {
+    Rig r;
+    if (load_rig(o.fox_manifest, r, diag)) rig = bake_rig(r, diag);
+  }
+  if (!rig) {
+    std::cerr << diag.to_string();
+    return 1;
+  }
+  if (o.units == 0) {
+    std::cerr << "--units must be >= 1\n";
+    return 2;
+  }
+  vk::VulkanBackendOptions bo;
+  bo.device_selector = o.device;
+  bo.readback = vk::Readback::kEvents;
+  bo.evaluate_poses = !o.state_machines_only;
+  std::string fallback_log;
+  bo.log = [&fallback_log](const std::string& line) { fallback_log += line + "\n"; };
+  auto created = vk::VulkanBackend::create(bo);
+  if (!created.ok()) {
+    std::cerr << "posecast bench vulkan: " << created.status().message << "\n";
+    return 1;
+  }
+  std::unique_ptr<vk::VulkanBackend> backend = created.take();
+  vk::VulkanBackend* vb = backend.get();
+  const vk::DeviceInfo device = vb->context().info();
+  const auto limits = vb->context().limits();
+
+  constexpr float kDt = 1.0f / 30.0f;
+  World world(WorldOptions{1});
+  const RigId id = world.add_rig(rig);
+  std::vector<UnitId> units;
+  units.reserve(o.units);
+  for (std::uint32_t i = 0; i < o.units; ++i) units.push_back(world.create_unit(id));
+  const float script_seconds = static_cast<float>(o.seconds) * 4.0f + 600.0f;  // covers warm-up and slow devices
+  ScriptPlayer player(parity::randomized_script(*rig, o.units, script_seconds, 7), units);
+  world.set_backend(std::move(backend));
+
+  using clk = std::chrono::steady_clock;
+  double clock = 0.0;
+  std::uint64_t writes = 0, events = 0;
+  auto tick = [&](World& w, ScriptPlayer& pl) {
+    const std::size_t queued = w.data().rigs[0].pending_writes.size();
+    pl.apply(w, static_cast<float>(clock));
+    writes += w.data().rigs[0].pending_writes.size() - queued;
+    w.tick(kDt);
+    events += w.data().rigs[0].fired.size();
+    clock += kDt;
+  };
+  // Warm-up (allocation, first upload, pipeline caches).
+  const auto warm_end = clk::now() + std::chrono::milliseconds(500);
+  std::uint64_t warm = 0;
+  while (clk::now() < warm_end || warm < 3) {
+    tick(world, player);
+    ++warm;
+  }
+  if (vb->fell_back()) {
+    std::cerr << "posecast bench vulkan: the backend fell back to the CPU: " << vb->fallback_reason() << "\n"
+              << "(device " << device.name << ", maxStorageBufferRange " << limits.maxStorageBufferRange << " bytes)\n";
+    return 1;
+  }
+  writes = events = 0;
+  std::map<std::string, PassTotals> passes;
+  std::vector<std::string> order;
+  std::uint64_t ticks = 0;
+  const auto t0 = clk::now();
+  double elapsed = 0.0;
+  while (elapsed < o.seconds || ticks < 3) {
+    tick(world, player);
+    ++ticks;
+    for (const vk::PassTiming& t : vb->timings(0)) {
+      if (!passes.count(t.name)) order.push_back(t.name);
+      passes[t.name].ms += t.ms;
+      ++passes[t.name].samples;
+    }
+    elapsed = std::chrono::duration<double>(clk::now() - t0).count();
+  }
+  if (vb->fell_back()) {
+    std::cerr << "posecast bench vulkan: the backend fell back to the CPU: " << vb->fallback_reason() << "\n";
+    return 1;
+  }
+  const double ms_per_tick = elapsed * 1000.0 / static_cast<double>(ticks);
+  const double joints = rig->joint_count();
+  const double joints_per_second = o.state_machines_only ? 0.0 : o.units * joints * static_cast<double>(ticks) / elapsed;
+  double gpu_ms = 0.0;
+  for (const auto& [name, p] : passes) gpu_ms += p.ms / static_cast<double>(std::max<std::uint64_t>(p.samples, 1));
+  const double writes_per_tick = static_cast<double>(writes) / static_cast<double>(ticks);
+  const double events_per_tick = static_cast<double>(events) / static_cast<double>(ticks);
+  const auto bytes = pass_bytes(*rig, o.units, writes_per_tick, events_per_tick);
+
+  double cpu_ms = 0.0;
+  unsigned cpu_threads = 0;
+  if (o.compare_cpu) {
+    World cw(WorldOptions{0});
+    const RigId cid = cw.add_rig(rig);
+    std::vector<UnitId> cu;
+    for (std::uint32_t i = 0; i < o.units; ++i) cu.push_back(cw.create_unit(cid));
+    ScriptPlayer cp(parity::randomized_script(*rig, o.units, script_seconds, 7), cu);
+    cpu_threads = std::thread::hardware_concurrency();
+    clock = 0.0;
+    for (int i = 0; i < 3; ++i) tick(cw, cp);
+    std::uint64_t cticks = 0;
+    const auto c0 = clk::now();
+    double ce = 0.0;
+    while (ce < o.seconds || cticks < 3) {
+      tick(cw, cp);
+      ++cticks;
+      ce = std::chrono::duration<double>(clk::now() - c0).count();
+    }
+    cpu_ms = ce * 1000.0 / static_cast<double>(cticks);
+  }
+
+  if (o.json) {
+    std::printf("{\"workload\": \"%s\", \"units\": %u, \"joints\": %u, \"state_machines_only\": %s, \"device\": \"%s\", "
+                "\"driver\": \"%s %s\", \"ticks\": %llu, \"ms_per_tick\": %.4f, \"gpu_ms_per_tick\": %.4f, "
+                "\"joints_per_second\": %.0f, \"events_per_tick\": %.1f, \"writes_per_tick\": %.1f, \"passes\": {",
+                o.workload.c_str(), o.units, rig->joint_count(), o.state_machines_only ? "true" : "false",
+                device.name.c_str(), device.driver_name.c_str(), device.driver_info.c_str(),
+                static_cast<unsigned long long>(ticks), ms_per_tick, gpu_ms, joints_per_second, events_per_tick,
+                writes_per_tick);
+    for (std::size_t i = 0; i < order.size(); ++i) {
+      const PassTotals& p = passes[order[i]];
+      std::printf("%s\"%s\": %.4f", i ? ", " : "", order[i].c_str(), p.ms / static_cast<double>(p.samples));
+    }
+    std::printf("}, \"roofline\": {\"bandwidth_gbs\": %.0f", o.bandwidth_gbs);
+    for (const std::string& name : order) {
+      const auto it = bytes.find(name);
+      if (it == bytes.end()) continue;
+      const double total = it->second.read + it->second.written;
+      const double roof_ms = total / (o.bandwidth_gbs * 1e9) * 1e3;
+      const PassTotals& p = passes[name];
+      const double ms = p.ms / static_cast<double>(p.samples);
+      std::printf(", \"%s\": {\"bytes_read\": %.0f, \"bytes_written\": %.0f, \"roofline_ms\": %.5f, \"fraction\": %.3f}",
+                  name.c_str(), it->second.read, it->second.written, roof_ms, ms > 0 ? roof_ms / ms : 0.0);
+    }
+    std::printf("}");
+    if (o.compare_cpu)
+      std::printf(", \"cpu_ms_per_tick\": %.4f, \"cpu_threads\": %u, \"vulkan_vs_cpu_speedup\": %.3f", cpu_ms,
+                  cpu_threads, cpu_ms / ms_per_tick);
+    std::printf("}\n");
+  } else {
+    std::printf("bench vulkan: %s, %u units x %u joints%s on %s (%s %s)\n", o.workload.c_str(), o.units,
+                rig->joint_count(), o.state_machines_only ? ", state machines only" : "", device.name.c_str(),
+                device.driver_name.c_str(), device.driver_info.c_str());
+    std::printf("  %.3f ms/tick wall (%.3f ms GPU), %.2f M joints/s, %.1f events/tick, %.1f writes/tick\n", ms_per_tick,
+                gpu_ms, joints_per_second / 1e6, events_per_tick, writes_per_tick);
+    for (const std::string& name : order) {
+      const PassTotals& p = passes[name];
+      const double ms = p.ms / static_cast<double>(p.samples);
+      const auto it = bytes.find(name);
+      const double total = it != bytes.end() ? it->second.read + it->second.written : 0.0;
+      const double roof_ms = total / (o.bandwidth_gbs * 1e9) * 1e3;
+      std::printf("  %-14s %9.4f ms  %12.0f B  roofline@%.0fGB/s %9.5f ms (%5.1f%%)\n", name.c_str(), ms, total,
+                  o.bandwidth_gbs, roof_ms, ms > 0 ? 100.0 * roof_ms / ms : 0.0);
+    }
+    if (o.compare_cpu)
+      std::printf("  CPU backend (%u threads): %.3f ms/tick; Vulkan / CPU speed-up %.2fx\n", cpu_threads, cpu_ms,
+                  cpu_ms / ms_per_tick);
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_bench_vulkan_command(CLI::App* bench, int& exit_code) {
+  auto* cmd = bench->add_subcommand("vulkan", "Vulkan backend: state machines + poses of a World on the GPU");
+  auto o = std::make_shared<VulkanBenchOptions>();
+  cmd->add_option("--workload", o->workload, "dense64 | fox")->check(CLI::IsMember({"dense64", "fox"}));
+  cmd->add_option("--units", o->units, "number of units (up to 1,000,000 where memory allows)");
+  cmd->add_option("--seconds", o->seconds, "measuring time in seconds");
+  cmd->add_option("--device", o->device, "Vulkan device: index or name substring");
+  cmd->add_option("--bandwidth", o->bandwidth_gbs, "memory bandwidth for the roofline, GB/s (H100: 3350)");
+  cmd->add_option("--fox", o->fox_manifest, "rig manifest of the fox workload");
+  cmd->add_flag("--state-machines-only", o->state_machines_only, "run only the upload and state-machine passes");
+  cmd->add_flag("--compare-cpu", o->compare_cpu, "also time the same world on the CPU backend (all cores)");
+  cmd->add_flag("--json", o->json, "print one JSON object");
+  cmd->callback([o, &exit_code] { exit_code = run_vulkan_bench(*o); });
+}
+#endif
+
+}  // namespace posecast::tool
