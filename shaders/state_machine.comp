@@ -19,7 +19,67 @@ const float kHalfPi = 1.57079637;     // 0x3FC90FDB
 const float kQuarterPi = 0.785398185; // 0x3F490FDB
 
 float floor_f(float x) { return floor(x); }
-float sqrt_f(float x) { precise float r = sqrt(x); return r; }
+// D2 on GPUs whose `/` and sqrt are not correctly rounded (Vulkan allows 2.5 and 3 ulp, and
+// NVIDIA's are not exact): the built-in result is replaced by the neighbour (within 2 ulp) with
+// the smallest residual, i.e. the IEEE result the CPU computes. The residual a - q*b is formed
+// exactly with Dekker's product (fma is not exact everywhere: llvmpipe may split it); where the
+// built-ins are exact this returns them unchanged.
+vec2 split_f(float x) {
+  precise float c = 4097.0 * x;
+  precise float hi = c - (c - x);
+  precise float lo = x - hi;
+  return vec2(hi, lo);
+}
+// a - q*b; exact up to the final rounding for q close to a/b.
+float residual_f(float a, float q, float b) {
+  precise float p = q * b;
+  vec2 qs = split_f(q);
+  vec2 bs = split_f(b);
+  precise float err = ((qs.x * bs.x - p) + qs.x * bs.y + qs.y * bs.x) + qs.y * bs.y;
+  precise float r = (a - p) - err;
+  return r;
+}
+float div_rn(float a, float b) {
+  precise float q = a / b;
+  if (isinf(q) || isnan(q) || q == 0.0 || isinf(b) || b == 0.0 || isinf(a) || abs(q) > 1e30 || abs(q) < 1e-30 ||
+      abs(b) > 1e30 || abs(b) < 1e-30)
+    return q;
+  uint bits = floatBitsToUint(q);
+  float best = q;
+  float best_r = abs(residual_f(a, q, b));
+  for (int k = -2; k <= 2; ++k) {
+    if (k == 0) continue;
+    uint cb = uint(int(bits) + k);
+    float c = uintBitsToFloat(cb);
+    if (isinf(c) || isnan(c) || (cb >> 31) != (bits >> 31)) continue;
+    float r = abs(residual_f(a, c, b));
+    if (r < best_r || (r == best_r && (cb & 1u) == 0u)) {
+      best = c;
+      best_r = r;
+    }
+  }
+  return best;
+}
+
+float sqrt_f(float x) {
+  precise float s = sqrt(x);
+  if (!(x > 1e-30) || x > 1e30) return s;
+  uint bits = floatBitsToUint(s);
+  float best = s;
+  float best_r = abs(residual_f(x, s, s));
+  for (int k = -2; k <= 2; ++k) {
+    if (k == 0) continue;
+    uint cb = uint(int(bits) + k);
+    float c = uintBitsToFloat(cb);
+    if (!(c > 0.0)) continue;
+    float r = abs(residual_f(x, c, c));
+    if (r < best_r) {
+      best = c;
+      best_r = r;
+    }
+  }
+  return best;
+}
 float abs_f(float x) { return x < 0.0 ? -x : x; }
 float min_f(float a, float b) { return b < a ? b : a; }
 float max_f(float a, float b) { return a < b ? b : a; }
@@ -31,7 +91,7 @@ float atan_unit(float t_in) {
   precise float base = 0.0;
   if (t > uintBitsToFloat(0x3ED413CDu)) {  // tan(pi/8)
     base = kQuarterPi;
-    t = (t - 1.0) / (t + 1.0);
+    t = div_rn(t - 1.0, t + 1.0);
   }
   precise float z = t * t;
   precise float p = (((uintBitsToFloat(0x3DA4F0D1u) * z - uintBitsToFloat(0x3E0E1B85u)) * z +
@@ -46,7 +106,7 @@ float atan2_f(float y, float x) {
   float hi = max_f(ax, ay);
   if (hi == 0.0) return 0.0;
   float lo = min_f(ax, ay);
-  precise float q = lo / hi;
+  precise float q = div_rn(lo, hi);
   precise float r = atan_unit(q);
   if (ay > ax) r = kHalfPi - r;
   if (x < 0.0) r = kPi - r;
@@ -84,7 +144,7 @@ void blend_weights_1d(uint cb, uint n, float x_in, inout float w[BLEND_MAX_CHILD
   for (uint i = 0u; i < n; ++i)
     if (blend_children[cb + i].threshold == x) on += 1.0;
   if (on > 0.0) {
-    precise float share = 1.0 / on;
+    precise float share = div_rn(1.0, on);
     for (uint i = 0u; i < n; ++i)
       if (blend_children[cb + i].threshold == x) w[i] = share;
     return;
@@ -93,7 +153,7 @@ void blend_weights_1d(uint cb, uint n, float x_in, inout float w[BLEND_MAX_CHILD
     float t0 = blend_children[cb + i].threshold;
     float t1 = blend_children[cb + i + 1u].threshold;
     if (t0 < x && x < t1) {
-      precise float inv = 1.0 / (t1 - t0);
+      precise float inv = div_rn(1.0, t1 - t0);
       precise float a = (t1 - x) * inv;
       precise float b = (x - t0) * inv;
       w[i] = a;
@@ -124,7 +184,7 @@ void blend_weights_simple_directional(uint cb, uint n, float bx, float by, inout
     if (origin != PC_NONE) {
       w[origin] = 1.0;
     } else {
-      precise float share = 1.0 / float(n);
+      precise float share = div_rn(1.0, float(n));
       for (uint i = 0u; i < n; ++i) w[i] = share;
     }
     return;
@@ -139,7 +199,8 @@ void blend_weights_simple_directional(uint cb, uint n, float bx, float by, inout
     if (at_origin(cb + i)) continue;
     float px = blend_children[cb + i].position_x;
     float py = blend_children[cb + i].position_y;
-    precise float inv_len = 1.0 / sqrt_f(px * px + py * py);
+    precise float len2 = px * px + py * py;
+    precise float inv_len = div_rn(1.0, sqrt_f(len2));
     precise float ux = px * inv_len;
     precise float uy = py * inv_len;
     precise float d = ux * bx + uy * by;
@@ -158,14 +219,16 @@ void blend_weights_simple_directional(uint cb, uint n, float bx, float by, inout
     float qx = blend_children[cb + b].position_x, qy = blend_children[cb + b].position_y;
     precise float det = qy * ax - qx * ay;
     if (det != 0.0) {
-      wa = (qy * bx - qx * by) / det;
-      wb = (ax * by - ay * bx) / det;
+      precise float na = qy * bx - qx * by;
+      wa = div_rn(na, det);
+      precise float nb = ax * by - ay * bx;
+      wb = div_rn(nb, det);
       center = 1.0 - wa - wb;
       if (center < 0.0) {
         center = 0.0;
         precise float s = wa + wb;
-        wa = wa / s;
-        wb = wb / s;
+        wa = div_rn(wa, s);
+        wb = div_rn(wb, s);
       } else if (center > 1.0) {
         center = 1.0;
         wa = 0.0;
@@ -179,7 +242,7 @@ void blend_weights_simple_directional(uint cb, uint n, float bx, float by, inout
     precise float v = w[origin] + center;
     w[origin] = v;
   } else {
-    precise float share = center / float(n);
+    precise float share = div_rn(center, float(n));
     for (uint i = 0u; i < n; ++i) { precise float v = w[i] + share; w[i] = v; }
   }
 }
@@ -201,7 +264,7 @@ void normalize_or_nearest(uint cb, uint n, float bx, float by, inout float w[BLE
   precise float sum = 0.0;
   for (uint i = 0u; i < n; ++i) sum += w[i];
   if (sum > 0.0) {
-    for (uint i = 0u; i < n; ++i) { precise float v = w[i] / sum; w[i] = v; }
+    for (uint i = 0u; i < n; ++i) { precise float v = div_rn(w[i], sum); w[i] = v; }
   } else {
     nearest_child(cb, n, bx, by, w);
   }
@@ -219,7 +282,8 @@ void blend_weights_freeform_cartesian(uint cb, uint n, float bx, float by, inout
       precise float vy = blend_children[cb + j].position_y - blend_children[cb + i].position_y;
       precise float len2 = vx * vx + vy * vy;
       if (len2 == 0.0) continue;
-      precise float term = 1.0 - (ox * vx + oy * vy) / len2;
+      precise float dot_ov = ox * vx + oy * vy;
+      precise float term = 1.0 - div_rn(dot_ov, len2);
       h = min_f(h, term);
     }
     w[i] = h > 0.0 ? h : 0.0;
@@ -244,7 +308,7 @@ void blend_weights_freeform_directional(uint cb, uint n, float bx, float by, ino
     precise float ri = sqrt_f(pix * pix + piy * piy);
     bool i_zero = pix == 0.0 && piy == 0.0;
     float theta_ib = signed_angle(pix, piy, bx, by);
-    precise float h = 1.0 - abs_f(theta_ib) / kPi;
+    precise float h = 1.0 - div_rn(abs_f(theta_ib), kPi);
     for (uint j = 0u; j < n; ++j) {
       if (j == i) continue;
       float pjx = blend_children[cb + j].position_x;
@@ -253,7 +317,7 @@ void blend_weights_freeform_directional(uint cb, uint n, float bx, float by, ino
       bool j_zero = pjx == 0.0 && pjy == 0.0;
       precise float rsum = ri + rj;
       if (rsum == 0.0) continue;
-      precise float s = 2.0 / rsum;
+      precise float s = div_rn(2.0, rsum);
       float vij_x = signed_angle(pix, piy, pjx, pjy);
       precise float vij_y = (rj - ri) * s;
       float vio_x = theta_ib;
@@ -269,7 +333,8 @@ void blend_weights_freeform_directional(uint cb, uint n, float bx, float by, ino
       }
       precise float len2 = vij_x * vij_x + vij_y * vij_y;
       if (len2 == 0.0) continue;
-      precise float term = 1.0 - (vio_x * vij_x + vio_y * vij_y) / len2;
+      precise float dot_v = vio_x * vij_x + vio_y * vij_y;
+      precise float term = 1.0 - div_rn(dot_v, len2);
       h = min_f(h, term);
     }
     w[i] = h > 0.0 ? h : 0.0;
@@ -284,7 +349,7 @@ void blend_weights_direct(float values[BLEND_MAX_CHILDREN], uint n, bool normali
     sum += values[i];
   }
   if (normalized && sum != 0.0)
-    for (uint i = 0u; i < n; ++i) { precise float v = values[i] / sum; w[i] = v; }
+    for (uint i = 0u; i < n; ++i) { precise float v = div_rn(values[i], sum); w[i] = v; }
 }
 
 // ---- motion_eval.cpp ---------------------------------------------------------------------------------
@@ -393,7 +458,7 @@ void evaluate_motion(uint kind, uint index, uint m) {
     BakedBlendNode node = blend_nodes[g_stack[fi].node];
     if (g_stack[fi].next == node.child_count) {
       precise float len = g_stack[fi].acc;
-      if (node.type == BLEND_DIRECT) len = g_stack[fi].wsum > 0.0 ? g_stack[fi].acc / g_stack[fi].wsum : node.fallback_duration;
+      if (node.type == BLEND_DIRECT) len = g_stack[fi].wsum > 0.0 ? div_rn(g_stack[fi].acc, g_stack[fi].wsum) : node.fallback_duration;
       float ts = g_stack[fi].time_scale;
       --depth;
       if (depth == 0u) {
@@ -401,7 +466,7 @@ void evaluate_motion(uint kind, uint index, uint m) {
         break;
       }
       uint pi = depth - 1u;
-      precise float q = len / ts;
+      precise float q = div_rn(len, ts);
       uint parent_first = blend_nodes[g_stack[pi].node].first_child;
       precise float acc = g_stack[pi].acc + child_weight(parent_first, g_stack[pi].next - 1u) * abs_f(q);
       g_stack[pi].acc = acc;
@@ -417,7 +482,7 @@ void evaluate_motion(uint kind, uint index, uint m) {
     float sign = c.time_scale < 0.0 ? -g_stack[fi].sign : g_stack[fi].sign;
     precise float offset = g_stack[fi].offset + c.cycle_offset;
     if (c.motion_kind == MOTION_CLIP) {
-      precise float q = clips[c.motion_index].duration / c.time_scale;
+      precise float q = div_rn(clips[c.motion_index].duration, c.time_scale);
       precise float acc = g_stack[fi].acc + wi * abs_f(q);
       g_stack[fi].acc = acc;
       uint n = g_me_count[m];
@@ -433,7 +498,7 @@ void evaluate_motion(uint kind, uint index, uint m) {
       p_offset = offset;
       p_ts = c.time_scale;
     } else {
-      precise float q = 1.0 / c.time_scale;
+      precise float q = div_rn(1.0, c.time_scale);
       precise float acc = g_stack[fi].acc + wi * abs_f(q);
       g_stack[fi].acc = acc;
     }
@@ -593,7 +658,8 @@ void advance_instance(BakedState s, float len, inout float tau, inout float tau_
   if (s.time_parameter != PC_NONE) {
     tau = parameter_value(s.time_parameter);
   } else {
-    precise float t = tau + pc.dt * state_speed(s) / len;
+    precise float step = pc.dt * state_speed(s);
+    precise float t = tau + div_rn(step, len);
     tau = t;
   }
 }
@@ -824,14 +890,14 @@ void update_layer(uint l) {
   if (in_tr) {
     BakedTransition t = transitions[ls.transition];
     if (frozen) {
-      precise float p = ls.progress + pc.dt / ls.frozen_duration;
+      precise float p = ls.progress + div_rn(pc.dt, ls.frozen_duration);
       ls.progress = ls.frozen_duration > 0.0 ? p : 1.0;
     } else if ((t.flags & TRANS_FIXED_DURATION) != 0u) {
-      precise float p = ls.progress + pc.dt / t.duration;
+      precise float p = ls.progress + div_rn(pc.dt, t.duration);
       ls.progress = t.duration > 0.0 ? p : 1.0;
     } else {
       precise float d = ls.tau - ls.tau_prev;
-      precise float p = ls.progress + abs_f(d) / t.duration;
+      precise float p = ls.progress + div_rn(abs_f(d), t.duration);
       ls.progress = t.duration > 0.0 ? p : 1.0;
     }
     if (ls.progress >= 1.0) {
