@@ -14,8 +14,9 @@ void add_bench_command(CLI::App& app, int& exit_code);
 void add_stream_stats_command(CLI::App& app, int& exit_code);
 void add_import_unity_command(CLI::App& app, int& exit_code);
 void add_devices_command(CLI::App& app, int& exit_code);
-void add_bench_vulkan_command(CLI::App& app, int& exit_code);
 void add_parity_command(CLI::App& app, int& exit_code);
+// `posecast bench vulkan`, registered under `bench` by add_bench_command.
+void add_bench_vulkan_command(CLI::App* bench, int& exit_code);
 void add_watch_command(CLI::App& app, int& exit_code);
 
 }  // namespace posecast::tool

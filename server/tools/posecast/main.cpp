@@ -16,7 +16,6 @@ int main(int argc, char** argv) {
   posecast::tool::add_stream_stats_command(app, exit_code);
   posecast::tool::add_import_unity_command(app, exit_code);
   posecast::tool::add_devices_command(app, exit_code);
-  posecast::tool::add_bench_vulkan_command(app, exit_code);
   posecast::tool::add_parity_command(app, exit_code);
   posecast::tool::add_watch_command(app, exit_code);
   try {
