@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   app.add_option("--rigs", o.rigs, "folder of rig packages (or one rig manifest) loaded at start");
   app.add_option("--tick-hz", o.tick_hz, "world ticks per second");
   app.add_option("--backend", o.backend, "cpu or vulkan");
+  app.add_option("--device", o.device, "with --backend vulkan: device index or name substring (see posecast devices)");
   app.add_option("--threads", o.threads, "CPU backend worker threads (0: all cores)");
   app.add_option("--demo", o.demo_units, "spawn N wandering Fox units");
   app.add_option("--demo-rig", o.demo_rig, "rig manifest for --demo (default: assets/fox/rig.json)");

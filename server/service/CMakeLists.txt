@@ -8,3 +8,6 @@ target_link_libraries(posecast_service
   PUBLIC posecast_core posecast_codec posecast_proto
   PRIVATE posecast_options gRPC::grpc++_reflection yaml-cpp)
 target_compile_definitions(posecast_service PRIVATE POSECAST_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+if(TARGET posecast_vulkan)
+  target_link_libraries(posecast_service PRIVATE posecast_vulkan)  # --backend vulkan
+endif()

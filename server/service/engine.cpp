@@ -1,5 +1,10 @@
 #include "service/engine.h"
 
+#include <cstdio>
+#if defined(POSECAST_WITH_VULKAN)
+#include "vulkan/vulkan_backend.h"
+#endif
+
 #include <algorithm>
 #include <bit>
 #include <cmath>
@@ -224,8 +229,24 @@ Engine::Engine(ServiceOptions options)
 Engine::~Engine() { stop(); }
 
 Status Engine::start(std::vector<PreparedRig> rigs) {
-  if (options_.backend == "vulkan") return error(kUnimplemented, "--backend vulkan: vulkan backend not built (only the CPU backend exists)");
-  if (options_.backend != "cpu") return error(kInvalidArgument, "--backend: unknown backend \"" + options_.backend + "\"");
+  if (options_.backend == "vulkan") {
+#if defined(POSECAST_WITH_VULKAN)
+    // Every tick brings the whole world back (Readback::kEverything): history and streams read
+    // any unit. A GPU failure later falls back to the CPU backend inside VulkanBackend.
+    vk::VulkanBackendOptions bo;
+    bo.device_selector = options_.device;
+    bo.readback = vk::Readback::kEverything;
+    bo.fallback_threads = options_.threads;
+    bo.log = [](const std::string& line) { std::fprintf(stderr, "posecastd: %s\n", line.c_str()); };
+    auto backend = vk::VulkanBackend::create(bo);
+    if (!backend.ok()) return error(kFailedPrecondition, "--backend vulkan: " + backend.status().message);
+    world_.set_backend(backend.take());
+#else
+    return error(kUnimplemented, "--backend vulkan: posecastd was built without Vulkan (POSECAST_WITH_VULKAN=OFF)");
+#endif
+  } else if (options_.backend != "cpu") {
+    return error(kInvalidArgument, "--backend: unknown backend \"" + options_.backend + "\"");
+  }
   v1::LoadRigResponse ignored;
   if (Status s = add_rigs(rigs, ignored); !s.ok()) return s;
   if (options_.demo_units > 0) {

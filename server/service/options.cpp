@@ -83,7 +83,7 @@ bool read_all(const Reader& r, const std::string& path, ServiceOptions& o, std::
   };
   constexpr double kMaxU32 = 4294967295.0;
   return str("listen", o.listen) && str("rigs", o.rigs) && num("tick_hz", o.tick_hz, 0.1, 1000.0) &&
-         str("backend", o.backend) && num("threads", o.threads, 0, 1024) &&
+         str("backend", o.backend) && str("device", o.device) && num("threads", o.threads, 0, 1024) &&
          num("demo", o.demo_units, 0, kMaxU32) && str("demo_rig", o.demo_rig) &&
          num("max_message_bytes", o.max_message_bytes, 1024, kMaxU32) &&
          num("max_units_per_request", o.max_units_per_request, 1, kMaxU32) &&
@@ -92,7 +92,7 @@ bool read_all(const Reader& r, const std::string& path, ServiceOptions& o, std::
          num("history_seconds", o.history_seconds, 0.0, 3600.0);
 }
 
-const char* const kKeys[] = {"listen", "rigs", "tick_hz", "backend", "threads", "demo", "demo_rig",
+const char* const kKeys[] = {"listen", "rigs", "tick_hz", "backend", "device", "threads", "demo", "demo_rig",
                              "max_message_bytes", "max_units_per_request", "max_subscribers",
                              "max_event_streams", "history_seconds"};
 

@@ -12,6 +12,7 @@ struct ServiceOptions {
   std::string rigs;                      // folder of rig packages loaded at start ("" = none)
   double tick_hz = 30.0;                 // world ticks per second
   std::string backend = "cpu";           // "cpu" or "vulkan"
+  std::string device;                    // --backend vulkan: device index or name substring ("" = best)
   unsigned threads = 0;                  // CPU backend worker threads; 0 = all cores
   std::uint32_t demo_units = 0;          // --demo N: N wandering Fox units
   std::string demo_rig;                  // rig manifest for --demo ("" = assets/fox/rig.json)
@@ -23,7 +24,7 @@ struct ServiceOptions {
 };
 
 // Reads a YAML or JSON file (chosen by content: JSON if it starts with '{') holding any of the
-// keys above (listen, rigs, tick_hz, backend, threads, demo, demo_rig, max_message_bytes,
+// keys above (listen, rigs, tick_hz, backend, device, threads, demo, demo_rig, max_message_bytes,
 // max_units_per_request, max_subscribers, max_event_streams, history_seconds) into `out`.
 // On error returns false with a message naming the file and key; `out` is then unchanged.
 bool load_config(const std::string& path, ServiceOptions& out, std::string& error);

@@ -342,6 +342,37 @@ TEST_F(ServiceTest, QueryPoseEqualsTheFrameStreamedAtThatTick) {
   EXPECT_EQ(control->QueryPose(&fctx, future, &resp).error_code(), grpc::StatusCode::OUT_OF_RANGE);
 }
 
+#if defined(POSECAST_WITH_VULKAN)
+// --backend vulkan: the world ticks on the Vulkan backend (lavapipe in CI) and the stream,
+// QueryPose and the World agree exactly, as on the CPU backend.
+TEST_F(ServiceTest, VulkanBackendStreamsWhatQueryPoseReturns) {
+  start(30.0, [](ServiceOptions& o) { o.backend = "vulkan"; });
+  EXPECT_EQ(on_tick_thread([](Engine& e) { return std::string(e.world().backend_name()); }), "vulkan");
+  const auto units = create(2, 0.7f);
+  StreamClient& matrix = subscribe(v1::POSE_FORMAT_MATRIX, units);
+  ASSERT_TRUE(matrix.wait_for([&] { return matrix.frames.size() >= 8; }));
+  std::uint64_t t = 0;
+  {
+    std::lock_guard lock(matrix.mutex_);
+    t = std::next(matrix.frames.rbegin(), 2)->first;
+  }
+  v1::QueryPoseRequest q;
+  q.set_tick(t);
+  q.set_skinning(true);
+  for (auto u : units) q.add_unit_ids(u);
+  v1::QueryPoseResponse resp;
+  grpc::ClientContext ctx;
+  ASSERT_TRUE(control->QueryPose(&ctx, q, &resp).ok());
+  ASSERT_EQ(resp.units_size(), 2);
+  std::lock_guard l1(matrix.mutex_);
+  for (const v1::UnitPose& p : resp.units()) {
+    const auto& streamed = matrix.frames.at(t).units.at(p.unit_id()).pose.skinning;
+    ASSERT_EQ(static_cast<std::size_t>(p.skinning_size()), streamed.size() * 12);
+    EXPECT_EQ(std::memcmp(p.skinning().data(), streamed.data(), streamed.size() * sizeof(codec::Mat34)), 0);
+  }
+}
+#endif
+
 TEST_F(ServiceTest, StuckSubscriberIsBoundedAndDoesNotDelayOthersOrTheTick) {
   start();
   const auto units = create(200, 0.5f, 10.0f);
