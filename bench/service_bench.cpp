@@ -1,7 +1,7 @@
 // posecastd benchmarks on loopback (printed, never asserted; docs/performance.md):
 //   latency   SetParameters -> the client's frame stamped with the response's tick (p50 / p99)
 //   capacity  the most subscribers, each with 50 distinct Fox units at 20 Hz, with the tick on time
-// Usage: posecast_bench_service [latency|capacity|all] [--units N] [--max-subscribers N]
+// Usage: posecast_bench_service [latency|capacity|all] [--units N] [--max-subscribers N] [--backend cpu|vulkan]
 // Server and clients share this process and machine (client decoding costs CPU too).
 #include <algorithm>
 #include <chrono>
@@ -20,8 +20,11 @@ using clock_type = std::chrono::steady_clock;
 
 namespace {
 
+std::string g_backend = "cpu";  // --backend
+
 std::unique_ptr<service::Server> start_server(double hz, std::uint32_t units) {
   service::ServiceOptions o;
+  o.backend = g_backend;
   o.listen = "127.0.0.1:0";
   o.tick_hz = hz;
   o.demo_units = units;
@@ -109,7 +112,7 @@ void capacity(std::uint32_t world_units, std::uint32_t max_subs) {
   auto channel = test::make_channel(server->address());
   auto control = v1::Control::NewStub(channel);
   std::vector<std::unique_ptr<test::StreamClient>> clients;
-  std::printf("capacity: world %u Fox units at %g Hz, each subscriber 50 distinct units (MODEL, explicit ids, 20 Hz)\n", world_units, hz);
+  std::printf("capacity: world %u Fox units at %g Hz on the %s backend, each subscriber 50 distinct units (MODEL, explicit ids, 20 Hz)\n", world_units, hz, g_backend.c_str());
   std::printf("capacity: %6s %9s %9s %9s %10s %12s\n", "subs", "tick ms", "max ms", "late/s", "fps/sub", "Mbit/s total");
   for (std::uint32_t target = 8; target <= max_subs; target *= 2) {
     while (clients.size() < target) {
@@ -160,6 +163,7 @@ int main(int argc, char** argv) {
   for (int i = 2; i + 1 < argc; i += 2) {
     if (std::strcmp(argv[i], "--units") == 0) units = static_cast<std::uint32_t>(std::stoul(argv[i + 1]));
     if (std::strcmp(argv[i], "--max-subscribers") == 0) max_subs = static_cast<std::uint32_t>(std::stoul(argv[i + 1]));
+    if (std::strcmp(argv[i], "--backend") == 0) g_backend = argv[i + 1];
   }
   if (what == "latency" || what == "all") latency(units);
   if (what == "capacity" || what == "all") capacity(units, max_subs);
