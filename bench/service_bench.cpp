@@ -145,9 +145,10 @@ void capacity(std::uint32_t world_units, std::uint32_t max_subs) {
     for (const auto& s : a.subscribers()) bytes0 += s.bytes_sent();
     const double late = double(b.late_ticks() - a.late_ticks()) / secs;
     const double fps = double(frames) / secs / double(clients.size());
-    std::printf("capacity: %6zu %9.2f %9.2f %9.2f %10.2f %12.2f%s\n", clients.size(), double(b.mean_tick_ms()), double(b.max_tick_ms()),
-                late, fps, 8.0 * double(bytes - bytes0) / secs / 1e6,
-                (double(b.mean_tick_ms()) < 1000.0 / hz && late < 0.2 && fps > 19.0) ? "  on time" : "  LATE");
+    std::printf("capacity: %6zu %9.2f %9.2f %9.2f %10.2f %12.2f%s (backend %s)\n", clients.size(), double(b.mean_tick_ms()),
+                double(b.max_tick_ms()), late, fps, 8.0 * double(bytes - bytes0) / secs / 1e6,
+                (double(b.mean_tick_ms()) < 1000.0 / hz && late < 0.2 && fps > 19.0) ? "  on time" : "  LATE",
+                b.backend().c_str());
     std::fflush(stdout);
     if (double(b.mean_tick_ms()) > 1000.0 / hz) break;
   }
