@@ -42,6 +42,31 @@ void barrier(VkCommandBuffer cb, VkPipelineStageFlags src, VkAccessFlags src_acc
   vkCmdPipelineBarrier(cb, src, dst, 0, 1, &b, 0, nullptr, 0, nullptr);
 }
 
+constexpr std::uint32_t kNoWord = 0xFFFFFFFFu;
+
+// P8: the last write of each word wins. `last[word]` holds 1 + the host index of the word's
+// latest write (0: none): two linear passes and no sort, because a large world writes a
+// parameter of every unit every tick (a sort of 1M keys costs tens of ms). Emits (word, bits)
+// pairs in the host order of the winning writes and leaves `last` all zero again.
+template <class Write, class WordOf, class BitsOf>
+std::uint32_t dedupe_writes(std::span<const Write> writes, std::vector<std::uint32_t>& last, WordOf word_of,
+                            BitsOf bits_of, std::uint32_t* out) {
+  for (std::size_t i = 0; i < writes.size(); ++i) {
+    const std::uint32_t word = word_of(writes[i]);
+    if (word != kNoWord) last[word] = static_cast<std::uint32_t>(i + 1);
+  }
+  std::uint32_t count = 0;
+  for (std::size_t i = 0; i < writes.size(); ++i) {
+    const std::uint32_t word = word_of(writes[i]);
+    if (word == kNoWord || last[word] != i + 1) continue;
+    out[2 * std::size_t{count}] = word;
+    out[2 * std::size_t{count} + 1] = bits_of(writes[i]);
+    ++count;
+  }
+  for (std::uint32_t c = 0; c < count; ++c) last[out[2 * std::size_t{c}]] = 0;
+  return count;
+}
+
 constexpr VkBufferUsageFlags kStorage =
     VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
 
@@ -136,6 +161,8 @@ VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_
       if (!s.ok()) return s;
     }
   }
+  last_param_write_.assign(std::size_t{unit_count_} * param_count_, 0);
+  last_weight_write_.assign(std::size_t{unit_count_} * layer_count_, 0);
   const VkDeviceSize param_bytes = VkDeviceSize{unit_count_} * param_count_ * sizeof(std::uint32_t);
   const VkDeviceSize state_bytes = VkDeviceSize{unit_count_} * layer_count_ * sizeof(baked::LayerState);
   for (int i = 0; i < 2; ++i) {
@@ -265,27 +292,8 @@ VkStatus GpuStateMachine::prepare(std::span<const ParameterWrite> writes, std::s
                                   float dt, bool readback_state) {
   dt_ = dt;
   readback_state_ = readback_state;
-  // P8: the last write of each word wins; keys sort by word, then by host order.
-  auto dedupe = [&](auto&& key_of, std::size_t n, std::uint32_t*& out) {
-    write_keys_.clear();
-    for (std::size_t i = 0; i < n; ++i) {
-      const std::uint64_t key = key_of(i);
-      if (key != ~std::uint64_t{0}) write_keys_.push_back(key << 24 | i);
-    }
-    std::sort(write_keys_.begin(), write_keys_.end());
-    std::uint32_t count = 0;
-    for (std::size_t k = 0; k < write_keys_.size(); ++k) {
-      const std::uint64_t word = write_keys_[k] >> 24;
-      if (k + 1 < write_keys_.size() && (write_keys_[k + 1] >> 24) == word) continue;  // a later write wins
-      out[0] = static_cast<std::uint32_t>(word);
-      out[1] = static_cast<std::uint32_t>(write_keys_[k] & 0xFFFFFFu);  // host index; replaced below
-      out += 2;
-      ++count;
-    }
-    return count;
-  };
   const std::size_t need = writes.size() + weights.size();
-  if (need >= (1u << 24)) return VkStatus::failure(VK_ERROR_OUT_OF_HOST_MEMORY, "GpuStateMachine: too many writes");
+  if (need >= 0xFFFFFFFFu) return VkStatus::failure(VK_ERROR_OUT_OF_HOST_MEMORY, "GpuStateMachine: too many writes");
   if (need > writes_capacity_) {
     const std::uint32_t cap = static_cast<std::uint32_t>(std::max<std::size_t>(need, 2 * writes_capacity_));
     VkExpected<Buffer> b = ctx_.create_buffer(VkDeviceSize{cap} * 8, kStorage, MemoryKind::kUpload, "parameter writes");
@@ -294,25 +302,19 @@ VkStatus GpuStateMachine::prepare(std::span<const ParameterWrite> writes, std::s
     writes_capacity_ = cap;
     write_sets();
   }
-  auto* base = static_cast<std::uint32_t*>(writes_.mapped());
-  std::uint32_t* out = base;
-  const std::uint32_t pw = dedupe(
-      [&](std::size_t i) {
-        const ParameterWrite& w = writes[i];
-        if (w.slot >= unit_count_ || w.parameter >= param_count_) return ~std::uint64_t{0};
-        return std::uint64_t{w.slot} * param_count_ + w.parameter;
+  auto* out = static_cast<std::uint32_t*>(writes_.mapped());
+  const std::uint32_t pw = dedupe_writes(
+      writes, last_param_write_,
+      [&](const ParameterWrite& w) {
+        return w.slot < unit_count_ && w.parameter < param_count_ ? w.slot * param_count_ + w.parameter : kNoWord;
       },
-      writes.size(), out);
-  for (std::uint32_t i = 0; i < pw; ++i) base[2 * i + 1] = writes[base[2 * i + 1]].bits;
-  std::uint32_t* wbase = out;
-  const std::uint32_t ww = dedupe(
-      [&](std::size_t i) {
-        const LayerWeightWrite& w = weights[i];
-        if (w.slot >= unit_count_ || w.layer >= layer_count_) return ~std::uint64_t{0};
-        return std::uint64_t{w.slot} * layer_count_ + w.layer;
+      [](const ParameterWrite& w) { return w.bits; }, out);
+  const std::uint32_t ww = dedupe_writes(
+      weights, last_weight_write_,
+      [&](const LayerWeightWrite& w) {
+        return w.slot < unit_count_ && w.layer < layer_count_ ? w.slot * layer_count_ + w.layer : kNoWord;
       },
-      weights.size(), out);
-  for (std::uint32_t i = 0; i < ww; ++i) wbase[2 * i + 1] = std::bit_cast<std::uint32_t>(weights[wbase[2 * i + 1]].weight);
+      [](const LayerWeightWrite& w) { return std::bit_cast<std::uint32_t>(w.weight); }, out + 2 * std::size_t{pw});
   recorded_writes_[0] = pw;
   recorded_writes_[1] = ww;
   if (readback_state_ && !state_readback_.get()) {

@@ -122,7 +122,8 @@ class GpuStateMachine final : public PassRecorder {
   bool timestamps_ = false;
   std::vector<PassTiming> timings_;
   // Host scratch, reserved once and reused (no allocation per tick in steady state).
-  std::vector<std::uint64_t> write_keys_;  // (word index << 32 | host order) for deduplication
+  std::vector<std::uint32_t> last_param_write_;   // per parameter word: 1 + index of its last write (dedupe)
+  std::vector<std::uint32_t> last_weight_write_;  // per layer-weight word: ditto
   std::vector<std::pair<std::uint64_t, std::uint32_t>> order_;  // ((unit << 32 | rank), event) to sort
   std::vector<baked::FiredEvent> extra_events_;  // events beyond copy_hint_, downloaded on demand
   std::vector<std::uint32_t> extra_seq_;
