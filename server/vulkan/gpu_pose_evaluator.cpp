@@ -345,7 +345,11 @@ VkStatus GpuPoseEvaluator::ensure_readback(std::uint32_t units, bool frozen) {
   return {};
 }
 
-VkStatus GpuPoseEvaluator::run(const PoseRunOptions& o) {
+VkStatus GpuPoseEvaluator::submit(const PoseRunOptions& o) {
+  if (in_flight_) {
+    VkStatus w = wait();  // one evaluation in flight at a time: the buffers are single
+    if (!w.ok()) return w;
+  }
   readback_count_ = 0;  // until this evaluation has completed, nothing is readable
   frozen_valid_ = false;
   std::span<const baked::Contributor> contributors = o.contributors;
@@ -402,18 +406,32 @@ VkStatus GpuPoseEvaluator::run(const PoseRunOptions& o) {
   if (!s.ok()) return s;
   s = ctx_.submit(cmd_, fence_, "pose");
   if (!s.ok()) return s;
-  s = ctx_.wait_and_reset(fence_, UINT64_MAX, "pose");
+  in_flight_ = true;
+  submitted_readback_count_ = static_cast<std::uint32_t>(readback_units.size());
+  submitted_frozen_ = o.readback_frozen;
+  return {};
+}
+
+VkStatus GpuPoseEvaluator::run(const PoseRunOptions& o) {
+  VkStatus s = submit(o);
+  return s.ok() ? wait() : s;
+}
+
+VkStatus GpuPoseEvaluator::wait() {
+  if (!in_flight_) return {};
+  in_flight_ = false;
+  VkStatus s = ctx_.wait_and_reset(fence_, UINT64_MAX, "pose");
   if (!s.ok()) return s;
   if (readback_.get()) {
     s = readback_.invalidate();
     if (!s.ok()) return s;
   }
-  if (o.readback_frozen && frozen_readback_.get()) {
+  if (submitted_frozen_ && frozen_readback_.get()) {
     s = frozen_readback_.invalidate();
     if (!s.ok()) return s;
     frozen_valid_ = true;
   }
-  readback_count_ = static_cast<std::uint32_t>(readback_units.size());
+  readback_count_ = submitted_readback_count_;
 
   timings_.clear();
   if (timestamps_) {
@@ -433,12 +451,20 @@ VkStatus GpuPoseEvaluator::run(const PoseRunOptions& o) {
   return {};
 }
 
+GpuPoseEvaluator::~GpuPoseEvaluator() {
+  if (in_flight_) {
+    VkFence f = fence_.get();
+    vkWaitForFences(ctx_.device(), 1, &f, VK_TRUE, UINT64_MAX);  // a lost device returns at once
+  }
+}
+
 VkStatus GpuPoseEvaluator::upload_state(std::span<const baked::PoseTransform> local,
                                         std::span<const baked::PoseTransform> frozen) {
   const std::size_t unit_joints = std::size_t{unit_count_} * joint_count_;
   if (local.size() != unit_joints || (!frozen.empty() && (!has_frozen_ || frozen.size() != unit_joints * layer_count_))) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator::upload_state: wrong sizes");
   }
+  if (VkStatus w = wait(); !w.ok()) return w;
   VkStatus s = ctx_.upload(buffers_[kLocal], 0, local.data(), local.size_bytes(), "local poses");
   if (!s.ok() || frozen.empty()) return s;
   return ctx_.upload(buffers_[kFrozen], 0, frozen.data(), frozen.size_bytes(), "frozen poses");
@@ -452,6 +478,7 @@ VkStatus GpuPoseEvaluator::download_state(std::span<baked::PoseTransform> local,
       (!frozen.empty() && (!has_frozen_ || frozen.size() != unit_joints * layer_count_))) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator::download_state: wrong sizes");
   }
+  if (VkStatus w = wait(); !w.ok()) return w;
   VkStatus s = ctx_.download(buffers_[kLocal], 0, local.data(), local.size_bytes(), "local poses");
   if (s.ok()) s = ctx_.download(buffers_[kModel], 0, model.data(), model.size_bytes(), "model poses");
   if (s.ok()) s = ctx_.download(buffers_[kSkin], 0, skin.data(), skin.size_bytes(), "skinning matrices");

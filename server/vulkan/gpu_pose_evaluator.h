@@ -64,6 +64,10 @@ class GpuPoseEvaluator {
                                                               std::uint32_t unit_count,
                                                               PosePasses passes = PosePasses::kAuto);
 
+  ~GpuPoseEvaluator();  // waits for a submission still in flight (its buffers are in use)
+  GpuPoseEvaluator(const GpuPoseEvaluator&) = delete;
+  GpuPoseEvaluator& operator=(const GpuPoseEvaluator&) = delete;
+
   // Replaces the units' persistent state: local (unit_count * joints) and, when the rig has
   // frozen poses, frozen (unit_count * layers * joints; empty = leave as is).
   VkStatus upload_state(std::span<const baked::PoseTransform> local, std::span<const baked::PoseTransform> frozen);
@@ -79,6 +83,13 @@ class GpuPoseEvaluator {
   // The general form of evaluate(): see PoseRunOptions. Inputs produced on the GPU are trusted
   // (the state-machine pass writes only baked clip indices).
   VkStatus run(const PoseRunOptions& options);
+  // run() in two halves, so the host can work while the GPU evaluates: submit() records and
+  // submits (the spans in `options` are read before it returns, except readback_units' size);
+  // wait() blocks until the evaluation completed and makes its results readable. A submit()
+  // while one is in flight waits for that one first. wait() without one in flight does nothing.
+  VkStatus submit(const PoseRunOptions& options);
+  VkStatus wait();
+  bool in_flight() const { return in_flight_; }
 
   // Copies the units' poses back (unit_count * joints each, frozen unit_count * layers * joints;
   // empty spans are skipped): the inverse of upload_state plus the last model/skinning output.
@@ -130,6 +141,9 @@ class GpuPoseEvaluator {
   Buffer readback_;  // local, model, skin of up to readback_capacity_ requested units, GPU-written
   std::uint32_t readback_capacity_ = 0;  // grows on demand (a 1M-unit world rarely reads all)
   std::uint32_t readback_count_ = 0;
+  bool in_flight_ = false;                      // submitted, not yet waited for
+  std::uint32_t submitted_readback_count_ = 0;  // readback_count_ once the submission completes
+  bool submitted_frozen_ = false;
   Buffer frozen_readback_;  // every unit's frozen poses, allocated on the first request
   bool frozen_valid_ = false;
   DescriptorSetLayout set_layout_;

@@ -11,17 +11,26 @@ namespace posecast::vk {
 struct VulkanBackend::RigGpu {
   std::shared_ptr<const BakedRig> rig;  // the rig these copies were built for
   std::uint32_t units = 0;              // unit_count they were built for
-  std::unique_ptr<GpuPoseEvaluator> pose;
   std::unique_ptr<GpuStateMachine> sm;  // StateMachineStage::kGpu
+  std::unique_ptr<GpuPoseEvaluator> pose;  // after sm: destroyed first, it waits for the GPU
   std::vector<std::uint32_t> all;       // 0..units-1: the readback list of Readback::kEverything
   std::vector<std::uint32_t> subscribed;  // this tick's valid subscribed slots (Readback::kEvents)
   std::vector<PassTiming> timings;      // last tick
+  // The tick in flight (begin_tick .. finish_tick).
+  PoseRunOptions run;
+  bool in_flight = false;      // submitted; results not yet in WorldData
+  bool host_advanced = false;  // StateMachineStage::kCpu: this tick's state machines already ran
+  // This tick's writes, taken out of WorldData so that the host can queue the next tick's;
+  // swapped (not copied) each tick, so both keep their capacity.
+  std::vector<ParameterWrite> writes;
+  std::vector<LayerWeightWrite> weights;
 };
 
 VulkanBackend::VulkanBackend(std::unique_ptr<VulkanContext> owned, VulkanContext& ctx, VulkanBackendOptions options)
     : owned_ctx_(std::move(owned)), ctx_(&ctx), options_(std::move(options)) {}
 
 VulkanBackend::~VulkanBackend() {
+  wait_idle();
   rigs_.clear();
   sm_pipelines_.reset();  // GPU resources go before an owned context
 }
@@ -65,8 +74,14 @@ void VulkanBackend::subscribe(std::uint32_t rig, std::vector<std::uint32_t> slot
 
 void VulkanBackend::on_world_changed(WorldData& /*world*/) { dirty_ = true; }
 
+void VulkanBackend::wait_idle() const {
+  if (ctx_) vkDeviceWaitIdle(ctx_->device());  // returns at once on a lost device
+}
+
 void VulkanBackend::fall_back(const VkStatus& why) {
+  wait_idle();  // a tick may still run on the GPU: its buffers go below
   fell_back_ = true;
+  in_flight_ = false;
   fallback_reason_ = why.message;
   log("Vulkan backend failed (" + why.message + "); the world continues on the CPU backend");
   rigs_.clear();
@@ -138,6 +153,7 @@ VkStatus VulkanBackend::download(WorldData& world) {
 }
 
 void VulkanBackend::sync_to_world(WorldData& world) {
+  finish_tick(world);
   if (fell_back_ || !host_stale_) return;
   const VkStatus s = download(world);
   host_stale_ = false;
@@ -147,9 +163,10 @@ void VulkanBackend::sync_to_world(WorldData& world) {
   }
 }
 
-VkStatus VulkanBackend::gpu_tick_rig(std::size_t index, RigGpu& g, RigInstances& r, float dt) {
+VkStatus VulkanBackend::begin_rig(std::size_t index, RigGpu& g, RigInstances& r, float dt) {
   const bool everything = options_.readback == Readback::kEverything;
-  PoseRunOptions o;
+  PoseRunOptions& o = g.run;
+  o = PoseRunOptions{};
   o.pose_passes = options_.evaluate_poses;
   if (everything) {
     o.readback_units = g.all;
@@ -167,16 +184,14 @@ VkStatus VulkanBackend::gpu_tick_rig(std::size_t index, RigGpu& g, RigInstances&
     o.upload_inputs = false;
     o.before = g.sm.get();
     s = hook("tick");
-    if (s.ok()) s = g.pose->run(o);
-    if (s.ok()) s = g.sm->finish(r.fired);
+    if (s.ok()) s = g.pose->submit(o);
     if (!s.ok()) return s;  // WorldData untouched: the CPU can run this tick from the start
-    r.pending_writes.clear();
-    r.pending_layer_weights.clear();
-    if (everything) {
-      g.sm->copy_state(r.params, r.layer_states, r.contributors, r.pose_requests);
-    } else {
-      host_stale_ = true;
-    }
+    // The writes are in the GPU's upload buffer; keep them (for a CPU re-run after a failure)
+    // and let the host queue the next tick's.
+    g.writes.clear();
+    g.weights.clear();
+    std::swap(g.writes, r.pending_writes);
+    std::swap(g.weights, r.pending_layer_weights);
   } else {
     // State machines on the host (exactly the CPU backend's), poses on the GPU.
     for (const LayerWeightWrite& w : r.pending_layer_weights)
@@ -185,19 +200,33 @@ VkStatus VulkanBackend::gpu_tick_rig(std::size_t index, RigGpu& g, RigInstances&
     cpu::apply_pending_writes(r);
     r.fired.clear();
     cpu::update_state_machines(r, 0, r.unit_count, dt, r.fired);
+    g.host_advanced = true;
     o.upload_inputs = true;
     o.contributors = r.contributors;
     o.requests = r.pose_requests;
     s = hook("tick");
-    if (s.ok()) s = g.pose->run(o);
-    if (!s.ok()) {
-      // The state machines already advanced: finish the tick's poses on the CPU.
-      scratch_.reserve(r.joint_count(), static_cast<std::uint32_t>(r.rig->float_curve_names.size()));
-      cpu::evaluate_poses(r, 0, r.unit_count, scratch_);
-      fall_back(s);
-      return {};
-    }
-    if (!everything) host_stale_ = true;
+    if (s.ok()) s = g.pose->submit(o);
+    if (!s.ok()) return s;
+  }
+  g.in_flight = true;
+  return {};
+}
+
+VkStatus VulkanBackend::finish_rig(RigGpu& g, RigInstances& r) {
+  const bool everything = options_.readback == Readback::kEverything;
+  const PoseRunOptions& o = g.run;
+  VkStatus s = hook("finish");
+  if (s.ok()) s = g.pose->wait();
+  if (s.ok() && g.sm) s = g.sm->finish(r.fired);
+  if (!s.ok()) return s;
+  g.in_flight = false;
+  g.host_advanced = false;
+  g.writes.clear();
+  g.weights.clear();
+  if (everything && g.sm) {
+    g.sm->copy_state(r.params, r.layer_states, r.contributors, r.pose_requests);
+  } else if (!everything) {
+    host_stale_ = true;
   }
   const std::size_t joints = r.joint_count();
   if (everything) {
@@ -227,30 +256,99 @@ VkStatus VulkanBackend::gpu_tick_rig(std::size_t index, RigGpu& g, RigInstances&
   return {};
 }
 
+// A GPU step of the tick in flight failed. WorldData holds the last completed tick for every rig
+// not yet finished, so the CPU computes this tick for those from there: with the writes the GPU
+// had taken (writes queued since stay for the next tick), or, where the host already ran the
+// state machines (StateMachineStage::kCpu), only the poses.
+void VulkanBackend::recover(WorldData& world, const VkStatus& why) {
+  struct Held {
+    bool done = false, host_advanced = false, taken = false;
+    std::vector<ParameterWrite> writes;
+    std::vector<LayerWeightWrite> weights;
+  };
+  std::vector<Held> held(world.rigs.size());
+  for (std::size_t i = 0; i < world.rigs.size() && i < rigs_.size(); ++i) {
+    RigGpu* g = rigs_[i].get();
+    if (!g) continue;
+    Held& h = held[i];
+    h.done = tick_started_[i] && !g->in_flight;
+    h.host_advanced = g->host_advanced;
+    h.taken = g->in_flight && g->sm;
+    if (h.taken) {
+      h.writes = std::move(g->writes);
+      h.weights = std::move(g->weights);
+    }
+  }
+  fall_back(why);
+  for (std::size_t i = 0; i < world.rigs.size(); ++i) {
+    RigInstances& r = world.rigs[i];
+    Held& h = held[i];
+    if (h.done) continue;
+    if (h.host_advanced) {
+      scratch_.reserve(r.joint_count(), static_cast<std::uint32_t>(r.rig->float_curve_names.size()));
+      cpu::evaluate_poses(r, 0, r.unit_count, scratch_);
+    } else if (h.taken) {
+      std::swap(r.pending_writes, h.writes);  // this tick's writes in front; the newer ones wait
+      std::swap(r.pending_layer_weights, h.weights);
+      cpu_->tick_rig(r, tick_dt_);
+      std::swap(r.pending_writes, h.writes);
+      std::swap(r.pending_layer_weights, h.weights);
+    } else {
+      cpu_->tick_rig(r, tick_dt_);
+    }
+  }
+  ++world.tick;
+}
+
 void VulkanBackend::tick(WorldData& world, float dt) {
+  begin_tick(world, dt);
+  finish_tick(world);
+}
+
+void VulkanBackend::begin_tick(WorldData& world, float dt) {
+  finish_tick(world);  // one tick in flight at a time
   if (!fell_back_ && dirty_) {
     const VkStatus s = resync(world);
     if (!s.ok()) fall_back(s);  // WorldData is complete here (synced before every change)
   }
+  if (fell_back_) {
+    cpu_->tick(world, dt);
+    return;
+  }
+  tick_dt_ = dt;
+  in_flight_ = true;
+  tick_started_.assign(world.rigs.size(), 0);
   for (std::size_t i = 0; i < world.rigs.size(); ++i) {
     RigInstances& r = world.rigs[i];
-    if (fell_back_) {
-      cpu_->tick_rig(r, dt);
-      continue;
-    }
-    RigGpu& g = *rigs_[i];
+    tick_started_[i] = 1;
     if (r.unit_count == 0) {
       r.pending_writes.clear();
       r.pending_layer_weights.clear();
       r.fired.clear();
       continue;
     }
-    const VkStatus s = gpu_tick_rig(i, g, r, dt);
+    const VkStatus s = begin_rig(i, *rigs_[i], r, dt);
     if (!s.ok()) {
-      fall_back(s);
-      cpu_->tick_rig(r, dt);
+      tick_started_[i] = 0;  // not in flight: the CPU runs it
+      for (std::size_t k = i + 1; k < tick_started_.size(); ++k) tick_started_[k] = 0;
+      recover(world, s);
+      return;
     }
   }
+}
+
+void VulkanBackend::finish_tick(WorldData& world) {
+  if (!in_flight_) return;
+  for (std::size_t i = 0; i < world.rigs.size(); ++i) {
+    RigGpu& g = *rigs_[i];
+    if (!g.in_flight) continue;
+    const VkStatus s = finish_rig(g, world.rigs[i]);
+    if (!s.ok()) {
+      recover(world, s);
+      return;
+    }
+  }
+  in_flight_ = false;
   ++world.tick;
 }
 

@@ -57,6 +57,12 @@ class VulkanBackend final : public Backend {
   // "vulkan", or "cpu" once the backend has fallen back.
   std::string_view name() const override;
   void tick(WorldData& world, float dt) override;
+  // Double buffering: begin_tick() records and submits the tick of every rig and returns while
+  // the GPU runs it; finish_tick() waits, reads back events (and what readback asks for) and
+  // brings WorldData up to date. With StateMachineStage::kCpu, begin_tick() runs the state
+  // machines on the host, so their state in WorldData is already the new tick's.
+  void begin_tick(WorldData& world, float dt) override;
+  void finish_tick(WorldData& world) override;
   void on_world_changed(WorldData& world) override;
   void sync_to_world(WorldData& world) override;
 
@@ -67,7 +73,7 @@ class VulkanBackend final : public Backend {
   // WorldData every tick (the units a client subscribes to).
   void subscribe(std::uint32_t rig, std::vector<std::uint32_t> slots);
 
-  // Test hook: called before each GPU step with its name ("resync", "tick", "sync"); a result
+  // Test hook: called before each GPU step with its name ("resync", "tick", "finish", "sync"); a result
   // other than VK_SUCCESS is treated as if that step had failed with it.
   using FailureHook = std::function<VkResult(std::string_view step)>;
   void set_failure_hook(FailureHook hook) { failure_hook_ = std::move(hook); }
@@ -82,7 +88,10 @@ class VulkanBackend final : public Backend {
   VulkanBackend(std::unique_ptr<VulkanContext> owned, VulkanContext& ctx, VulkanBackendOptions options);
   VkStatus hook(std::string_view step) const;
   VkStatus resync(WorldData& world);
-  VkStatus gpu_tick_rig(std::size_t index, RigGpu& g, RigInstances& r, float dt);
+  VkStatus begin_rig(std::size_t index, RigGpu& g, RigInstances& r, float dt);
+  VkStatus finish_rig(RigGpu& g, RigInstances& r);
+  void recover(WorldData& world, const VkStatus& why);
+  void wait_idle() const;
   VkStatus download(WorldData& world);
   void fall_back(const VkStatus& why);
   void log(const std::string& line) const;
@@ -95,6 +104,9 @@ class VulkanBackend final : public Backend {
   bool dirty_ = true;        // WorldData changed: GPU copies must be rebuilt / re-uploaded
   bool host_stale_ = false;  // the GPU holds state WorldData lacks (Readback::kEvents)
   bool fell_back_ = false;
+  bool in_flight_ = false;                 // between begin_tick and finish_tick
+  float tick_dt_ = 0.0f;                   // dt of the tick in flight
+  std::vector<unsigned char> tick_started_;  // per rig: handled by the GPU in the tick in flight
   std::string fallback_reason_;
   std::unique_ptr<CpuBackend> cpu_;  // created on fallback
   FailureHook failure_hook_;

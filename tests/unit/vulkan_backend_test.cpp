@@ -3,6 +3,8 @@
 // GPU makes the world fall back to the CPU backend without losing a tick.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstring>
 #include <memory>
 #include <string>
 #include <vector>
@@ -49,6 +51,14 @@ struct Driven {
   void tick(std::uint64_t t, float dt) {
     player->apply(world, static_cast<float>(t) * dt);
     world.tick(dt);
+  }
+  // Double buffered: the writes of tick t+1 are made while tick t is in flight (those of tick 0
+  // before it), so every tick sees the same writes as with tick().
+  void tick_pipelined(std::uint64_t t, float dt) {
+    if (t == 0) player->apply(world, 0.0f);
+    world.begin_tick(dt);
+    player->apply(world, static_cast<float>(t + 1) * dt);
+    world.finish_tick();
   }
 };
 
@@ -105,10 +115,55 @@ TEST_F(VulkanTest, BackendSwitchCpuVulkanCpuContinuesExactlyLayeredFox) {
              40, 90, 20, 60);
 }
 
+// Double buffering: a world whose writes for tick t+1 are made while the GPU runs tick t ticks
+// exactly like the CPU reference ticking serially, and while a tick is in flight the world still
+// shows the last completed one.
+void run_double_buffered(vk::VulkanContext& ctx, const std::string& manifest, vk::StateMachineStage stage) {
+  auto rig = load_baked(manifest);
+  ASSERT_TRUE(rig);
+  Driven ref(rig, 40, 11), gpu(rig, 40, 11);
+  gpu.world.set_backend(vk::VulkanBackend::create(ctx, options(stage)));
+  parity::Tolerance tol;
+  tol.metres_per_unit = 0.01f;
+  const float dt = 1.0f / 30.0f;
+  std::uint64_t enters = 0;
+  for (std::uint64_t t = 0; t < 90; ++t) {
+    ref.tick(t, dt);
+    if (t == 0) gpu.player->apply(gpu.world, 0.0f);
+    const std::vector<baked::PoseTransform> before(gpu.world.local_pose(gpu.units[3]).begin(),
+                                                   gpu.world.local_pose(gpu.units[3]).end());
+    gpu.world.begin_tick(dt);
+    ASSERT_EQ(gpu.world.tick_count(), t) << "a tick in flight is not complete";
+    gpu.player->apply(gpu.world, static_cast<float>(t + 1) * dt);  // queued for tick t+1
+    const auto during = gpu.world.local_pose(gpu.units[3]);
+    ASSERT_TRUE(std::equal(during.begin(), during.end(), before.begin(), before.end(),
+                           [](const baked::PoseTransform& a, const baked::PoseTransform& b) {
+                             return std::memcmp(&a, &b, sizeof a) == 0;
+                           }))
+        << "tick " << t << ": poses changed before finish_tick";
+    gpu.world.finish_tick();
+    ASSERT_EQ(gpu.world.tick_count(), t + 1);
+    ASSERT_EQ(gpu.world.backend_name(), "vulkan");
+    const parity::Divergence d = parity::compare(ref.world.data().rigs[0], gpu.world.data().rigs[0], tol);
+    ASSERT_FALSE(d.found) << "tick " << t << " unit slot " << d.slot << ": " << d.what;
+    for (const WorldEvent& e : gpu.world.events()) enters += e.kind == WorldEvent::Kind::kStateEnter;
+  }
+  EXPECT_GT(enters, 40u) << "the script made no transitions: the comparison covered nothing";
+}
+
+TEST_F(VulkanTest, BackendDoubleBufferedTicksMatchCpuTickForTick) {
+  run_double_buffered(*ctx_, test::source_path("assets/fox/rig-layers.json"), vk::StateMachineStage::kGpu);
+}
+
+TEST_F(VulkanTest, BackendDoubleBufferedTicksMatchCpuTickForTickCpuStateMachines) {
+  run_double_buffered(*ctx_, test::source_path("assets/fox/rig-layers.json"), vk::StateMachineStage::kCpu);
+}
+
 // Device loss / allocation failure (through the injection hook): the world logs why, switches
-// to the CPU backend and continues as if nothing happened.
+// to the CPU backend and continues as if nothing happened. `pipelined`: the world is driven
+// double buffered, so a failure in finish_tick() happens with the next tick's writes queued.
 void run_fallback(vk::VulkanContext& ctx, vk::StateMachineStage stage, const char* failing_step,
-                  std::uint64_t fail_tick) {
+                  std::uint64_t fail_tick, bool pipelined = false) {
   auto rig = load_baked(test::source_path("assets/fox/rig-layers.json"));
   ASSERT_TRUE(rig);
   Driven ref(rig, 24, 9), sw(rig, 24, 9);
@@ -131,7 +186,11 @@ void run_fallback(vk::VulkanContext& ctx, vk::StateMachineStage stage, const cha
       ref.world.create_unit(0);
     }
     ref.tick(now, dt);
-    sw.tick(now, dt);
+    if (pipelined) {
+      sw.tick_pipelined(now, dt);
+    } else {
+      sw.tick(now, dt);
+    }
     ASSERT_EQ(sw.world.backend_name(), now < fail_tick ? "vulkan" : "cpu") << "tick " << now;
     const parity::Divergence d = parity::compare(ref.world.data().rigs[0], sw.world.data().rigs[0], tol);
     ASSERT_FALSE(d.found) << "tick " << now << " unit slot " << d.slot << ": " << d.what;
@@ -147,6 +206,14 @@ TEST_F(VulkanTest, BackendDeviceLossFallsBackToCpuAndKeepsTickingCpuStateMachine
 
 TEST_F(VulkanTest, BackendDeviceLossFallsBackToCpuAndKeepsTicking) {
   run_fallback(*ctx_, vk::StateMachineStage::kGpu, "tick", 25);
+}
+
+TEST_F(VulkanTest, BackendDeviceLossWhileTickInFlightKeepsTheQueuedWrites) {
+  run_fallback(*ctx_, vk::StateMachineStage::kGpu, "finish", 25, true);
+}
+
+TEST_F(VulkanTest, BackendDeviceLossWhileTickInFlightKeepsTheQueuedWritesCpuStateMachines) {
+  run_fallback(*ctx_, vk::StateMachineStage::kCpu, "finish", 25, true);
 }
 
 TEST_F(VulkanTest, BackendAllocationFailureFallsBackToCpuAndKeepsTicking) {

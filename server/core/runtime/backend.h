@@ -18,13 +18,23 @@ class Backend {
   // hierarchy, skinning; fills `fired` with what happened. dt >= 0 seconds.
   virtual void tick(WorldData& world, float dt) = 0;
 
+  // tick() in two halves, so the host can work while a device computes the tick (double
+  // buffering): begin_tick() takes the pending writes of this tick and starts it; the host may
+  // queue writes for the next tick meanwhile; finish_tick() completes it and brings its results
+  // into `world` (until then `world` holds the last completed tick). Every begin_tick() is
+  // followed by one finish_tick() before anything else touches the backend. The default runs
+  // the whole tick in begin_tick().
+  virtual void begin_tick(WorldData& world, float dt) { tick(world, dt); }
+  virtual void finish_tick(WorldData& /*world*/) {}
+
   // Called after units were added, removed or moved between slots, and before the first tick
   // after a switch to this backend, so a backend holding copies (the GPU) can resynchronise.
   virtual void on_world_changed(WorldData& /*world*/) {}
 
   // Writes back into `world` every piece of unit state the backend keeps only in its own copies
-  // (the GPU's layer states, parameters, poses), so WorldData is complete. Called before units
-  // are added, removed or moved, and before the world switches to another backend.
+  // (the GPU's layer states, parameters, poses), so WorldData is complete; a tick in flight is
+  // finished first. Called before units are added, removed or moved, and before the world
+  // switches to another backend.
   virtual void sync_to_world(WorldData& /*world*/) {}
 };
 

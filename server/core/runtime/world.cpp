@@ -254,9 +254,16 @@ std::optional<std::uint32_t> World::parameter_bits(UnitId unit, std::uint32_t pa
 }
 
 void World::tick(float dt) {
-  if (!(dt >= 0.0f) || !std::isfinite(dt)) dt = 0.0f;
-  backend_->tick(data_, dt);
+  begin_tick(dt);
+  finish_tick();
 }
+
+void World::begin_tick(float dt) {
+  if (!(dt >= 0.0f) || !std::isfinite(dt)) dt = 0.0f;
+  backend_->begin_tick(data_, dt);
+}
+
+void World::finish_tick() { backend_->finish_tick(data_); }
 
 std::span<const baked::PoseTransform> World::local_pose(UnitId unit) const {
   const UnitLocation* loc = locate(unit);

@@ -97,8 +97,14 @@ class World {
   // Current (already applied) value word of a parameter.
   std::optional<std::uint32_t> parameter_bits(UnitId unit, std::uint32_t parameter) const;
 
-  void tick(float dt);
-  std::uint64_t tick_count() const { return data_.tick; }
+  void tick(float dt);  // begin_tick(dt) then finish_tick()
+  // Double buffering: begin_tick() starts the tick (on the Vulkan backend the GPU runs it) and
+  // returns; parameter writes made before finish_tick() are queued for the next tick, and every
+  // getter still shows the last completed tick. finish_tick() completes it; so does anything
+  // that changes units, rigs or the backend. The CPU backend runs the whole tick in begin_tick().
+  void begin_tick(float dt);
+  void finish_tick();
+  std::uint64_t tick_count() const { return data_.tick; }  // completed ticks
 
   // Poses of the last tick (spans stay valid until the next tick or unit change).
   std::span<const baked::PoseTransform> local_pose(UnitId unit) const;

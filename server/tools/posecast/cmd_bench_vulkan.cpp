@@ -49,6 +49,7 @@ struct VulkanBenchOptions {
   bool state_machines_only = false;
   bool json = false;
   bool compare_cpu = false;
+  bool serial = false;  // no host/GPU overlap: the host writes, then the tick runs
   std::string device;
   double bandwidth_gbs = 3350.0;
   std::string fox_manifest = std::string(POSECAST_SOURCE_DIR) + "/assets/fox/rig.json";
@@ -183,14 +184,22 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   using clk = std::chrono::steady_clock;
   double clock = 0.0;
   std::uint64_t writes = 0, events = 0;
-  auto tick = [&](World& w, ScriptPlayer& pl) {
+  // Double buffered, as a game server drives it: while the GPU runs tick N the host produces the
+  // parameter writes of tick N+1 (World::begin_tick / finish_tick). --serial: writes, then tick.
+  auto script = [&](World& w, ScriptPlayer& pl) {
     const std::size_t queued = w.data().rigs[0].pending_writes.size();
     pl.apply(w, static_cast<float>(clock));
     writes += w.data().rigs[0].pending_writes.size() - queued;
-    w.tick(kDt);
-    events += w.data().rigs[0].fired.size();
-    clock += kDt;
   };
+  auto tick = [&](World& w, ScriptPlayer& pl) {
+    if (o.serial) script(w, pl);
+    w.begin_tick(kDt);
+    clock += kDt;
+    if (!o.serial) script(w, pl);
+    w.finish_tick();
+    events += w.data().rigs[0].fired.size();
+  };
+  script(world, player);  // the writes of the first tick
   // Warm-up (allocation, first upload, pipeline caches).
   const auto warm_end = clk::now() + std::chrono::milliseconds(500);
   std::uint64_t warm = 0;
@@ -242,6 +251,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     ScriptPlayer cp(parity::randomized_script(*rig, o.units, script_seconds, 7), cu);
     cpu_threads = std::thread::hardware_concurrency();
     clock = 0.0;
+    script(cw, cp);
     for (int i = 0; i < 3; ++i) tick(cw, cp);
     std::uint64_t cticks = 0;
     const auto c0 = clk::now();
@@ -256,10 +266,10 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
 
   if (o.json) {
     std::printf("{\"workload\": \"%s\", \"units\": %u, \"joints\": %u, \"state_machines_only\": %s, \"device\": \"%s\", "
-                "\"driver\": \"%s %s\", \"ticks\": %llu, \"ms_per_tick\": %.4f, \"gpu_ms_per_tick\": %.4f, "
+                "\"driver\": \"%s %s\", \"double_buffered\": %s, \"ticks\": %llu, \"ms_per_tick\": %.4f, \"gpu_ms_per_tick\": %.4f, "
                 "\"joints_per_second\": %.0f, \"events_per_tick\": %.1f, \"writes_per_tick\": %.1f, \"passes\": {",
                 o.workload.c_str(), o.units, rig->joint_count(), o.state_machines_only ? "true" : "false",
-                device.name.c_str(), device.driver_name.c_str(), device.driver_info.c_str(),
+                device.name.c_str(), device.driver_name.c_str(), device.driver_info.c_str(), o.serial ? "false" : "true",
                 static_cast<unsigned long long>(ticks), ms_per_tick, gpu_ms, joints_per_second, events_per_tick,
                 writes_per_tick);
     for (std::size_t i = 0; i < order.size(); ++i) {
@@ -317,6 +327,7 @@ void add_bench_vulkan_command(CLI::App* bench, int& exit_code) {
   cmd->add_option("--fox", o->fox_manifest, "rig manifest of the fox workload");
   cmd->add_flag("--state-machines-only", o->state_machines_only, "run only the upload and state-machine passes");
   cmd->add_flag("--compare-cpu", o->compare_cpu, "also time the same world on the CPU backend (all cores)");
+  cmd->add_flag("--serial", o->serial, "no double buffering: the host writes the parameters, then the tick runs");
   cmd->add_flag("--json", o->json, "print one JSON object");
   cmd->callback([o, &exit_code] { exit_code = run_vulkan_bench(*o); });
 }
