@@ -39,7 +39,7 @@ struct VulkanBackendOptions {
   std::string device_selector;  // see ContextOptions (used when the backend creates its context)
   bool validation = false;      // ditto
   StateMachineStage state_machines = StateMachineStage::kGpu;
-  Readback readback = Readback::kEverything;
+  Readback readback = Readback::kEvents;  // never the whole world unless asked for
   bool evaluate_poses = true;  // false: state machines only (benchmarks; poses keep their last values)
   unsigned fallback_threads = 0;  // worker threads of the CPU backend after a fallback (0 = all)
   // Where fallback reasons go; default: one line on stderr.

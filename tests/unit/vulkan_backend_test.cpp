@@ -159,6 +159,58 @@ TEST_F(VulkanTest, BackendDoubleBufferedTicksMatchCpuTickForTickCpuStateMachines
   run_double_buffered(*ctx_, test::source_path("assets/fox/rig-layers.json"), vk::StateMachineStage::kCpu);
 }
 
+// Readback::kEvents (the default): per tick only the fired events and the subscribed units'
+// poses come back; the other units' poses in WorldData are left as they were until a sync
+// (here: a unit is added), after which the whole world matches the CPU reference again.
+TEST_F(VulkanTest, BackendReadsBackOnlyEventsAndSubscribedUnits) {
+  auto rig = load_baked(test::source_path("assets/fox/rig-layers.json"));
+  ASSERT_TRUE(rig);
+  Driven ref(rig, 30, 13), gpu(rig, 30, 13);
+  vk::VulkanBackendOptions o = options(vk::StateMachineStage::kGpu);
+  o.readback = vk::Readback::kEvents;
+  EXPECT_EQ(vk::VulkanBackendOptions{}.readback, vk::Readback::kEvents) << "the whole world is read back by default";
+  auto backend = vk::VulkanBackend::create(*ctx_, o);
+  backend->subscribe(0, {3, 17, 99});  // slot 99 does not exist: ignored
+  gpu.world.set_backend(std::move(backend));
+  const RigInstances& a = ref.world.data().rigs[0];
+  const RigInstances& b = gpu.world.data().rigs[0];
+  const std::size_t joints = a.joint_count();
+  const std::vector<baked::PoseTransform> unsubscribed_before(b.local_poses.begin() + 5 * joints,
+                                                              b.local_poses.begin() + 6 * joints);
+  const float dt = 1.0f / 30.0f;
+  std::uint64_t events = 0;
+  for (std::uint64_t t = 0; t < 60; ++t) {
+    ref.tick(t, dt);
+    gpu.tick(t, dt);
+    ASSERT_EQ(a.fired.size(), b.fired.size()) << "tick " << t;
+    for (std::size_t i = 0; i < a.fired.size(); ++i)
+      ASSERT_EQ(std::memcmp(&a.fired[i], &b.fired[i], sizeof(baked::FiredEvent)), 0) << "tick " << t << " event " << i;
+    events += a.fired.size();
+    for (std::uint32_t slot : {3u, 17u}) {
+      for (std::size_t j = slot * joints; j < (slot + 1) * joints; ++j) {
+        for (int k = 0; k < 4; ++k) ASSERT_NEAR(a.local_poses[j].r[k], b.local_poses[j].r[k], 1e-4f) << "tick " << t;
+        for (int k = 0; k < 3; ++k) ASSERT_NEAR(a.local_poses[j].t[k], b.local_poses[j].t[k], 1e-2f) << "tick " << t;  // cm
+        for (int k = 0; k < 12; ++k) ASSERT_NEAR(a.skinning[j].m[k], b.skinning[j].m[k], 1e-2f) << "tick " << t;
+      }
+    }
+    ASSERT_EQ(std::memcmp(b.local_poses.data() + 5 * joints, unsubscribed_before.data(),
+                          joints * sizeof(baked::PoseTransform)),
+              0)
+        << "tick " << t << ": an unsubscribed unit's pose was read back";
+  }
+  EXPECT_GT(events, 30u);
+  ref.world.create_unit(0);  // syncs the GPU's state into WorldData first
+  gpu.world.create_unit(0);
+  parity::Tolerance tol;
+  tol.metres_per_unit = 0.01f;
+  ref.tick(60, dt);
+  gpu.tick(60, dt);
+  gpu.world.create_unit(0);
+  ref.world.create_unit(0);
+  const parity::Divergence d = parity::compare(ref.world.data().rigs[0], gpu.world.data().rigs[0], tol);
+  EXPECT_FALSE(d.found) << "after a sync, unit slot " << d.slot << ": " << d.what;
+}
+
 // Device loss / allocation failure (through the injection hook): the world logs why, switches
 // to the CPU backend and continues as if nothing happened. `pipelined`: the world is driven
 // double buffered, so a failure in finish_tick() happens with the next tick's writes queued.
