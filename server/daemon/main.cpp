@@ -29,6 +29,8 @@ int main(int argc, char** argv) {
   app.add_option("--max-subscribers", o.max_subscribers, "concurrent Subscribe streams");
   app.add_option("--max-event-streams", o.max_event_streams, "concurrent StreamEvents streams");
   app.add_option("--history-seconds", o.history_seconds, "QueryPose history");
+  app.add_option("--gpu-readback", o.gpu_readback,
+                 "with --backend vulkan: streamed (poses of the units subscriptions hold) or all (the whole world)");
   // Parse once for --config, then apply the file and parse the command line again over it.
   try {
     app.parse(argc, argv);

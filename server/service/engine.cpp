@@ -231,16 +231,20 @@ Engine::~Engine() { stop(); }
 Status Engine::start(std::vector<PreparedRig> rigs) {
   if (options_.backend == "vulkan") {
 #if defined(POSECAST_WITH_VULKAN)
-    // Every tick brings the whole world back (Readback::kEverything): history and streams read
-    // any unit. A GPU failure later falls back to the CPU backend inside VulkanBackend.
+    // --gpu-readback all: every tick brings the whole world back (history and streams read any
+    // unit); streamed: only events and the units in some subscription's interest (selected
+    // before each tick). A GPU failure later falls back to the CPU backend inside VulkanBackend.
     vk::VulkanBackendOptions bo;
     bo.device_selector = options_.device;
-    bo.readback = vk::Readback::kEverything;
+    const bool streamed = options_.gpu_readback != "all";
+    bo.readback = streamed ? vk::Readback::kEvents : vk::Readback::kEverything;
     bo.fallback_threads = options_.threads;
     bo.log = [](const std::string& line) { std::fprintf(stderr, "posecastd: %s\n", line.c_str()); };
     auto backend = vk::VulkanBackend::create(bo);
     if (!backend.ok()) return error(kFailedPrecondition, "--backend vulkan: " + backend.status().message);
-    world_.set_backend(backend.take());
+    std::unique_ptr<vk::VulkanBackend> b = backend.take();
+    if (streamed) streamed_gpu_ = b.get();
+    world_.set_backend(std::move(b));
 #else
     return error(kUnimplemented, "--backend vulkan: posecastd was built without Vulkan (POSECAST_WITH_VULKAN=OFF)");
 #endif
@@ -317,6 +321,9 @@ void Engine::run() {
 
 void Engine::tick_once(float dt) {
   if (options_.demo_units > 0) drive_demo(dt);
+#if defined(POSECAST_WITH_VULKAN)
+  if (streamed_gpu_) impl_->select_readback(*streamed_gpu_);
+#endif
   world_.tick(dt);
   record_history();
   publish_events();
@@ -590,13 +597,14 @@ Status Engine::apply_batch(const v1::ParameterBatch& batch, std::uint64_t& tick)
   return {};
 }
 
-Status Engine::debug_view(const v1::GetDebugViewRequest& req, v1::GetDebugViewResponse& out) const {
+Status Engine::debug_view(const v1::GetDebugViewRequest& req, v1::GetDebugViewResponse& out) {
   if (static_cast<std::uint32_t>(req.unit_ids_size()) > options_.max_units_per_request)
     return too_many("unit_ids", req.unit_ids_size(), options_.max_units_per_request);
   for (int i = 0; i < req.unit_ids_size(); ++i)
     if (!rig_of_unit(req.unit_ids(i)))
       return error(kNotFound, "unit_ids[" + std::to_string(i) + "]: unknown unit " + std::to_string(req.unit_ids(i)));
   out.set_tick(world_.tick_count());
+  if (streamed_gpu_) world_.sync();  // layer states live on the GPU: bring them back (rare, on demand)
   for (UnitId u : req.unit_ids()) {
     const std::optional<UnitDebugView> v = world_.debug_view(u);
     v1::UnitDebugView* d = out.add_units();

@@ -28,6 +28,10 @@ template <typename T>
 class RepeatedPtrField;
 }  // namespace google::protobuf
 
+namespace posecast::vk {
+class VulkanBackend;
+}
+
 namespace posecast::v1 {
 class LoadRigResponse;
 class ListRigsResponse;
@@ -167,7 +171,7 @@ class Engine {
   Status set_parameters(const v1::SetParametersRequest& req, std::uint64_t& tick);
   Status set_root_transforms(const v1::SetRootTransformsRequest& req, std::uint64_t& tick);
   Status apply_batch(const v1::ParameterBatch& batch, std::uint64_t& tick);
-  Status debug_view(const v1::GetDebugViewRequest& req, v1::GetDebugViewResponse& out) const;
+  Status debug_view(const v1::GetDebugViewRequest& req, v1::GetDebugViewResponse& out);
   Status query_pose(const v1::QueryPoseRequest& req, v1::QueryPoseResponse& out) const;
   void stats(v1::GetStatsResponse& out) const;
 
@@ -207,6 +211,9 @@ class Engine {
   ServiceOptions options_;
   World world_;
   std::vector<RigEntry> rigs_;
+  // --backend vulkan --gpu-readback streamed: the backend (owned by world_) that is told each
+  // tick which units to read back; null otherwise (every unit's poses are in the World).
+  vk::VulkanBackend* streamed_gpu_ = nullptr;
 
   // Per unit id (ids are dense and never reused): rig, root, live flag.
   struct UnitInfo {

@@ -117,6 +117,11 @@ struct Engine::Impl {
     std::vector<baked::Mat3x4> root;   // per unit
   };
   std::vector<HistorySlot> history;
+  // --gpu-readback streamed: the units some group's interest holds this tick (ascending), the
+  // only ones whose poses the GPU reads back and the history keeps; per rig, their slots.
+  std::vector<UnitId> readback_units;
+  std::vector<std::vector<std::uint32_t>> readback_slots;
+  void select_readback(vk::VulkanBackend& gpu);
   void init_history();
   void record_history();
   Status query_pose(const v1::QueryPoseRequest& req, v1::QueryPoseResponse& out) const;

@@ -21,11 +21,14 @@ struct ServiceOptions {
   std::uint32_t max_subscribers = 256;          // concurrent Subscribe streams
   std::uint32_t max_event_streams = 64;         // concurrent StreamEvents streams
   double history_seconds = 1.0;                 // QueryPose history (at least this much)
+  // --backend vulkan: which poses the GPU sends back each tick. "streamed": the units some
+  // subscription's interest holds (QueryPose history keeps those); "all": the whole world.
+  std::string gpu_readback = "streamed";
 };
 
 // Reads a YAML or JSON file (chosen by content: JSON if it starts with '{') holding any of the
 // keys above (listen, rigs, tick_hz, backend, device, threads, demo, demo_rig, max_message_bytes,
-// max_units_per_request, max_subscribers, max_event_streams, history_seconds) into `out`.
+// max_units_per_request, max_subscribers, max_event_streams, history_seconds, gpu_readback) into `out`.
 // On error returns false with a message naming the file and key; `out` is then unchanged.
 bool load_config(const std::string& path, ServiceOptions& out, std::string& error);
 

@@ -67,9 +67,9 @@ VkStatus VulkanBackend::hook(std::string_view step) const {
   return VkStatus::failure(r, "injected failure at " + std::string(step));
 }
 
-void VulkanBackend::subscribe(std::uint32_t rig, std::vector<std::uint32_t> slots) {
+void VulkanBackend::subscribe(std::uint32_t rig, std::span<const std::uint32_t> slots) {
   if (subscribed_.size() <= rig) subscribed_.resize(rig + 1);
-  subscribed_[rig] = std::move(slots);
+  subscribed_[rig].assign(slots.begin(), slots.end());  // keeps its capacity: no allocation per tick
 }
 
 void VulkanBackend::on_world_changed(WorldData& /*world*/) { dirty_ = true; }
@@ -192,6 +192,16 @@ VkStatus VulkanBackend::begin_rig(std::size_t index, RigGpu& g, RigInstances& r,
     g.weights.clear();
     std::swap(g.writes, r.pending_writes);
     std::swap(g.weights, r.pending_layer_weights);
+    if (!everything) {
+      // While the GPU runs: keep WorldData's parameters and layer weights as the host wrote
+      // them, so World::parameter_bits is exact without a readback (only triggers that the
+      // state machines consume are seen after a sync).
+      const std::uint32_t pc = r.parameter_count(), lc = r.layer_count();
+      for (const ParameterWrite& w : g.writes)
+        if (w.slot < r.unit_count && w.parameter < pc) r.params[std::size_t{w.slot} * pc + w.parameter] = w.bits;
+      for (const LayerWeightWrite& w : g.weights)
+        if (w.slot < r.unit_count && w.layer < lc) r.layer_states[std::size_t{w.slot} * lc + w.layer].weight = w.weight;
+    }
   } else {
     // State machines on the host (exactly the CPU backend's), poses on the GPU.
     for (const LayerWeightWrite& w : r.pending_layer_weights)

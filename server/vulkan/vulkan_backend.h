@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -71,7 +72,7 @@ class VulkanBackend final : public Backend {
 
   // Readback::kEvents: the slots of rig `rig` whose local/model/skinning poses are copied into
   // WorldData every tick (the units a client subscribes to).
-  void subscribe(std::uint32_t rig, std::vector<std::uint32_t> slots);
+  void subscribe(std::uint32_t rig, std::span<const std::uint32_t> slots);
 
   // Test hook: called before each GPU step with its name ("resync", "tick", "finish", "sync"); a result
   // other than VK_SUCCESS is treated as if that step had failed with it.

@@ -45,6 +45,13 @@ TEST(ServiceOptions, BadConfigsNameTheKeyAndChangeNothing) {
   v.backend = "metal";
   EXPECT_FALSE(service::validate_options(v, error));
   EXPECT_NE(error.find("--backend"), std::string::npos);
+  service::ServiceOptions g;
+  g.gpu_readback = "some";
+  EXPECT_FALSE(service::validate_options(g, error));
+  EXPECT_NE(error.find("--gpu-readback: must be streamed or all"), std::string::npos) << error;
+  ASSERT_TRUE(service::load_config(write_temp("g.yaml", "gpu_readback: all\n"), g, error)) << error;
+  EXPECT_EQ(g.gpu_readback, "all");
+  EXPECT_TRUE(service::validate_options(g, error)) << error;
 }
 
 TEST(ServiceRigs, FolderLoadsEveryManifestAllOrNothing) {

@@ -373,6 +373,63 @@ TEST_F(ServiceTest, VulkanBackendStreamsWhatQueryPoseReturns) {
 }
 #endif
 
+// --gpu-readback streamed (the default with --backend vulkan): the GPU reads back only the units
+// some subscription holds. QueryPose has exactly the streamed units and names the option for the
+// others; GetDebugView still answers for any unit (the engine syncs on demand); with
+// --gpu-readback all QueryPose has every unit.
+TEST_F(ServiceTest, VulkanStreamedReadbackKeepsOnlyStreamedUnitsPoses) {
+  start(30.0, [](ServiceOptions& o) { o.backend = "vulkan"; });
+  const auto units = create(3, 0.7f);
+  StreamClient& model = subscribe(v1::POSE_FORMAT_MODEL, {units[0]});
+  ASSERT_TRUE(model.wait_for([&] { return model.frames.size() >= 5; }));
+  v1::QueryPoseRequest q;
+  q.add_unit_ids(units[0]);
+  v1::QueryPoseResponse resp;
+  {
+    grpc::ClientContext ctx;
+    ASSERT_TRUE(control->QueryPose(&ctx, q, &resp).ok());
+    ASSERT_EQ(resp.units_size(), 1);
+    EXPECT_GT(resp.units(0).model_size(), 0);
+  }
+  q.add_unit_ids(units[2]);
+  {
+    grpc::ClientContext ctx;
+    const grpc::Status st = control->QueryPose(&ctx, q, &resp);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::NOT_FOUND);
+    EXPECT_NE(st.error_message().find("unit_ids[1]: unit " + std::to_string(units[2]) + " was not streamed"),
+              std::string::npos)
+        << st.error_message();
+    EXPECT_NE(st.error_message().find("--gpu-readback all"), std::string::npos) << st.error_message();
+  }
+  v1::GetDebugViewRequest dq;
+  dq.add_unit_ids(units[2]);
+  v1::GetDebugViewResponse dv;
+  {
+    grpc::ClientContext ctx;
+    ASSERT_TRUE(control->GetDebugView(&ctx, dq, &dv).ok());
+    ASSERT_EQ(dv.units_size(), 1);
+    ASSERT_GT(dv.units(0).layers_size(), 0);
+    EXPECT_FALSE(dv.units(0).layers(0).current_state().empty());
+    EXPECT_GT(dv.units(0).layers(0).normalized_time(), 0.0f) << "the GPU's layer state was not brought back";
+  }
+}
+
+TEST_F(ServiceTest, VulkanReadbackAllKeepsEveryUnitsPoses) {
+  start(30.0, [](ServiceOptions& o) {
+    o.backend = "vulkan";
+    o.gpu_readback = "all";
+  });
+  const auto units = create(3, 0.7f);
+  StreamClient& model = subscribe(v1::POSE_FORMAT_MODEL, {units[0]});
+  ASSERT_TRUE(model.wait_for([&] { return model.frames.size() >= 5; }));
+  v1::QueryPoseRequest q;
+  for (auto u : units) q.add_unit_ids(u);
+  v1::QueryPoseResponse resp;
+  grpc::ClientContext ctx;
+  ASSERT_TRUE(control->QueryPose(&ctx, q, &resp).ok());
+  EXPECT_EQ(resp.units_size(), 3);
+}
+
 TEST_F(ServiceTest, StuckSubscriberIsBoundedAndDoesNotDelayOthersOrTheTick) {
   start();
   const auto units = create(200, 0.5f, 10.0f);

@@ -170,7 +170,8 @@ TEST_F(VulkanTest, BackendReadsBackOnlyEventsAndSubscribedUnits) {
   o.readback = vk::Readback::kEvents;
   EXPECT_EQ(vk::VulkanBackendOptions{}.readback, vk::Readback::kEvents) << "the whole world is read back by default";
   auto backend = vk::VulkanBackend::create(*ctx_, o);
-  backend->subscribe(0, {3, 17, 99});  // slot 99 does not exist: ignored
+  const std::vector<std::uint32_t> subscribed = {3, 17, 99};  // slot 99 does not exist: ignored
+  backend->subscribe(0, subscribed);
   gpu.world.set_backend(std::move(backend));
   const RigInstances& a = ref.world.data().rigs[0];
   const RigInstances& b = gpu.world.data().rigs[0];
@@ -192,6 +193,13 @@ TEST_F(VulkanTest, BackendReadsBackOnlyEventsAndSubscribedUnits) {
         for (int k = 0; k < 3; ++k) ASSERT_NEAR(a.local_poses[j].t[k], b.local_poses[j].t[k], 1e-2f) << "tick " << t;  // cm
         for (int k = 0; k < 12; ++k) ASSERT_NEAR(a.skinning[j].m[k], b.skinning[j].m[k], 1e-2f) << "tick " << t;
       }
+    }
+    // Parameters the host writes stay exact in WorldData without a readback.
+    const std::uint32_t pc = a.parameter_count();
+    for (std::uint32_t p = 0; p < pc; ++p) {
+      if (rig->parameters[p].type != baked::PARAM_FLOAT) continue;
+      for (std::uint32_t u = 0; u < a.unit_count; ++u)
+        ASSERT_EQ(a.params[u * pc + p], b.params[u * pc + p]) << "tick " << t << " unit " << u << " parameter " << p;
     }
     ASSERT_EQ(std::memcmp(b.local_poses.data() + 5 * joints, unsubscribed_before.data(),
                           joints * sizeof(baked::PoseTransform)),

@@ -156,6 +156,14 @@ const World::UnitLocation* World::locate(UnitId unit) const {
 
 bool World::alive(UnitId unit) const { return locate(unit) != nullptr; }
 
+std::optional<World::Slot> World::slot_of(UnitId unit) const {
+  const UnitLocation* loc = locate(unit);
+  if (!loc) return std::nullopt;
+  return Slot{loc->rig, loc->slot};
+}
+
+void World::sync() { backend_->sync_to_world(data_); }
+
 std::size_t World::unit_count() const {
   std::size_t n = 0;
   for (const auto& r : data_.rigs) n += r.unit_count;

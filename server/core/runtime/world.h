@@ -84,6 +84,9 @@ class World {
   UnitId create_unit(RigId rig);
   bool destroy_unit(UnitId unit);
   bool alive(UnitId unit) const;
+  // Where a live unit's state lives in WorldData (rig, slot); slots change when units go.
+  struct Slot { RigId rig = 0; std::uint32_t slot = 0; };
+  std::optional<Slot> slot_of(UnitId unit) const;
   std::size_t unit_count() const;
 
   // Parameter writes are queued and applied at the start of the next tick (P8: last write wins).
@@ -118,6 +121,9 @@ class World {
   // The world starts on the CPU backend. Switching keeps all unit state: the simulation
   // continues as if it had never switched.
   std::string_view backend_name() const;
+  // Brings every unit's state into WorldData now (a backend that reads back only part of the
+  // world each tick downloads the rest), so every getter is exact until the next tick.
+  void sync();
   void set_backend(std::unique_ptr<Backend> backend);
 
   const WorldData& data() const { return data_; }
