@@ -21,6 +21,8 @@ layout(std430, set = 0, binding = 14) readonly buffer LayersBuf { BakedLayer lay
 layout(std430, set = 0, binding = 15) readonly buffer MaskBuf { float mask_weights[]; };
 layout(std430, set = 0, binding = 16) readonly buffer RefPoseBuf { PoseTransform reference_poses[]; };
 layout(std430, set = 0, binding = 17) buffer FrozenBuf { PoseTransform frozen_poses[]; };  // (unit*layers+layer)*joints+joint
+// Per unit: nonzero = the fused pass writes its model and skinning matrices (the host reads them).
+layout(std430, set = 0, binding = 18) readonly buffer MatrixUnitsBuf { uint matrix_units[]; };
 
 layout(push_constant) uniform Push {
   uint unit_count;

@@ -6,7 +6,9 @@
 // by level (BakedJoint::depth = number of ancestors): level d reads only level d-1's matrices, with
 // a barrier between levels. Each joint does exactly the operations of the separate passes
 // (to_mat3x4, mul by the parent's model matrix, mul by the inverse bind), so results are the same
-// bits as sample_blend + hierarchy + skinning.
+// bits as sample_blend + hierarchy + skinning. Model and skinning matrices are written for the
+// units flagged in matrix_units (those read back); GpuPoseEvaluator::complete_matrices runs the
+// separate hierarchy + skinning passes when every unit's are wanted.
 #extension GL_GOOGLE_include_directive : require
 #include "pose_common.glsl"
 
@@ -46,7 +48,9 @@ void main() {
     if (live && depth == d) s_model[t] = mul(s_model[t - j + parent], s_model[t]);
     barrier();
   }
-  if (live) {
+  // Only the units the host reads this tick leave the chip with their matrices (96 of the 176
+  // bytes per joint); the others keep just their local pose (L6).
+  if (live && matrix_units[unit] != 0u) {
     Mat3x4 m = s_model[t];
     model_poses[idx] = m;
     skinning[idx] = mul(m, inverse_bind[j]);

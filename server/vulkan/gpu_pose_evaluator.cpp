@@ -109,6 +109,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
       {r.mask_weights.data(), bytes_of(r.mask_weights), "mask_weights"},
       {r.reference_poses.data(), bytes_of(r.reference_poses), "reference_poses"},
       {nullptr, has_frozen_ ? per_unit_joints * layer_count_ * sizeof(baked::PoseTransform) : 0, "frozen_poses"},
+      {nullptr, units * sizeof(std::uint32_t), "matrix_units"},
   };
   if (r.inverse_bind.size() != r.joints.size()) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator: inverse_bind size != joint count");
@@ -151,6 +152,17 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
       s = ctx_.upload(buffers_[kFrozen], 0, zero.data(), sources[kFrozen].bytes, "initial frozen poses");
       if (!s.ok()) return s;
     }
+  }
+  {
+    // No unit's matrices are written by the fused pass until it is read back.
+    VkExpected<Buffer> b = ctx_.create_buffer(sources[kMatrixUnits].bytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
+                                              MemoryKind::kUpload, "matrix unit flags");
+    if (!b.ok()) return b.status();
+    matrix_staging_ = b.take();
+    std::memset(matrix_staging_.mapped(), 0, static_cast<std::size_t>(sources[kMatrixUnits].bytes));
+    VkStatus s = ctx_.upload(buffers_[kMatrixUnits], 0, matrix_staging_.mapped(), sources[kMatrixUnits].bytes,
+                             "matrix unit flags");
+    if (!s.ok()) return s;
   }
   {
     VkExpected<Buffer> b = ctx_.create_buffer(std::max<VkDeviceSize>(sources[kContributors].bytes + sources[kRequests].bytes, 16),
@@ -226,6 +238,18 @@ void GpuPoseEvaluator::add_copies(VkCommandBuffer cb, const Buffer& src, VkDevic
     vkCmdCopyBuffer(cb, src.get(), readback_.get(), static_cast<std::uint32_t>(copies_.size()), copies_.data());
 }
 
+void GpuPoseEvaluator::record_dispatch(VkCommandBuffer cb, const Pipeline& pipeline, std::uint64_t invocations) {
+  const std::uint32_t max_x = std::max<std::uint32_t>(ctx_.limits().maxComputeWorkGroupCount[0], 1u);
+  const std::uint64_t groups = (invocations + kLocalSize - 1) / kLocalSize;
+  const std::uint32_t gx = static_cast<std::uint32_t>(std::min<std::uint64_t>(groups, max_x));
+  const std::uint32_t gy = static_cast<std::uint32_t>((groups + gx - 1) / gx);
+  const PushConstants push{unit_count_, joint_count_, contributors_per_unit_, layer_count_, gx * kLocalSize,
+                           has_frozen_ ? 1u : 0u};
+  vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.get());
+  vkCmdPushConstants(cb, pipeline_layout_.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
+  vkCmdDispatch(cb, gx, gy, 1);
+}
+
 VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, VkDeviceSize contributor_bytes, VkDeviceSize request_bytes) {
   std::span<const std::uint32_t> readback_units = o.readback_units;
   VkCommandBuffer cb = cmd_.handle;
@@ -252,22 +276,18 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, VkDeviceSize contribu
   stamp(VK_PIPELINE_STAGE_TRANSFER_BIT);
   memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
                  VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+  if (matrix_upload_) {
+    const VkBufferCopy flags{0, 0, buffers_[kMatrixUnits].size()};
+    vkCmdCopyBuffer(cb, matrix_staging_.get(), buffers_[kMatrixUnits].get(), 1, &flags);
+    memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
+                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+  }
   if (o.before != nullptr) {
     o.before->record(cb);  // ends with its writes made visible to compute reads
   }
 
   vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_.get(), 0, 1, &set_, 0, nullptr);
-  const std::uint32_t max_x = std::max<std::uint32_t>(ctx_.limits().maxComputeWorkGroupCount[0], 1u);
-  auto dispatch = [&](const Pipeline& pipeline, std::uint64_t invocations) {
-    const std::uint64_t groups = (invocations + kLocalSize - 1) / kLocalSize;
-    const std::uint32_t gx = static_cast<std::uint32_t>(std::min<std::uint64_t>(groups, max_x));
-    const std::uint32_t gy = static_cast<std::uint32_t>((groups + gx - 1) / gx);
-    const PushConstants push{unit_count_, joint_count_, contributors_per_unit_, layer_count_, gx * kLocalSize,
-                             has_frozen_ ? 1u : 0u};
-    vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.get());
-    vkCmdPushConstants(cb, pipeline_layout_.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
-    vkCmdDispatch(cb, gx, gy, 1);
-  };
+  auto dispatch = [&](const Pipeline& pipeline, std::uint64_t invocations) { record_dispatch(cb, pipeline, invocations); };
   const std::uint64_t unit_joints = static_cast<std::uint64_t>(unit_count_) * joint_count_;
   if (fused_) {
     // One workgroup per floor(64 / joints) units (pose_fused.comp).
@@ -396,6 +416,23 @@ VkStatus GpuPoseEvaluator::submit(const PoseRunOptions& o) {
 
   VkStatus s = ensure_readback(static_cast<std::uint32_t>(readback_units.size()), o.readback_frozen);
   if (!s.ok()) return s;
+  matrix_upload_ = false;
+  if (fused_) {
+    // The fused pass writes model/skinning matrices only for the units read back: a world of a
+    // million units streams a few thousand, and the rest never leave the chip (176 -> 80 bytes
+    // per joint and tick). complete_matrices() fills in the others when the host asks for all.
+    matrix_scratch_.assign(readback_units.begin(), readback_units.end());
+    std::sort(matrix_scratch_.begin(), matrix_scratch_.end());
+    matrix_scratch_.erase(std::unique(matrix_scratch_.begin(), matrix_scratch_.end()), matrix_scratch_.end());
+    if (matrix_scratch_ != matrix_units_) {
+      auto* flags = static_cast<std::uint32_t*>(matrix_staging_.mapped());
+      for (std::uint32_t u : matrix_units_) flags[u] = 0;
+      for (std::uint32_t u : matrix_scratch_) flags[u] = 1;
+      matrix_units_.swap(matrix_scratch_);
+      matrix_upload_ = true;
+    }
+    if (o.pose_passes) matrices_complete_ = matrix_units_.size() == unit_count_;
+  }
   const VkDeviceSize contributor_bytes = o.upload_inputs ? contributors.size_bytes() : 0;
   const VkDeviceSize request_bytes = o.upload_inputs ? requests.size_bytes() : 0;
   auto* staging = static_cast<unsigned char*>(staging_.mapped());
@@ -465,6 +502,7 @@ VkStatus GpuPoseEvaluator::upload_state(std::span<const baked::PoseTransform> lo
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator::upload_state: wrong sizes");
   }
   if (VkStatus w = wait(); !w.ok()) return w;
+  matrices_complete_ = false;  // the new local poses' matrices are computed by the next run
   VkStatus s = ctx_.upload(buffers_[kLocal], 0, local.data(), local.size_bytes(), "local poses");
   if (!s.ok() || frozen.empty()) return s;
   return ctx_.upload(buffers_[kFrozen], 0, frozen.data(), frozen.size_bytes(), "frozen poses");
@@ -479,10 +517,40 @@ VkStatus GpuPoseEvaluator::download_state(std::span<baked::PoseTransform> local,
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator::download_state: wrong sizes");
   }
   if (VkStatus w = wait(); !w.ok()) return w;
+  if (!model.empty() || !skin.empty()) {
+    if (VkStatus c = complete_matrices(); !c.ok()) return c;
+  }
   VkStatus s = ctx_.download(buffers_[kLocal], 0, local.data(), local.size_bytes(), "local poses");
   if (s.ok()) s = ctx_.download(buffers_[kModel], 0, model.data(), model.size_bytes(), "model poses");
   if (s.ok()) s = ctx_.download(buffers_[kSkin], 0, skin.data(), skin.size_bytes(), "skinning matrices");
   if (s.ok()) s = ctx_.download(buffers_[kFrozen], 0, frozen.data(), frozen.size_bytes(), "frozen poses");
+  return s;
+}
+
+// After fused runs that wrote only the read-back units' matrices: the hierarchy and skinning
+// passes over every unit from the current local poses (the same bits as the fused pass).
+VkStatus GpuPoseEvaluator::complete_matrices() {
+  if (!fused_ || matrices_complete_) return {};
+  VkCommandBuffer cb = cmd_.handle;
+  VkResult vr = vkResetCommandBuffer(cb, 0);
+  if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkResetCommandBuffer (pose matrices)");
+  VkCommandBufferBeginInfo bi{};
+  bi.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
+  bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+  vr = vkBeginCommandBuffer(cb, &bi);
+  if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkBeginCommandBuffer (pose matrices)");
+  vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_.get(), 0, 1, &set_, 0, nullptr);
+  record_dispatch(cb, hierarchy_, unit_count_);
+  memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                 VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+  record_dispatch(cb, skinning_, static_cast<std::uint64_t>(unit_count_) * joint_count_);
+  memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT,
+                 VK_ACCESS_TRANSFER_READ_BIT);
+  vr = vkEndCommandBuffer(cb);
+  if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkEndCommandBuffer (pose matrices)");
+  VkStatus s = ctx_.submit(cmd_, fence_, "pose matrices");
+  if (s.ok()) s = ctx_.wait_and_reset(fence_, UINT64_MAX, "pose matrices");
+  if (s.ok()) matrices_complete_ = true;
   return s;
 }
 

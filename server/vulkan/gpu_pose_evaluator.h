@@ -118,6 +118,7 @@ class GpuPoseEvaluator {
   explicit GpuPoseEvaluator(VulkanContext& ctx) : ctx_(ctx) {}
   VkStatus init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, PosePasses passes);
   VkStatus record(const PoseRunOptions& o, VkDeviceSize contributor_bytes, VkDeviceSize request_bytes);
+  void record_dispatch(VkCommandBuffer cb, const Pipeline& pipeline, std::uint64_t invocations);
   VkStatus ensure_readback(std::uint32_t units, bool frozen);
   void add_copies(VkCommandBuffer cb, const Buffer& src, VkDeviceSize unit_bytes, VkDeviceSize dst_base,
                   std::span<const std::uint32_t> units);
@@ -125,7 +126,7 @@ class GpuPoseEvaluator {
   enum Binding : std::uint32_t {
     kJoints, kInverseBind, kClips, kChannels, kTimeGroups, kKeyTimes, kKeyInvDt, kBuckets, kCoeffs,
     kContributors, kRequests, kLocal, kModel, kSkin, kLayers, kMaskWeights, kReferencePoses, kFrozen,
-    kBindingCount
+    kMatrixUnits, kBindingCount
   };
   static constexpr std::uint32_t kTimestampCount = 6;
 
@@ -160,6 +161,14 @@ class GpuPoseEvaluator {
   bool timestamps_ = false;
   std::vector<PassTiming> timings_;
   std::vector<VkBufferCopy> copies_;  // scratch for readback regions (adjacent units merged)
+  // Fused pass: the units whose model and skinning matrices it writes to device memory (the
+  // readback units; flags in kMatrixUnits, mirrored in matrix_staging_ and copied on change).
+  Buffer matrix_staging_;
+  std::vector<std::uint32_t> matrix_units_;    // ascending, unique: flags set now
+  std::vector<std::uint32_t> matrix_scratch_;  // this run's readback units, sorted
+  bool matrix_upload_ = false;                 // the staging flags changed: copy them this run
+  bool matrices_complete_ = false;             // every unit's model/skin in device memory is current
+  VkStatus complete_matrices();
 };
 
 }  // namespace posecast::vk

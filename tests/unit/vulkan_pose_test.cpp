@@ -433,6 +433,41 @@ TEST_F(VulkanTest, FusedPoseCoversEveryJointCountUpTo64) {
   EXPECT_FALSE(automatic.value()->fused());
 }
 
+// The fused pass writes model and skinning matrices only for the units read back; those are the
+// separate passes' bits, a unit read back for the first time gets the current tick's, and a full
+// download (a sync) completes every unit's matrices with the same bits.
+TEST_F(VulkanTest, FusedPoseWritesMatricesOfReadUnitsAndCompletesTheRestOnDownload) {
+  const Synthetic syn = make_synthetic(24, 5, 11);
+  constexpr std::uint32_t kUnits = 200, kSlots = 4;
+  auto fused_made = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kFused);
+  auto separate_made = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kSeparate);
+  ASSERT_TRUE(fused_made.ok() && separate_made.ok());
+  auto& fused = *fused_made.value();
+  auto& separate = *separate_made.value();
+  std::vector<std::uint32_t> all(kUnits);
+  for (std::uint32_t u = 0; u < kUnits; ++u) all[u] = u;
+  const std::vector<std::vector<std::uint32_t>> rounds = {{3, 77}, {5, 3}, {}, {199}};
+  for (std::uint32_t round = 0; round < rounds.size(); ++round) {
+    SCOPED_TRACE(round);
+    const Workload w = random_workload(*syn.rig, kUnits, kSlots, 40 + round);
+    ASSERT_TRUE(fused.evaluate(w.contributors, w.requests, rounds[round]).ok());
+    ASSERT_TRUE(separate.evaluate(w.contributors, w.requests, all).ok());
+    for (std::uint32_t i = 0; i < rounds[round].size(); ++i) {
+      const std::uint32_t u = rounds[round][i];
+      ASSERT_EQ(std::memcmp(fused.model(i).data(), separate.model(u).data(), fused.model(i).size_bytes()), 0) << u;
+      ASSERT_EQ(std::memcmp(fused.skin(i).data(), separate.skin(u).data(), fused.skin(i).size_bytes()), 0) << u;
+    }
+  }
+  const std::size_t n = std::size_t{kUnits} * syn.rig->joint_count();
+  std::vector<baked::PoseTransform> fl(n), sl(n);
+  std::vector<baked::Mat3x4> fm(n), sm(n), fs(n), ss(n);
+  ASSERT_TRUE(fused.download_state(fl, fm, fs, {}).ok());
+  ASSERT_TRUE(separate.download_state(sl, sm, ss, {}).ok());
+  EXPECT_EQ(std::memcmp(fl.data(), sl.data(), n * sizeof(baked::PoseTransform)), 0);
+  EXPECT_EQ(std::memcmp(fm.data(), sm.data(), n * sizeof(baked::Mat3x4)), 0) << "model matrices not completed";
+  EXPECT_EQ(std::memcmp(fs.data(), ss.data(), n * sizeof(baked::Mat3x4)), 0) << "skinning matrices not completed";
+}
+
 TEST_F(VulkanTest, GpuPoseRejectsBadInputWithoutRunning) {
   const Synthetic syn = make_synthetic(4, 2, 1);
   auto created = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, 8);

@@ -50,6 +50,7 @@ struct VulkanBenchOptions {
   bool json = false;
   bool compare_cpu = false;
   bool serial = false;  // no host/GPU overlap: the host writes, then the tick runs
+  std::uint32_t subscribed = 0;  // units 0..subscribed-1 have their poses read back every tick
   std::string device;
   double bandwidth_gbs = 3350.0;
   std::string fox_manifest = std::string(POSECAST_SOURCE_DIR) + "/assets/fox/rig.json";
@@ -113,9 +114,10 @@ struct PassTotals {
 struct PassBytes {
   double read = 0.0, written = 0.0;
 };
-std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, std::uint32_t units, double writes_per_tick,
-                                            double events_per_tick) {
+std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, std::uint32_t units, std::uint32_t subscribed,
+                                            double writes_per_tick, double events_per_tick) {
   const double u = units, j = rig.joint_count(), l = static_cast<double>(rig.layers.size());
+  const double sub = subscribed;
   const double p = static_cast<double>(rig.parameters.size());
   const double slots = rig.contributors_per_unit, children = static_cast<double>(rig.blend_children.size());
   const double pose = sizeof(baked::PoseTransform), mat = sizeof(baked::Mat3x4);
@@ -131,10 +133,12 @@ std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, std::uint32_t u
                        u * j * pose};
   m["hierarchy"] = {u * j * pose, u * j * mat};
   m["skinning"] = {u * j * mat, u * j * mat};
-  // The fused pass: last tick's local pose in; local, model and skinning matrices out.
+  // The fused pass: last tick's local pose in; local pose out, and the model and skinning
+  // matrices of the units read back (the others' stay on the chip).
   m["pose"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + u * j * pose,
-               u * j * (pose + 2 * mat)};
-  m["readback"] = {0.0, 0.0};
+               u * j * pose + sub * j * 2 * mat};
+  // The subscribed units' local, model and skinning poses, device -> host-visible memory.
+  m["readback"] = {sub * j * (pose + 2 * mat), sub * j * (pose + 2 * mat)};
   return m;
 }
 
@@ -179,6 +183,12 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   for (std::uint32_t i = 0; i < o.units; ++i) units.push_back(world.create_unit(id));
   const float script_seconds = static_cast<float>(o.seconds) * 4.0f + 600.0f;  // covers warm-up and slow devices
   ScriptPlayer player(parity::randomized_script(*rig, o.units, script_seconds, 7), units);
+  const std::uint32_t subscribed = std::min(o.subscribed, o.units);
+  {
+    std::vector<std::uint32_t> slots(subscribed);  // units were created in slot order
+    for (std::uint32_t i = 0; i < subscribed; ++i) slots[i] = i;
+    vb->subscribe(0, slots);
+  }
   world.set_backend(std::move(backend));
 
   using clk = std::chrono::steady_clock;
@@ -239,7 +249,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   for (const auto& [name, p] : passes) gpu_ms += p.ms / static_cast<double>(std::max<std::uint64_t>(p.samples, 1));
   const double writes_per_tick = static_cast<double>(writes) / static_cast<double>(ticks);
   const double events_per_tick = static_cast<double>(events) / static_cast<double>(ticks);
-  const auto bytes = pass_bytes(*rig, o.units, writes_per_tick, events_per_tick);
+  const auto bytes = pass_bytes(*rig, o.units, subscribed, writes_per_tick, events_per_tick);
 
   double cpu_ms = 0.0;
   unsigned cpu_threads = 0;
@@ -266,11 +276,11 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
 
   if (o.json) {
     std::printf("{\"workload\": \"%s\", \"units\": %u, \"joints\": %u, \"state_machines_only\": %s, \"device\": \"%s\", "
-                "\"driver\": \"%s %s\", \"double_buffered\": %s, \"ticks\": %llu, \"ms_per_tick\": %.4f, \"gpu_ms_per_tick\": %.4f, "
+                "\"driver\": \"%s %s\", \"double_buffered\": %s, \"subscribed\": %u, \"ticks\": %llu, \"ms_per_tick\": %.4f, \"gpu_ms_per_tick\": %.4f, "
                 "\"joints_per_second\": %.0f, \"events_per_tick\": %.1f, \"writes_per_tick\": %.1f, \"passes\": {",
                 o.workload.c_str(), o.units, rig->joint_count(), o.state_machines_only ? "true" : "false",
                 device.name.c_str(), device.driver_name.c_str(), device.driver_info.c_str(), o.serial ? "false" : "true",
-                static_cast<unsigned long long>(ticks), ms_per_tick, gpu_ms, joints_per_second, events_per_tick,
+                subscribed, static_cast<unsigned long long>(ticks), ms_per_tick, gpu_ms, joints_per_second, events_per_tick,
                 writes_per_tick);
     for (std::size_t i = 0; i < order.size(); ++i) {
       const PassTotals& p = passes[order[i]];
@@ -327,6 +337,8 @@ void add_bench_vulkan_command(CLI::App* bench, int& exit_code) {
   cmd->add_option("--fox", o->fox_manifest, "rig manifest of the fox workload");
   cmd->add_flag("--state-machines-only", o->state_machines_only, "run only the upload and state-machine passes");
   cmd->add_flag("--compare-cpu", o->compare_cpu, "also time the same world on the CPU backend (all cores)");
+  cmd->add_option("--subscribed", o->subscribed,
+                  "units whose poses (local, model, skinning) are read back every tick, as a server streams them");
   cmd->add_flag("--serial", o->serial, "no double buffering: the host writes the parameters, then the tick runs");
   cmd->add_flag("--json", o->json, "print one JSON object");
   cmd->callback([o, &exit_code] { exit_code = run_vulkan_bench(*o); });
