@@ -23,6 +23,7 @@ layout(std430, set = 0, binding = 16) readonly buffer RefPoseBuf { PoseTransform
 layout(std430, set = 0, binding = 17) buffer FrozenBuf { PoseTransform frozen_poses[]; };  // (unit*layers+layer)*joints+joint
 // Per unit: nonzero = the fused pass writes its model and skinning matrices (the host reads them).
 layout(std430, set = 0, binding = 18) readonly buffer MatrixUnitsBuf { uint matrix_units[]; };
+layout(std430, set = 0, binding = 19) buffer FloatCurvesBuf { float float_curves[]; };  // unit*float_curve_count+slot
 
 layout(push_constant) uniform Push {
   uint unit_count;
@@ -31,6 +32,7 @@ layout(push_constant) uniform Push {
   uint layer_count;            // stride of a unit's pose requests
   uint row_invocations;        // invocations per dispatch row (2D dispatch, see invocation_index)
   uint has_frozen;             // frozen_poses holds unit_count * layer_count * joint_count poses (I6)
+  uint float_curve_count;      // float curve slots per unit (float_curves stride)
 } pc;
 
 // Dispatches are 2D when one row would exceed maxComputeWorkGroupCount[0].

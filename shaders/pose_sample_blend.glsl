@@ -3,7 +3,7 @@
 // layer, sample its contributors at this joint (K2 bucket lookup, K4 Hermite, slerp without
 // acos/sin, K7 normalize), accumulate them (Q1-Q3, L6 pass-through of unwritten properties, I6
 // frozen pose, L5 additive deltas), fill and normalize, then composite onto the unit's pose
-// (L4 override / L5 additive, L7 mask). Float curves are not evaluated on the GPU yet.
+// (L4 override / L5 additive, L7 mask). Float curves: pose_float_curves.comp.
 // Included by pose_sample_blend.comp and pose_fused.comp after pose_common.glsl.
 #include "pose_math.glsl"
 

@@ -17,6 +17,7 @@ struct PushConstants {
   std::uint32_t layer_count;
   std::uint32_t row_invocations;
   std::uint32_t has_frozen;
+  std::uint32_t float_curve_count;
 };
 
 constexpr std::uint32_t kLocalSize = 64;  // local_size_x of every pose shader
@@ -58,6 +59,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   contributors_per_unit_ = rig_->contributors_per_unit;
   layer_count_ = static_cast<std::uint32_t>(rig_->layers.size());
   has_frozen_ = rig_->needs_frozen_pose && layer_count_ > 0;
+  float_count_ = static_cast<std::uint32_t>(rig_->float_curve_names.size());
   if (passes == PosePasses::kFused && joint_count_ > kLocalSize) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
                              "GpuPoseEvaluator: the fused pose pass takes rigs of at most 64 joints");
@@ -110,6 +112,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
       {r.reference_poses.data(), bytes_of(r.reference_poses), "reference_poses"},
       {nullptr, has_frozen_ ? per_unit_joints * layer_count_ * sizeof(baked::PoseTransform) : 0, "frozen_poses"},
       {nullptr, units * sizeof(std::uint32_t), "matrix_units"},
+      {nullptr, units * float_count_ * sizeof(float), "float_curves"},
   };
   if (r.inverse_bind.size() != r.joints.size()) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator: inverse_bind size != joint count");
@@ -146,6 +149,11 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     for (std::uint32_t u = 0; u < unit_count_; ++u) all.insert(all.end(), bind.begin(), bind.end());
     VkStatus s = ctx_.upload(buffers_[kLocal], 0, all.data(), sources[kLocal].bytes, "initial local poses");
     if (!s.ok()) return s;
+    if (float_count_ > 0) {  // float curves start at 0 (as RigInstances::float_curves)
+      const std::vector<float> zero(static_cast<std::size_t>(units) * float_count_, 0.0f);
+      s = ctx_.upload(buffers_[kFloatCurves], 0, zero.data(), sources[kFloatCurves].bytes, "initial float curves");
+      if (!s.ok()) return s;
+    }
     if (has_frozen_) {
       std::vector<baked::PoseTransform> zero(static_cast<std::size_t>(per_unit_joints) * layer_count_,
                                              baked::PoseTransform{});
@@ -194,6 +202,11 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     auto p4 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_fused_code(), "pose_fused");
     if (!p4.ok()) return p4.status();
     fused_pipeline_ = p4.take();
+  }
+  if (float_count_ > 0) {
+    auto p5 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_float_curves_code(), "pose_float_curves");
+    if (!p5.ok()) return p5.status();
+    float_curves_pipeline_ = p5.take();
   }
   auto p2 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_hierarchy_code(), "pose_hierarchy");
   if (!p2.ok()) return p2.status();
@@ -244,7 +257,7 @@ void GpuPoseEvaluator::record_dispatch(VkCommandBuffer cb, const Pipeline& pipel
   const std::uint32_t gx = static_cast<std::uint32_t>(std::min<std::uint64_t>(groups, max_x));
   const std::uint32_t gy = static_cast<std::uint32_t>((groups + gx - 1) / gx);
   const PushConstants push{unit_count_, joint_count_, contributors_per_unit_, layer_count_, gx * kLocalSize,
-                           has_frozen_ ? 1u : 0u};
+                           has_frozen_ ? 1u : 0u, float_count_};
   vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.get());
   vkCmdPushConstants(cb, pipeline_layout_.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
   vkCmdDispatch(cb, gx, gy, 1);
@@ -289,14 +302,17 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, VkDeviceSize contribu
   vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_.get(), 0, 1, &set_, 0, nullptr);
   auto dispatch = [&](const Pipeline& pipeline, std::uint64_t invocations) { record_dispatch(cb, pipeline, invocations); };
   const std::uint64_t unit_joints = static_cast<std::uint64_t>(unit_count_) * joint_count_;
+  const std::uint64_t unit_floats = static_cast<std::uint64_t>(unit_count_) * float_count_;
   if (fused_) {
     // One workgroup per floor(64 / joints) units (pose_fused.comp).
     const std::uint64_t units_per_group = kLocalSize / joint_count_;
     if (o.pose_passes) dispatch(fused_pipeline_, (unit_count_ + units_per_group - 1) / units_per_group * kLocalSize);
+    if (o.pose_passes && float_count_ > 0) dispatch(float_curves_pipeline_, unit_floats);  // timed with "pose"
     stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
   } else {
     // Each pass reads what the previous wrote: shader write -> shader read barriers between them.
     if (o.pose_passes) dispatch(sample_blend_, unit_joints);
+    if (o.pose_passes && float_count_ > 0) dispatch(float_curves_pipeline_, unit_floats);  // timed with "sample_blend"
     stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
     memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
                    VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
@@ -319,6 +335,10 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, VkDeviceSize contribu
     add_copies(cb, buffers_[kLocal], local_unit, 0, readback_units);
     add_copies(cb, buffers_[kModel], mat_unit, model_base, readback_units);
     add_copies(cb, buffers_[kSkin], mat_unit, skin_base, readback_units);
+    if (float_count_ > 0) {
+      const VkDeviceSize floats_base = skin_base + VkDeviceSize{readback_capacity_} * mat_unit;
+      add_copies(cb, buffers_[kFloatCurves], VkDeviceSize{float_count_} * sizeof(float), floats_base, readback_units);
+    }
   }
   if (o.readback_frozen && has_frozen_) {
     const VkBufferCopy all{0, 0, buffers_[kFrozen].size()};
@@ -347,7 +367,8 @@ VkStatus GpuPoseEvaluator::evaluate(std::span<const baked::Contributor> contribu
 VkStatus GpuPoseEvaluator::ensure_readback(std::uint32_t units, bool frozen) {
   if (units > readback_capacity_) {
     const VkDeviceSize per_unit =
-        VkDeviceSize{joint_count_} * (sizeof(baked::PoseTransform) + 2 * sizeof(baked::Mat3x4));
+        VkDeviceSize{joint_count_} * (sizeof(baked::PoseTransform) + 2 * sizeof(baked::Mat3x4)) +
+        VkDeviceSize{float_count_} * sizeof(float);
     readback_ = Buffer();
     readback_capacity_ = 0;
     VkExpected<Buffer> rb = ctx_.create_buffer(per_unit * units, VK_BUFFER_USAGE_TRANSFER_DST_BIT,
@@ -496,23 +517,28 @@ GpuPoseEvaluator::~GpuPoseEvaluator() {
 }
 
 VkStatus GpuPoseEvaluator::upload_state(std::span<const baked::PoseTransform> local,
-                                        std::span<const baked::PoseTransform> frozen) {
+                                        std::span<const baked::PoseTransform> frozen, std::span<const float> floats) {
   const std::size_t unit_joints = std::size_t{unit_count_} * joint_count_;
-  if (local.size() != unit_joints || (!frozen.empty() && (!has_frozen_ || frozen.size() != unit_joints * layer_count_))) {
+  if (local.size() != unit_joints || (!frozen.empty() && (!has_frozen_ || frozen.size() != unit_joints * layer_count_)) ||
+      (!floats.empty() && floats.size() != std::size_t{unit_count_} * float_count_)) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator::upload_state: wrong sizes");
   }
   if (VkStatus w = wait(); !w.ok()) return w;
   matrices_complete_ = false;  // the new local poses' matrices are computed by the next run
   VkStatus s = ctx_.upload(buffers_[kLocal], 0, local.data(), local.size_bytes(), "local poses");
+  if (s.ok() && !floats.empty())
+    s = ctx_.upload(buffers_[kFloatCurves], 0, floats.data(), floats.size_bytes(), "float curves");
   if (!s.ok() || frozen.empty()) return s;
   return ctx_.upload(buffers_[kFrozen], 0, frozen.data(), frozen.size_bytes(), "frozen poses");
 }
 
 VkStatus GpuPoseEvaluator::download_state(std::span<baked::PoseTransform> local, std::span<baked::Mat3x4> model,
-                                          std::span<baked::Mat3x4> skin, std::span<baked::PoseTransform> frozen) {
+                                          std::span<baked::Mat3x4> skin, std::span<baked::PoseTransform> frozen,
+                                          std::span<float> floats) {
   const std::size_t unit_joints = std::size_t{unit_count_} * joint_count_;
   auto bad = [&](std::size_t n, std::size_t want) { return n != 0 && n != want; };
   if (bad(local.size(), unit_joints) || bad(model.size(), unit_joints) || bad(skin.size(), unit_joints) ||
+      bad(floats.size(), std::size_t{unit_count_} * float_count_) ||
       (!frozen.empty() && (!has_frozen_ || frozen.size() != unit_joints * layer_count_))) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator::download_state: wrong sizes");
   }
@@ -524,6 +550,7 @@ VkStatus GpuPoseEvaluator::download_state(std::span<baked::PoseTransform> local,
   if (s.ok()) s = ctx_.download(buffers_[kModel], 0, model.data(), model.size_bytes(), "model poses");
   if (s.ok()) s = ctx_.download(buffers_[kSkin], 0, skin.data(), skin.size_bytes(), "skinning matrices");
   if (s.ok()) s = ctx_.download(buffers_[kFrozen], 0, frozen.data(), frozen.size_bytes(), "frozen poses");
+  if (s.ok()) s = ctx_.download(buffers_[kFloatCurves], 0, floats.data(), floats.size_bytes(), "float curves");
   return s;
 }
 
@@ -581,6 +608,15 @@ std::span<const baked::Mat3x4> GpuPoseEvaluator::skin(std::uint32_t i) const {
                                 (sizeof(baked::PoseTransform) + sizeof(baked::Mat3x4));
   const auto* base = reinterpret_cast<const baked::Mat3x4*>(bytes + skin_base);
   return {base + std::size_t{i} * joint_count_, joint_count_};
+}
+
+std::span<const float> GpuPoseEvaluator::float_curves(std::uint32_t i) const {
+  if (i >= readback_count_ || float_count_ == 0) return {};
+  const auto* bytes = static_cast<const unsigned char*>(readback_.mapped());
+  const std::size_t base = std::size_t{readback_capacity_} * joint_count_ *
+                           (sizeof(baked::PoseTransform) + 2 * sizeof(baked::Mat3x4));
+  const auto* f = reinterpret_cast<const float*>(bytes + base);
+  return {f + std::size_t{i} * float_count_, float_count_};
 }
 
 }  // namespace posecast::vk

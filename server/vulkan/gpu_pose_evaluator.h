@@ -2,7 +2,8 @@
 // units of one rig. Uploads the BakedRig buffers once; keeps the units' local poses (L6 needs
 // last tick's) and frozen poses (I6) on the GPU; per evaluate(): uploads the contributors and
 // pose requests, runs the pose passes (one fused pass, or sample_blend -> hierarchy -> skinning:
-// PosePasses) in one command buffer, and copies back only the units asked for. Float curves are not evaluated on the GPU yet.
+// PosePasses) plus the float-curve pass in one command buffer, and copies back only the units
+// asked for.
 #pragma once
 
 #include <array>
@@ -70,7 +71,9 @@ class GpuPoseEvaluator {
 
   // Replaces the units' persistent state: local (unit_count * joints) and, when the rig has
   // frozen poses, frozen (unit_count * layers * joints; empty = leave as is).
-  VkStatus upload_state(std::span<const baked::PoseTransform> local, std::span<const baked::PoseTransform> frozen);
+  // float_curves: unit_count * rig.float_curve_names.size() values (empty = leave as is).
+  VkStatus upload_state(std::span<const baked::PoseTransform> local, std::span<const baked::PoseTransform> frozen,
+                        std::span<const float> float_curves = {});
 
   // contributors: unit_count * rig.contributors_per_unit; requests: unit_count * layer_count
   // (as RigInstances). readback_units: the units whose results the host reads (each
@@ -94,7 +97,8 @@ class GpuPoseEvaluator {
   // Copies the units' poses back (unit_count * joints each, frozen unit_count * layers * joints;
   // empty spans are skipped): the inverse of upload_state plus the last model/skinning output.
   VkStatus download_state(std::span<baked::PoseTransform> local, std::span<baked::Mat3x4> model,
-                          std::span<baked::Mat3x4> skin, std::span<baked::PoseTransform> frozen);
+                          std::span<baked::Mat3x4> skin, std::span<baked::PoseTransform> frozen,
+                          std::span<float> float_curves = {});
 
   // The per-tick input buffers of sample_blend (for passes that write them on the GPU).
   const Buffer& contributor_buffer() const { return buffers_[kContributors]; }
@@ -104,6 +108,7 @@ class GpuPoseEvaluator {
   std::span<const baked::PoseTransform> local(std::uint32_t i) const;
   std::span<const baked::Mat3x4> model(std::uint32_t i) const;
   std::span<const baked::Mat3x4> skin(std::uint32_t i) const;
+  std::span<const float> float_curves(std::uint32_t i) const;  // rig.float_curve_names.size() values
   // Every unit's frozen poses of the last run() with readback_frozen (unit_count * layers * joints).
   std::span<const baked::PoseTransform> frozen() const;
 
@@ -126,7 +131,7 @@ class GpuPoseEvaluator {
   enum Binding : std::uint32_t {
     kJoints, kInverseBind, kClips, kChannels, kTimeGroups, kKeyTimes, kKeyInvDt, kBuckets, kCoeffs,
     kContributors, kRequests, kLocal, kModel, kSkin, kLayers, kMaskWeights, kReferencePoses, kFrozen,
-    kMatrixUnits, kBindingCount
+    kMatrixUnits, kFloatCurves, kBindingCount
   };
   static constexpr std::uint32_t kTimestampCount = 6;
 
@@ -151,7 +156,8 @@ class GpuPoseEvaluator {
   DescriptorPool descriptor_pool_;
   VkDescriptorSet set_ = VK_NULL_HANDLE;
   PipelineLayout pipeline_layout_;
-  Pipeline sample_blend_, hierarchy_, skinning_, fused_pipeline_;
+  Pipeline sample_blend_, hierarchy_, skinning_, fused_pipeline_, float_curves_pipeline_;
+  std::uint32_t float_count_ = 0;  // float curve slots per unit
   bool fused_ = false;
   std::uint32_t stamps_written_ = 0;
   CommandPool command_pool_;

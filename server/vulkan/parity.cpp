@@ -161,6 +161,12 @@ Divergence compare(const RigInstances& a, const RigInstances& b, const Tolerance
         }
       }
     }
+    // Float curves (animated properties other than transforms), bounded like rotations.
+    const std::size_t floats = rig.float_curve_names.size();
+    for (std::size_t i = 0; i < floats && !c.d.found; ++i) {
+      const float x = a.float_curves[u * floats + i], y = b.float_curves[u * floats + i];
+      c.near(x, y, tol.rotation * std::max(1.0f, std::fabs(x)), u, [&] { return "float curve " + rig.float_curve_names[i]; });
+    }
   }
   return c.d;
 }

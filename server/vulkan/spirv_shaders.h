@@ -18,6 +18,7 @@ POSECAST_SPIRV(pose_sample_blend)
 POSECAST_SPIRV(pose_hierarchy)
 POSECAST_SPIRV(pose_skinning)
 POSECAST_SPIRV(pose_fused)
+POSECAST_SPIRV(pose_float_curves)
 POSECAST_SPIRV(sm_apply_writes)
 POSECAST_SPIRV(state_machine)
 

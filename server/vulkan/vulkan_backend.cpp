@@ -121,7 +121,7 @@ VkStatus VulkanBackend::resync(WorldData& world) {
     if (r.unit_count == 0) continue;
     std::span<const baked::PoseTransform> frozen;
     if (r.rig->needs_frozen_pose) frozen = r.frozen_poses;
-    s = g->pose->upload_state(r.local_poses, frozen);
+    s = g->pose->upload_state(r.local_poses, frozen, r.float_curves);
     if (!s.ok()) return s;
     if (g->sm) {
       s = g->sm->upload_state(r.params, r.layer_states);
@@ -142,7 +142,7 @@ VkStatus VulkanBackend::download(WorldData& world) {
     if (!g || !g->pose || g->units != r.unit_count) continue;
     std::span<baked::PoseTransform> frozen;
     if (r.rig->needs_frozen_pose) frozen = r.frozen_poses;
-    s = g->pose->download_state(r.local_poses, r.model_poses, r.skinning, frozen);
+    s = g->pose->download_state(r.local_poses, r.model_poses, r.skinning, frozen, r.float_curves);
     if (!s.ok()) return s;
     if (g->sm) {
       s = g->sm->download_state(r.params, r.layer_states, r.contributors, r.pose_requests);
@@ -248,12 +248,17 @@ VkStatus VulkanBackend::finish_rig(RigGpu& g, RigInstances& r) {
       std::span<const baked::PoseTransform> f = g.pose->frozen();
       std::memcpy(r.frozen_poses.data(), f.data(), f.size_bytes());
     }
+    if (!r.float_curves.empty()) std::memcpy(r.float_curves.data(), g.pose->float_curves(0).data(), r.float_curves.size() * sizeof(float));
   } else {
+    const std::size_t floats = r.rig->float_curve_names.size();
     for (std::uint32_t i = 0; i < g.subscribed.size(); ++i) {
       const std::size_t at = std::size_t{g.subscribed[i]} * joints;
       std::memcpy(r.local_poses.data() + at, g.pose->local(i).data(), joints * sizeof(baked::PoseTransform));
       std::memcpy(r.model_poses.data() + at, g.pose->model(i).data(), joints * sizeof(baked::Mat3x4));
       std::memcpy(r.skinning.data() + at, g.pose->skin(i).data(), joints * sizeof(baked::Mat3x4));
+      if (floats > 0)
+        std::memcpy(r.float_curves.data() + std::size_t{g.subscribed[i]} * floats, g.pose->float_curves(i).data(),
+                    floats * sizeof(float));
     }
   }
   g.timings.clear();

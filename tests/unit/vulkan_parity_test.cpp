@@ -1,6 +1,6 @@
 // Parity of the GPU pose stage with the CPU reference cpu::evaluate_poses on the same baked
 // buffers: Fox (glTF import -> bake) and an authored random rig (Hermite, linear, step, jumps,
-// unanimated properties), each with three layers (override, additive with mask, partial override
+// unanimated properties, float curves), each with three layers (override, additive with mask, partial override
 // with mask), write-defaults flags, frozen-pose capture/use (I6), weight sums below and above 1,
 // over several ticks with persistent local poses (L6). Bound: 1e-4 for quaternion components and
 // matrix entries (metres for translations).
@@ -143,6 +143,13 @@ std::shared_ptr<BakedRig> authored_rig(std::mt19937& rng) {
       if (rng() % 3 == 0) tr.scale = make(3, false);
       clip.tracks.push_back(tr);
     }
+    for (const char* name : {"blink", "mouth", "ik_weight"}) {
+      if (rng() % 3 == 0) continue;  // not animated by this clip: the value below passes through (L6)
+      FloatCurve f;
+      f.name = name;
+      f.curve = make(1, false);
+      clip.float_curves.push_back(f);
+    }
     rig.clips.push_back(clip);
   }
   Diagnostics diag;
@@ -272,6 +279,13 @@ void run_parity(vk::VulkanContext& ctx, std::shared_ptr<const BakedRig> rig, std
         expect_near_mat(gpu.model(u)[j], cpu.model_poses[at], tol_t, "model", tick, u, j);
         expect_near_skin(gpu.skin(u)[j], cpu.skinning[at], cpu.model_poses[at], rig->inverse_bind[j], tol_t, tick, u, j);
       }
+      const std::size_t floats = rig->float_curve_names.size();
+      ASSERT_EQ(gpu.float_curves(u).size(), floats);
+      for (std::size_t i = 0; i < floats; ++i) {
+        const float c = cpu.float_curves[u * floats + i];
+        ASSERT_NEAR(gpu.float_curves(u)[i], c, kTol * std::max(1.0f, std::fabs(c)))
+            << "float curve " << rig->float_curve_names[i] << " tick " << tick << " unit " << u;
+      }
     }
     // No re-sync: the GPU's own persistent local and frozen poses feed the next tick (L6, I6).
   }
@@ -284,7 +298,10 @@ TEST_F(VulkanTest, PoseParityWithCpuOnFox) {
 
 TEST_F(VulkanTest, PoseParityWithCpuOnAuthoredRig) {
   std::mt19937 rng(12);
-  run_parity(*ctx_, authored_rig(rng), 800, 5, 22, /*metres_per_unit=*/1.0f);
+  auto rig = authored_rig(rng);
+  ASSERT_TRUE(rig);
+  ASSERT_EQ(rig->float_curve_names.size(), 3u) << "the float curves are part of the comparison";
+  run_parity(*ctx_, rig, 800, 5, 22, /*metres_per_unit=*/1.0f);
 }
 
 }  // namespace
