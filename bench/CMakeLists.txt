@@ -7,6 +7,11 @@ if(POSECAST_WITH_VULKAN)
   target_compile_definitions(posecast_bench_vulkan_pose PRIVATE POSECAST_SHARED_DIR="${POSECAST_SHARED_DIR}")
 endif()
 
+# Key lookup (K2): the baked uniform time index vs the seed's linear search vs binary search.
+find_package(benchmark REQUIRED)
+add_executable(posecast_bench_key_lookup key_lookup_bench.cpp)
+target_link_libraries(posecast_bench_key_lookup PRIVATE posecast_core benchmark::benchmark)
+
 if(TARGET posecast_service)
   add_executable(posecast_bench_service service_bench.cpp)
   target_link_libraries(posecast_bench_service PRIVATE posecast_service)
@@ -16,7 +21,6 @@ endif()
 
 # Client SDK: frame decode and palette sampling per unit (synthetic Fox-shaped rig).
 if(TARGET posecast_client)
-  find_package(benchmark REQUIRED)
   add_executable(posecast_bench_sdk sdk_client_bench.cpp)
   target_link_libraries(posecast_bench_sdk PRIVATE posecast_client posecast_options benchmark::benchmark)
   target_include_directories(posecast_bench_sdk PRIVATE ${CMAKE_SOURCE_DIR}/tests)
