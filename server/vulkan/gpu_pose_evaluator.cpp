@@ -28,15 +28,6 @@ VkDeviceSize bytes_of(const std::vector<T>& v) {
 }
 
 
-void memory_barrier(VkCommandBuffer cb, VkPipelineStageFlags src, VkAccessFlags src_access, VkPipelineStageFlags dst,
-                    VkAccessFlags dst_access) {
-  VkMemoryBarrier b{};
-  b.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
-  b.srcAccessMask = src_access;
-  b.dstAccessMask = dst_access;
-  vkCmdPipelineBarrier(cb, src, dst, 0, 1, &b, 0, nullptr, 0, nullptr);
-}
-
 }  // namespace
 
 VkExpected<std::unique_ptr<GpuPoseEvaluator>> GpuPoseEvaluator::create(VulkanContext& ctx,
@@ -215,21 +206,9 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   if (!p3.ok()) return p3.status();
   skinning_ = p3.take();
 
-  auto cp = ctx_.create_command_pool("pose commands");
-  if (!cp.ok()) return cp.status();
-  command_pool_ = cp.take();
-  auto cb = ctx_.allocate_command_buffer(command_pool_, "pose commands");
-  if (!cb.ok()) return cb.status();
-  cmd_ = cb.value();
-  auto f = ctx_.create_fence("pose fence");
-  if (!f.ok()) return f.status();
-  fence_ = f.take();
-  timestamps_ = ctx_.info().timestamps;
-  if (timestamps_) {
-    auto q = ctx_.create_timestamp_pool(kTimestampCount, "pose timestamps");
-    if (!q.ok()) return q.status();
-    queries_ = q.take();
-  }
+  auto slot = CommandSlot::create(ctx_, kTimestampCount, "pose commands");
+  if (!slot.ok()) return slot.status();
+  slot_ = slot.take();
   timings_.reserve(kTimestampCount - 1);
   return {};
 }
@@ -265,20 +244,15 @@ void GpuPoseEvaluator::record_dispatch(VkCommandBuffer cb, const Pipeline& pipel
 
 VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, VkDeviceSize contributor_bytes, VkDeviceSize request_bytes) {
   std::span<const std::uint32_t> readback_units = o.readback_units;
-  VkCommandBuffer cb = cmd_.handle;
-  VkResult vr = vkResetCommandBuffer(cb, 0);
-  if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkResetCommandBuffer (pose)");
-  VkCommandBufferBeginInfo bi{};
-  bi.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
-  bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
-  vr = vkBeginCommandBuffer(cb, &bi);
-  if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkBeginCommandBuffer (pose)");
+  VkCommandBuffer cb = slot_.cmd.handle;
+  if (VkStatus b = slot_.begin("pose"); !b.ok()) return b;
 
   std::uint32_t ts = 0;
+  const bool timestamps = slot_.has_timestamps();
   auto stamp = [&](VkPipelineStageFlagBits stage) {
-    if (timestamps_) vkCmdWriteTimestamp(cb, stage, queries_.get(), ts++);
+    if (timestamps) vkCmdWriteTimestamp(cb, stage, slot_.timestamps.get(), ts++);
   };
-  if (timestamps_) vkCmdResetQueryPool(cb, queries_.get(), 0, kTimestampCount);
+  if (timestamps) vkCmdResetQueryPool(cb, slot_.timestamps.get(), 0, kTimestampCount);
   stamp(VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT);
 
   // Pass "upload": this tick's contributors and requests, staging -> device.
@@ -349,9 +323,7 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, VkDeviceSize contribu
   stamps_written_ = ts;
   memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
                  VK_ACCESS_HOST_READ_BIT);
-  vr = vkEndCommandBuffer(cb);
-  if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkEndCommandBuffer (pose)");
-  return {};
+  return slot_.end("pose");
 }
 
 VkStatus GpuPoseEvaluator::evaluate(std::span<const baked::Contributor> contributors,
@@ -462,7 +434,7 @@ VkStatus GpuPoseEvaluator::submit(const PoseRunOptions& o) {
 
   s = record(o, contributor_bytes, request_bytes);
   if (!s.ok()) return s;
-  s = ctx_.submit(cmd_, fence_, "pose");
+  s = ctx_.submit(slot_.cmd, slot_.fence, "pose");
   if (!s.ok()) return s;
   in_flight_ = true;
   submitted_readback_count_ = static_cast<std::uint32_t>(readback_units.size());
@@ -478,7 +450,7 @@ VkStatus GpuPoseEvaluator::run(const PoseRunOptions& o) {
 VkStatus GpuPoseEvaluator::wait() {
   if (!in_flight_) return {};
   in_flight_ = false;
-  VkStatus s = ctx_.wait_and_reset(fence_, UINT64_MAX, "pose");
+  VkStatus s = ctx_.wait_and_reset(slot_.fence, UINT64_MAX, "pose");
   if (!s.ok()) return s;
   if (readback_.get()) {
     s = readback_.invalidate();
@@ -492,9 +464,9 @@ VkStatus GpuPoseEvaluator::wait() {
   readback_count_ = submitted_readback_count_;
 
   timings_.clear();
-  if (timestamps_) {
+  if (slot_.has_timestamps()) {
     std::uint64_t stamps[kTimestampCount] = {};
-    VkResult r = vkGetQueryPoolResults(ctx_.device(), queries_.get(), 0, stamps_written_, sizeof(stamps), stamps,
+    VkResult r = vkGetQueryPoolResults(ctx_.device(), slot_.timestamps.get(), 0, stamps_written_, sizeof(stamps), stamps,
                                        sizeof(std::uint64_t), VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT);
     if (r != VK_SUCCESS) return VkStatus::failure(r, "vkGetQueryPoolResults (pose)");
     static constexpr const char* kSeparateNames[] = {"upload", "sample_blend", "hierarchy", "skinning", "readback"};
@@ -511,7 +483,7 @@ VkStatus GpuPoseEvaluator::wait() {
 
 GpuPoseEvaluator::~GpuPoseEvaluator() {
   if (in_flight_) {
-    VkFence f = fence_.get();
+    VkFence f = slot_.fence.get();
     vkWaitForFences(ctx_.device(), 1, &f, VK_TRUE, UINT64_MAX);  // a lost device returns at once
   }
 }
@@ -558,14 +530,8 @@ VkStatus GpuPoseEvaluator::download_state(std::span<baked::PoseTransform> local,
 // passes over every unit from the current local poses (the same bits as the fused pass).
 VkStatus GpuPoseEvaluator::complete_matrices() {
   if (!fused_ || matrices_complete_) return {};
-  VkCommandBuffer cb = cmd_.handle;
-  VkResult vr = vkResetCommandBuffer(cb, 0);
-  if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkResetCommandBuffer (pose matrices)");
-  VkCommandBufferBeginInfo bi{};
-  bi.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
-  bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
-  vr = vkBeginCommandBuffer(cb, &bi);
-  if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkBeginCommandBuffer (pose matrices)");
+  VkCommandBuffer cb = slot_.cmd.handle;
+  if (VkStatus b = slot_.begin("pose matrices"); !b.ok()) return b;
   vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_.get(), 0, 1, &set_, 0, nullptr);
   record_dispatch(cb, hierarchy_, unit_count_);
   memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
@@ -573,10 +539,9 @@ VkStatus GpuPoseEvaluator::complete_matrices() {
   record_dispatch(cb, skinning_, static_cast<std::uint64_t>(unit_count_) * joint_count_);
   memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT,
                  VK_ACCESS_TRANSFER_READ_BIT);
-  vr = vkEndCommandBuffer(cb);
-  if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkEndCommandBuffer (pose matrices)");
-  VkStatus s = ctx_.submit(cmd_, fence_, "pose matrices");
-  if (s.ok()) s = ctx_.wait_and_reset(fence_, UINT64_MAX, "pose matrices");
+  VkStatus s = slot_.end("pose matrices");
+  if (s.ok()) s = ctx_.submit(slot_.cmd, slot_.fence, "pose matrices");
+  if (s.ok()) s = ctx_.wait_and_reset(slot_.fence, UINT64_MAX, "pose matrices");
   if (s.ok()) matrices_complete_ = true;
   return s;
 }

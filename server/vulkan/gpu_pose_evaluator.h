@@ -160,11 +160,7 @@ class GpuPoseEvaluator {
   std::uint32_t float_count_ = 0;  // float curve slots per unit
   bool fused_ = false;
   std::uint32_t stamps_written_ = 0;
-  CommandPool command_pool_;
-  CommandBuffer cmd_;
-  Fence fence_;
-  QueryPool queries_;
-  bool timestamps_ = false;
+  CommandSlot slot_;
   std::vector<PassTiming> timings_;
   std::vector<VkBufferCopy> copies_;  // scratch for readback regions (adjacent units merged)
   // Fused pass: the units whose model and skinning matrices it writes to device memory (the

@@ -33,15 +33,6 @@ VkDeviceSize bytes_of(const std::vector<T>& v) {
   return static_cast<VkDeviceSize>(v.size() * sizeof(T));
 }
 
-void barrier(VkCommandBuffer cb, VkPipelineStageFlags src, VkAccessFlags src_access, VkPipelineStageFlags dst,
-             VkAccessFlags dst_access) {
-  VkMemoryBarrier b{};
-  b.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
-  b.srcAccessMask = src_access;
-  b.dstAccessMask = dst_access;
-  vkCmdPipelineBarrier(cb, src, dst, 0, 1, &b, 0, nullptr, 0, nullptr);
-}
-
 constexpr std::uint32_t kNoWord = 0xFFFFFFFFu;
 
 // P8: the last write of each word wins. `last[word]` holds 1 + the host index of the word's
@@ -91,7 +82,7 @@ VkExpected<std::shared_ptr<GpuStateMachinePipelines>> GpuStateMachinePipelines::
 
 VkExpected<std::unique_ptr<GpuStateMachine>> GpuStateMachine::create(
     VulkanContext& ctx, std::shared_ptr<const GpuStateMachinePipelines> pipelines, std::shared_ptr<const BakedRig> rig,
-    std::uint32_t unit_count, const Buffer& contributors, const Buffer& requests) {
+    std::uint32_t unit_count, const Buffer& contributors, const Buffer& requests, std::uint32_t initial_event_capacity) {
   std::unique_ptr<GpuStateMachine> sm(new GpuStateMachine(ctx));
   if (!pipelines) {
     auto p = GpuStateMachinePipelines::create(ctx);
@@ -99,7 +90,7 @@ VkExpected<std::unique_ptr<GpuStateMachine>> GpuStateMachine::create(
     pipelines = p.take();
   }
   sm->pipelines_ = std::move(pipelines);
-  VkStatus s = sm->init(std::move(rig), unit_count, contributors, requests);
+  VkStatus s = sm->init(std::move(rig), unit_count, contributors, requests, initial_event_capacity);
   if (!s.ok()) return s;
   return sm;
 }
@@ -107,7 +98,8 @@ VkExpected<std::unique_ptr<GpuStateMachine>> GpuStateMachine::create(
 GpuStateMachine::~GpuStateMachine() = default;
 
 VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count,
-                               const Buffer& contributors, const Buffer& requests) {
+                               const Buffer& contributors, const Buffer& requests,
+                               std::uint32_t initial_event_capacity) {
   if (!rig || unit_count == 0 || rig->layers.empty()) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuStateMachine: no layers or zero units");
   }
@@ -179,7 +171,9 @@ VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_
   if (!s.ok()) return s;
   writes_capacity_ = 2;
   // Most ticks fire far fewer events than units; the list grows (and the pass re-runs) if not.
-  s = grow_events(std::max<std::uint32_t>(1024, std::min<std::uint32_t>(unit_count_, 1u << 20)));
+  s = grow_events(initial_event_capacity > 0
+                      ? initial_event_capacity
+                      : std::max<std::uint32_t>(1024, std::min<std::uint32_t>(unit_count_, 1u << 20)));
   if (!s.ok()) return s;
   s = grow_readback(std::min<std::uint32_t>(event_capacity_, 4096));
   if (!s.ok()) return s;
@@ -193,21 +187,10 @@ VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_
     sets_[i] = set.value();
   }
   write_sets();
-  auto cp = ctx_.create_command_pool("state-machine re-run");
-  if (!cp.ok()) return cp.status();
-  command_pool_ = cp.take();
-  auto cb = ctx_.allocate_command_buffer(command_pool_, "state-machine re-run");
-  if (!cb.ok()) return cb.status();
-  rerun_cmd_ = cb.value();
-  auto f = ctx_.create_fence("state-machine re-run");
-  if (!f.ok()) return f.status();
-  rerun_fence_ = f.take();
-  timestamps_ = ctx_.info().timestamps;
-  if (timestamps_) {
-    auto q = ctx_.create_timestamp_pool(kTimestampCount, "state-machine timestamps");
-    if (!q.ok()) return q.status();
-    queries_ = q.take();
-  }
+  // Its own command buffer serves overflow re-runs; its timestamps go into the tick's.
+  auto slot = CommandSlot::create(ctx_, kTimestampCount, "state machine");
+  if (!slot.ok()) return slot.status();
+  slot_ = slot.take();
   timings_.reserve(kTimestampCount - 1);
   return {};
 }
@@ -357,17 +340,18 @@ void GpuStateMachine::record_state_machine(VkCommandBuffer cb) {
 
 void GpuStateMachine::record(VkCommandBuffer cb) {
   std::uint32_t ts = 0;
+  const bool timestamps = slot_.has_timestamps();
   auto stamp = [&](VkPipelineStageFlagBits stage) {
-    if (timestamps_) vkCmdWriteTimestamp(cb, stage, queries_.get(), ts++);
+    if (timestamps) vkCmdWriteTimestamp(cb, stage, slot_.timestamps.get(), ts++);
   };
-  if (timestamps_) vkCmdResetQueryPool(cb, queries_.get(), 0, kTimestampCount);
+  if (timestamps) vkCmdResetQueryPool(cb, slot_.timestamps.get(), 0, kTimestampCount);
   stamp(VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT);
   // Pass "upload": the deduplicated writes (host-visible buffer, written before submission).
   vkCmdFillBuffer(cb, counter_.get(), 0, sizeof(std::uint32_t), 0u);
   vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipelines_->pipeline_layout.get(), 0, 1, &sets_[cur_], 0, nullptr);
   const std::uint32_t writes = recorded_writes_[0] + recorded_writes_[1];
   if (writes > 0) dispatch(cb, pipelines_->apply_writes, writes, recorded_writes_[0], recorded_writes_[1]);
-  barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
+  memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
           VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
           VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
   stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
@@ -375,7 +359,7 @@ void GpuStateMachine::record(VkCommandBuffer cb) {
   record_state_machine(cb);
   stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
   // Contributors/requests feed sample_blend; the event list and state go to the host.
-  barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+  memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
           VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
           VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT);
   const VkBufferCopy count_copy{0, 0, sizeof(std::uint32_t)};
@@ -413,9 +397,9 @@ VkStatus GpuStateMachine::finish(std::vector<baked::FiredEvent>& fired) {
   if (s.ok() && readback_state_) s = state_readback_.invalidate();
   if (!s.ok()) return s;
   timings_.clear();
-  if (timestamps_) {
+  if (slot_.has_timestamps()) {
     std::uint64_t stamps[kTimestampCount] = {};
-    VkResult r = vkGetQueryPoolResults(ctx_.device(), queries_.get(), 0, kTimestampCount, sizeof(stamps), stamps,
+    VkResult r = vkGetQueryPoolResults(ctx_.device(), slot_.timestamps.get(), 0, kTimestampCount, sizeof(stamps), stamps,
                                        sizeof(std::uint64_t), VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT);
     if (r != VK_SUCCESS) return VkStatus::failure(r, "vkGetQueryPoolResults (state machine)");
     const double ns = static_cast<double>(ctx_.info().timestamp_period_ns);
@@ -434,22 +418,16 @@ VkStatus GpuStateMachine::finish(std::vector<baked::FiredEvent>& fired) {
       return VkStatus::failure(VK_ERROR_OUT_OF_DEVICE_MEMORY,
                                "GpuStateMachine: " + std::to_string(count) + " events exceed the largest list");
     }
-    VkCommandBuffer cb = rerun_cmd_.handle;
-    VkResult vr = vkResetCommandBuffer(cb, 0);
-    if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkResetCommandBuffer (state-machine re-run)");
-    VkCommandBufferBeginInfo bi{};
-    bi.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
-    bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
-    vr = vkBeginCommandBuffer(cb, &bi);
-    if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkBeginCommandBuffer (state-machine re-run)");
+    VkCommandBuffer cb = slot_.cmd.handle;
+    s = slot_.begin("state-machine re-run");
+    if (!s.ok()) return s;
     vkCmdFillBuffer(cb, counter_.get(), 0, sizeof(std::uint32_t), 0u);
-    barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+    memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
             VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
     record_state_machine(cb);
-    vr = vkEndCommandBuffer(cb);
-    if (vr != VK_SUCCESS) return VkStatus::failure(vr, "vkEndCommandBuffer (state-machine re-run)");
-    s = ctx_.submit(rerun_cmd_, rerun_fence_, "state-machine re-run");
-    if (s.ok()) s = ctx_.wait_and_reset(rerun_fence_, UINT64_MAX, "state-machine re-run");
+    s = slot_.end("state-machine re-run");
+    if (s.ok()) s = ctx_.submit(slot_.cmd, slot_.fence, "state-machine re-run");
+    if (s.ok()) s = ctx_.wait_and_reset(slot_.fence, UINT64_MAX, "state-machine re-run");
     if (!s.ok()) return s;
     copy_hint_ = 0;  // everything comes through the download below
   }

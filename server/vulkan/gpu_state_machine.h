@@ -40,7 +40,8 @@ class GpuStateMachine final : public PassRecorder {
                                                              std::shared_ptr<const GpuStateMachinePipelines> pipelines,
                                                              std::shared_ptr<const BakedRig> rig,
                                                              std::uint32_t unit_count, const Buffer& contributors,
-                                                             const Buffer& requests);
+                                                             const Buffer& requests,
+                                                             std::uint32_t initial_event_capacity = 0);
   ~GpuStateMachine();
 
   // Replaces the units' parameters (unit_count * parameter_count) and layer states.
@@ -71,7 +72,7 @@ class GpuStateMachine final : public PassRecorder {
  private:
   explicit GpuStateMachine(VulkanContext& ctx) : ctx_(ctx) {}
   VkStatus init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, const Buffer& contributors,
-                const Buffer& requests);
+                const Buffer& requests, std::uint32_t initial_event_capacity);
   friend struct GpuStateMachinePipelines;
   VkStatus grow_events(std::uint32_t capacity);
   VkStatus grow_readback(std::uint32_t events);
@@ -115,11 +116,7 @@ class GpuStateMachine final : public PassRecorder {
   DescriptorPool descriptor_pool_;
   VkDescriptorSet sets_[2] = {VK_NULL_HANDLE, VK_NULL_HANDLE};  // [cur_] reads in = cur_
   std::uint32_t recorded_writes_[2] = {0, 0};  // param / weight writes of the recorded tick
-  CommandPool command_pool_;  // for overflow re-runs
-  CommandBuffer rerun_cmd_;
-  Fence rerun_fence_;
-  QueryPool queries_;
-  bool timestamps_ = false;
+  CommandSlot slot_;  // overflow re-runs; timestamps of the tick's passes
   std::vector<PassTiming> timings_;
   // Host scratch, reserved once and reused (no allocation per tick in steady state).
   std::vector<std::uint32_t> last_param_write_;   // per parameter word: 1 + index of its last write (dedupe)

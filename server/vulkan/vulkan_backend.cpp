@@ -111,7 +111,7 @@ VkStatus VulkanBackend::resync(WorldData& world) {
           sm_pipelines_ = p.take();
         }
         auto sm = GpuStateMachine::create(*ctx_, sm_pipelines_, r.rig, r.unit_count, g->pose->contributor_buffer(),
-                                          g->pose->request_buffer());
+                                          g->pose->request_buffer(), options_.initial_event_capacity);
         if (!sm.ok()) return sm.status();
         g->sm = sm.take();
       }
@@ -365,6 +365,11 @@ void VulkanBackend::finish_tick(WorldData& world) {
   }
   in_flight_ = false;
   ++world.tick;
+}
+
+std::uint32_t VulkanBackend::event_overflow_reruns(std::uint32_t rig) const {
+  if (rig >= rigs_.size() || !rigs_[rig] || !rigs_[rig]->sm) return 0;
+  return rigs_[rig]->sm->overflow_reruns();
 }
 
 std::vector<PassTiming> VulkanBackend::timings(std::uint32_t rig) const {

@@ -43,6 +43,9 @@ struct VulkanBackendOptions {
   Readback readback = Readback::kEvents;  // never the whole world unless asked for
   bool evaluate_poses = true;  // false: state machines only (benchmarks; poses keep their last values)
   unsigned fallback_threads = 0;  // worker threads of the CPU backend after a fallback (0 = all)
+  // Initial size of each rig's compact event list (0: max(1024, units)); it grows, re-running the
+  // tick's state-machine pass, when a tick fires more (tests use a tiny list to exercise that).
+  std::uint32_t initial_event_capacity = 0;
   // Where fallback reasons go; default: one line on stderr.
   std::function<void(const std::string&)> log;
 };
@@ -81,6 +84,8 @@ class VulkanBackend final : public Backend {
 
   // GPU time per pass of rig `rig` in the last tick (timestamp queries; empty without them).
   std::vector<PassTiming> timings(std::uint32_t rig) const;
+  // How often rig `rig`'s event list overflowed and its state-machine pass was re-run.
+  std::uint32_t event_overflow_reruns(std::uint32_t rig) const;
 
   const VulkanContext& context() const { return *ctx_; }
 

@@ -678,4 +678,49 @@ VkStatus VulkanContext::download(const Buffer& src, VkDeviceSize src_offset, voi
   return {};
 }
 
+VkExpected<CommandSlot> CommandSlot::create(VulkanContext& ctx, std::uint32_t timestamp_count, const char* what) {
+  CommandSlot slot;
+  auto pool = ctx.create_command_pool(what);
+  if (!pool.ok()) return pool.status();
+  slot.pool = pool.take();
+  auto cb = ctx.allocate_command_buffer(slot.pool, what);
+  if (!cb.ok()) return cb.status();
+  slot.cmd = cb.value();
+  auto fence = ctx.create_fence(what);
+  if (!fence.ok()) return fence.status();
+  slot.fence = fence.take();
+  if (timestamp_count > 0 && ctx.info().timestamps) {
+    auto q = ctx.create_timestamp_pool(timestamp_count, what);
+    if (!q.ok()) return q.status();
+    slot.timestamps = q.take();
+  }
+  return slot;
+}
+
+VkStatus CommandSlot::begin(const char* what) const {
+  VkResult r = vkResetCommandBuffer(cmd.handle, 0);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkResetCommandBuffer (") + what + ")");
+  VkCommandBufferBeginInfo bi{};
+  bi.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
+  bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+  r = vkBeginCommandBuffer(cmd.handle, &bi);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkBeginCommandBuffer (") + what + ")");
+  return {};
+}
+
+VkStatus CommandSlot::end(const char* what) const {
+  const VkResult r = vkEndCommandBuffer(cmd.handle);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkEndCommandBuffer (") + what + ")");
+  return {};
+}
+
+void memory_barrier(VkCommandBuffer cb, VkPipelineStageFlags src, VkAccessFlags src_access, VkPipelineStageFlags dst,
+                    VkAccessFlags dst_access) {
+  VkMemoryBarrier b{};
+  b.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
+  b.srcAccessMask = src_access;
+  b.dstAccessMask = dst_access;
+  vkCmdPipelineBarrier(cb, src, dst, 0, 1, &b, 0, nullptr, 0, nullptr);
+}
+
 }  // namespace posecast::vk

@@ -174,6 +174,27 @@ struct CommandBuffer {
   VkCommandBuffer handle = VK_NULL_HANDLE;
 };
 
+class VulkanContext;
+
+// What a GPU stage records into and waits on: one command buffer with its pool and fence, and a
+// timestamp pool when the queue has timestamps (GpuPoseEvaluator, GpuStateMachine).
+struct CommandSlot {
+  CommandPool pool;
+  CommandBuffer cmd;
+  Fence fence;
+  QueryPool timestamps;  // empty without timestamps (DeviceInfo::timestamps)
+
+  static VkExpected<CommandSlot> create(VulkanContext& ctx, std::uint32_t timestamp_count, const char* what);
+  bool has_timestamps() const { return static_cast<bool>(timestamps); }
+  // Resets the command buffer and begins it for one submission; `what` names the step in errors.
+  VkStatus begin(const char* what) const;
+  VkStatus end(const char* what) const;
+};
+
+// A global memory barrier (Vulkan 1.0 style, valid in 1.2): src writes visible to dst accesses.
+void memory_barrier(VkCommandBuffer cb, VkPipelineStageFlags src, VkAccessFlags src_access, VkPipelineStageFlags dst,
+                    VkAccessFlags dst_access);
+
 class VulkanContext {
  public:
   // Creates instance, device and compute queue. Failure: the status says why (no device, no

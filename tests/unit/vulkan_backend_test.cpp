@@ -219,6 +219,33 @@ TEST_F(VulkanTest, BackendReadsBackOnlyEventsAndSubscribedUnits) {
   EXPECT_FALSE(d.found) << "after a sync, unit slot " << d.slot << ": " << d.what;
 }
 
+// A tick that fires more events than the compact list holds: the list grows, the state-machine
+// pass re-runs on the same (double-buffered) inputs, and events and state stay exactly the CPU's.
+TEST_F(VulkanTest, BackendEventListOverflowRerunsTheTickExactly) {
+  auto rig = load_baked(test::data_path("controllers/interrupts/rig.json"));
+  ASSERT_TRUE(rig);
+  Driven ref(rig, 120, 17), gpu(rig, 120, 17);
+  vk::VulkanBackendOptions o = options(vk::StateMachineStage::kGpu);
+  o.initial_event_capacity = 4;
+  auto backend = vk::VulkanBackend::create(*ctx_, o);
+  vk::VulkanBackend* vb = backend.get();
+  gpu.world.set_backend(std::move(backend));
+  parity::Tolerance tol;
+  tol.metres_per_unit = 0.01f;
+  const float dt = 1.0f / 30.0f;
+  std::size_t most = 0;
+  for (std::uint64_t t = 0; t < 60; ++t) {
+    ref.tick(t, dt);
+    gpu.tick(t, dt);
+    most = std::max(most, ref.world.data().rigs[0].fired.size());
+    const parity::Divergence d = parity::compare(ref.world.data().rigs[0], gpu.world.data().rigs[0], tol);
+    ASSERT_FALSE(d.found) << "tick " << t << " unit slot " << d.slot << ": " << d.what;
+  }
+  EXPECT_GT(most, 4u) << "no tick fired more events than the initial list holds";
+  EXPECT_GT(vb->event_overflow_reruns(0), 0u);
+  EXPECT_EQ(gpu.world.backend_name(), "vulkan");
+}
+
 // Device loss / allocation failure (through the injection hook): the world logs why, switches
 // to the CPU backend and continues as if nothing happened. `pipelined`: the world is driven
 // double buffered, so a failure in finish_tick() happens with the next tick's writes queued.

@@ -147,7 +147,18 @@ std::shared_ptr<BakedRig> authored_rig(std::mt19937& rng) {
       if (rng() % 3 == 0) continue;  // not animated by this clip: the value below passes through (L6)
       FloatCurve f;
       f.name = name;
-      f.curve = make(1, false);
+      f.curve.interpolation = modes[rng() % 3];
+      float t = 0.0f;
+      const int keys = 1 + static_cast<int>(rng() % 6);
+      for (int k = 0; k < keys; ++k) {
+        Key key;
+        key.time = t;
+        key.value = glm::vec4(u(rng), 0.0f, 0.0f, 0.0f);
+        key.in_tangent = glm::vec4(u(rng), 0.0f, 0.0f, 0.0f);
+        key.out_tangent = glm::vec4(u(rng), 0.0f, 0.0f, 0.0f);
+        f.curve.keys.push_back(key);
+        if (rng() % 5 != 0) t += 0.1f + 0.4f * (u(rng) + 1.0f);  // else: a jump (equal times)
+      }
       clip.float_curves.push_back(f);
     }
     rig.clips.push_back(clip);
