@@ -12,3 +12,7 @@ target_link_libraries(posecast_core
 target_compile_definitions(posecast_core PUBLIC GLM_FORCE_XYZW_ONLY GLM_ENABLE_EXPERIMENTAL)
 # The stream adapter (core/stream) hands poses to the pose codec.
 target_link_libraries(posecast_core PUBLIC posecast_codec)
+# The pose stage's AVX2 kernel (runtime dispatch, runtime/cpu/pose_wide.h): only this file is
+# compiled for AVX2; the rest of the binary stays SSE2 (any x86-64).
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/runtime/cpu/pose_stage_avx2.cpp
+  PROPERTIES COMPILE_OPTIONS "-mavx2")

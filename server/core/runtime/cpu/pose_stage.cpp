@@ -5,7 +5,11 @@
 #include "core/runtime/cpu/pose_stage.h"
 
 #include <algorithm>
+#include <cstdint>
 #include <cstring>
+
+#define POSECAST_POSE_WIDE_KERNEL
+#include "core/runtime/cpu/pose_wide.h"
 
 #include "core/runtime/cpu/hierarchy.h"
 #include "core/runtime/cpu/pose_simd.h"
@@ -16,6 +20,10 @@ namespace posecast::cpu {
 
 using namespace baked;
 
+namespace {
+constexpr std::uint32_t kFusedMaxContributors = 4;  // the fused path's limit (more: the general path)
+}  // namespace
+
 void PoseScratch::reserve(std::uint32_t joint_count, std::uint32_t float_curve_count) {
   const std::size_t props = std::size_t{joint_count} * CHANNELS_PER_JOINT + float_curve_count;
   if (sample.size() < joint_count) sample.resize(joint_count);
@@ -25,8 +33,65 @@ void PoseScratch::reserve(std::uint32_t joint_count, std::uint32_t float_curve_c
   if (accum.size() < float_curve_count) accum.resize(float_curve_count);
   if (float_ref.size() < float_curve_count) float_ref.resize(float_curve_count);
   if (written.size() < props) written.resize(props);
-  if (segments.size() < props) segments.resize(props);  // time groups of a clip <= its channels
+  // Time groups of a clip <= its channels; the fused path keeps kFusedMaxContributors clips' segments.
+  if (segments.size() < kFusedMaxContributors * props) segments.resize(kFusedMaxContributors * props);
+  const std::size_t soa = wide::soa_floats(joint_count, 8) + 8;  // + 8: 32-byte alignment
+  if (model_soa.size() < soa) model_soa.resize(soa);
 }
+
+PoseIsa best_pose_isa() {
+  static const PoseIsa isa = wide::cpu_has_avx2() ? PoseIsa::kAvx2 : PoseIsa::kSse2;
+  return isa;
+}
+
+namespace wide {
+
+bool cpu_has_avx2() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2") != 0;
+}
+
+namespace {
+
+struct Sse2 {
+  using V = __m128;
+  static V add(V a, V b) { return _mm_add_ps(a, b); }
+  static V sub(V a, V b) { return _mm_sub_ps(a, b); }
+  static V mul(V a, V b) { return _mm_mul_ps(a, b); }
+  static V set1(float x) { return _mm_set1_ps(x); }
+  static void load4(const float* p, std::size_t stride, std::size_t o, V r[4]) {
+    r[0] = _mm_loadu_ps(p + o), r[1] = _mm_loadu_ps(p + stride + o), r[2] = _mm_loadu_ps(p + 2 * stride + o),
+    r[3] = _mm_loadu_ps(p + 3 * stride + o);
+    _MM_TRANSPOSE4_PS(r[0], r[1], r[2], r[3]);
+  }
+  // As Avx2::load_pose (pose_stage_avx2.cpp), 4 units.
+  static void load_pose(const float* p, std::size_t stride, V out[10]) {
+    V a[4], b[4], c[4];
+    load4(p, stride, 0, a);
+    load4(p, stride, 3, b);
+    load4(p, stride, 6, c);
+    out[0] = a[0], out[1] = a[1], out[2] = a[2];
+    out[3] = b[0], out[4] = b[1], out[5] = b[2], out[6] = b[3];
+    out[7] = c[1], out[8] = c[2], out[9] = c[3];
+  }
+  static void store_mat(const V m[12], float* p, std::size_t stride) {
+#pragma GCC unroll 3
+    for (std::size_t row = 0; row < 3; ++row) {
+      V r0 = m[4 * row], r1 = m[4 * row + 1], r2 = m[4 * row + 2], r3 = m[4 * row + 3];
+      _MM_TRANSPOSE4_PS(r0, r1, r2, r3);
+      _mm_storeu_ps(p + 4 * row, r0);
+      _mm_storeu_ps(p + stride + 4 * row, r1);
+      _mm_storeu_ps(p + 2 * stride + 4 * row, r2);
+      _mm_storeu_ps(p + 3 * stride + 4 * row, r3);
+    }
+  }
+};
+
+}  // namespace
+
+void hierarchy_skin_sse2_x4(const HierarchyArgs& a) { hierarchy_skin<Sse2>(a); }
+
+}  // namespace wide
 
 namespace {
 
@@ -325,6 +390,192 @@ void hierarchy_and_skin(const BakedRig& rig, const PoseTransform* local, Mat3x4*
   }
 }
 
+// Q3 accumulation on SoA quaternions held in registers (add_rotation_soa without the stores).
+__attribute__((always_inline)) inline void add_rotation_reg(__m128& ax, __m128& ay, __m128& az, __m128& aw, __m128 x,
+                                                            __m128 y, __m128 z, __m128 w, __m128 weight, bool first) {
+  if (first) {
+    ax = _mm_mul_ps(weight, x), ay = _mm_mul_ps(weight, y), az = _mm_mul_ps(weight, z), aw = _mm_mul_ps(weight, w);
+    return;
+  }
+  const __m128 d = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(ax, x), _mm_mul_ps(ay, y)), _mm_mul_ps(az, z)), _mm_mul_ps(aw, w));
+  const __m128 neg = _mm_and_ps(_mm_cmplt_ps(d, _mm_setzero_ps()), _mm_set1_ps(-0.0f));
+  const __m128 sw = _mm_xor_ps(weight, neg);
+  ax = _mm_add_ps(ax, _mm_mul_ps(sw, x));
+  ay = _mm_add_ps(ay, _mm_mul_ps(sw, y));
+  az = _mm_add_ps(az, _mm_mul_ps(sw, z));
+  aw = _mm_add_ps(aw, _mm_mul_ps(sw, w));
+}
+
+inline void store3_fast(float* p, __m128 v) {
+  _mm_storel_pi(reinterpret_cast<__m64*>(p), v);
+  _mm_store_ss(p + 2, _mm_movehl_ps(v, v));
+}
+
+// The fused path of the common case: one override layer without mask, no frozen pose, no float
+// curves, 1..kFusedMaxContributors clip contributors. Per block of 4 joints, every contributor
+// is sampled and accumulated in registers, then the default fill, K7 normalization and the
+// (full-weight) compositing of the written properties follow, all before the next block: the
+// same operations per joint and property as add_clip + finish_layer + composite, in the same
+// order, so the same bits (PoseSimd tests).
+void fused_unit(const BakedRig& rig, const Contributor* cs, std::uint32_t n, PoseTransform* local, PoseScratch& scratch) {
+  const std::uint32_t joints = rig.joint_count();
+  const std::size_t seg_stride = scratch.segments.size() / kFusedMaxContributors;
+  struct Source {
+    const BakedChannel* ch;
+    const SegmentRef* segs;
+    std::uint32_t g0;
+    bool wd;
+    __m128 w;
+  };
+  Source src[kFusedMaxContributors];
+  float wsum = 0.0f;
+  for (std::uint32_t c = 0; c < n; ++c) {
+    const BakedClip& clip = rig.clips[cs[c].clip];
+    SegmentRef* segs = scratch.segments.data() + c * seg_stride;
+    locate_clip_segments(rig, clip, cs[c].time, std::span<SegmentRef>(segs, seg_stride));
+    src[c] = {&rig.channels[clip.first_channel], segs, clip.first_time_group, (cs[c].flags & CONTRIB_WRITE_DEFAULTS) != 0,
+              _mm_set1_ps(cs[c].weight)};
+    wsum = wsum + cs[c].weight;
+  }
+  const bool fill = wsum < 1.0f;
+  const __m128 missing = _mm_set1_ps(1.0f - wsum);
+  for (std::uint32_t jb = 0; jb < joints; jb += 4) {
+    const std::uint32_t lanes = joints - jb < 4 ? joints - jb : 4;
+    __m128 at[4], as[4];
+    __m128 rx = _mm_setzero_ps(), ry = rx, rz = rx, rw = rx;
+    unsigned wt = 0, wq = 0, ws = 0;  // written properties, bit per lane (L6)
+    for (std::uint32_t c = 0; c < n; ++c) {
+      const Source& sc = src[c];
+      const bool first = c == 0;
+      alignas(16) float q[4][4];
+      alignas(16) std::uint32_t norm[4];
+      for (std::uint32_t lane = 0; lane < 4; ++lane) {
+        if (lane >= lanes) {  // padding lanes: identity, never stored
+          _mm_store_ps(q[lane], identity_q());
+          norm[lane] = 0;
+          if (first) at[lane] = as[lane] = _mm_setzero_ps();
+          continue;
+        }
+        const std::uint32_t j = jb + lane;
+        const BakedChannel* jc = sc.ch + j * CHANNELS_PER_JOINT;
+        __m128 vt, vr, vs;
+        if ((jc[0].flags & CHANNEL_FLAG_ANIMATED) || sc.wd) {
+          vt = eval(rig, jc[0], sc.segs, sc.g0);
+          wt |= 1u << lane;
+        } else {
+          vt = load3(local[j].t);
+        }
+        norm[lane] = 0;
+        if ((jc[1].flags & CHANNEL_FLAG_ANIMATED) || sc.wd) {
+          vr = eval_raw(rig, jc[1], sc.segs, sc.g0);  // normalized below, 4 joints at once
+          norm[lane] = normalizes(jc[1]) ? 0xFFFFFFFFu : 0u;
+          wq |= 1u << lane;
+        } else {
+          vr = _mm_loadu_ps(local[j].r);
+        }
+        _mm_store_ps(q[lane], vr);
+        if ((jc[2].flags & CHANNEL_FLAG_ANIMATED) || sc.wd) {
+          vs = eval(rig, jc[2], sc.segs, sc.g0);
+          ws |= 1u << lane;
+        } else {
+          vs = load3(local[j].s);
+        }
+        at[lane] = add_linear(at[lane], vt, sc.w, first);
+        as[lane] = add_linear(as[lane], vs, sc.w, first);
+      }
+      __m128 x = _mm_load_ps(q[0]), y = _mm_load_ps(q[1]), z = _mm_load_ps(q[2]), qw = _mm_load_ps(q[3]);
+      _MM_TRANSPOSE4_PS(x, y, z, qw);
+      const __m128 m = _mm_castsi128_ps(_mm_load_si128(reinterpret_cast<const __m128i*>(norm)));
+      __m128 nx = x, ny = y, nz = z, nw = qw;
+      normalize_soa(nx, ny, nz, nw);
+      add_rotation_reg(rx, ry, rz, rw, select(m, nx, x), select(m, ny, y), select(m, nz, z), select(m, nw, qw), sc.w, first);
+    }
+    if (fill) {  // finish_layer's default fill with the missing weight
+      __m128 v[4];
+      for (std::uint32_t lane = 0; lane < 4; ++lane) {
+        if (lane >= lanes) {
+          v[lane] = identity_q();
+          continue;
+        }
+        const BakedJoint& bj = rig.joints[jb + lane];
+        at[lane] = add_linear(at[lane], load3(bj.bind_t), missing, false);
+        as[lane] = add_linear(as[lane], load3(bj.bind_s), missing, false);
+        v[lane] = _mm_loadu_ps(bj.bind_r);
+      }
+      _MM_TRANSPOSE4_PS(v[0], v[1], v[2], v[3]);
+      add_rotation_reg(rx, ry, rz, rw, v[0], v[1], v[2], v[3], missing, false);
+    }
+    normalize_soa(rx, ry, rz, rw);
+    _MM_TRANSPOSE4_PS(rx, ry, rz, rw);
+    const __m128 rows[4] = {rx, ry, rz, rw};
+    for (std::uint32_t lane = 0; lane < lanes; ++lane) {  // composite, weight 1: copy what was written
+      PoseTransform& o = local[jb + lane];
+      if (wt >> lane & 1u) store3_fast(o.t, at[lane]);
+      if (wq >> lane & 1u) _mm_storeu_ps(o.r, rows[lane]);
+      if (ws >> lane & 1u) store3_fast(o.s, as[lane]);
+    }
+  }
+}
+
+}  // namespace
+
+namespace {
+
+// Sampling, blending and compositing of one unit into r.local_poses (steps 3-4).
+void pose_unit(RigInstances& r, std::uint32_t u, PoseScratch& scratch, bool have_frozen) {
+  const BakedRig& rig = *r.rig;
+  const std::uint32_t joints = rig.joint_count();
+  const std::uint32_t floats = static_cast<std::uint32_t>(rig.float_curve_names.size());
+  const std::uint32_t layers = r.layer_count();
+  const std::size_t props = std::size_t{joints} * CHANNELS_PER_JOINT + floats;
+  PoseTransform* local = &r.local_poses[std::size_t{u} * joints];
+  float* out_floats = floats ? &r.float_curves[std::size_t{u} * floats] : nullptr;
+  std::size_t slot = std::size_t{u} * rig.contributors_per_unit;
+  for (std::uint32_t l = 0; l < layers; ++l) {
+    const BakedLayer& layer = rig.layers[l];
+    const LayerPoseRequest& req = r.pose_requests[std::size_t{u} * layers + l];
+    const Contributor* contribs = &r.contributors[slot];
+    slot += layer.max_contributors;
+    const std::uint32_t n = std::min(req.contributor_count, layer.max_contributors);
+    PoseTransform* frozen =
+        have_frozen && (req.flags & (LAYER_POSE_USE_FROZEN | LAYER_POSE_CAPTURE_FROZEN))
+            ? &r.frozen_poses[(std::size_t{u} * layers + l) * joints]
+            : nullptr;
+    const bool use_frozen = frozen && (req.flags & LAYER_POSE_USE_FROZEN);
+    if (layers == 1 && layer.blending == LAYER_OVERRIDE && layer.mask == PC_NONE && floats == 0 && !frozen && n > 0 &&
+        n <= kFusedMaxContributors) {
+      fused_unit(rig, contribs, n, local, scratch);
+      continue;
+    }
+    LayerJob job{rig,   layer,        layer.blending == LAYER_ADDITIVE, joints, floats, local, out_floats,
+                 scratch.joint_accum.data(), scratch.rot_accum.data(), scratch.accum.data(), scratch.written.data()};
+    std::fill_n(job.written, props, std::uint8_t{0});
+    if (n == 0 && !use_frozen) {
+      if (frozen && (req.flags & LAYER_POSE_CAPTURE_FROZEN))
+        for (std::uint32_t j = 0; j < joints; ++j)
+          frozen[j] = job.additive ? PoseTransform{{0, 0, 0}, {0, 0, 0, 1}, {0, 0, 0}} : local[j];
+      continue;
+    }
+    float wsum = 0.0f;
+    bool first = true;
+    if (use_frozen) {
+      add_frozen(job, frozen, req.frozen_weight, first);
+      wsum = wsum + req.frozen_weight;
+      first = false;
+    }
+    for (std::uint32_t c = 0; c < n; ++c) {
+      add_clip(job, scratch, contribs[c], first);
+      wsum = wsum + contribs[c].weight;
+      first = false;
+    }
+    finish_layer(job, wsum);
+    if (frozen && (req.flags & LAYER_POSE_CAPTURE_FROZEN))
+      for (std::uint32_t j = 0; j < joints; ++j) store_pose(job.acc[j], frozen[j]);
+    const float w_layer = l == 0 ? 1.0f : req.layer_weight;  // L2
+    if (w_layer > 0.0f) composite(job, local, out_floats, w_layer);
+  }
+}
+
 }  // namespace
 
 void evaluate_poses(RigInstances& r, std::uint32_t begin, std::uint32_t end, PoseScratch& scratch) {
@@ -333,52 +584,29 @@ void evaluate_poses(RigInstances& r, std::uint32_t begin, std::uint32_t end, Pos
   const std::uint32_t floats = static_cast<std::uint32_t>(rig.float_curve_names.size());
   const std::uint32_t layers = r.layer_count();
   scratch.reserve(joints, floats);  // no-op after the first call for this rig size
-  const std::size_t props = std::size_t{joints} * CHANNELS_PER_JOINT + floats;
   const bool have_frozen = r.frozen_poses.size() >= std::size_t{r.unit_count} * layers * joints && joints > 0;
+  const std::uint32_t widest = scratch.isa == PoseIsa::kAvx2 ? 8u : 4u;
+  float* soa = scratch.model_soa.data();
+  soa += (32u - reinterpret_cast<std::uintptr_t>(soa) % 32u) % 32u / sizeof(float);
 
-  for (std::uint32_t u = begin; u < end; ++u) {
-    PoseTransform* local = &r.local_poses[std::size_t{u} * joints];
-    float* out_floats = floats ? &r.float_curves[std::size_t{u} * floats] : nullptr;
-    std::size_t slot = std::size_t{u} * rig.contributors_per_unit;
-    for (std::uint32_t l = 0; l < layers; ++l) {
-      const BakedLayer& layer = rig.layers[l];
-      const LayerPoseRequest& req = r.pose_requests[std::size_t{u} * layers + l];
-      const Contributor* contribs = &r.contributors[slot];
-      slot += layer.max_contributors;
-      const std::uint32_t n = std::min(req.contributor_count, layer.max_contributors);
-      PoseTransform* frozen =
-          have_frozen && (req.flags & (LAYER_POSE_USE_FROZEN | LAYER_POSE_CAPTURE_FROZEN))
-              ? &r.frozen_poses[(std::size_t{u} * layers + l) * joints]
-              : nullptr;
-      const bool use_frozen = frozen && (req.flags & LAYER_POSE_USE_FROZEN);
-      LayerJob job{rig,   layer,        layer.blending == LAYER_ADDITIVE, joints, floats, local, out_floats,
-                   scratch.joint_accum.data(), scratch.rot_accum.data(), scratch.accum.data(), scratch.written.data()};
-      std::fill_n(job.written, props, std::uint8_t{0});
-      if (n == 0 && !use_frozen) {
-        if (frozen && (req.flags & LAYER_POSE_CAPTURE_FROZEN))
-          for (std::uint32_t j = 0; j < joints; ++j)
-            frozen[j] = job.additive ? PoseTransform{{0, 0, 0}, {0, 0, 0, 1}, {0, 0, 0}} : local[j];
-        continue;
-      }
-      float wsum = 0.0f;
-      bool first = true;
-      if (use_frozen) {
-        add_frozen(job, frozen, req.frozen_weight, first);
-        wsum = wsum + req.frozen_weight;
-        first = false;
-      }
-      for (std::uint32_t c = 0; c < n; ++c) {
-        add_clip(job, scratch, contribs[c], first);
-        wsum = wsum + contribs[c].weight;
-        first = false;
-      }
-      finish_layer(job, wsum);
-      if (frozen && (req.flags & LAYER_POSE_CAPTURE_FROZEN))
-        for (std::uint32_t j = 0; j < joints; ++j) store_pose(job.acc[j], frozen[j]);
-      const float w_layer = l == 0 ? 1.0f : req.layer_weight;  // L2
-      if (w_layer > 0.0f) composite(job, local, out_floats, w_layer);
+  // Groups of 8 (AVX2) or 4 units: poses unit by unit, then the group's hierarchy and skinning
+  // with one unit per vector lane; the last units of the range one at a time.
+  for (std::uint32_t u = begin; u < end;) {
+    const std::uint32_t left = end - u;
+    const std::uint32_t group = left >= widest ? widest : left >= 4u ? 4u : 1u;
+    for (std::uint32_t v = u; v < u + group; ++v) pose_unit(r, v, scratch, have_frozen);
+    const std::size_t first = std::size_t{u} * joints;
+    if (group == 1 || joints == 0) {
+      hierarchy_and_skin(rig, &r.local_poses[first], &r.model_poses[first], &r.skinning[first]);
+    } else {
+      const wide::HierarchyArgs a{rig.joints.data(), rig.inverse_bind.data(), joints, &r.local_poses[first],
+                                  &r.model_poses[first], &r.skinning[first], soa};
+      if (group == 8)
+        wide::hierarchy_skin_avx2_x8(a);
+      else
+        wide::hierarchy_skin_sse2_x4(a);
     }
-    hierarchy_and_skin(rig, local, &r.model_poses[std::size_t{u} * joints], &r.skinning[std::size_t{u} * joints]);
+    u += group;
   }
 }
 

@@ -27,6 +27,12 @@ struct alignas(16) RotBlock {
   float w[4];
 };
 
+// Instruction set of evaluate_poses' hierarchy and skinning (units in vector lanes): SSE2 (4
+// units per vector, any x86-64) or AVX2 (8 units, chosen at run time where the CPU has it).
+// Both give the same bits.
+enum class PoseIsa : std::uint8_t { kSse2, kAvx2 };
+PoseIsa best_pose_isa();  // kAvx2 where the CPU (and OS) support it, else kSse2
+
 struct PoseScratch {
   std::vector<baked::PoseTransform> sample;  // one contributor's sampled local pose
   std::vector<float> accum;                  // float-curve blend accumulators (the layer's floats)
@@ -36,6 +42,8 @@ struct PoseScratch {
   std::vector<SegmentRef> segments;          // one K2 lookup per time group of the sampled clip
   std::vector<JointAccum> joint_accum;       // evaluate_poses' layer accumulators (t, s; r at the end)
   std::vector<RotBlock> rot_accum;           // evaluate_poses' rotation accumulators, (joints+3)/4
+  std::vector<float> model_soa;              // model matrices of 8 units, SoA (+ alignment slack)
+  PoseIsa isa = best_pose_isa();             // tests set kSse2 to compare the two paths
   // Grows only (no-op when already large enough), so calling it every tick allocates nothing.
   void reserve(std::uint32_t joint_count, std::uint32_t float_curve_count);
 };
