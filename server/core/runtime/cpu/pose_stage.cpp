@@ -411,108 +411,166 @@ inline void store3_fast(float* p, __m128 v) {
   _mm_store_ss(p + 2, _mm_movehl_ps(v, v));
 }
 
-// The fused path of the common case: one override layer without mask, no frozen pose, no float
-// curves, 1..kFusedMaxContributors clip contributors. Per block of 4 joints, every contributor
-// is sampled and accumulated in registers, then the default fill, K7 normalization and the
-// (full-weight) compositing of the written properties follow, all before the next block: the
-// same operations per joint and property as add_clip + finish_layer + composite, in the same
-// order, so the same bits (PoseSimd tests).
-void fused_unit(const BakedRig& rig, const Contributor* cs, std::uint32_t n, PoseTransform* local, PoseScratch& scratch) {
+// Builds scratch.plan for rig (no allocation once the vectors are large enough).
+void build_plan(const std::shared_ptr<const BakedRig>& rig_ptr, PosePlan& plan) {
+  const BakedRig& rig = *rig_ptr;
   const std::uint32_t joints = rig.joint_count();
+  const std::uint32_t padded = (joints + 3u) & ~3u;
+  const std::size_t clips = rig.clips.size();
+  plan.rig = rig_ptr;
+  plan.joints = joints;
+  plan.padded = padded;
+  plan.clips.resize(clips);
+  plan.channels.clear();
+  plan.norm_wd.assign(clips * padded, 0u);
+  plan.norm_anim.assign(clips * padded, 0u);
+  plan.animated.assign(clips * (padded / 4u), std::uint16_t{0});
+  for (std::size_t ci = 0; ci < clips; ++ci) {
+    const BakedClip& clip = rig.clips[ci];
+    PlanClip& pc = plan.clips[ci];
+    pc = PlanClip{static_cast<std::uint32_t>(plan.channels.size()), 0, 0, 0, true};
+    const BakedChannel* ch = &rig.channels[clip.first_channel];
+    for (std::uint32_t pass = 0; pass < 3; ++pass) {  // CHANNEL_MODE_HERMITE, _CONSTANT, _SLERP lists
+      const std::uint32_t mode = pass == 0 ? CHANNEL_MODE_HERMITE : pass == 1 ? CHANNEL_MODE_CONSTANT : CHANNEL_MODE_SLERP;
+      for (std::uint32_t p = 0; p < joints * CHANNELS_PER_JOINT; ++p) {
+        const BakedChannel& c = ch[p];
+        if (c.mode != mode) continue;
+        const bool anim = (c.flags & CHANNEL_FLAG_ANIMATED) != 0;
+        std::uint32_t extra = anim ? 1u : 0u;
+        const std::uint32_t group = mode == CHANNEL_MODE_CONSTANT ? 0u : c.time_group - clip.first_time_group;
+        if (mode == CHANNEL_MODE_SLERP) extra |= rig.time_groups[c.time_group].key_count << 1;
+        plan.channels.push_back({p, c.first_coeff, group, extra});
+        (pass == 0 ? pc.hermite : pass == 1 ? pc.constant : pc.slerp) += 1;
+      }
+    }
+    for (std::uint32_t p = 0; p < joints * CHANNELS_PER_JOINT; ++p) {
+      const BakedChannel& c = ch[p];
+      const std::uint32_t j = p / CHANNELS_PER_JOINT, slot = p % CHANNELS_PER_JOINT;
+      const bool anim = (c.flags & CHANNEL_FLAG_ANIMATED) != 0;
+      if (c.mode != CHANNEL_MODE_CONSTANT && c.mode != CHANNEL_MODE_HERMITE && c.mode != CHANNEL_MODE_SLERP) pc.fused = false;
+      // eval() normalizes any non-constant channel flagged ROTATION; the fused path does that
+      // for the rotation slot only (4 joints at once), so other slots must not carry the flag.
+      if (slot != CHANNEL_SLOT_ROTATION && (c.flags & CHANNEL_FLAG_ROTATION)) pc.fused = false;
+      if (slot == CHANNEL_SLOT_ROTATION && normalizes(c)) {
+        plan.norm_wd[ci * padded + j] = 0xFFFFFFFFu;
+        if (anim) plan.norm_anim[ci * padded + j] = 0xFFFFFFFFu;
+      }
+      if (anim) plan.animated[ci * (padded / 4u) + j / 4u] |= static_cast<std::uint16_t>(1u << ((j % 4u) * 3u + slot));
+    }
+  }
+}
+
+// The fused path of the common case: one override layer without mask, no frozen pose, no float
+// curves, 1..kFusedMaxContributors clip contributors. Each contributor's channels are sampled
+// from the plan's lists (no per-channel branching) into scratch.samples; then, per block of 4
+// joints, the contributors are accumulated in registers, followed by the default fill, K7
+// normalization and the (full-weight) compositing of the written properties: the same
+// operations per joint and property as add_clip + finish_layer + composite, in the same order,
+// so the same bits (PoseSimd tests).
+void fused_unit(const BakedRig& rig, const Contributor* cs, std::uint32_t n, PoseTransform* local, PoseScratch& scratch) {
+  const PosePlan& plan = scratch.plan;
+  const std::uint32_t joints = plan.joints, padded = plan.padded, blocks = padded / 4u;
   const std::size_t seg_stride = scratch.segments.size() / kFusedMaxContributors;
+  const float* coeffs = rig.coeffs.data();
   struct Source {
-    const BakedChannel* ch;
-    const SegmentRef* segs;
-    std::uint32_t g0;
+    const Vec4* v;              // sampled values, padded * 3
+    const std::uint32_t* norm;  // per joint
+    const std::uint16_t* anim;  // per block
     bool wd;
     __m128 w;
   };
   Source src[kFusedMaxContributors];
   float wsum = 0.0f;
   for (std::uint32_t c = 0; c < n; ++c) {
-    const BakedClip& clip = rig.clips[cs[c].clip];
+    const std::uint32_t ci = cs[c].clip;
+    const BakedClip& clip = rig.clips[ci];
+    const PlanClip& pc = plan.clips[ci];
     SegmentRef* segs = scratch.segments.data() + c * seg_stride;
     locate_clip_segments(rig, clip, cs[c].time, std::span<SegmentRef>(segs, seg_stride));
-    src[c] = {&rig.channels[clip.first_channel], segs, clip.first_time_group, (cs[c].flags & CONTRIB_WRITE_DEFAULTS) != 0,
-              _mm_set1_ps(cs[c].weight)};
+    const bool wd = (cs[c].flags & CONTRIB_WRITE_DEFAULTS) != 0;
+    Vec4* out = scratch.samples.data() + std::size_t{c} * padded * CHANNELS_PER_JOINT;
+    if (!wd) {  // properties the clip does not write pass the unit's pose through (L6)
+      for (std::uint32_t j = 0; j < joints; ++j) {
+        _mm_store_ps(out[3 * j].v, load3(local[j].t));
+        _mm_store_ps(out[3 * j + 1].v, _mm_loadu_ps(local[j].r));
+        _mm_store_ps(out[3 * j + 2].v, load3(local[j].s));
+      }
+    }
+    for (std::uint32_t j = joints; j < padded; ++j) {  // padding joints: identity, never stored
+      _mm_store_ps(out[3 * j].v, _mm_setzero_ps());
+      _mm_store_ps(out[3 * j + 1].v, identity_q());
+      _mm_store_ps(out[3 * j + 2].v, _mm_setzero_ps());
+    }
+    const PlanChannel* e = plan.channels.data() + pc.first;
+    const std::uint32_t need = wd ? 0u : 1u;  // extra bit 0 must be >= need
+    for (const PlanChannel* end = e + pc.hermite; e != end; ++e) {
+      if ((e->extra & 1u) < need) continue;
+      const SegmentRef seg = segs[e->group];
+      _mm_store_ps(out[e->slot].v, simd::hermite(coeffs + e->coeff + 16u * seg.key, _mm_set1_ps(seg.s)));
+    }
+    for (const PlanChannel* end = e + pc.constant; e != end; ++e) {
+      if ((e->extra & 1u) < need) continue;
+      _mm_store_ps(out[e->slot].v, _mm_loadu_ps(coeffs + e->coeff));
+    }
+    for (const PlanChannel* end = e + pc.slerp; e != end; ++e) {
+      if ((e->extra & 1u) < need) continue;
+      const SegmentRef seg = segs[e->group];
+      const std::uint32_t keys = e->extra >> 1;
+      const std::uint32_t k1 = seg.key + 1 < keys ? seg.key + 1 : seg.key;
+      _mm_store_ps(out[e->slot].v, simd::quat_slerp(coeffs + e->coeff + 4u * seg.key, coeffs + e->coeff + 4u * k1, seg.s));
+    }
+    src[c] = {out, (wd ? plan.norm_wd.data() : plan.norm_anim.data()) + std::size_t{ci} * padded,
+              plan.animated.data() + std::size_t{ci} * blocks, wd, _mm_set1_ps(cs[c].weight)};
     wsum = wsum + cs[c].weight;
   }
   const bool fill = wsum < 1.0f;
   const __m128 missing = _mm_set1_ps(1.0f - wsum);
-  for (std::uint32_t jb = 0; jb < joints; jb += 4) {
-    const std::uint32_t lanes = joints - jb < 4 ? joints - jb : 4;
+  for (std::uint32_t b = 0; b < blocks; ++b) {
+    const std::uint32_t jb = 4u * b;
     __m128 at[4], as[4];
     __m128 rx = _mm_setzero_ps(), ry = rx, rz = rx, rw = rx;
-    unsigned wt = 0, wq = 0, ws = 0;  // written properties, bit per lane (L6)
+    unsigned written = 0;  // bit lane*3 + slot (L6)
     for (std::uint32_t c = 0; c < n; ++c) {
       const Source& sc = src[c];
       const bool first = c == 0;
-      alignas(16) float q[4][4];
-      alignas(16) std::uint32_t norm[4];
+      const Vec4* v = sc.v + 3u * jb;
+      written |= sc.wd ? 0xFFFu : sc.anim[b];
       for (std::uint32_t lane = 0; lane < 4; ++lane) {
-        if (lane >= lanes) {  // padding lanes: identity, never stored
-          _mm_store_ps(q[lane], identity_q());
-          norm[lane] = 0;
-          if (first) at[lane] = as[lane] = _mm_setzero_ps();
-          continue;
-        }
-        const std::uint32_t j = jb + lane;
-        const BakedChannel* jc = sc.ch + j * CHANNELS_PER_JOINT;
-        __m128 vt, vr, vs;
-        if ((jc[0].flags & CHANNEL_FLAG_ANIMATED) || sc.wd) {
-          vt = eval(rig, jc[0], sc.segs, sc.g0);
-          wt |= 1u << lane;
-        } else {
-          vt = load3(local[j].t);
-        }
-        norm[lane] = 0;
-        if ((jc[1].flags & CHANNEL_FLAG_ANIMATED) || sc.wd) {
-          vr = eval_raw(rig, jc[1], sc.segs, sc.g0);  // normalized below, 4 joints at once
-          norm[lane] = normalizes(jc[1]) ? 0xFFFFFFFFu : 0u;
-          wq |= 1u << lane;
-        } else {
-          vr = _mm_loadu_ps(local[j].r);
-        }
-        _mm_store_ps(q[lane], vr);
-        if ((jc[2].flags & CHANNEL_FLAG_ANIMATED) || sc.wd) {
-          vs = eval(rig, jc[2], sc.segs, sc.g0);
-          ws |= 1u << lane;
-        } else {
-          vs = load3(local[j].s);
-        }
-        at[lane] = add_linear(at[lane], vt, sc.w, first);
-        as[lane] = add_linear(as[lane], vs, sc.w, first);
+        at[lane] = add_linear(at[lane], _mm_load_ps(v[3 * lane].v), sc.w, first);
+        as[lane] = add_linear(as[lane], _mm_load_ps(v[3 * lane + 2].v), sc.w, first);
       }
-      __m128 x = _mm_load_ps(q[0]), y = _mm_load_ps(q[1]), z = _mm_load_ps(q[2]), qw = _mm_load_ps(q[3]);
+      __m128 x = _mm_load_ps(v[1].v), y = _mm_load_ps(v[4].v), z = _mm_load_ps(v[7].v), qw = _mm_load_ps(v[10].v);
       _MM_TRANSPOSE4_PS(x, y, z, qw);
-      const __m128 m = _mm_castsi128_ps(_mm_load_si128(reinterpret_cast<const __m128i*>(norm)));
+      const __m128 m = _mm_castsi128_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(sc.norm + jb)));
       __m128 nx = x, ny = y, nz = z, nw = qw;
       normalize_soa(nx, ny, nz, nw);
       add_rotation_reg(rx, ry, rz, rw, select(m, nx, x), select(m, ny, y), select(m, nz, z), select(m, nw, qw), sc.w, first);
     }
+    const std::uint32_t lanes = joints - jb < 4 ? joints - jb : 4;
     if (fill) {  // finish_layer's default fill with the missing weight
-      __m128 v[4];
+      __m128 q[4];
       for (std::uint32_t lane = 0; lane < 4; ++lane) {
         if (lane >= lanes) {
-          v[lane] = identity_q();
+          q[lane] = identity_q();
           continue;
         }
         const BakedJoint& bj = rig.joints[jb + lane];
         at[lane] = add_linear(at[lane], load3(bj.bind_t), missing, false);
         as[lane] = add_linear(as[lane], load3(bj.bind_s), missing, false);
-        v[lane] = _mm_loadu_ps(bj.bind_r);
+        q[lane] = _mm_loadu_ps(bj.bind_r);
       }
-      _MM_TRANSPOSE4_PS(v[0], v[1], v[2], v[3]);
-      add_rotation_reg(rx, ry, rz, rw, v[0], v[1], v[2], v[3], missing, false);
+      _MM_TRANSPOSE4_PS(q[0], q[1], q[2], q[3]);
+      add_rotation_reg(rx, ry, rz, rw, q[0], q[1], q[2], q[3], missing, false);
     }
     normalize_soa(rx, ry, rz, rw);
     _MM_TRANSPOSE4_PS(rx, ry, rz, rw);
     const __m128 rows[4] = {rx, ry, rz, rw};
     for (std::uint32_t lane = 0; lane < lanes; ++lane) {  // composite, weight 1: copy what was written
       PoseTransform& o = local[jb + lane];
-      if (wt >> lane & 1u) store3_fast(o.t, at[lane]);
-      if (wq >> lane & 1u) _mm_storeu_ps(o.r, rows[lane]);
-      if (ws >> lane & 1u) store3_fast(o.s, as[lane]);
+      const unsigned w3 = written >> (3u * lane);
+      if (w3 & 1u) store3_fast(o.t, at[lane]);
+      if (w3 & 2u) _mm_storeu_ps(o.r, rows[lane]);
+      if (w3 & 4u) store3_fast(o.s, as[lane]);
     }
   }
 }
@@ -522,7 +580,13 @@ void fused_unit(const BakedRig& rig, const Contributor* cs, std::uint32_t n, Pos
 namespace {
 
 // Sampling, blending and compositing of one unit into r.local_poses (steps 3-4).
-void pose_unit(RigInstances& r, std::uint32_t u, PoseScratch& scratch, bool have_frozen) {
+bool fused_clips(const PosePlan& plan, const Contributor* cs, std::uint32_t n) {
+  for (std::uint32_t c = 0; c < n; ++c)
+    if (cs[c].clip >= plan.clips.size() || !plan.clips[cs[c].clip].fused) return false;
+  return true;
+}
+
+void pose_unit(RigInstances& r, std::uint32_t u, PoseScratch& scratch, bool have_frozen, bool fused) {
   const BakedRig& rig = *r.rig;
   const std::uint32_t joints = rig.joint_count();
   const std::uint32_t floats = static_cast<std::uint32_t>(rig.float_curve_names.size());
@@ -542,8 +606,8 @@ void pose_unit(RigInstances& r, std::uint32_t u, PoseScratch& scratch, bool have
             ? &r.frozen_poses[(std::size_t{u} * layers + l) * joints]
             : nullptr;
     const bool use_frozen = frozen && (req.flags & LAYER_POSE_USE_FROZEN);
-    if (layers == 1 && layer.blending == LAYER_OVERRIDE && layer.mask == PC_NONE && floats == 0 && !frozen && n > 0 &&
-        n <= kFusedMaxContributors) {
+    if (fused && layer.blending == LAYER_OVERRIDE && layer.mask == PC_NONE && !frozen && n > 0 &&
+        n <= kFusedMaxContributors && fused_clips(scratch.plan, contribs, n)) {
       fused_unit(rig, contribs, n, local, scratch);
       continue;
     }
@@ -585,6 +649,15 @@ void evaluate_poses(RigInstances& r, std::uint32_t begin, std::uint32_t end, Pos
   const std::uint32_t layers = r.layer_count();
   scratch.reserve(joints, floats);  // no-op after the first call for this rig size
   const bool have_frozen = r.frozen_poses.size() >= std::size_t{r.unit_count} * layers * joints && joints > 0;
+  // The fused path serves rigs of one layer without float curves; its plan is rebuilt when the
+  // rig changes (the weak_ptr compares control blocks, which cannot be reused while it lives).
+  const bool fused = layers == 1 && floats == 0 && joints > 0;
+  if (fused) {
+    PosePlan& plan = scratch.plan;
+    if (plan.rig.owner_before(r.rig) || r.rig.owner_before(plan.rig) || plan.rig.expired()) build_plan(r.rig, plan);
+    const std::size_t samples = std::size_t{kFusedMaxContributors} * plan.padded * CHANNELS_PER_JOINT;
+    if (scratch.samples.size() < samples) scratch.samples.resize(samples);
+  }
   const std::uint32_t widest = scratch.isa == PoseIsa::kAvx2 ? 8u : 4u;
   float* soa = scratch.model_soa.data();
   soa += (32u - reinterpret_cast<std::uintptr_t>(soa) % 32u) % 32u / sizeof(float);
@@ -594,7 +667,7 @@ void evaluate_poses(RigInstances& r, std::uint32_t begin, std::uint32_t end, Pos
   for (std::uint32_t u = begin; u < end;) {
     const std::uint32_t left = end - u;
     const std::uint32_t group = left >= widest ? widest : left >= 4u ? 4u : 1u;
-    for (std::uint32_t v = u; v < u + group; ++v) pose_unit(r, v, scratch, have_frozen);
+    for (std::uint32_t v = u; v < u + group; ++v) pose_unit(r, v, scratch, have_frozen, fused);
     const std::size_t first = std::size_t{u} * joints;
     if (group == 1 || joints == 0) {
       hierarchy_and_skin(rig, &r.local_poses[first], &r.model_poses[first], &r.skinning[first]);

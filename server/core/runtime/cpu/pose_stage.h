@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "core/runtime/cpu/sampling.h"
@@ -17,6 +18,10 @@ struct alignas(16) JointAccum {
   float t[4];
   float r[4];
   float s[4];
+};
+
+struct alignas(16) Vec4 {
+  float v[4];
 };
 
 // Rotation accumulators of 4 joints, SoA (lane = joint).
@@ -33,6 +38,32 @@ struct alignas(16) RotBlock {
 enum class PoseIsa : std::uint8_t { kSse2, kAvx2 };
 PoseIsa best_pose_isa();  // kAvx2 where the CPU (and OS) support it, else kSse2
 
+// The fused path's per-rig channel plan (built by evaluate_poses on first use of a rig): every
+// clip's channels sorted by evaluation kind, so that sampling runs branch-free lists.
+struct PlanChannel {
+  std::uint32_t slot;   // joint * 3 + CHANNEL_SLOT_*
+  std::uint32_t coeff;  // into rig.coeffs
+  std::uint32_t group;  // time group - clip.first_time_group (Hermite, slerp)
+  std::uint32_t extra;  // bit 0: animated (L6); slerp: key_count << 1
+};
+struct PlanClip {
+  std::uint32_t first;     // into PosePlan::channels: hermite, then constant, then slerp entries
+  std::uint32_t hermite;   // counts
+  std::uint32_t constant;
+  std::uint32_t slerp;
+  bool fused;              // false: a channel the fused path does not handle (general path)
+};
+struct PosePlan {
+  std::weak_ptr<const BakedRig> rig;  // identity of the planned rig (the control block outlives it)
+  std::uint32_t joints = 0;
+  std::uint32_t padded = 0;                 // joints rounded up to 4
+  std::vector<PlanClip> clips;
+  std::vector<PlanChannel> channels;
+  std::vector<std::uint32_t> norm_wd;       // clip * padded + joint: ~0 if the rotation is normalized (K7), write defaults on
+  std::vector<std::uint32_t> norm_anim;     // the same, write defaults off (only animated channels are evaluated)
+  std::vector<std::uint16_t> animated;      // clip * (padded / 4) + block: bit lane*3 + slot = animated
+};
+
 struct PoseScratch {
   std::vector<baked::PoseTransform> sample;  // one contributor's sampled local pose
   std::vector<float> accum;                  // float-curve blend accumulators (the layer's floats)
@@ -44,6 +75,8 @@ struct PoseScratch {
   std::vector<RotBlock> rot_accum;           // evaluate_poses' rotation accumulators, (joints+3)/4
   std::vector<float> model_soa;              // model matrices of 8 units, SoA (+ alignment slack)
   PoseIsa isa = best_pose_isa();             // tests set kSse2 to compare the two paths
+  PosePlan plan;                             // fused path: the current rig's channel plan
+  std::vector<Vec4> samples;                 // fused path: sampled values, [contributor][padded joint][slot]
   // Grows only (no-op when already large enough), so calling it every tick allocates nothing.
   void reserve(std::uint32_t joint_count, std::uint32_t float_curve_count);
 };
