@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 
 #define POSECAST_POSE_WIDE_KERNEL
@@ -22,6 +23,7 @@ using namespace baked;
 
 namespace {
 constexpr std::uint32_t kFusedMaxContributors = 4;  // the fused path's limit (more: the general path)
+constexpr std::size_t kMaxClipSampleBytes = std::size_t{16} << 20;  // PosePlan::clip_samples per scratch
 }  // namespace
 
 void PoseScratch::reserve(std::uint32_t joint_count, std::uint32_t float_curve_count) {
@@ -40,7 +42,12 @@ void PoseScratch::reserve(std::uint32_t joint_count, std::uint32_t float_curve_c
 }
 
 PoseIsa best_pose_isa() {
-  static const PoseIsa isa = wide::cpu_has_avx2() ? PoseIsa::kAvx2 : PoseIsa::kSse2;
+  // POSECAST_POSE_ISA=sse2 forces the SSE2 path (A/B measurements).
+  static const PoseIsa isa = [] {
+    const char* env = std::getenv("POSECAST_POSE_ISA");
+    if (env && std::strcmp(env, "sse2") == 0) return PoseIsa::kSse2;
+    return wide::cpu_has_avx2() ? PoseIsa::kAvx2 : PoseIsa::kSse2;
+  }();
   return isa;
 }
 
@@ -458,6 +465,24 @@ void build_plan(const std::shared_ptr<const BakedRig>& rig_ptr, PosePlan& plan) 
       if (anim) plan.animated[ci * (padded / 4u) + j / 4u] |= static_cast<std::uint16_t>(1u << ((j % 4u) * 3u + slot));
     }
   }
+  const std::size_t per_clip = std::size_t{padded} * CHANNELS_PER_JOINT;
+  if (clips * per_clip * sizeof(Vec4) > kMaxClipSampleBytes) {
+    plan.clip_samples.clear();
+    return;
+  }
+  plan.clip_samples.resize(clips * per_clip);
+  for (std::size_t ci = 0; ci < clips; ++ci) {
+    const PlanClip& pc = plan.clips[ci];
+    Vec4* out = plan.clip_samples.data() + ci * per_clip;
+    for (std::uint32_t j = joints; j < padded; ++j) {  // padding joints: identity, never stored
+      _mm_store_ps(out[3 * j].v, _mm_setzero_ps());
+      _mm_store_ps(out[3 * j + 1].v, identity_q());
+      _mm_store_ps(out[3 * j + 2].v, _mm_setzero_ps());
+    }
+    const PlanChannel* e = plan.channels.data() + pc.first + pc.hermite;
+    for (const PlanChannel* end = e + pc.constant; e != end; ++e)
+      _mm_store_ps(out[e->slot].v, _mm_loadu_ps(rig.coeffs.data() + e->coeff));
+  }
 }
 
 // The fused path of the common case: one override layer without mask, no frozen pose, no float
@@ -468,7 +493,7 @@ void build_plan(const std::shared_ptr<const BakedRig>& rig_ptr, PosePlan& plan) 
 // operations per joint and property as add_clip + finish_layer + composite, in the same order,
 // so the same bits (PoseSimd tests).
 void fused_unit(const BakedRig& rig, const Contributor* cs, std::uint32_t n, PoseTransform* local, PoseScratch& scratch) {
-  const PosePlan& plan = scratch.plan;
+  PosePlan& plan = scratch.plan;
   const std::uint32_t joints = plan.joints, padded = plan.padded, blocks = padded / 4u;
   const std::size_t seg_stride = scratch.segments.size() / kFusedMaxContributors;
   const float* coeffs = rig.coeffs.data();
@@ -488,36 +513,54 @@ void fused_unit(const BakedRig& rig, const Contributor* cs, std::uint32_t n, Pos
     SegmentRef* segs = scratch.segments.data() + c * seg_stride;
     locate_clip_segments(rig, clip, cs[c].time, std::span<SegmentRef>(segs, seg_stride));
     const bool wd = (cs[c].flags & CONTRIB_WRITE_DEFAULTS) != 0;
-    Vec4* out = scratch.samples.data() + std::size_t{c} * padded * CHANNELS_PER_JOINT;
-    if (!wd) {  // properties the clip does not write pass the unit's pose through (L6)
-      for (std::uint32_t j = 0; j < joints; ++j) {
-        _mm_store_ps(out[3 * j].v, load3(local[j].t));
-        _mm_store_ps(out[3 * j + 1].v, _mm_loadu_ps(local[j].r));
-        _mm_store_ps(out[3 * j + 2].v, load3(local[j].s));
-      }
-    }
-    for (std::uint32_t j = joints; j < padded; ++j) {  // padding joints: identity, never stored
-      _mm_store_ps(out[3 * j].v, _mm_setzero_ps());
-      _mm_store_ps(out[3 * j + 1].v, identity_q());
-      _mm_store_ps(out[3 * j + 2].v, _mm_setzero_ps());
-    }
+    bool reuse = wd && !plan.clip_samples.empty();  // the clip's own buffer, constants already in place
+    for (std::uint32_t k = 0; k < c; ++k) reuse = reuse && cs[k].clip != ci;  // (not twice in one unit)
     const PlanChannel* e = plan.channels.data() + pc.first;
-    const std::uint32_t need = wd ? 0u : 1u;  // extra bit 0 must be >= need
-    for (const PlanChannel* end = e + pc.hermite; e != end; ++e) {
-      if ((e->extra & 1u) < need) continue;
-      const SegmentRef seg = segs[e->group];
-      _mm_store_ps(out[e->slot].v, simd::hermite(coeffs + e->coeff + 16u * seg.key, _mm_set1_ps(seg.s)));
-    }
-    for (const PlanChannel* end = e + pc.constant; e != end; ++e) {
-      if ((e->extra & 1u) < need) continue;
-      _mm_store_ps(out[e->slot].v, _mm_loadu_ps(coeffs + e->coeff));
-    }
-    for (const PlanChannel* end = e + pc.slerp; e != end; ++e) {
-      if ((e->extra & 1u) < need) continue;
-      const SegmentRef seg = segs[e->group];
-      const std::uint32_t keys = e->extra >> 1;
-      const std::uint32_t k1 = seg.key + 1 < keys ? seg.key + 1 : seg.key;
-      _mm_store_ps(out[e->slot].v, simd::quat_slerp(coeffs + e->coeff + 4u * seg.key, coeffs + e->coeff + 4u * k1, seg.s));
+    Vec4* out;
+    if (reuse) {
+      out = plan.clip_samples.data() + std::size_t{ci} * padded * CHANNELS_PER_JOINT;
+      for (const PlanChannel* end = e + pc.hermite; e != end; ++e) {
+        const SegmentRef seg = segs[e->group];
+        _mm_store_ps(out[e->slot].v, simd::hermite(coeffs + e->coeff + 16u * seg.key, _mm_set1_ps(seg.s)));
+      }
+      e += pc.constant;
+      for (const PlanChannel* end = e + pc.slerp; e != end; ++e) {
+        const SegmentRef seg = segs[e->group];
+        const std::uint32_t keys = e->extra >> 1;
+        const std::uint32_t k1 = seg.key + 1 < keys ? seg.key + 1 : seg.key;
+        _mm_store_ps(out[e->slot].v, simd::quat_slerp(coeffs + e->coeff + 4u * seg.key, coeffs + e->coeff + 4u * k1, seg.s));
+      }
+    } else {
+      out = scratch.samples.data() + std::size_t{c} * padded * CHANNELS_PER_JOINT;
+      if (!wd) {  // properties the clip does not write pass the unit's pose through (L6)
+        for (std::uint32_t j = 0; j < joints; ++j) {
+          _mm_store_ps(out[3 * j].v, load3(local[j].t));
+          _mm_store_ps(out[3 * j + 1].v, _mm_loadu_ps(local[j].r));
+          _mm_store_ps(out[3 * j + 2].v, load3(local[j].s));
+        }
+      }
+      for (std::uint32_t j = joints; j < padded; ++j) {  // padding joints: identity, never stored
+        _mm_store_ps(out[3 * j].v, _mm_setzero_ps());
+        _mm_store_ps(out[3 * j + 1].v, identity_q());
+        _mm_store_ps(out[3 * j + 2].v, _mm_setzero_ps());
+      }
+      const std::uint32_t need = wd ? 0u : 1u;  // extra bit 0 (animated) must be >= need
+      for (const PlanChannel* end = e + pc.hermite; e != end; ++e) {
+        if ((e->extra & 1u) < need) continue;
+        const SegmentRef seg = segs[e->group];
+        _mm_store_ps(out[e->slot].v, simd::hermite(coeffs + e->coeff + 16u * seg.key, _mm_set1_ps(seg.s)));
+      }
+      for (const PlanChannel* end = e + pc.constant; e != end; ++e) {
+        if ((e->extra & 1u) < need) continue;
+        _mm_store_ps(out[e->slot].v, _mm_loadu_ps(coeffs + e->coeff));
+      }
+      for (const PlanChannel* end = e + pc.slerp; e != end; ++e) {
+        if ((e->extra & 1u) < need) continue;
+        const SegmentRef seg = segs[e->group];
+        const std::uint32_t keys = e->extra >> 1;
+        const std::uint32_t k1 = seg.key + 1 < keys ? seg.key + 1 : seg.key;
+        _mm_store_ps(out[e->slot].v, simd::quat_slerp(coeffs + e->coeff + 4u * seg.key, coeffs + e->coeff + 4u * k1, seg.s));
+      }
     }
     src[c] = {out, (wd ? plan.norm_wd.data() : plan.norm_anim.data()) + std::size_t{ci} * padded,
               plan.animated.data() + std::size_t{ci} * blocks, wd, _mm_set1_ps(cs[c].weight)};
@@ -535,6 +578,7 @@ void fused_unit(const BakedRig& rig, const Contributor* cs, std::uint32_t n, Pos
       const bool first = c == 0;
       const Vec4* v = sc.v + 3u * jb;
       written |= sc.wd ? 0xFFFu : sc.anim[b];
+#pragma GCC unroll 4
       for (std::uint32_t lane = 0; lane < 4; ++lane) {
         at[lane] = add_linear(at[lane], _mm_load_ps(v[3 * lane].v), sc.w, first);
         as[lane] = add_linear(as[lane], _mm_load_ps(v[3 * lane + 2].v), sc.w, first);

@@ -62,6 +62,10 @@ struct PosePlan {
   std::vector<std::uint32_t> norm_wd;       // clip * padded + joint: ~0 if the rotation is normalized (K7), write defaults on
   std::vector<std::uint32_t> norm_anim;     // the same, write defaults off (only animated channels are evaluated)
   std::vector<std::uint16_t> animated;      // clip * (padded / 4) + block: bit lane*3 + slot = animated
+  // Per clip, padded * 3 sampled values whose constant channels (and padding joints) are filled
+  // once here: a write-defaults contributor only evaluates its Hermite / slerp lists into them.
+  // Empty when too large (kMaxClipSampleBytes); then every contributor uses PoseScratch::samples.
+  std::vector<Vec4> clip_samples;
 };
 
 struct PoseScratch {
