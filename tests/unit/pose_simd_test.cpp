@@ -1,6 +1,9 @@
-// evaluate_poses (SSE2) must produce the same bits as evaluate_poses_scalar (the reference
-// order that the GLSL port follows), on the benchmark workloads and on layered rigs that use
-// every path (additive, masks, write defaults, frozen poses, float curves, slerp, Σw < 1).
+// evaluate_poses (SSE2 / AVX2) must produce the same bits as evaluate_poses_scalar (the
+// reference order that the GLSL port follows), on the benchmark workloads and on layered rigs
+// that use every path (additive, masks, write defaults, frozen poses, float curves, slerp,
+// Σw < 1), on single-layer rigs that take the fused path (partial tracks, no write defaults,
+// 1..4 contributors, a clip used twice, joint counts not a multiple of 4, unit counts that
+// leave groups of 4 and single units), and the forced SSE2 path must match the AVX2 path.
 #include <cstring>
 #include <functional>
 #include <random>
@@ -24,9 +27,11 @@ void expect_same_bits(const std::vector<T>& a, const std::vector<T>& b, const ch
     ASSERT_EQ(std::memcmp(&a[i], &b[i], sizeof(T)), 0) << what << " element " << i;
 }
 
-void run_both_and_compare(RigInstances& r, int ticks, const std::function<void(RigInstances&, int)>& drive) {
+void run_both_and_compare(RigInstances& r, int ticks, const std::function<void(RigInstances&, int)>& drive,
+                          cpu::PoseIsa isa = cpu::best_pose_isa()) {
   RigInstances s = r;
   cpu::PoseScratch fast, scalar;
+  fast.isa = isa;
   for (int t = 0; t < ticks; ++t) {
     drive(r, t);
     drive(s, t);
@@ -109,6 +114,123 @@ TEST(PoseSimd, LayeredRigBitIdenticalToScalar) {
       req[2] = {1u + static_cast<std::uint32_t>(g() % 2), 0.5f, t % 4 == 1 ? LAYER_POSE_CAPTURE_FROZEN : 0u, w(g)};
     }
   });
+}
+
+// One override layer (the fused path): 7 or 10 joints, clips with partial tracks (some joints
+// without rotation, translation or scale keys), Hermite and slerp rotations, no float curves.
+std::shared_ptr<BakedRig> fused_test_rig(int joints, std::uint32_t max_contributors) {
+  Rig rig = test::chain_rig(joints);
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  for (int c = 0; c < 4; ++c) {
+    Clip clip;
+    clip.name = "c" + std::to_string(c);
+    clip.duration = 1.0f;
+    for (int j = c % 2; j < joints; j += 1 + c % 2) {
+      JointTrack tr;
+      tr.joint_name = "j" + std::to_string(j);
+      tr.rotation.interpolation = c == 3 ? Interpolation::kLinear : Interpolation::kHermite;
+      tr.translation.interpolation = Interpolation::kHermite;
+      for (int k = 0; k < 5; ++k) {
+        const float t = 0.25f * static_cast<float>(k);
+        if (j % 3 != 1)
+          tr.rotation.keys.push_back(test::key(t, glm::normalize(glm::vec4(u(rng), u(rng), u(rng), 2.0f)),
+                                               glm::vec4(u(rng)), glm::vec4(u(rng))));
+        if (c != 1) tr.translation.keys.push_back(test::key(t, glm::vec4(u(rng), u(rng), u(rng), 0), glm::vec4(u(rng)), glm::vec4(u(rng))));
+      }
+      if (c == 2) tr.scale = test::channel(Interpolation::kLinear, {test::key(0, glm::vec4(1)), test::key(1, glm::vec4(2))});
+      clip.tracks.push_back(tr);
+    }
+    rig.clips.push_back(clip);
+  }
+  auto baked = std::make_shared<BakedRig>(test::bake_or_fail(rig));
+  baked->layers = {test::make_layer(LAYER_OVERRIDE, max_contributors)};
+  return baked;
+}
+
+void drive_fused(RigInstances& x, int t, std::uint32_t max_contributors) {
+  std::mt19937 g(static_cast<unsigned>(t) + 100u);  // same drive for both copies
+  std::uniform_real_distribution<float> w(0.0f, 0.7f), tm(-0.1f, 1.1f);
+  for (std::uint32_t unit = 0; unit < x.unit_count; ++unit) {
+    Contributor* cs = &x.contributors[unit * max_contributors];
+    for (std::uint32_t i = 0; i < max_contributors; ++i)  // clips may repeat within a unit
+      cs[i] = {static_cast<std::uint32_t>(g() % 4), tm(g), w(g), (g() % 2) ? CONTRIB_WRITE_DEFAULTS : 0u};
+    x.pose_requests[unit] = {static_cast<std::uint32_t>(g() % (max_contributors + 1)), 0.0f, 0u, 1.0f};
+  }
+}
+
+TEST(PoseSimd, FusedPathBitIdenticalToScalar) {
+  for (int joints : {7, 10}) {
+    auto baked = fused_test_rig(joints, 4);
+    RigInstances r = test::make_instances(baked, 13);  // AVX2: a group of 8, one of 4, one unit
+    run_both_and_compare(r, 16, [](RigInstances& x, int t) { drive_fused(x, t, 4); });
+  }
+}
+
+// 6 contributor slots: units with 1..4 contributors take the fused path, 5..6 the general path.
+TEST(PoseSimd, FusedPathMoreContributorsThanItTakes) {
+  auto baked = fused_test_rig(7, 6);
+  RigInstances r = test::make_instances(baked, 6);
+  run_both_and_compare(r, 8, [](RigInstances& x, int t) { drive_fused(x, t, 6); });
+}
+
+TEST(PoseSimd, ForcedSse2BitIdenticalToScalar) {
+  Diagnostics d;
+  auto rig = workloads::bake_pose_rig(workloads::dense64_rig(), d);
+  ASSERT_TRUE(rig) << d.to_string();
+  RigInstances r = workloads::make_instances(rig, 21);
+  run_both_and_compare(
+      r, 6, [](RigInstances& x, int t) { workloads::fill_contributors(x, 0, x.unit_count, 0.05f * static_cast<float>(t)); },
+      cpu::PoseIsa::kSse2);
+  auto baked = fused_test_rig(7, 4);
+  RigInstances f = test::make_instances(baked, 11);
+  run_both_and_compare(f, 8, [](RigInstances& x, int t) { drive_fused(x, t, 4); }, cpu::PoseIsa::kSse2);
+}
+
+TEST(PoseSimd, Sse2PathBitIdenticalToAvx2) {
+  if (cpu::best_pose_isa() != cpu::PoseIsa::kAvx2) GTEST_SKIP() << "no AVX2 on this CPU";
+  Diagnostics d;
+  Rig fox;
+  ASSERT_TRUE(workloads::fox_rig(test::shared_path("assets/gltf/Fox/Fox.gltf"), fox, d)) << d.to_string();
+  for (auto rig : {workloads::bake_pose_rig(workloads::dense64_rig(), d), workloads::bake_pose_rig(fox, d)}) {
+    ASSERT_TRUE(rig) << d.to_string();
+    RigInstances a = workloads::make_instances(rig, 29), b = a;
+    cpu::PoseScratch sa, sb;
+    sa.isa = cpu::PoseIsa::kAvx2;
+    sb.isa = cpu::PoseIsa::kSse2;
+    for (int t = 0; t < 8; ++t) {
+      workloads::fill_contributors(a, 0, a.unit_count, 0.09f * static_cast<float>(t));
+      workloads::fill_contributors(b, 0, b.unit_count, 0.09f * static_cast<float>(t));
+      cpu::evaluate_poses(a, 0, a.unit_count, sa);
+      cpu::evaluate_poses(b, 0, b.unit_count, sb);
+      expect_same_bits(a.local_poses, b.local_poses, "local");
+      expect_same_bits(a.model_poses, b.model_poses, "model");
+      expect_same_bits(a.skinning, b.skinning, "skinning");
+    }
+  }
+}
+
+TEST(PoseSimd, OneScratchAcrossRigs) {  // the fused path's plan follows the rig
+  Diagnostics d;
+  Rig fox;
+  ASSERT_TRUE(workloads::fox_rig(test::shared_path("assets/gltf/Fox/Fox.gltf"), fox, d)) << d.to_string();
+  auto dense = workloads::bake_pose_rig(workloads::dense64_rig(), d);
+  auto fx = workloads::bake_pose_rig(fox, d);
+  ASSERT_TRUE(dense && fx) << d.to_string();
+  RigInstances a = workloads::make_instances(dense, 9), b = workloads::make_instances(fx, 9);
+  RigInstances sa = a, sb = b;
+  cpu::PoseScratch fast, scalar;
+  for (int t = 0; t < 6; ++t) {
+    for (RigInstances* x : {&a, &b, &sa, &sb}) workloads::fill_contributors(*x, 0, x->unit_count, 0.1f * static_cast<float>(t));
+    cpu::evaluate_poses(a, 0, a.unit_count, fast);
+    cpu::evaluate_poses(b, 0, b.unit_count, fast);
+    cpu::evaluate_poses_scalar(sa, 0, sa.unit_count, scalar);
+    cpu::evaluate_poses_scalar(sb, 0, sb.unit_count, scalar);
+    expect_same_bits(a.skinning, sa.skinning, "dense64 skinning");
+    expect_same_bits(b.skinning, sb.skinning, "fox skinning");
+    expect_same_bits(a.local_poses, sa.local_poses, "dense64 local");
+    expect_same_bits(b.local_poses, sb.local_poses, "fox local");
+  }
 }
 
 }  // namespace
