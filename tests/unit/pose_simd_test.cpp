@@ -210,27 +210,37 @@ TEST(PoseSimd, Sse2PathBitIdenticalToAvx2) {
   }
 }
 
-TEST(PoseSimd, OneScratchAcrossRigs) {  // the fused path's plan follows the rig
+// One scratch for 6 rigs in turn (more than the 4 cached fused-path plans): every plan follows
+// its rig, rebuilt or cached.
+TEST(PoseSimd, OneScratchAcrossRigs) {
   Diagnostics d;
   Rig fox;
   ASSERT_TRUE(workloads::fox_rig(test::shared_path("assets/gltf/Fox/Fox.gltf"), fox, d)) << d.to_string();
   auto dense = workloads::bake_pose_rig(workloads::dense64_rig(), d);
   auto fx = workloads::bake_pose_rig(fox, d);
   ASSERT_TRUE(dense && fx) << d.to_string();
-  RigInstances a = workloads::make_instances(dense, 9), b = workloads::make_instances(fx, 9);
-  RigInstances sa = a, sb = b;
-  cpu::PoseScratch fast, scalar;
-  for (int t = 0; t < 6; ++t) {
-    for (RigInstances* x : {&a, &b, &sa, &sb}) workloads::fill_contributors(*x, 0, x->unit_count, 0.1f * static_cast<float>(t));
-    cpu::evaluate_poses(a, 0, a.unit_count, fast);
-    cpu::evaluate_poses(b, 0, b.unit_count, fast);
-    cpu::evaluate_poses_scalar(sa, 0, sa.unit_count, scalar);
-    cpu::evaluate_poses_scalar(sb, 0, sb.unit_count, scalar);
-    expect_same_bits(a.skinning, sa.skinning, "dense64 skinning");
-    expect_same_bits(b.skinning, sb.skinning, "fox skinning");
-    expect_same_bits(a.local_poses, sa.local_poses, "dense64 local");
-    expect_same_bits(b.local_poses, sb.local_poses, "fox local");
+  std::vector<RigInstances> fast, ref;
+  std::vector<std::function<void(RigInstances&, int)>> drive;
+  for (auto rig : {dense, fx}) {
+    fast.push_back(workloads::make_instances(rig, 9));
+    drive.push_back([](RigInstances& x, int t) { workloads::fill_contributors(x, 0, x.unit_count, 0.1f * static_cast<float>(t)); });
   }
+  for (int joints : {5, 7, 10, 13}) {
+    fast.push_back(test::make_instances(fused_test_rig(joints, 3), 9));
+    drive.push_back([](RigInstances& x, int t) { drive_fused(x, t, 3); });
+  }
+  ref = fast;
+  cpu::PoseScratch fs, ss;
+  for (int t = 0; t < 6; ++t)
+    for (std::size_t i = 0; i < fast.size(); ++i) {
+      drive[i](fast[i], t);
+      drive[i](ref[i], t);
+      cpu::evaluate_poses(fast[i], 0, fast[i].unit_count, fs);
+      cpu::evaluate_poses_scalar(ref[i], 0, ref[i].unit_count, ss);
+      expect_same_bits(fast[i].local_poses, ref[i].local_poses, "local");
+      expect_same_bits(fast[i].model_poses, ref[i].model_poses, "model");
+      expect_same_bits(fast[i].skinning, ref[i].skinning, "skinning");
+    }
 }
 
 }  // namespace

@@ -23,7 +23,7 @@ using namespace baked;
 
 namespace {
 constexpr std::uint32_t kFusedMaxContributors = 4;  // the fused path's limit (more: the general path)
-constexpr std::size_t kMaxClipSampleBytes = std::size_t{16} << 20;  // PosePlan::clip_samples per scratch
+constexpr std::size_t kMaxClipSampleBytes = std::size_t{4} << 20;  // PosePlan::clip_samples of one plan
 }  // namespace
 
 void PoseScratch::reserve(std::uint32_t joint_count, std::uint32_t float_curve_count) {
@@ -418,7 +418,7 @@ inline void store3_fast(float* p, __m128 v) {
   _mm_store_ss(p + 2, _mm_movehl_ps(v, v));
 }
 
-// Builds scratch.plan for rig (no allocation once the vectors are large enough).
+// Builds the plan of rig (no allocation once the vectors are large enough).
 void build_plan(const std::shared_ptr<const BakedRig>& rig_ptr, PosePlan& plan) {
   const BakedRig& rig = *rig_ptr;
   const std::uint32_t joints = rig.joint_count();
@@ -492,8 +492,8 @@ void build_plan(const std::shared_ptr<const BakedRig>& rig_ptr, PosePlan& plan) 
 // normalization and the (full-weight) compositing of the written properties: the same
 // operations per joint and property as add_clip + finish_layer + composite, in the same order,
 // so the same bits (PoseSimd tests).
-void fused_unit(const BakedRig& rig, const Contributor* cs, std::uint32_t n, PoseTransform* local, PoseScratch& scratch) {
-  PosePlan& plan = scratch.plan;
+void fused_unit(const BakedRig& rig, PosePlan& plan, const Contributor* cs, std::uint32_t n, PoseTransform* local,
+                PoseScratch& scratch) {
   const std::uint32_t joints = plan.joints, padded = plan.padded, blocks = padded / 4u;
   const std::size_t seg_stride = scratch.segments.size() / kFusedMaxContributors;
   const float* coeffs = rig.coeffs.data();
@@ -630,7 +630,8 @@ bool fused_clips(const PosePlan& plan, const Contributor* cs, std::uint32_t n) {
   return true;
 }
 
-void pose_unit(RigInstances& r, std::uint32_t u, PoseScratch& scratch, bool have_frozen, bool fused) {
+// plan: the rig's fused-path plan, nullptr where the rig never takes the fused path.
+void pose_unit(RigInstances& r, std::uint32_t u, PoseScratch& scratch, bool have_frozen, PosePlan* plan) {
   const BakedRig& rig = *r.rig;
   const std::uint32_t joints = rig.joint_count();
   const std::uint32_t floats = static_cast<std::uint32_t>(rig.float_curve_names.size());
@@ -650,9 +651,9 @@ void pose_unit(RigInstances& r, std::uint32_t u, PoseScratch& scratch, bool have
             ? &r.frozen_poses[(std::size_t{u} * layers + l) * joints]
             : nullptr;
     const bool use_frozen = frozen && (req.flags & LAYER_POSE_USE_FROZEN);
-    if (fused && layer.blending == LAYER_OVERRIDE && layer.mask == PC_NONE && !frozen && n > 0 &&
-        n <= kFusedMaxContributors && fused_clips(scratch.plan, contribs, n)) {
-      fused_unit(rig, contribs, n, local, scratch);
+    if (plan && layer.blending == LAYER_OVERRIDE && layer.mask == PC_NONE && !frozen && n > 0 &&
+        n <= kFusedMaxContributors && fused_clips(*plan, contribs, n)) {
+      fused_unit(rig, *plan, contribs, n, local, scratch);
       continue;
     }
     LayerJob job{rig,   layer,        layer.blending == LAYER_ADDITIVE, joints, floats, local, out_floats,
@@ -693,13 +694,25 @@ void evaluate_poses(RigInstances& r, std::uint32_t begin, std::uint32_t end, Pos
   const std::uint32_t layers = r.layer_count();
   scratch.reserve(joints, floats);  // no-op after the first call for this rig size
   const bool have_frozen = r.frozen_poses.size() >= std::size_t{r.unit_count} * layers * joints && joints > 0;
-  // The fused path serves rigs of one layer without float curves; its plan is rebuilt when the
-  // rig changes (the weak_ptr compares control blocks, which cannot be reused while it lives).
-  const bool fused = layers == 1 && floats == 0 && joints > 0;
-  if (fused) {
-    PosePlan& plan = scratch.plan;
-    if (plan.rig.owner_before(r.rig) || r.rig.owner_before(plan.rig) || plan.rig.expired()) build_plan(r.rig, plan);
-    const std::size_t samples = std::size_t{kFusedMaxContributors} * plan.padded * CHANNELS_PER_JOINT;
+  // The fused path serves rigs of one layer without float curves. Its plans are cached per
+  // scratch for the last 4 rigs (PosePlan::rig compares control blocks, which a weak_ptr keeps
+  // alive, so a new rig can never be mistaken for a destroyed one); rigs are immutable once
+  // baked, so a plan stays valid for its rig's lifetime.
+  PosePlan* plan = nullptr;
+  if (layers == 1 && floats == 0 && joints > 0) {
+    PosePlan* hit = nullptr;
+    PosePlan* victim = &scratch.plans[0];
+    for (PosePlan& p : scratch.plans) {
+      if (!p.rig.owner_before(r.rig) && !r.rig.owner_before(p.rig) && !p.rig.expired()) hit = &p;
+      if (p.last_use < victim->last_use) victim = &p;
+    }
+    if (!hit) {
+      hit = victim;
+      build_plan(r.rig, *hit);
+    }
+    hit->last_use = ++scratch.plan_clock;
+    plan = hit;
+    const std::size_t samples = std::size_t{kFusedMaxContributors} * plan->padded * CHANNELS_PER_JOINT;
     if (scratch.samples.size() < samples) scratch.samples.resize(samples);
   }
   const std::uint32_t widest = scratch.isa == PoseIsa::kAvx2 ? 8u : 4u;
@@ -711,7 +724,7 @@ void evaluate_poses(RigInstances& r, std::uint32_t begin, std::uint32_t end, Pos
   for (std::uint32_t u = begin; u < end;) {
     const std::uint32_t left = end - u;
     const std::uint32_t group = left >= widest ? widest : left >= 4u ? 4u : 1u;
-    for (std::uint32_t v = u; v < u + group; ++v) pose_unit(r, v, scratch, have_frozen, fused);
+    for (std::uint32_t v = u; v < u + group; ++v) pose_unit(r, v, scratch, have_frozen, plan);
     const std::size_t first = std::size_t{u} * joints;
     if (group == 1 || joints == 0) {
       hierarchy_and_skin(rig, &r.local_poses[first], &r.model_poses[first], &r.skinning[first]);

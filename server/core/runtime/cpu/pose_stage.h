@@ -38,8 +38,10 @@ struct alignas(16) RotBlock {
 enum class PoseIsa : std::uint8_t { kSse2, kAvx2 };
 PoseIsa best_pose_isa();  // kAvx2 where the CPU (and OS) support it, else kSse2
 
-// The fused path's per-rig channel plan (built by evaluate_poses on first use of a rig): every
-// clip's channels sorted by evaluation kind, so that sampling runs branch-free lists.
+// The fused path's per-rig channel plan (built by evaluate_poses on first use of a rig, cached
+// per scratch for the last 4 rigs): every clip's channels sorted by evaluation kind, so that
+// sampling runs branch-free lists. Building one allocates (once per rig and scratch, like
+// reserve); evaluating with it does not.
 struct PlanChannel {
   std::uint32_t slot;   // joint * 3 + CHANNEL_SLOT_*
   std::uint32_t coeff;  // into rig.coeffs
@@ -66,6 +68,7 @@ struct PosePlan {
   // once here: a write-defaults contributor only evaluates its Hermite / slerp lists into them.
   // Empty when too large (kMaxClipSampleBytes); then every contributor uses PoseScratch::samples.
   std::vector<Vec4> clip_samples;
+  std::uint64_t last_use = 0;               // PoseScratch::plan_clock when last used (cache replacement)
 };
 
 struct PoseScratch {
@@ -79,7 +82,8 @@ struct PoseScratch {
   std::vector<RotBlock> rot_accum;           // evaluate_poses' rotation accumulators, (joints+3)/4
   std::vector<float> model_soa;              // model matrices of 8 units, SoA (+ alignment slack)
   PoseIsa isa = best_pose_isa();             // tests set kSse2 to compare the two paths
-  PosePlan plan;                             // fused path: the current rig's channel plan
+  PosePlan plans[4];                         // fused path: channel plans of the last rigs used (LRU)
+  std::uint64_t plan_clock = 0;
   std::vector<Vec4> samples;                 // fused path: sampled values, [contributor][padded joint][slot]
   // Grows only (no-op when already large enough), so calling it every tick allocates nothing.
   void reserve(std::uint32_t joint_count, std::uint32_t float_curve_count);
