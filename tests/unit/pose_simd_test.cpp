@@ -116,7 +116,7 @@ TEST(PoseSimd, LayeredRigBitIdenticalToScalar) {
   });
 }
 
-// One override layer (the fused path): 7 or 10 joints, clips with partial tracks (some joints
+// One override layer (the fused path): 5..13 joints, clips with partial tracks (some joints
 // without rotation, translation or scale keys), Hermite and slerp rotations, no float curves.
 std::shared_ptr<BakedRig> fused_test_rig(int joints, std::uint32_t max_contributors) {
   Rig rig = test::chain_rig(joints);
@@ -133,8 +133,10 @@ std::shared_ptr<BakedRig> fused_test_rig(int joints, std::uint32_t max_contribut
       tr.translation.interpolation = Interpolation::kHermite;
       for (int k = 0; k < 5; ++k) {
         const float t = 0.25f * static_cast<float>(k);
+        // Clip 3 (slerp) flips every other key to the other hemisphere (dot < 0 between keys).
+        const float flip = c == 3 && k % 2 == 1 ? -1.0f : 1.0f;
         if (j % 3 != 1)
-          tr.rotation.keys.push_back(test::key(t, glm::normalize(glm::vec4(u(rng), u(rng), u(rng), 2.0f)),
+          tr.rotation.keys.push_back(test::key(t, flip * glm::normalize(glm::vec4(u(rng), u(rng), u(rng), 2.0f)),
                                                glm::vec4(u(rng)), glm::vec4(u(rng))));
         if (c != 1) tr.translation.keys.push_back(test::key(t, glm::vec4(u(rng), u(rng), u(rng), 0), glm::vec4(u(rng)), glm::vec4(u(rng))));
       }
@@ -160,7 +162,7 @@ void drive_fused(RigInstances& x, int t, std::uint32_t max_contributors) {
 }
 
 TEST(PoseSimd, FusedPathBitIdenticalToScalar) {
-  for (int joints : {7, 10}) {
+  for (int joints : {7, 10, 13}) {  // 13: clip 3 has 4 slerp rotations (4 channels per vector)
     auto baked = fused_test_rig(joints, 4);
     RigInstances r = test::make_instances(baked, 13);  // AVX2: a group of 8, one of 4, one unit
     run_both_and_compare(r, 16, [](RigInstances& x, int t) { drive_fused(x, t, 4); });

@@ -1,7 +1,15 @@
-// Pose stage, SSE2 form of pose_stage_scalar.cpp (the reference that defines every operation's
-// order; results are bit-identical). Per unit and layer: one K2 lookup per time group of each
-// contributor's clip, channels evaluated as 4-wide vectors straight into the layer accumulator,
-// then compositing, hierarchy and skinning with 4-wide matrix rows. No allocation.
+// Pose stage, SIMD form of pose_stage_scalar.cpp (the reference that defines every operation's
+// order; results are bit-identical). Units are evaluated in groups of 8 (AVX2) or 4 (SSE2):
+//  * sampling, blending and compositing unit by unit. The common case -- one override layer
+//    without mask, frozen pose or float curves, 1..4 clip contributors -- takes the fused path:
+//    a per-rig plan (PosePlan, cached in the scratch) lists every clip's Hermite / constant /
+//    slerp channels, so sampling runs branch-free lists into per-clip buffers (constants stay
+//    in place), then 4 joints at a time are accumulated, filled, normalized and composited in
+//    registers. Everything else takes the general path: one K2 lookup per time group, channels
+//    as 4-wide vectors into the layer accumulators, then compositing;
+//  * hierarchy and skinning of the whole group with one unit per vector lane (pose_wide.h;
+//    the AVX2 kernel is pose_stage_avx2.cpp, chosen at run time).
+// No allocation once the scratch is sized (PoseScratch::reserve, one plan per rig).
 #include "core/runtime/cpu/pose_stage.h"
 
 #include <algorithm>
@@ -418,6 +426,46 @@ inline void store3_fast(float* p, __m128 v) {
   _mm_store_ss(p + 2, _mm_movehl_ps(v, v));
 }
 
+// simd::quat_slerp of 4 slerp channels at once, one channel per lane (SoA): per lane the
+// same operations as pmath::quat_slerp, so the same bits.
+void slerp_x4(const float* coeffs, const PlanChannel* e, const SegmentRef* segs, Vec4* out) {
+  __m128 a[4], b[4];
+  alignas(16) float s[4];
+  for (int i = 0; i < 4; ++i) {
+    const SegmentRef seg = segs[e[i].group];
+    const std::uint32_t keys = e[i].extra >> 1;
+    const std::uint32_t k1 = seg.key + 1 < keys ? seg.key + 1 : seg.key;
+    a[i] = _mm_loadu_ps(coeffs + e[i].coeff + 4u * seg.key);
+    b[i] = _mm_loadu_ps(coeffs + e[i].coeff + 4u * k1);
+    s[i] = seg.s;
+  }
+  _MM_TRANSPOSE4_PS(a[0], a[1], a[2], a[3]);
+  _MM_TRANSPOSE4_PS(b[0], b[1], b[2], b[3]);
+  const __m128 one = _mm_set1_ps(1.0f);
+  __m128 x = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(a[0], b[0]), _mm_mul_ps(a[1], b[1])), _mm_mul_ps(a[2], b[2])),
+                        _mm_mul_ps(a[3], b[3]));
+  const __m128 neg = _mm_cmplt_ps(x, _mm_setzero_ps());
+  const __m128 sign_bit = _mm_and_ps(neg, _mm_set1_ps(-0.0f));
+  x = _mm_xor_ps(x, sign_bit);                        // x = -x where x < 0
+  x = select(_mm_cmpgt_ps(x, one), one, x);           // x = 1 where x > 1
+  const __m128 sign = _mm_xor_ps(one, sign_bit);      // -1 where x was < 0
+  const __m128 xm1 = _mm_sub_ps(x, one);
+  const __m128 u1 = _mm_load_ps(s), u0 = _mm_sub_ps(one, u1);
+  const __m128 uu0 = _mm_mul_ps(u0, u0), uu1 = _mm_mul_ps(u1, u1);
+  __m128 acc0 = one, acc1 = one;
+  for (int i = pmath::kSlerpTerms - 1; i >= 0; --i) {
+    const __m128 ku = _mm_set1_ps(pmath::kSlerp.u[i]), kv = _mm_set1_ps(pmath::kSlerp.v[i]);
+    acc0 = _mm_add_ps(one, _mm_mul_ps(_mm_mul_ps(_mm_sub_ps(_mm_mul_ps(ku, uu0), kv), xm1), acc0));
+    acc1 = _mm_add_ps(one, _mm_mul_ps(_mm_mul_ps(_mm_sub_ps(_mm_mul_ps(ku, uu1), kv), xm1), acc1));
+  }
+  const __m128 c0 = _mm_mul_ps(u0, acc0);
+  const __m128 c1 = _mm_mul_ps(sign, _mm_mul_ps(u1, acc1));
+  __m128 r[4];
+  for (int k = 0; k < 4; ++k) r[k] = _mm_add_ps(_mm_mul_ps(c0, a[k]), _mm_mul_ps(c1, b[k]));
+  _MM_TRANSPOSE4_PS(r[0], r[1], r[2], r[3]);
+  for (int i = 0; i < 4; ++i) _mm_store_ps(out[e[i].slot].v, r[i]);
+}
+
 // Builds the plan of rig (no allocation once the vectors are large enough).
 void build_plan(const std::shared_ptr<const BakedRig>& rig_ptr, PosePlan& plan) {
   const BakedRig& rig = *rig_ptr;
@@ -524,7 +572,9 @@ void fused_unit(const BakedRig& rig, PosePlan& plan, const Contributor* cs, std:
         _mm_store_ps(out[e->slot].v, simd::hermite(coeffs + e->coeff + 16u * seg.key, _mm_set1_ps(seg.s)));
       }
       e += pc.constant;
-      for (const PlanChannel* end = e + pc.slerp; e != end; ++e) {
+      const PlanChannel* send = e + pc.slerp;
+      for (; send - e >= 4; e += 4) slerp_x4(coeffs, e, segs, out);
+      for (; e != send; ++e) {
         const SegmentRef seg = segs[e->group];
         const std::uint32_t keys = e->extra >> 1;
         const std::uint32_t k1 = seg.key + 1 < keys ? seg.key + 1 : seg.key;

@@ -94,7 +94,7 @@ struct PoseScratch {
 void evaluate_poses(RigInstances& r, std::uint32_t begin, std::uint32_t end, PoseScratch& scratch);
 
 // The scalar reference implementation (pose_stage_scalar.cpp): same contract and bit-identical
-// results; it defines the evaluation order that evaluate_poses (SSE2) and the GLSL port follow.
+// results; it defines the evaluation order that evaluate_poses (SSE2 / AVX2) and the GLSL port follow.
 void evaluate_poses_scalar(RigInstances& r, std::uint32_t begin, std::uint32_t end, PoseScratch& scratch);
 
 }  // namespace posecast::cpu
