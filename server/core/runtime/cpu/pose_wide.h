@@ -4,8 +4,9 @@
 // bit-identical to hierarchy.cpp (tests/unit/pose_simd_test.cpp).
 //
 // This header is compiled once per instruction set: pose_stage.cpp (SSE2, W = 4) and
-// pose_stage_avx2.cpp (-mavx2, W = 8). Everything here has internal linkage and uses only
-// intrinsics, so no AVX2 code can be picked by the linker for an SSE2 caller.
+// pose_stage_avx2.cpp (-mavx2, W = 8). The kernel part (POSECAST_POSE_WIDE_KERNEL) has
+// internal linkage and uses only intrinsics, and pose_stage_avx2.cpp exports nothing but
+// hierarchy_skin_avx2_x8, so no AVX2 code can be picked by the linker for an SSE2 caller.
 #pragma once
 
 #include <cstddef>
