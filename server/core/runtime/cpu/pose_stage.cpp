@@ -1,11 +1,24 @@
-// Pose stage, SSE2 form of pose_stage_scalar.cpp (the reference that defines every operation's
-// order; results are bit-identical). Per unit and layer: one K2 lookup per time group of each
-// contributor's clip, channels evaluated as 4-wide vectors straight into the layer accumulator,
-// then compositing, hierarchy and skinning with 4-wide matrix rows. No allocation.
+// Pose stage, SIMD form of pose_stage_scalar.cpp (the reference that defines every operation's
+// order; results are bit-identical). Units are evaluated in groups of 8 (AVX2) or 4 (SSE2):
+//  * sampling, blending and compositing unit by unit. The common case -- one override layer
+//    without mask, frozen pose or float curves, 1..4 clip contributors -- takes the fused path:
+//    a per-rig plan (PosePlan, cached in the scratch) lists every clip's Hermite / constant /
+//    slerp channels, so sampling runs branch-free lists into per-clip buffers (constants stay
+//    in place), then 4 joints at a time are accumulated, filled, normalized and composited in
+//    registers. Everything else takes the general path: one K2 lookup per time group, channels
+//    as 4-wide vectors into the layer accumulators, then compositing;
+//  * hierarchy and skinning of the whole group with one unit per vector lane (pose_wide.h;
+//    the AVX2 kernel is pose_stage_avx2.cpp, chosen at run time).
+// No allocation once the scratch is sized (PoseScratch::reserve, one plan per rig).
 #include "core/runtime/cpu/pose_stage.h"
 
 #include <algorithm>
+#include <cstdint>
+#include <cstdlib>
 #include <cstring>
+
+#define POSECAST_POSE_WIDE_KERNEL
+#include "core/runtime/cpu/pose_wide.h"
 
 #include "core/runtime/cpu/hierarchy.h"
 #include "core/runtime/cpu/pose_simd.h"
@@ -16,6 +29,11 @@ namespace posecast::cpu {
 
 using namespace baked;
 
+namespace {
+constexpr std::uint32_t kFusedMaxContributors = 4;  // the fused path's limit (more: the general path)
+constexpr std::size_t kMaxClipSampleBytes = std::size_t{4} << 20;  // PosePlan::clip_samples of one plan
+}  // namespace
+
 void PoseScratch::reserve(std::uint32_t joint_count, std::uint32_t float_curve_count) {
   const std::size_t props = std::size_t{joint_count} * CHANNELS_PER_JOINT + float_curve_count;
   if (sample.size() < joint_count) sample.resize(joint_count);
@@ -25,8 +43,70 @@ void PoseScratch::reserve(std::uint32_t joint_count, std::uint32_t float_curve_c
   if (accum.size() < float_curve_count) accum.resize(float_curve_count);
   if (float_ref.size() < float_curve_count) float_ref.resize(float_curve_count);
   if (written.size() < props) written.resize(props);
-  if (segments.size() < props) segments.resize(props);  // time groups of a clip <= its channels
+  // Time groups of a clip <= its channels; the fused path keeps kFusedMaxContributors clips' segments.
+  if (segments.size() < kFusedMaxContributors * props) segments.resize(kFusedMaxContributors * props);
+  const std::size_t soa = wide::soa_floats(joint_count, 8) + 8;  // + 8: 32-byte alignment
+  if (model_soa.size() < soa) model_soa.resize(soa);
 }
+
+PoseIsa best_pose_isa() {
+  // POSECAST_POSE_ISA=sse2 forces the SSE2 path (A/B measurements).
+  static const PoseIsa isa = [] {
+    const char* env = std::getenv("POSECAST_POSE_ISA");
+    if (env && std::strcmp(env, "sse2") == 0) return PoseIsa::kSse2;
+    return wide::cpu_has_avx2() ? PoseIsa::kAvx2 : PoseIsa::kSse2;
+  }();
+  return isa;
+}
+
+namespace wide {
+
+bool cpu_has_avx2() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2") != 0;
+}
+
+namespace {
+
+struct Sse2 {
+  using V = __m128;
+  static V add(V a, V b) { return _mm_add_ps(a, b); }
+  static V sub(V a, V b) { return _mm_sub_ps(a, b); }
+  static V mul(V a, V b) { return _mm_mul_ps(a, b); }
+  static V set1(float x) { return _mm_set1_ps(x); }
+  static void load4(const float* p, std::size_t stride, std::size_t o, V r[4]) {
+    r[0] = _mm_loadu_ps(p + o), r[1] = _mm_loadu_ps(p + stride + o), r[2] = _mm_loadu_ps(p + 2 * stride + o),
+    r[3] = _mm_loadu_ps(p + 3 * stride + o);
+    _MM_TRANSPOSE4_PS(r[0], r[1], r[2], r[3]);
+  }
+  // As Avx2::load_pose (pose_stage_avx2.cpp), 4 units.
+  static void load_pose(const float* p, std::size_t stride, V out[10]) {
+    V a[4], b[4], c[4];
+    load4(p, stride, 0, a);
+    load4(p, stride, 3, b);
+    load4(p, stride, 6, c);
+    out[0] = a[0], out[1] = a[1], out[2] = a[2];
+    out[3] = b[0], out[4] = b[1], out[5] = b[2], out[6] = b[3];
+    out[7] = c[1], out[8] = c[2], out[9] = c[3];
+  }
+  static void store_mat(const V m[12], float* p, std::size_t stride) {
+#pragma GCC unroll 3
+    for (std::size_t row = 0; row < 3; ++row) {
+      V r0 = m[4 * row], r1 = m[4 * row + 1], r2 = m[4 * row + 2], r3 = m[4 * row + 3];
+      _MM_TRANSPOSE4_PS(r0, r1, r2, r3);
+      _mm_storeu_ps(p + 4 * row, r0);
+      _mm_storeu_ps(p + stride + 4 * row, r1);
+      _mm_storeu_ps(p + 2 * stride + 4 * row, r2);
+      _mm_storeu_ps(p + 3 * stride + 4 * row, r3);
+    }
+  }
+};
+
+}  // namespace
+
+void hierarchy_skin_sse2_x4(const HierarchyArgs& a) { hierarchy_skin<Sse2>(a); }
+
+}  // namespace wide
 
 namespace {
 
@@ -325,6 +405,336 @@ void hierarchy_and_skin(const BakedRig& rig, const PoseTransform* local, Mat3x4*
   }
 }
 
+// Q3 accumulation on SoA quaternions held in registers (add_rotation_soa without the stores).
+__attribute__((always_inline)) inline void add_rotation_reg(__m128& ax, __m128& ay, __m128& az, __m128& aw, __m128 x,
+                                                            __m128 y, __m128 z, __m128 w, __m128 weight, bool first) {
+  if (first) {
+    ax = _mm_mul_ps(weight, x), ay = _mm_mul_ps(weight, y), az = _mm_mul_ps(weight, z), aw = _mm_mul_ps(weight, w);
+    return;
+  }
+  const __m128 d = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(ax, x), _mm_mul_ps(ay, y)), _mm_mul_ps(az, z)), _mm_mul_ps(aw, w));
+  const __m128 neg = _mm_and_ps(_mm_cmplt_ps(d, _mm_setzero_ps()), _mm_set1_ps(-0.0f));
+  const __m128 sw = _mm_xor_ps(weight, neg);
+  ax = _mm_add_ps(ax, _mm_mul_ps(sw, x));
+  ay = _mm_add_ps(ay, _mm_mul_ps(sw, y));
+  az = _mm_add_ps(az, _mm_mul_ps(sw, z));
+  aw = _mm_add_ps(aw, _mm_mul_ps(sw, w));
+}
+
+inline void store3_fast(float* p, __m128 v) {
+  _mm_storel_pi(reinterpret_cast<__m64*>(p), v);
+  _mm_store_ss(p + 2, _mm_movehl_ps(v, v));
+}
+
+// simd::quat_slerp of 4 slerp channels at once, one channel per lane (SoA): per lane the
+// same operations as pmath::quat_slerp, so the same bits.
+void slerp_x4(const float* coeffs, const PlanChannel* e, const SegmentRef* segs, Vec4* out) {
+  __m128 a[4], b[4];
+  alignas(16) float s[4];
+  for (int i = 0; i < 4; ++i) {
+    const SegmentRef seg = segs[e[i].group];
+    const std::uint32_t keys = e[i].extra >> 1;
+    const std::uint32_t k1 = seg.key + 1 < keys ? seg.key + 1 : seg.key;
+    a[i] = _mm_loadu_ps(coeffs + e[i].coeff + 4u * seg.key);
+    b[i] = _mm_loadu_ps(coeffs + e[i].coeff + 4u * k1);
+    s[i] = seg.s;
+  }
+  _MM_TRANSPOSE4_PS(a[0], a[1], a[2], a[3]);
+  _MM_TRANSPOSE4_PS(b[0], b[1], b[2], b[3]);
+  const __m128 one = _mm_set1_ps(1.0f);
+  __m128 x = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(a[0], b[0]), _mm_mul_ps(a[1], b[1])), _mm_mul_ps(a[2], b[2])),
+                        _mm_mul_ps(a[3], b[3]));
+  const __m128 neg = _mm_cmplt_ps(x, _mm_setzero_ps());
+  const __m128 sign_bit = _mm_and_ps(neg, _mm_set1_ps(-0.0f));
+  x = _mm_xor_ps(x, sign_bit);                        // x = -x where x < 0
+  x = select(_mm_cmpgt_ps(x, one), one, x);           // x = 1 where x > 1
+  const __m128 sign = _mm_xor_ps(one, sign_bit);      // -1 where x was < 0
+  const __m128 xm1 = _mm_sub_ps(x, one);
+  const __m128 u1 = _mm_load_ps(s), u0 = _mm_sub_ps(one, u1);
+  const __m128 uu0 = _mm_mul_ps(u0, u0), uu1 = _mm_mul_ps(u1, u1);
+  __m128 acc0 = one, acc1 = one;
+  for (int i = pmath::kSlerpTerms - 1; i >= 0; --i) {
+    const __m128 ku = _mm_set1_ps(pmath::kSlerp.u[i]), kv = _mm_set1_ps(pmath::kSlerp.v[i]);
+    acc0 = _mm_add_ps(one, _mm_mul_ps(_mm_mul_ps(_mm_sub_ps(_mm_mul_ps(ku, uu0), kv), xm1), acc0));
+    acc1 = _mm_add_ps(one, _mm_mul_ps(_mm_mul_ps(_mm_sub_ps(_mm_mul_ps(ku, uu1), kv), xm1), acc1));
+  }
+  const __m128 c0 = _mm_mul_ps(u0, acc0);
+  const __m128 c1 = _mm_mul_ps(sign, _mm_mul_ps(u1, acc1));
+  __m128 r[4];
+  for (int k = 0; k < 4; ++k) r[k] = _mm_add_ps(_mm_mul_ps(c0, a[k]), _mm_mul_ps(c1, b[k]));
+  _MM_TRANSPOSE4_PS(r[0], r[1], r[2], r[3]);
+  for (int i = 0; i < 4; ++i) _mm_store_ps(out[e[i].slot].v, r[i]);
+}
+
+// Builds the plan of rig (no allocation once the vectors are large enough).
+void build_plan(const std::shared_ptr<const BakedRig>& rig_ptr, PosePlan& plan) {
+  const BakedRig& rig = *rig_ptr;
+  const std::uint32_t joints = rig.joint_count();
+  const std::uint32_t padded = (joints + 3u) & ~3u;
+  const std::size_t clips = rig.clips.size();
+  plan.rig = rig_ptr;
+  plan.joints = joints;
+  plan.padded = padded;
+  plan.clips.resize(clips);
+  plan.channels.clear();
+  plan.norm_wd.assign(clips * padded, 0u);
+  plan.norm_anim.assign(clips * padded, 0u);
+  plan.animated.assign(clips * (padded / 4u), std::uint16_t{0});
+  for (std::size_t ci = 0; ci < clips; ++ci) {
+    const BakedClip& clip = rig.clips[ci];
+    PlanClip& pc = plan.clips[ci];
+    pc = PlanClip{static_cast<std::uint32_t>(plan.channels.size()), 0, 0, 0, true};
+    const BakedChannel* ch = &rig.channels[clip.first_channel];
+    for (std::uint32_t pass = 0; pass < 3; ++pass) {  // CHANNEL_MODE_HERMITE, _CONSTANT, _SLERP lists
+      const std::uint32_t mode = pass == 0 ? CHANNEL_MODE_HERMITE : pass == 1 ? CHANNEL_MODE_CONSTANT : CHANNEL_MODE_SLERP;
+      for (std::uint32_t p = 0; p < joints * CHANNELS_PER_JOINT; ++p) {
+        const BakedChannel& c = ch[p];
+        if (c.mode != mode) continue;
+        const bool anim = (c.flags & CHANNEL_FLAG_ANIMATED) != 0;
+        std::uint32_t extra = anim ? 1u : 0u;
+        const std::uint32_t group = mode == CHANNEL_MODE_CONSTANT ? 0u : c.time_group - clip.first_time_group;
+        if (mode == CHANNEL_MODE_SLERP) extra |= rig.time_groups[c.time_group].key_count << 1;
+        plan.channels.push_back({p, c.first_coeff, group, extra});
+        (pass == 0 ? pc.hermite : pass == 1 ? pc.constant : pc.slerp) += 1;
+      }
+    }
+    for (std::uint32_t p = 0; p < joints * CHANNELS_PER_JOINT; ++p) {
+      const BakedChannel& c = ch[p];
+      const std::uint32_t j = p / CHANNELS_PER_JOINT, slot = p % CHANNELS_PER_JOINT;
+      const bool anim = (c.flags & CHANNEL_FLAG_ANIMATED) != 0;
+      if (c.mode != CHANNEL_MODE_CONSTANT && c.mode != CHANNEL_MODE_HERMITE && c.mode != CHANNEL_MODE_SLERP) pc.fused = false;
+      // eval() normalizes any non-constant channel flagged ROTATION; the fused path does that
+      // for the rotation slot only (4 joints at once), so other slots must not carry the flag.
+      if (slot != CHANNEL_SLOT_ROTATION && (c.flags & CHANNEL_FLAG_ROTATION)) pc.fused = false;
+      if (slot == CHANNEL_SLOT_ROTATION && normalizes(c)) {
+        plan.norm_wd[ci * padded + j] = 0xFFFFFFFFu;
+        if (anim) plan.norm_anim[ci * padded + j] = 0xFFFFFFFFu;
+      }
+      if (anim) plan.animated[ci * (padded / 4u) + j / 4u] |= static_cast<std::uint16_t>(1u << ((j % 4u) * 3u + slot));
+    }
+  }
+  const std::size_t per_clip = std::size_t{padded} * CHANNELS_PER_JOINT;
+  if (clips * per_clip * sizeof(Vec4) > kMaxClipSampleBytes) {
+    plan.clip_samples.clear();
+    return;
+  }
+  plan.clip_samples.resize(clips * per_clip);
+  for (std::size_t ci = 0; ci < clips; ++ci) {
+    const PlanClip& pc = plan.clips[ci];
+    Vec4* out = plan.clip_samples.data() + ci * per_clip;
+    for (std::uint32_t j = joints; j < padded; ++j) {  // padding joints: identity, never stored
+      _mm_store_ps(out[3 * j].v, _mm_setzero_ps());
+      _mm_store_ps(out[3 * j + 1].v, identity_q());
+      _mm_store_ps(out[3 * j + 2].v, _mm_setzero_ps());
+    }
+    const PlanChannel* e = plan.channels.data() + pc.first + pc.hermite;
+    for (const PlanChannel* end = e + pc.constant; e != end; ++e)
+      _mm_store_ps(out[e->slot].v, _mm_loadu_ps(rig.coeffs.data() + e->coeff));
+  }
+}
+
+// The fused path of the common case: one override layer without mask, no frozen pose, no float
+// curves, 1..kFusedMaxContributors clip contributors. Each contributor's channels are sampled
+// from the plan's lists (no per-channel branching) into scratch.samples; then, per block of 4
+// joints, the contributors are accumulated in registers, followed by the default fill, K7
+// normalization and the (full-weight) compositing of the written properties: the same
+// operations per joint and property as add_clip + finish_layer + composite, in the same order,
+// so the same bits (PoseSimd tests).
+void fused_unit(const BakedRig& rig, PosePlan& plan, const Contributor* cs, std::uint32_t n, PoseTransform* local,
+                PoseScratch& scratch) {
+  const std::uint32_t joints = plan.joints, padded = plan.padded, blocks = padded / 4u;
+  const std::size_t seg_stride = scratch.segments.size() / kFusedMaxContributors;
+  const float* coeffs = rig.coeffs.data();
+  struct Source {
+    const Vec4* v;              // sampled values, padded * 3
+    const std::uint32_t* norm;  // per joint
+    const std::uint16_t* anim;  // per block
+    bool wd;
+    __m128 w;
+  };
+  Source src[kFusedMaxContributors];
+  float wsum = 0.0f;
+  for (std::uint32_t c = 0; c < n; ++c) {
+    const std::uint32_t ci = cs[c].clip;
+    const BakedClip& clip = rig.clips[ci];
+    const PlanClip& pc = plan.clips[ci];
+    SegmentRef* segs = scratch.segments.data() + c * seg_stride;
+    locate_clip_segments(rig, clip, cs[c].time, std::span<SegmentRef>(segs, seg_stride));
+    const bool wd = (cs[c].flags & CONTRIB_WRITE_DEFAULTS) != 0;
+    bool reuse = wd && !plan.clip_samples.empty();  // the clip's own buffer, constants already in place
+    for (std::uint32_t k = 0; k < c; ++k) reuse = reuse && cs[k].clip != ci;  // (not twice in one unit)
+    const PlanChannel* e = plan.channels.data() + pc.first;
+    Vec4* out;
+    if (reuse) {
+      out = plan.clip_samples.data() + std::size_t{ci} * padded * CHANNELS_PER_JOINT;
+      for (const PlanChannel* end = e + pc.hermite; e != end; ++e) {
+        const SegmentRef seg = segs[e->group];
+        _mm_store_ps(out[e->slot].v, simd::hermite(coeffs + e->coeff + 16u * seg.key, _mm_set1_ps(seg.s)));
+      }
+      e += pc.constant;
+      const PlanChannel* send = e + pc.slerp;
+      for (; send - e >= 4; e += 4) slerp_x4(coeffs, e, segs, out);
+      for (; e != send; ++e) {
+        const SegmentRef seg = segs[e->group];
+        const std::uint32_t keys = e->extra >> 1;
+        const std::uint32_t k1 = seg.key + 1 < keys ? seg.key + 1 : seg.key;
+        _mm_store_ps(out[e->slot].v, simd::quat_slerp(coeffs + e->coeff + 4u * seg.key, coeffs + e->coeff + 4u * k1, seg.s));
+      }
+    } else {
+      out = scratch.samples.data() + std::size_t{c} * padded * CHANNELS_PER_JOINT;
+      if (!wd) {  // properties the clip does not write pass the unit's pose through (L6)
+        for (std::uint32_t j = 0; j < joints; ++j) {
+          _mm_store_ps(out[3 * j].v, load3(local[j].t));
+          _mm_store_ps(out[3 * j + 1].v, _mm_loadu_ps(local[j].r));
+          _mm_store_ps(out[3 * j + 2].v, load3(local[j].s));
+        }
+      }
+      for (std::uint32_t j = joints; j < padded; ++j) {  // padding joints: identity, never stored
+        _mm_store_ps(out[3 * j].v, _mm_setzero_ps());
+        _mm_store_ps(out[3 * j + 1].v, identity_q());
+        _mm_store_ps(out[3 * j + 2].v, _mm_setzero_ps());
+      }
+      const std::uint32_t need = wd ? 0u : 1u;  // extra bit 0 (animated) must be >= need
+      for (const PlanChannel* end = e + pc.hermite; e != end; ++e) {
+        if ((e->extra & 1u) < need) continue;
+        const SegmentRef seg = segs[e->group];
+        _mm_store_ps(out[e->slot].v, simd::hermite(coeffs + e->coeff + 16u * seg.key, _mm_set1_ps(seg.s)));
+      }
+      for (const PlanChannel* end = e + pc.constant; e != end; ++e) {
+        if ((e->extra & 1u) < need) continue;
+        _mm_store_ps(out[e->slot].v, _mm_loadu_ps(coeffs + e->coeff));
+      }
+      for (const PlanChannel* end = e + pc.slerp; e != end; ++e) {
+        if ((e->extra & 1u) < need) continue;
+        const SegmentRef seg = segs[e->group];
+        const std::uint32_t keys = e->extra >> 1;
+        const std::uint32_t k1 = seg.key + 1 < keys ? seg.key + 1 : seg.key;
+        _mm_store_ps(out[e->slot].v, simd::quat_slerp(coeffs + e->coeff + 4u * seg.key, coeffs + e->coeff + 4u * k1, seg.s));
+      }
+    }
+    src[c] = {out, (wd ? plan.norm_wd.data() : plan.norm_anim.data()) + std::size_t{ci} * padded,
+              plan.animated.data() + std::size_t{ci} * blocks, wd, _mm_set1_ps(cs[c].weight)};
+    wsum = wsum + cs[c].weight;
+  }
+  const bool fill = wsum < 1.0f;
+  const __m128 missing = _mm_set1_ps(1.0f - wsum);
+  for (std::uint32_t b = 0; b < blocks; ++b) {
+    const std::uint32_t jb = 4u * b;
+    __m128 at[4], as[4];
+    __m128 rx = _mm_setzero_ps(), ry = rx, rz = rx, rw = rx;
+    unsigned written = 0;  // bit lane*3 + slot (L6)
+    for (std::uint32_t c = 0; c < n; ++c) {
+      const Source& sc = src[c];
+      const bool first = c == 0;
+      const Vec4* v = sc.v + 3u * jb;
+      written |= sc.wd ? 0xFFFu : sc.anim[b];
+#pragma GCC unroll 4
+      for (std::uint32_t lane = 0; lane < 4; ++lane) {
+        at[lane] = add_linear(at[lane], _mm_load_ps(v[3 * lane].v), sc.w, first);
+        as[lane] = add_linear(as[lane], _mm_load_ps(v[3 * lane + 2].v), sc.w, first);
+      }
+      __m128 x = _mm_load_ps(v[1].v), y = _mm_load_ps(v[4].v), z = _mm_load_ps(v[7].v), qw = _mm_load_ps(v[10].v);
+      _MM_TRANSPOSE4_PS(x, y, z, qw);
+      const __m128 m = _mm_castsi128_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(sc.norm + jb)));
+      __m128 nx = x, ny = y, nz = z, nw = qw;
+      normalize_soa(nx, ny, nz, nw);
+      add_rotation_reg(rx, ry, rz, rw, select(m, nx, x), select(m, ny, y), select(m, nz, z), select(m, nw, qw), sc.w, first);
+    }
+    const std::uint32_t lanes = joints - jb < 4 ? joints - jb : 4;
+    if (fill) {  // finish_layer's default fill with the missing weight
+      __m128 q[4];
+      for (std::uint32_t lane = 0; lane < 4; ++lane) {
+        if (lane >= lanes) {
+          q[lane] = identity_q();
+          continue;
+        }
+        const BakedJoint& bj = rig.joints[jb + lane];
+        at[lane] = add_linear(at[lane], load3(bj.bind_t), missing, false);
+        as[lane] = add_linear(as[lane], load3(bj.bind_s), missing, false);
+        q[lane] = _mm_loadu_ps(bj.bind_r);
+      }
+      _MM_TRANSPOSE4_PS(q[0], q[1], q[2], q[3]);
+      add_rotation_reg(rx, ry, rz, rw, q[0], q[1], q[2], q[3], missing, false);
+    }
+    normalize_soa(rx, ry, rz, rw);
+    _MM_TRANSPOSE4_PS(rx, ry, rz, rw);
+    const __m128 rows[4] = {rx, ry, rz, rw};
+    for (std::uint32_t lane = 0; lane < lanes; ++lane) {  // composite, weight 1: copy what was written
+      PoseTransform& o = local[jb + lane];
+      const unsigned w3 = written >> (3u * lane);
+      if (w3 & 1u) store3_fast(o.t, at[lane]);
+      if (w3 & 2u) _mm_storeu_ps(o.r, rows[lane]);
+      if (w3 & 4u) store3_fast(o.s, as[lane]);
+    }
+  }
+}
+
+}  // namespace
+
+namespace {
+
+// Sampling, blending and compositing of one unit into r.local_poses (steps 3-4).
+bool fused_clips(const PosePlan& plan, const Contributor* cs, std::uint32_t n) {
+  for (std::uint32_t c = 0; c < n; ++c)
+    if (cs[c].clip >= plan.clips.size() || !plan.clips[cs[c].clip].fused) return false;
+  return true;
+}
+
+// plan: the rig's fused-path plan, nullptr where the rig never takes the fused path.
+void pose_unit(RigInstances& r, std::uint32_t u, PoseScratch& scratch, bool have_frozen, PosePlan* plan) {
+  const BakedRig& rig = *r.rig;
+  const std::uint32_t joints = rig.joint_count();
+  const std::uint32_t floats = static_cast<std::uint32_t>(rig.float_curve_names.size());
+  const std::uint32_t layers = r.layer_count();
+  const std::size_t props = std::size_t{joints} * CHANNELS_PER_JOINT + floats;
+  PoseTransform* local = &r.local_poses[std::size_t{u} * joints];
+  float* out_floats = floats ? &r.float_curves[std::size_t{u} * floats] : nullptr;
+  std::size_t slot = std::size_t{u} * rig.contributors_per_unit;
+  for (std::uint32_t l = 0; l < layers; ++l) {
+    const BakedLayer& layer = rig.layers[l];
+    const LayerPoseRequest& req = r.pose_requests[std::size_t{u} * layers + l];
+    const Contributor* contribs = &r.contributors[slot];
+    slot += layer.max_contributors;
+    const std::uint32_t n = std::min(req.contributor_count, layer.max_contributors);
+    PoseTransform* frozen =
+        have_frozen && (req.flags & (LAYER_POSE_USE_FROZEN | LAYER_POSE_CAPTURE_FROZEN))
+            ? &r.frozen_poses[(std::size_t{u} * layers + l) * joints]
+            : nullptr;
+    const bool use_frozen = frozen && (req.flags & LAYER_POSE_USE_FROZEN);
+    if (plan && layer.blending == LAYER_OVERRIDE && layer.mask == PC_NONE && !frozen && n > 0 &&
+        n <= kFusedMaxContributors && fused_clips(*plan, contribs, n)) {
+      fused_unit(rig, *plan, contribs, n, local, scratch);
+      continue;
+    }
+    LayerJob job{rig,   layer,        layer.blending == LAYER_ADDITIVE, joints, floats, local, out_floats,
+                 scratch.joint_accum.data(), scratch.rot_accum.data(), scratch.accum.data(), scratch.written.data()};
+    std::fill_n(job.written, props, std::uint8_t{0});
+    if (n == 0 && !use_frozen) {
+      if (frozen && (req.flags & LAYER_POSE_CAPTURE_FROZEN))
+        for (std::uint32_t j = 0; j < joints; ++j)
+          frozen[j] = job.additive ? PoseTransform{{0, 0, 0}, {0, 0, 0, 1}, {0, 0, 0}} : local[j];
+      continue;
+    }
+    float wsum = 0.0f;
+    bool first = true;
+    if (use_frozen) {
+      add_frozen(job, frozen, req.frozen_weight, first);
+      wsum = wsum + req.frozen_weight;
+      first = false;
+    }
+    for (std::uint32_t c = 0; c < n; ++c) {
+      add_clip(job, scratch, contribs[c], first);
+      wsum = wsum + contribs[c].weight;
+      first = false;
+    }
+    finish_layer(job, wsum);
+    if (frozen && (req.flags & LAYER_POSE_CAPTURE_FROZEN))
+      for (std::uint32_t j = 0; j < joints; ++j) store_pose(job.acc[j], frozen[j]);
+    const float w_layer = l == 0 ? 1.0f : req.layer_weight;  // L2
+    if (w_layer > 0.0f) composite(job, local, out_floats, w_layer);
+  }
+}
+
 }  // namespace
 
 void evaluate_poses(RigInstances& r, std::uint32_t begin, std::uint32_t end, PoseScratch& scratch) {
@@ -333,52 +743,50 @@ void evaluate_poses(RigInstances& r, std::uint32_t begin, std::uint32_t end, Pos
   const std::uint32_t floats = static_cast<std::uint32_t>(rig.float_curve_names.size());
   const std::uint32_t layers = r.layer_count();
   scratch.reserve(joints, floats);  // no-op after the first call for this rig size
-  const std::size_t props = std::size_t{joints} * CHANNELS_PER_JOINT + floats;
   const bool have_frozen = r.frozen_poses.size() >= std::size_t{r.unit_count} * layers * joints && joints > 0;
-
-  for (std::uint32_t u = begin; u < end; ++u) {
-    PoseTransform* local = &r.local_poses[std::size_t{u} * joints];
-    float* out_floats = floats ? &r.float_curves[std::size_t{u} * floats] : nullptr;
-    std::size_t slot = std::size_t{u} * rig.contributors_per_unit;
-    for (std::uint32_t l = 0; l < layers; ++l) {
-      const BakedLayer& layer = rig.layers[l];
-      const LayerPoseRequest& req = r.pose_requests[std::size_t{u} * layers + l];
-      const Contributor* contribs = &r.contributors[slot];
-      slot += layer.max_contributors;
-      const std::uint32_t n = std::min(req.contributor_count, layer.max_contributors);
-      PoseTransform* frozen =
-          have_frozen && (req.flags & (LAYER_POSE_USE_FROZEN | LAYER_POSE_CAPTURE_FROZEN))
-              ? &r.frozen_poses[(std::size_t{u} * layers + l) * joints]
-              : nullptr;
-      const bool use_frozen = frozen && (req.flags & LAYER_POSE_USE_FROZEN);
-      LayerJob job{rig,   layer,        layer.blending == LAYER_ADDITIVE, joints, floats, local, out_floats,
-                   scratch.joint_accum.data(), scratch.rot_accum.data(), scratch.accum.data(), scratch.written.data()};
-      std::fill_n(job.written, props, std::uint8_t{0});
-      if (n == 0 && !use_frozen) {
-        if (frozen && (req.flags & LAYER_POSE_CAPTURE_FROZEN))
-          for (std::uint32_t j = 0; j < joints; ++j)
-            frozen[j] = job.additive ? PoseTransform{{0, 0, 0}, {0, 0, 0, 1}, {0, 0, 0}} : local[j];
-        continue;
-      }
-      float wsum = 0.0f;
-      bool first = true;
-      if (use_frozen) {
-        add_frozen(job, frozen, req.frozen_weight, first);
-        wsum = wsum + req.frozen_weight;
-        first = false;
-      }
-      for (std::uint32_t c = 0; c < n; ++c) {
-        add_clip(job, scratch, contribs[c], first);
-        wsum = wsum + contribs[c].weight;
-        first = false;
-      }
-      finish_layer(job, wsum);
-      if (frozen && (req.flags & LAYER_POSE_CAPTURE_FROZEN))
-        for (std::uint32_t j = 0; j < joints; ++j) store_pose(job.acc[j], frozen[j]);
-      const float w_layer = l == 0 ? 1.0f : req.layer_weight;  // L2
-      if (w_layer > 0.0f) composite(job, local, out_floats, w_layer);
+  // The fused path serves rigs of one layer without float curves. Its plans are cached per
+  // scratch for the last 4 rigs (PosePlan::rig compares control blocks, which a weak_ptr keeps
+  // alive, so a new rig can never be mistaken for a destroyed one); rigs are immutable once
+  // baked, so a plan stays valid for its rig's lifetime.
+  PosePlan* plan = nullptr;
+  if (layers == 1 && floats == 0 && joints > 0) {
+    PosePlan* hit = nullptr;
+    PosePlan* victim = &scratch.plans[0];
+    for (PosePlan& p : scratch.plans) {
+      if (!p.rig.owner_before(r.rig) && !r.rig.owner_before(p.rig) && !p.rig.expired()) hit = &p;
+      if (p.last_use < victim->last_use) victim = &p;
     }
-    hierarchy_and_skin(rig, local, &r.model_poses[std::size_t{u} * joints], &r.skinning[std::size_t{u} * joints]);
+    if (!hit) {
+      hit = victim;
+      build_plan(r.rig, *hit);
+    }
+    hit->last_use = ++scratch.plan_clock;
+    plan = hit;
+    const std::size_t samples = std::size_t{kFusedMaxContributors} * plan->padded * CHANNELS_PER_JOINT;
+    if (scratch.samples.size() < samples) scratch.samples.resize(samples);
+  }
+  const std::uint32_t widest = scratch.isa == PoseIsa::kAvx2 ? 8u : 4u;
+  float* soa = scratch.model_soa.data();
+  soa += (32u - reinterpret_cast<std::uintptr_t>(soa) % 32u) % 32u / sizeof(float);
+
+  // Groups of 8 (AVX2) or 4 units: poses unit by unit, then the group's hierarchy and skinning
+  // with one unit per vector lane; the last units of the range one at a time.
+  for (std::uint32_t u = begin; u < end;) {
+    const std::uint32_t left = end - u;
+    const std::uint32_t group = left >= widest ? widest : left >= 4u ? 4u : 1u;
+    for (std::uint32_t v = u; v < u + group; ++v) pose_unit(r, v, scratch, have_frozen, plan);
+    const std::size_t first = std::size_t{u} * joints;
+    if (group == 1 || joints == 0) {
+      hierarchy_and_skin(rig, &r.local_poses[first], &r.model_poses[first], &r.skinning[first]);
+    } else {
+      const wide::HierarchyArgs a{rig.joints.data(), rig.inverse_bind.data(), joints, &r.local_poses[first],
+                                  &r.model_poses[first], &r.skinning[first], soa};
+      if (group == 8)
+        wide::hierarchy_skin_avx2_x8(a);
+      else
+        wide::hierarchy_skin_sse2_x4(a);
+    }
+    u += group;
   }
 }
 
