@@ -561,7 +561,6 @@ Status Engine::destroy_units(const v1::DestroyUnitsRequest& req, v1::DestroyUnit
     --rigs_[units_[u].rig].unit_count;
     live_.erase(std::lower_bound(live_.begin(), live_.end(), u));
   }
-  impl_->units_destroyed();
   out.set_tick(world_.tick_count() + 1);
   return {};
 }

@@ -83,7 +83,8 @@ struct Engine::Impl {
     bool full_key_next = true;
     std::uint64_t last_full_key_tick = 0;
     std::uint64_t last_tick = 0;         // the tick of the last frame (once per tick)
-    std::vector<UnitId> interest;        // scratch: this tick's units
+    std::vector<UnitId> interest;        // this tick's units (evaluate_interest)
+    std::uint64_t interest_tick = 0;     // the tick `interest` was evaluated for (0: never)
     std::vector<std::uint32_t> rigs;     // scratch: rigs in this tick's frame
   };
   std::unordered_map<std::uint64_t, Subscriber> subscribers;
@@ -103,8 +104,9 @@ struct Engine::Impl {
   void commit(Group& g);
   void discard(Group& g);
   void send_layouts(Group& g, Subscriber& s);
-  void evaluate_interest(Group& g);
-  void units_destroyed() {}
+  // The group's units for the frame of `tick`; evaluated once per tick (interest changes only at
+  // tick boundaries), whether first by select_readback or by build_frame.
+  void evaluate_interest(Group& g, std::uint64_t tick);
 
   // ---- history (QueryPose) --------------------------------------------------------------------
   struct HistorySlot {

@@ -212,7 +212,9 @@ Engine::Impl::Group& Engine::Impl::new_group(const Settings& settings) {
 
 // ---- frames -------------------------------------------------------------------------------------
 
-void Engine::Impl::evaluate_interest(Group& g) {
+void Engine::Impl::evaluate_interest(Group& g, std::uint64_t tick) {
+  if (g.interest_tick == tick) return;
+  g.interest_tick = tick;
   const Settings& st = g.settings;
   g.interest.clear();
   const std::vector<UnitId>& live = engine.live_;
@@ -243,7 +245,7 @@ void Engine::Impl::evaluate_interest(Group& g) {
 }
 
 std::shared_ptr<const std::string> Engine::Impl::build_frame(Group& g, std::uint64_t tick, bool full) {
-  evaluate_interest(g);
+  evaluate_interest(g, tick);
   if (full) g.units.clear();
   v1::SubscribeResponse resp;
   v1::Frame* f = resp.mutable_frame();
@@ -440,8 +442,9 @@ void Engine::Impl::init_history() {
 #if defined(POSECAST_WITH_VULKAN)
 void Engine::Impl::select_readback(vk::VulkanBackend& gpu) {
   readback_units.clear();
+  const std::uint64_t tick = engine.world_.tick_count() + 1;  // the tick about to run
   for (Group& g : groups) {
-    evaluate_interest(g);  // from the roots set before this tick: build_frame finds the same set
+    evaluate_interest(g, tick);  // from the roots set before this tick; build_frame reuses it
     readback_units.insert(readback_units.end(), g.interest.begin(), g.interest.end());
   }
   std::sort(readback_units.begin(), readback_units.end());

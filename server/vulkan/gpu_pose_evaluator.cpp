@@ -318,7 +318,6 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, VkDeviceSize contribu
     const VkBufferCopy all{0, 0, buffers_[kFrozen].size()};
     vkCmdCopyBuffer(cb, buffers_[kFrozen].get(), frozen_readback_.get(), 1, &all);
   }
-  if (o.after != nullptr) o.after->record(cb);
   stamp(VK_PIPELINE_STAGE_TRANSFER_BIT);
   stamps_written_ = ts;
   memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,

@@ -51,8 +51,7 @@ struct PoseRunOptions {
   std::span<const std::uint32_t> readback_units;  // units whose local/model/skin the host reads
   bool readback_frozen = false;                   // also copy every unit's frozen poses back
   PassRecorder* before = nullptr;                 // recorded after the upload, before sample_blend
-  PassRecorder* after = nullptr;                  // recorded after the pose readback copies
-  bool pose_passes = true;  // false: only upload, `before` and `after` (state machines alone, benchmarks)
+  bool pose_passes = true;  // false: only upload and `before` (state machines alone, benchmarks)
 };
 
 class GpuPoseEvaluator {

@@ -615,31 +615,32 @@ VkStatus VulkanContext::wait_and_reset(const Fence& fence, std::uint64_t timeout
   return {};
 }
 
+// One buffer-to-buffer copy in its own command buffer, submitted and waited for; `to_host`
+// makes the copy visible to host reads.
+VkStatus VulkanContext::copy_and_wait(const Buffer& src, const Buffer& dst, const VkBufferCopy& region, bool to_host,
+                                      const char* what) {
+  VkExpected<CommandSlot> slot = CommandSlot::create(*this, 0, what);
+  if (!slot.ok()) return slot.status();
+  const CommandSlot& c = slot.value();
+  VkStatus s = c.begin(what);
+  if (!s.ok()) return s;
+  vkCmdCopyBuffer(c.cmd.handle, src.get(), dst.get(), 1, &region);
+  if (to_host)
+    memory_barrier(c.cmd.handle, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
+                   VK_ACCESS_HOST_READ_BIT);
+  s = c.end(what);
+  if (s.ok()) s = submit(c.cmd, c.fence, what);
+  if (s.ok()) s = wait_and_reset(c.fence, UINT64_MAX, what);
+  return s;
+}
+
 VkStatus VulkanContext::upload(const Buffer& dst, VkDeviceSize dst_offset, const void* data, VkDeviceSize bytes,
                                const char* what) {
   if (bytes == 0) return {};
   VkExpected<Buffer> staging = create_buffer(bytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryKind::kUpload, what);
   if (!staging.ok()) return staging.status();
   std::memcpy(staging.value().mapped(), data, bytes);
-  VkExpected<CommandPool> pool = create_command_pool(what);
-  if (!pool.ok()) return pool.status();
-  VkExpected<CommandBuffer> cmd = allocate_command_buffer(pool.value(), what);
-  if (!cmd.ok()) return cmd.status();
-  VkExpected<Fence> fence = create_fence(what);
-  if (!fence.ok()) return fence.status();
-  VkCommandBufferBeginInfo bi{};
-  bi.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
-  bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
-  VkCommandBuffer cb = cmd.value().handle;
-  VkResult r = vkBeginCommandBuffer(cb, &bi);
-  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkBeginCommandBuffer (") + what + ")");
-  VkBufferCopy region{0, dst_offset, bytes};
-  vkCmdCopyBuffer(cb, staging.value().get(), dst.get(), 1, &region);
-  r = vkEndCommandBuffer(cb);
-  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkEndCommandBuffer (") + what + ")");
-  VkStatus s = submit(cmd.value(), fence.value(), what);
-  if (!s.ok()) return s;
-  return wait_and_reset(fence.value(), UINT64_MAX, what);
+  return copy_and_wait(staging.value(), dst, VkBufferCopy{0, dst_offset, bytes}, false, what);
 }
 
 VkStatus VulkanContext::download(const Buffer& src, VkDeviceSize src_offset, void* data, VkDeviceSize bytes,
@@ -647,32 +648,8 @@ VkStatus VulkanContext::download(const Buffer& src, VkDeviceSize src_offset, voi
   if (bytes == 0) return {};
   VkExpected<Buffer> readback = create_buffer(bytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryKind::kReadback, what);
   if (!readback.ok()) return readback.status();
-  VkExpected<CommandPool> pool = create_command_pool(what);
-  if (!pool.ok()) return pool.status();
-  VkExpected<CommandBuffer> cmd = allocate_command_buffer(pool.value(), what);
-  if (!cmd.ok()) return cmd.status();
-  VkExpected<Fence> fence = create_fence(what);
-  if (!fence.ok()) return fence.status();
-  VkCommandBufferBeginInfo bi{};
-  bi.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
-  bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
-  VkCommandBuffer cb = cmd.value().handle;
-  VkResult r = vkBeginCommandBuffer(cb, &bi);
-  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkBeginCommandBuffer (") + what + ")");
-  VkBufferCopy region{src_offset, 0, bytes};
-  vkCmdCopyBuffer(cb, src.get(), readback.value().get(), 1, &region);
-  VkMemoryBarrier b{};
-  b.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
-  b.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
-  b.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
-  vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &b, 0, nullptr, 0, nullptr);
-  r = vkEndCommandBuffer(cb);
-  if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkEndCommandBuffer (") + what + ")");
-  VkStatus s = submit(cmd.value(), fence.value(), what);
-  if (!s.ok()) return s;
-  s = wait_and_reset(fence.value(), UINT64_MAX, what);
-  if (!s.ok()) return s;
-  s = readback.value().invalidate();
+  VkStatus s = copy_and_wait(src, readback.value(), VkBufferCopy{src_offset, 0, bytes}, true, what);
+  if (s.ok()) s = readback.value().invalidate();
   if (!s.ok()) return s;
   std::memcpy(data, readback.value().mapped(), bytes);
   return {};

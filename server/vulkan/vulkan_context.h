@@ -249,6 +249,8 @@ class VulkanContext {
  private:
   VulkanContext() = default;
   VkStatus init(const ContextOptions& options);
+  VkStatus copy_and_wait(const Buffer& src, const Buffer& dst, const VkBufferCopy& region, bool to_host,
+                         const char* what);
   std::optional<std::uint32_t> find_memory_type(std::uint32_t type_bits, VkMemoryPropertyFlags required,
                                                 VkMemoryPropertyFlags preferred) const;
 

@@ -113,6 +113,33 @@ class ServiceTest : public ::testing::Test {
     return *clients.back();
   }
 
+  // QueryPose of `ids` at `tick` (0: the last completed).
+  grpc::Status query_pose(const std::vector<std::uint32_t>& ids, std::uint64_t tick, bool skinning,
+                          v1::QueryPoseResponse& resp) {
+    v1::QueryPoseRequest q;
+    q.set_tick(tick);
+    q.set_skinning(skinning);
+    for (auto u : ids) q.add_unit_ids(u);
+    grpc::ClientContext ctx;
+    return control->QueryPose(&ctx, q, &resp);
+  }
+
+  // The tick of the frame `back` frames before the newest one `c` received.
+  static std::uint64_t recent_tick(StreamClient& c, int back) {
+    std::lock_guard lock(c.mutex_);
+    return std::next(c.frames.rbegin(), back)->first;
+  }
+
+  // Every unit's skinning matrices in `resp` are, bit for bit, those `matrix` received at resp.tick().
+  static void expect_skinning_as_streamed(const v1::QueryPoseResponse& resp, StreamClient& matrix) {
+    std::lock_guard lock(matrix.mutex_);
+    for (const v1::UnitPose& p : resp.units()) {
+      const auto& streamed = matrix.frames.at(resp.tick()).units.at(p.unit_id()).pose.skinning;
+      ASSERT_EQ(static_cast<std::size_t>(p.skinning_size()), streamed.size() * 12);
+      EXPECT_EQ(std::memcmp(p.skinning().data(), streamed.data(), streamed.size() * sizeof(codec::Mat34)), 0);
+    }
+  }
+
   v1::GetStatsResponse stats() {
     v1::GetStatsResponse r;
     grpc::ClientContext ctx;
@@ -305,26 +332,14 @@ TEST_F(ServiceTest, QueryPoseEqualsTheFrameStreamedAtThatTick) {
   StreamClient& model = subscribe(v1::POSE_FORMAT_MODEL, units);
   ASSERT_TRUE(matrix.wait_for([&] { return matrix.frames.size() >= 40; }));  // more than a second of history
   ASSERT_TRUE(model.wait_for([&] { return model.frames.size() >= 10; }));
-  std::uint64_t t = 0;
-  {
-    std::lock_guard lock(matrix.mutex_);
-    t = std::next(matrix.frames.rbegin(), 3)->first;
-  }
-  v1::QueryPoseRequest q;
-  q.set_tick(t);
-  q.set_skinning(true);
-  for (auto u : units) q.add_unit_ids(u);
+  const std::uint64_t t = recent_tick(matrix, 3);
   v1::QueryPoseResponse resp;
-  grpc::ClientContext ctx;
-  ASSERT_TRUE(control->QueryPose(&ctx, q, &resp).ok());
+  ASSERT_TRUE(query_pose(units, t, true, resp).ok());
   ASSERT_EQ(resp.tick(), t);
   ASSERT_EQ(resp.units_size(), 2);
-  std::lock_guard l1(matrix.mutex_);
+  expect_skinning_as_streamed(resp, matrix);
   std::lock_guard l2(model.mutex_);
   for (const v1::UnitPose& p : resp.units()) {
-    const auto& streamed = matrix.frames.at(t).units.at(p.unit_id()).pose.skinning;
-    ASSERT_EQ(static_cast<std::size_t>(p.skinning_size()), streamed.size() * 12);
-    EXPECT_EQ(std::memcmp(p.skinning().data(), streamed.data(), streamed.size() * sizeof(codec::Mat34)), 0);
     ASSERT_TRUE(model.frames.count(t));
     const auto& m = model.frames.at(t).units.at(p.unit_id()).pose.model;
     for (std::size_t j = 0; j < m.size(); ++j) {
@@ -336,10 +351,7 @@ TEST_F(ServiceTest, QueryPoseEqualsTheFrameStreamedAtThatTick) {
   }
   // At least a second of history; a future tick is out of range.
   EXPECT_GE(resp.newest_tick() - resp.oldest_tick() + 1, 31u);
-  v1::QueryPoseRequest future = q;
-  future.set_tick(resp.newest_tick() + 1000);
-  grpc::ClientContext fctx;
-  EXPECT_EQ(control->QueryPose(&fctx, future, &resp).error_code(), grpc::StatusCode::OUT_OF_RANGE);
+  EXPECT_EQ(query_pose(units, resp.newest_tick() + 1000, true, resp).error_code(), grpc::StatusCode::OUT_OF_RANGE);
 }
 
 #if defined(POSECAST_WITH_VULKAN)
@@ -351,25 +363,10 @@ TEST_F(ServiceTest, VulkanBackendStreamsWhatQueryPoseReturns) {
   const auto units = create(2, 0.7f);
   StreamClient& matrix = subscribe(v1::POSE_FORMAT_MATRIX, units);
   ASSERT_TRUE(matrix.wait_for([&] { return matrix.frames.size() >= 8; }));
-  std::uint64_t t = 0;
-  {
-    std::lock_guard lock(matrix.mutex_);
-    t = std::next(matrix.frames.rbegin(), 2)->first;
-  }
-  v1::QueryPoseRequest q;
-  q.set_tick(t);
-  q.set_skinning(true);
-  for (auto u : units) q.add_unit_ids(u);
   v1::QueryPoseResponse resp;
-  grpc::ClientContext ctx;
-  ASSERT_TRUE(control->QueryPose(&ctx, q, &resp).ok());
+  ASSERT_TRUE(query_pose(units, recent_tick(matrix, 2), true, resp).ok());
   ASSERT_EQ(resp.units_size(), 2);
-  std::lock_guard l1(matrix.mutex_);
-  for (const v1::UnitPose& p : resp.units()) {
-    const auto& streamed = matrix.frames.at(t).units.at(p.unit_id()).pose.skinning;
-    ASSERT_EQ(static_cast<std::size_t>(p.skinning_size()), streamed.size() * 12);
-    EXPECT_EQ(std::memcmp(p.skinning().data(), streamed.data(), streamed.size() * sizeof(codec::Mat34)), 0);
-  }
+  expect_skinning_as_streamed(resp, matrix);
 }
 #endif
 
@@ -382,19 +379,12 @@ TEST_F(ServiceTest, VulkanStreamedReadbackKeepsOnlyStreamedUnitsPoses) {
   const auto units = create(3, 0.7f);
   StreamClient& model = subscribe(v1::POSE_FORMAT_MODEL, {units[0]});
   ASSERT_TRUE(model.wait_for([&] { return model.frames.size() >= 5; }));
-  v1::QueryPoseRequest q;
-  q.add_unit_ids(units[0]);
   v1::QueryPoseResponse resp;
+  ASSERT_TRUE(query_pose({units[0]}, 0, false, resp).ok());
+  ASSERT_EQ(resp.units_size(), 1);
+  EXPECT_GT(resp.units(0).model_size(), 0);
   {
-    grpc::ClientContext ctx;
-    ASSERT_TRUE(control->QueryPose(&ctx, q, &resp).ok());
-    ASSERT_EQ(resp.units_size(), 1);
-    EXPECT_GT(resp.units(0).model_size(), 0);
-  }
-  q.add_unit_ids(units[2]);
-  {
-    grpc::ClientContext ctx;
-    const grpc::Status st = control->QueryPose(&ctx, q, &resp);
+    const grpc::Status st = query_pose({units[0], units[2]}, 0, false, resp);
     EXPECT_EQ(st.error_code(), grpc::StatusCode::NOT_FOUND);
     EXPECT_NE(st.error_message().find("unit_ids[1]: unit " + std::to_string(units[2]) + " was not streamed"),
               std::string::npos)
@@ -422,11 +412,8 @@ TEST_F(ServiceTest, VulkanReadbackAllKeepsEveryUnitsPoses) {
   const auto units = create(3, 0.7f);
   StreamClient& model = subscribe(v1::POSE_FORMAT_MODEL, {units[0]});
   ASSERT_TRUE(model.wait_for([&] { return model.frames.size() >= 5; }));
-  v1::QueryPoseRequest q;
-  for (auto u : units) q.add_unit_ids(u);
   v1::QueryPoseResponse resp;
-  grpc::ClientContext ctx;
-  ASSERT_TRUE(control->QueryPose(&ctx, q, &resp).ok());
+  ASSERT_TRUE(query_pose(units, 0, false, resp).ok());
   EXPECT_EQ(resp.units_size(), 3);
 }
 

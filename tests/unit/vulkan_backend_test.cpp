@@ -22,19 +22,8 @@
 namespace posecast {
 namespace {
 
+using test::load_baked;
 using test::VulkanTest;
-
-std::shared_ptr<const BakedRig> load_baked(const std::string& manifest) {
-  Diagnostics diag;
-  Rig rig;
-  if (!load_rig(manifest, rig, diag)) {
-    ADD_FAILURE() << diag.to_string();
-    return nullptr;
-  }
-  auto baked = bake_rig(rig, diag);
-  EXPECT_TRUE(baked) << diag.to_string();
-  return baked;
-}
 
 // One world driven by a randomized parameter script.
 struct Driven {

@@ -21,19 +21,8 @@
 namespace posecast {
 namespace {
 
+using test::load_baked;
 using test::VulkanTest;
-
-std::shared_ptr<const BakedRig> load_baked(const std::string& manifest) {
-  Diagnostics diag;
-  Rig rig;
-  if (!load_rig(manifest, rig, diag)) {
-    ADD_FAILURE() << diag.to_string();
-    return nullptr;
-  }
-  auto baked = bake_rig(rig, diag);
-  EXPECT_TRUE(baked) << diag.to_string();
-  return baked;
-}
 
 void expect_parity(vk::VulkanContext& ctx, const std::string& manifest, std::uint32_t units, std::uint64_t ticks,
                    std::uint64_t seed, bool expect_animation_events, bool expect_interruptions) {
@@ -47,6 +36,7 @@ void expect_parity(vk::VulkanContext& ctx, const std::string& manifest, std::uin
   o.context = &ctx;
   const parity::RunResult r = parity::run(rig, o);
   ASSERT_TRUE(r.error.empty()) << r.error;
+  ASSERT_FALSE(r.fell_back) << "the Vulkan world fell back to the CPU";
   ASSERT_FALSE(r.diverged) << manifest << ": tick " << r.tick << ", unit " << r.unit << ": " << r.what;
   EXPECT_EQ(r.ticks_run, ticks);
   // The comparison must have covered something: transitions, events, interruptions.
@@ -64,8 +54,7 @@ void expect_parity(vk::VulkanContext& ctx, const std::string& manifest, std::uin
               static_cast<unsigned long long>(r.animation_events), static_cast<unsigned long long>(r.interruptions));
 }
 
-// CI size (2 cores, validation on): 1000 units x 90 ticks; the full 1000 x 1000 run is
-// `posecast parity --units 1000 --ticks 1000` (docs/vulkan-backend.md records it).
+// CI sizes for every build (2 cores, validation on); the full size is VulkanParityFullSize below.
 TEST_F(VulkanTest, StateMachineParityFoxController1000Units) {
   expect_parity(*ctx_, test::source_path("assets/fox/rig.json"), 1000, 90, 31, false, false);
 }
@@ -80,6 +69,27 @@ TEST_F(VulkanTest, StateMachineParityCompleteExampleTrees) {
 
 TEST_F(VulkanTest, StateMachineParityInterruptionsTriggersEvents) {
   expect_parity(*ctx_, test::data_path("controllers/interrupts/rig.json"), 200, 300, 34, true, true);
+}
+
+// The full size for every parity rig: 1000 units x 1000 ticks. Minutes on lavapipe, so CI
+// runs these in the release build only (scripts/test); the runs above also run under the
+// sanitizers.
+class VulkanParityFullSize : public VulkanTest {};
+
+TEST_F(VulkanParityFullSize, FoxBlendTreeController) {
+  expect_parity(*ctx_, test::source_path("assets/fox/rig.json"), 1000, 1000, 1, false, false);
+}
+
+TEST_F(VulkanParityFullSize, LayersWithMasksAndAdditive) {
+  expect_parity(*ctx_, test::source_path("assets/fox/rig-layers.json"), 1000, 1000, 1, false, true);
+}
+
+TEST_F(VulkanParityFullSize, EveryTransitionInterruptionAndTriggerRule) {
+  expect_parity(*ctx_, test::data_path("controllers/interrupts/rig.json"), 1000, 1000, 1, true, true);
+}
+
+TEST_F(VulkanParityFullSize, TwoDimensionalAndDirectBlendTrees) {
+  expect_parity(*ctx_, test::data_path("controllers/complete/rig.json"), 1000, 1000, 1, false, true);
 }
 
 }  // namespace
