@@ -39,6 +39,7 @@ VkExpected<std::unique_ptr<VulkanBackend>> VulkanBackend::create(VulkanBackendOp
   ContextOptions co;
   co.device_selector = options.device_selector;
   co.validation = options.validation;
+  co.shader_statistics = options.shader_statistics;
   auto ctx = VulkanContext::create(co);
   if (!ctx.ok()) return ctx.status();
   std::unique_ptr<VulkanContext> owned = ctx.take();

@@ -39,6 +39,7 @@ enum class Readback : std::uint8_t {
 struct VulkanBackendOptions {
   std::string device_selector;  // see ContextOptions (used when the backend creates its context)
   bool validation = false;      // ditto
+  bool shader_statistics = false;  // ditto (ContextOptions::shader_statistics; benchmarks)
   StateMachineStage state_machines = StateMachineStage::kGpu;
   Readback readback = Readback::kEvents;  // never the whole world unless asked for
   bool evaluate_poses = true;  // false: state machines only (benchmarks; poses keep their last values)

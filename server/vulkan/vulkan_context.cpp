@@ -11,6 +11,16 @@ namespace {
 
 constexpr const char* kValidationLayer = "VK_LAYER_KHRONOS_validation";
 
+bool has_device_extension(VkPhysicalDevice pd, const char* name) {
+  std::uint32_t n = 0;
+  if (vkEnumerateDeviceExtensionProperties(pd, nullptr, &n, nullptr) != VK_SUCCESS) return false;
+  std::vector<VkExtensionProperties> exts(n);
+  if (vkEnumerateDeviceExtensionProperties(pd, nullptr, &n, exts.data()) != VK_SUCCESS) return false;
+  for (const VkExtensionProperties& e : exts)
+    if (std::strcmp(e.extensionName, name) == 0) return true;
+  return false;
+}
+
 bool env_flag(const char* name) {
   const char* v = std::getenv(name);
   return v != nullptr && v[0] != '\0' && std::strcmp(v, "0") != 0;
@@ -356,6 +366,17 @@ VkStatus VulkanContext::init(const ContextOptions& options) {
   di.sType = VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO;
   di.queueCreateInfoCount = 1;
   di.pQueueCreateInfos = &qi;
+  std::vector<const char*> device_extensions;
+  VkPhysicalDevicePipelineExecutablePropertiesFeaturesKHR exec_features{};
+  exec_features.sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PIPELINE_EXECUTABLE_PROPERTIES_FEATURES_KHR;
+  if (options.shader_statistics && has_device_extension(physical_, VK_KHR_PIPELINE_EXECUTABLE_PROPERTIES_EXTENSION_NAME)) {
+    device_extensions.push_back(VK_KHR_PIPELINE_EXECUTABLE_PROPERTIES_EXTENSION_NAME);
+    exec_features.pipelineExecutableInfo = VK_TRUE;
+    di.pNext = &exec_features;
+    statistics_enabled_ = true;
+  }
+  di.enabledExtensionCount = static_cast<std::uint32_t>(device_extensions.size());
+  di.ppEnabledExtensionNames = device_extensions.data();
   VkResult r = vkCreateDevice(physical_, &di, nullptr, &device_);
   if (r != VK_SUCCESS) return VkStatus::failure(r, "vkCreateDevice (" + info_.name + ")");
   vkGetDeviceQueue(device_, queue_family_, 0, &queue_);
@@ -537,10 +558,20 @@ VkExpected<PipelineLayout> VulkanContext::create_pipeline_layout(const Descripto
 }
 
 VkExpected<Pipeline> VulkanContext::create_compute_pipeline(const PipelineLayout& layout,
-                                                            std::span<const std::uint32_t> spirv, const char* what) {
+                                                            std::span<const std::uint32_t> spirv, const char* what,
+                                                            std::span<const std::uint32_t> specialization) {
   VkExpected<ShaderModule> module = create_shader_module(spirv, what);
   if (!module.ok()) return module.status();
+  std::vector<VkSpecializationMapEntry> entries(specialization.size());
+  for (std::uint32_t i = 0; i < entries.size(); ++i) entries[i] = {i, i * 4u, 4u};
+  VkSpecializationInfo spec{};
+  spec.mapEntryCount = static_cast<std::uint32_t>(entries.size());
+  spec.pMapEntries = entries.data();
+  spec.dataSize = specialization.size_bytes();
+  spec.pData = specialization.data();
   VkComputePipelineCreateInfo ci{};
+  if (statistics_enabled_) ci.flags |= VK_PIPELINE_CREATE_CAPTURE_STATISTICS_BIT_KHR;
+  if (!specialization.empty()) ci.stage.pSpecializationInfo = &spec;
   ci.sType = VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO;
   ci.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
   ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
@@ -550,8 +581,49 @@ VkExpected<Pipeline> VulkanContext::create_compute_pipeline(const PipelineLayout
   VkPipeline p = VK_NULL_HANDLE;
   VkResult r = vkCreateComputePipelines(device_, VK_NULL_HANDLE, 1, &ci, nullptr, &p);
   if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkCreateComputePipelines (") + what + ")");
+  if (statistics_enabled_) record_statistics(p, what);
   return Pipeline(device_, p);
 }
+
+void VulkanContext::record_statistics(VkPipeline pipeline, const char* what) {
+  auto get_props = reinterpret_cast<PFN_vkGetPipelineExecutablePropertiesKHR>(
+      vkGetDeviceProcAddr(device_, "vkGetPipelineExecutablePropertiesKHR"));
+  auto get_stats = reinterpret_cast<PFN_vkGetPipelineExecutableStatisticsKHR>(
+      vkGetDeviceProcAddr(device_, "vkGetPipelineExecutableStatisticsKHR"));
+  if (get_props == nullptr || get_stats == nullptr) return;
+  VkPipelineInfoKHR pi{};
+  pi.sType = VK_STRUCTURE_TYPE_PIPELINE_INFO_KHR;
+  pi.pipeline = pipeline;
+  std::uint32_t n = 0;
+  if (get_props(device_, &pi, &n, nullptr) != VK_SUCCESS) return;
+  PipelineStatistics out;
+  out.pipeline = what;
+  for (std::uint32_t e = 0; e < n; ++e) {
+    VkPipelineExecutableInfoKHR ei{};
+    ei.sType = VK_STRUCTURE_TYPE_PIPELINE_EXECUTABLE_INFO_KHR;
+    ei.pipeline = pipeline;
+    ei.executableIndex = e;
+    std::uint32_t m = 0;
+    if (get_stats(device_, &ei, &m, nullptr) != VK_SUCCESS) continue;
+    std::vector<VkPipelineExecutableStatisticKHR> stats(m);
+    for (auto& st : stats) st.sType = VK_STRUCTURE_TYPE_PIPELINE_EXECUTABLE_STATISTIC_KHR;
+    if (get_stats(device_, &ei, &m, stats.data()) != VK_SUCCESS) continue;
+    for (std::uint32_t i = 0; i < m; ++i) {
+      std::string v;
+      switch (stats[i].format) {
+        case VK_PIPELINE_EXECUTABLE_STATISTIC_FORMAT_BOOL32_KHR: v = stats[i].value.b32 ? "true" : "false"; break;
+        case VK_PIPELINE_EXECUTABLE_STATISTIC_FORMAT_INT64_KHR: v = std::to_string(stats[i].value.i64); break;
+        case VK_PIPELINE_EXECUTABLE_STATISTIC_FORMAT_UINT64_KHR: v = std::to_string(stats[i].value.u64); break;
+        case VK_PIPELINE_EXECUTABLE_STATISTIC_FORMAT_FLOAT64_KHR: v = std::to_string(stats[i].value.f64); break;
+        default: continue;
+      }
+      out.values.push_back({(n > 1 ? std::to_string(e) + ": " : std::string()) + stats[i].name, v});
+    }
+  }
+  statistics_.push_back(std::move(out));
+}
+
+std::vector<PipelineStatistics> VulkanContext::shader_statistics() const { return statistics_; }
 
 VkExpected<CommandPool> VulkanContext::create_command_pool(const char* what) {
   VkCommandPoolCreateInfo ci{};

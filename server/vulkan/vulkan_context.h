@@ -80,6 +80,20 @@ struct ContextOptions {
   // Enable VK_LAYER_KHRONOS_validation (also when env POSECAST_VULKAN_VALIDATION=1). If the layer
   // is not installed the context is created without it; validation_enabled() says which.
   bool validation = false;
+  // Capture the driver's statistics of every compute pipeline (VK_KHR_pipeline_executable_properties:
+  // registers, local memory, ... as the driver names them) for benchmarks; ignored where the
+  // extension is absent (lavapipe). VulkanContext::shader_statistics() returns them.
+  bool shader_statistics = false;
+};
+
+// One statistic of one compiled pipeline, as the driver reports it.
+struct ShaderStatistic {
+  std::string name;
+  std::string value;
+};
+struct PipelineStatistics {
+  std::string pipeline;  // the `what` given to create_compute_pipeline
+  std::vector<ShaderStatistic> values;
 };
 
 // True when the Khronos validation layer is installed.
@@ -228,8 +242,12 @@ class VulkanContext {
   void write_storage_set(VkDescriptorSet set, std::span<const VkBuffer> buffers);
   VkExpected<PipelineLayout> create_pipeline_layout(const DescriptorSetLayout& set_layout,
                                                     std::uint32_t push_constant_bytes, const char* what);
+  // specialization: values of the shader's specialization constants 0, 1, ... (4-byte each).
   VkExpected<Pipeline> create_compute_pipeline(const PipelineLayout& layout, std::span<const std::uint32_t> spirv,
-                                               const char* what);
+                                               const char* what, std::span<const std::uint32_t> specialization = {});
+  // Driver statistics of the pipelines created so far (empty unless ContextOptions::shader_statistics
+  // and the device supports them).
+  std::vector<PipelineStatistics> shader_statistics() const;
   VkExpected<CommandPool> create_command_pool(const char* what);
   VkExpected<CommandBuffer> allocate_command_buffer(const CommandPool& pool, const char* what);
   VkExpected<Fence> create_fence(const char* what);
@@ -251,6 +269,7 @@ class VulkanContext {
   VkStatus init(const ContextOptions& options);
   VkStatus copy_and_wait(const Buffer& src, const Buffer& dst, const VkBufferCopy& region, bool to_host,
                          const char* what);
+  void record_statistics(VkPipeline pipeline, const char* what);
   std::optional<std::uint32_t> find_memory_type(std::uint32_t type_bits, VkMemoryPropertyFlags required,
                                                 VkMemoryPropertyFlags preferred) const;
 
@@ -264,6 +283,8 @@ class VulkanContext {
   VkPhysicalDeviceLimits limits_{};
   VkPhysicalDeviceMemoryProperties memory_{};
   bool validation_enabled_ = false;
+  bool statistics_enabled_ = false;
+  std::vector<PipelineStatistics> statistics_;
 
   struct Messages {
     mutable std::mutex mutex;

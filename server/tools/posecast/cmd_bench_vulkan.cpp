@@ -51,6 +51,7 @@ struct VulkanBenchOptions {
   bool compare_cpu = false;
   bool serial = false;  // no host/GPU overlap: the host writes, then the tick runs
   std::uint32_t subscribed = 0;  // units 0..subscribed-1 have their poses read back every tick
+  bool shader_stats = false;  // print the driver's statistics of each pipeline (registers, spills, ...)
   std::string device;
   double bandwidth_gbs = 3350.0;
   std::string fox_manifest = std::string(POSECAST_SOURCE_DIR) + "/assets/fox/rig.json";
@@ -163,6 +164,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   bo.device_selector = o.device;
   bo.readback = vk::Readback::kEvents;
   bo.evaluate_poses = !o.state_machines_only;
+  bo.shader_statistics = o.shader_stats;
   std::string fallback_log;
   bo.log = [&fallback_log](const std::string& line) { fallback_log += line + "\n"; };
   auto created = vk::VulkanBackend::create(bo);
@@ -250,6 +252,12 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   const double writes_per_tick = static_cast<double>(writes) / static_cast<double>(ticks);
   const double events_per_tick = static_cast<double>(events) / static_cast<double>(ticks);
   const auto bytes = pass_bytes(*rig, o.units, subscribed, writes_per_tick, events_per_tick);
+  // One entry per pipeline name (a rig's pipelines may be created more than once).
+  std::vector<vk::PipelineStatistics> stats;
+  for (const vk::PipelineStatistics& ps : vb->context().shader_statistics()) {
+    auto same = [&](const vk::PipelineStatistics& x) { return x.pipeline == ps.pipeline; };
+    if (std::find_if(stats.begin(), stats.end(), same) == stats.end()) stats.push_back(ps);
+  }
 
   double cpu_ms = 0.0;
   unsigned cpu_threads = 0;
@@ -298,6 +306,18 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
                   name.c_str(), it->second.read, it->second.written, roof_ms, ms > 0 ? roof_ms / ms : 0.0);
     }
     std::printf("}");
+    if (o.shader_stats) {
+      std::printf(", \"shader_statistics\": {");
+      bool first = true;
+      for (const vk::PipelineStatistics& ps : stats) {
+        std::printf("%s\"%s\": {", first ? "" : ", ", ps.pipeline.c_str());
+        for (std::size_t i = 0; i < ps.values.size(); ++i)
+          std::printf("%s\"%s\": \"%s\"", i ? ", " : "", ps.values[i].name.c_str(), ps.values[i].value.c_str());
+        std::printf("}");
+        first = false;
+      }
+      std::printf("}");
+    }
     if (o.compare_cpu)
       std::printf(", \"cpu_ms_per_tick\": %.4f, \"cpu_threads\": %u, \"vulkan_vs_cpu_speedup\": %.3f", cpu_ms,
                   cpu_threads, cpu_ms / ms_per_tick);
@@ -316,6 +336,11 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
       const double roof_ms = total / (o.bandwidth_gbs * 1e9) * 1e3;
       std::printf("  %-14s %9.4f ms  %12.0f B  roofline@%.0fGB/s %9.5f ms (%5.1f%%)\n", name.c_str(), ms, total,
                   o.bandwidth_gbs, roof_ms, ms > 0 ? 100.0 * roof_ms / ms : 0.0);
+    }
+    for (const vk::PipelineStatistics& ps : stats) {
+      std::printf("  shader %s:", ps.pipeline.c_str());
+      for (const vk::ShaderStatistic& v : ps.values) std::printf(" %s=%s;", v.name.c_str(), v.value.c_str());
+      std::printf("\n");
     }
     if (o.compare_cpu)
       std::printf("  CPU backend (%u threads): %.3f ms/tick; Vulkan / CPU speed-up %.2fx\n", cpu_threads, cpu_ms,
@@ -340,6 +365,8 @@ void add_bench_vulkan_command(CLI::App* bench, int& exit_code) {
   cmd->add_option("--subscribed", o->subscribed,
                   "units whose poses (local, model, skinning) are read back every tick, as a server streams them");
   cmd->add_flag("--serial", o->serial, "no double buffering: the host writes the parameters, then the tick runs");
+  cmd->add_flag("--shader-stats", o->shader_stats,
+               "print the driver's statistics of each compute pipeline (VK_KHR_pipeline_executable_properties)");
   cmd->add_flag("--json", o->json, "print one JSON object");
   cmd->callback([o, &exit_code] { exit_code = run_vulkan_bench(*o); });
 }
