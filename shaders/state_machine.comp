@@ -19,67 +19,7 @@ const float kHalfPi = 1.57079637;     // 0x3FC90FDB
 const float kQuarterPi = 0.785398185; // 0x3F490FDB
 
 float floor_f(float x) { return floor(x); }
-// D2 on GPUs whose `/` and sqrt are not correctly rounded (Vulkan allows 2.5 and 3 ulp, and
-// NVIDIA's are not exact): the built-in result is replaced by the neighbour (within 2 ulp) with
-// the smallest residual, i.e. the IEEE result the CPU computes. The residual a - q*b is formed
-// exactly with Dekker's product (fma is not exact everywhere: llvmpipe may split it); where the
-// built-ins are exact this returns them unchanged.
-vec2 split_f(float x) {
-  precise float c = 4097.0 * x;
-  precise float hi = c - (c - x);
-  precise float lo = x - hi;
-  return vec2(hi, lo);
-}
-// a - q*b; exact up to the final rounding for q close to a/b.
-float residual_f(float a, float q, float b) {
-  precise float p = q * b;
-  vec2 qs = split_f(q);
-  vec2 bs = split_f(b);
-  precise float err = ((qs.x * bs.x - p) + qs.x * bs.y + qs.y * bs.x) + qs.y * bs.y;
-  precise float r = (a - p) - err;
-  return r;
-}
-float div_rn(float a, float b) {
-  precise float q = a / b;
-  if (isinf(q) || isnan(q) || q == 0.0 || isinf(b) || b == 0.0 || isinf(a) || abs(q) > 1e30 || abs(q) < 1e-30 ||
-      abs(b) > 1e30 || abs(b) < 1e-30)
-    return q;
-  uint bits = floatBitsToUint(q);
-  float best = q;
-  float best_r = abs(residual_f(a, q, b));
-  for (int k = -2; k <= 2; ++k) {
-    if (k == 0) continue;
-    uint cb = uint(int(bits) + k);
-    float c = uintBitsToFloat(cb);
-    if (isinf(c) || isnan(c) || (cb >> 31) != (bits >> 31)) continue;
-    float r = abs(residual_f(a, c, b));
-    if (r < best_r || (r == best_r && (cb & 1u) == 0u)) {
-      best = c;
-      best_r = r;
-    }
-  }
-  return best;
-}
-
-float sqrt_f(float x) {
-  precise float s = sqrt(x);
-  if (!(x > 1e-30) || x > 1e30) return s;
-  uint bits = floatBitsToUint(s);
-  float best = s;
-  float best_r = abs(residual_f(x, s, s));
-  for (int k = -2; k <= 2; ++k) {
-    if (k == 0) continue;
-    uint cb = uint(int(bits) + k);
-    float c = uintBitsToFloat(cb);
-    if (!(c > 0.0)) continue;
-    float r = abs(residual_f(x, c, c));
-    if (r < best_r) {
-      best = c;
-      best_r = r;
-    }
-  }
-  return best;
-}
+#include "exact_math.glsl"
 float abs_f(float x) { return x < 0.0 ? -x : x; }
 float min_f(float a, float b) { return b < a ? b : a; }
 float max_f(float a, float b) { return a < b ? b : a; }

@@ -14,6 +14,7 @@ namespace posecast::vk::spirv {
   inline std::span<const std::uint32_t> name##_code() { return {name, name##_words}; }
 
 POSECAST_SPIRV(layout_probe)
+POSECAST_SPIRV(exact_math_probe)
 POSECAST_SPIRV(pose_sample_blend)
 POSECAST_SPIRV(pose_hierarchy)
 POSECAST_SPIRV(pose_skinning)
