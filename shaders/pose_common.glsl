@@ -12,6 +12,9 @@ layout(std430, set = 0, binding = 5) readonly buffer KeyTimesBuf { float key_tim
 layout(std430, set = 0, binding = 6) readonly buffer KeyInvDtBuf { float key_inv_dt[]; };
 layout(std430, set = 0, binding = 7) readonly buffer BucketsBuf { uint buckets[]; };
 layout(std430, set = 0, binding = 8) readonly buffer CoeffsBuf { float coeffs[]; };
+// The same buffer read 4 floats at a time: every channel's first_coeff is a multiple of 4
+// (checked by GpuPoseEvaluator), so one 16-byte load replaces four.
+layout(std430, set = 0, binding = 8) readonly buffer Coeffs4Buf { vec4 coeffs4[]; };
 layout(std430, set = 0, binding = 9) readonly buffer ContributorsBuf { Contributor contributors[]; };
 layout(std430, set = 0, binding = 10) readonly buffer RequestsBuf { LayerPoseRequest pose_requests[]; };
 layout(std430, set = 0, binding = 11) buffer LocalBuf { PoseTransform local_poses[]; };
@@ -33,6 +36,7 @@ layout(push_constant) uniform Push {
   uint row_invocations;        // invocations per dispatch row (2D dispatch, see invocation_index)
   uint has_frozen;             // frozen_poses holds unit_count * layer_count * joint_count poses (I6)
   uint float_curve_count;      // float curve slots per unit (float_curves stride)
+  uint segment_groups;         // pose_fused.comp: time groups cached per contributor (0 = no cache)
 } pc;
 
 // Dispatches are 2D when one row would exceed maxComputeWorkGroupCount[0].

@@ -14,10 +14,66 @@
 
 layout(local_size_x = 64) in;
 
+// The workgroup's contributors (entry = local unit * contributors_per_unit + slot) and the K2
+// segments of their clips' time groups (entry * segment_groups + group): located once per unit
+// by one invocation each, instead of by every joint for each of its channels. The host sets
+// pc.segment_groups only where units per group x contributors x groups fits in 64 entries.
+#define POSE_SEGMENT_CACHE 1
+shared uint s_con_channel[64];
+shared uint s_con_ref[64];
+shared uint s_con_tg[64];
+shared uint s_con_flags[64];
+shared float s_con_time[64];
+shared float s_con_weight[64];
+shared uint s_seg_k[64];
+shared uint s_seg_k1[64];
+shared float s_seg_s[64];
+
 #include "pose_sample_blend.glsl"
 
 shared Mat3x4 s_model[64];
 shared uint s_max_depth;
+
+// Whether contributor slot c of unit holds one of its layer's contributors this tick.
+bool contributor_live(uint unit, uint c) {
+  uint first = 0u;
+  for (uint l = 0u; l < pc.layer_count; ++l) {
+    uint m = layers[l].max_contributors;
+    if (c < first + m) return c - first < min(pose_requests[unit * pc.layer_count + l].contributor_count, m);
+    first += m;
+  }
+  return false;
+}
+
+void fill_segment_cache(uint t, uint group, uint units_per_group) {
+  uint cpu = pc.contributors_per_unit;
+  uint groups = pc.segment_groups;
+  uint per_unit = cpu * groups;
+  if (t >= units_per_group * per_unit) return;
+  uint lu = t / per_unit;
+  uint rest = t - lu * per_unit;
+  uint c = rest / groups;
+  uint g = rest - c * groups;
+  uint unit = group * units_per_group + lu;
+  if (unit >= pc.unit_count || !contributor_live(unit, c)) return;
+  Contributor con = contributors[unit * cpu + c];
+  BakedClip clip = clips[con.clip];
+  uint entry = lu * cpu + c;
+  if (g == 0u) {
+    s_con_channel[entry] = clip.first_channel;
+    s_con_ref[entry] = clip.reference_pose;
+    s_con_tg[entry] = clip.first_time_group;
+    s_con_flags[entry] = con.flags;
+    s_con_time[entry] = con.time;
+    s_con_weight[entry] = con.weight;
+  }
+  if (g < clip.time_group_count) {
+    Segment seg = locate_segment(clip.first_time_group + g, con.time);
+    s_seg_k[entry * groups + g] = seg.k;
+    s_seg_k1[entry * groups + g] = seg.k1;
+    s_seg_s[entry * groups + g] = seg.s;
+  }
+}
 
 void main() {
   uint t = gl_LocalInvocationID.x;
@@ -31,11 +87,12 @@ void main() {
   uint idx = unit * jc + j;
 
   if (t == 0u) s_max_depth = 0u;
+  if (pc.segment_groups != 0u) fill_segment_cache(t, group, units_per_group);
   barrier();
   uint depth = 0u;
   uint parent = PC_NONE;
   if (live) {
-    PoseTransform p = sample_blend_joint(unit, j, idx);
+    PoseTransform p = sample_blend_joint(unit, j, idx, lu * pc.contributors_per_unit);
     local_poses[idx] = p;
     s_model[t] = to_mat3x4(p);
     parent = joints[j].parent;

@@ -16,27 +16,101 @@ uint find_key(BakedTimeGroup g, float t) {
   return k;
 }
 
-vec4 load4(uint i) { return vec4(coeffs[i], coeffs[i + 1u], coeffs[i + 2u], coeffs[i + 3u]); }
+vec4 load4(uint i) { return coeffs4[i >> 2u]; }  // i: a multiple of 4
+
+// The segment of time group tg at time t (K2): key k, the key after it k1 (k at the last key)
+// and the parameter s in [0, 1], as cpu::locate_segment.
+struct Segment {
+  uint k;
+  uint k1;
+  float s;
+};
+Segment locate_segment(uint tg, float t) {
+  BakedTimeGroup g = time_groups[tg];
+  Segment seg;
+  seg.k = find_key(g, t);
+  seg.k1 = seg.k + 1u < g.key_count ? seg.k + 1u : seg.k;
+  seg.s = segment_param(t, key_times[g.first_time + seg.k], key_inv_dt[g.first_time + seg.k]);
+  return seg;
+}
+
+// One animated channel on its segment (4 components), as cpu::eval_channel.
+vec4 eval_segment(BakedChannel ch, Segment seg) {
+  precise vec4 y;
+  if (ch.mode == CHANNEL_MODE_HERMITE) {
+    uint base = (ch.first_coeff >> 2u) + 4u * seg.k;
+    vec4 a = coeffs4[base], b = coeffs4[base + 1u], m0 = coeffs4[base + 2u], v0 = coeffs4[base + 3u];
+    for (uint i = 0u; i < 4u; ++i) y[i] = hermite(a[i], b[i], m0[i], v0[i], seg.s);
+  } else {
+    y = quat_slerp(load4(ch.first_coeff + 4u * seg.k), load4(ch.first_coeff + 4u * seg.k1), seg.s);
+  }
+  if ((ch.flags & CHANNEL_FLAG_ROTATION) != 0u) y = quat_normalize(y);  // K7
+  return y;
+}
 
 // One channel at clip time t (4 components), as cpu::eval_channel.
 vec4 eval_channel(uint ci, float t) {
   BakedChannel ch = channels[ci];
   if (ch.mode == CHANNEL_MODE_CONSTANT) return load4(ch.first_coeff);  // constants are baked normalized
-  BakedTimeGroup g = time_groups[ch.time_group];
-  uint k = find_key(g, t);
-  float s = segment_param(t, key_times[g.first_time + k], key_inv_dt[g.first_time + k]);
-  precise vec4 y;
-  if (ch.mode == CHANNEL_MODE_HERMITE) {
-    uint base = ch.first_coeff + 16u * k;
-    for (uint i = 0u; i < 4u; ++i) {
-      y[i] = hermite(coeffs[base + i], coeffs[base + 4u + i], coeffs[base + 8u + i], coeffs[base + 12u + i], s);
-    }
-  } else {
-    uint k1 = k + 1u < g.key_count ? k + 1u : k;
-    y = quat_slerp(load4(ch.first_coeff + 4u * k), load4(ch.first_coeff + 4u * k1), s);
+  return eval_segment(ch, locate_segment(ch.time_group, t));
+}
+
+// What the joint loop needs of one contributor: from the contributor and clip buffers, or (in
+// pose_fused.comp, POSE_SEGMENT_CACHE) from the workgroup's shared copy, with the K2 segments of
+// its clip's time groups located once per unit instead of once per joint and channel.
+struct ContribView {
+  uint first_channel;
+  uint reference_pose;
+  float time;
+  float weight;
+  uint flags;
+  bool cached;
+  uint entry;           // cache entry of this contributor (POSE_SEGMENT_CACHE)
+  uint first_time_group;
+};
+
+ContribView view_contributor(uint slot, uint cache_entry) {
+  ContribView v;
+#ifdef POSE_SEGMENT_CACHE
+  if (pc.segment_groups != 0u) {
+    v.first_channel = s_con_channel[cache_entry];
+    v.reference_pose = s_con_ref[cache_entry];
+    v.time = s_con_time[cache_entry];
+    v.weight = s_con_weight[cache_entry];
+    v.flags = s_con_flags[cache_entry];
+    v.first_time_group = s_con_tg[cache_entry];
+    v.cached = true;
+    v.entry = cache_entry;
+    return v;
   }
-  if ((ch.flags & CHANNEL_FLAG_ROTATION) != 0u) y = quat_normalize(y);  // K7
-  return y;
+#endif
+  Contributor con = contributors[slot];
+  BakedClip clip = clips[con.clip];
+  v.first_channel = clip.first_channel;
+  v.reference_pose = clip.reference_pose;
+  v.time = con.time;
+  v.weight = con.weight;
+  v.flags = con.flags;
+  v.cached = false;
+  v.entry = 0u;
+  v.first_time_group = clip.first_time_group;
+  return v;
+}
+
+vec4 eval_contributor_channel(uint ci, ContribView v) {
+  BakedChannel ch = channels[ci];
+  if (ch.mode == CHANNEL_MODE_CONSTANT) return load4(ch.first_coeff);
+#ifdef POSE_SEGMENT_CACHE
+  if (v.cached) {
+    uint e = v.entry * pc.segment_groups + (ch.time_group - v.first_time_group);
+    Segment seg;
+    seg.k = s_seg_k[e];
+    seg.k1 = s_seg_k1[e];
+    seg.s = s_seg_s[e];
+    return eval_segment(ch, seg);
+  }
+#endif
+  return eval_segment(ch, locate_segment(ch.time_group, v.time));
 }
 
 struct Acc {
@@ -68,7 +142,8 @@ vec4 v4(float a[4]) { return vec4(a[0], a[1], a[2], a[3]); }
 // The local pose of joint j of `unit` (idx = unit * joint_count + j) after every layer;
 // writes frozen poses when a layer captures one. The caller stores the result (L6: the next
 // tick reads it back as `local_poses[idx]`).
-PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
+// cache_base: pose_fused.comp's first cache entry of this unit (local unit * contributors_per_unit).
+PoseTransform sample_blend_joint(uint unit, uint j, uint idx, uint cache_base) {
   BakedJoint bj = joints[j];
 
   // The unit's pose so far: last tick's output, composited in place layer by layer (L6).
@@ -121,16 +196,15 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
       first = false;
     }
     for (uint c = 0u; c < n; ++c) {
-      Contributor con = contributors[first_contrib + c];
-      BakedClip clip = clips[con.clip];
-      uint ch = clip.first_channel + j * CHANNELS_PER_JOINT;
+      ContribView con = view_contributor(first_contrib + c, cache_base + (first_contrib - unit * pc.contributors_per_unit) + c);
+      uint ch = con.first_channel + j * CHANNELS_PER_JOINT;
       bool write_defaults = (con.flags & CONTRIB_WRITE_DEFAULTS) != 0u;
       PoseTransform ref;
-      if (additive) ref = reference_poses[clip.reference_pose + j];
+      if (additive) ref = reference_poses[con.reference_pose + j];
       float w = con.weight;
       // Translation
       if ((channels[ch].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
-        vec3 v = eval_channel(ch, con.time).xyz;
+        vec3 v = eval_contributor_channel(ch, con).xyz;
         wr_t = true;
         if (additive) {
           precise vec3 d = v - v3(ref.t);
@@ -143,7 +217,7 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
       }
       // Rotation
       if ((channels[ch + 1u].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
-        vec4 v = eval_channel(ch + 1u, con.time);
+        vec4 v = eval_contributor_channel(ch + 1u, con);
         wr_r = true;
         if (additive) {
           a.r = add_rotation(a.r, quat_mul(quat_conjugate(v4(ref.r)), v), w, first);
@@ -155,7 +229,7 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
       }
       // Scale
       if ((channels[ch + 2u].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
-        vec3 v = eval_channel(ch + 2u, con.time).xyz;
+        vec3 v = eval_contributor_channel(ch + 2u, con).xyz;
         wr_s = true;
         if (additive) {
           precise vec3 d = v - v3(ref.s);

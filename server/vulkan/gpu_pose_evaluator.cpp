@@ -1,7 +1,9 @@
 #include "vulkan/gpu_pose_evaluator.h"
 
 #include <algorithm>
+#include <cstdlib>
 #include <cstring>
+#include <string>
 
 #include "vulkan/spirv_shaders.h"
 
@@ -18,6 +20,7 @@ struct PushConstants {
   std::uint32_t row_invocations;
   std::uint32_t has_frozen;
   std::uint32_t float_curve_count;
+  std::uint32_t segment_groups;
 };
 
 constexpr std::uint32_t kLocalSize = 64;  // local_size_x of every pose shader
@@ -59,6 +62,33 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   // the device-memory round trips they save (fused measured 2.2x slower there, Fox, 10k units).
   fused_ = passes == PosePasses::kFused ||
            (passes == PosePasses::kAuto && joint_count_ <= kLocalSize && ctx_.info().type != VK_PHYSICAL_DEVICE_TYPE_CPU);
+  for (const baked::BakedChannel& ch : rig_->channels) {
+    if (ch.first_coeff % 4 != 0) {  // the shaders read coefficients as vec4 (pose_common.glsl)
+      return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator: a channel's coefficients are not 16-byte aligned");
+    }
+  }
+  // The fused pass's per-workgroup contributor/segment cache (pose_fused.comp): 64 entries.
+  // POSECAST_GPU_POSE_CACHE=0 turns it off (benchmarks compare both; the results are the same bits).
+  segment_groups_ = 0;
+  if (fused_) {
+    std::uint32_t groups = 1;
+    bool contained = true;  // the baker's layout: a clip's channels use only its own time groups
+    for (const baked::BakedClip& c : rig_->clips) {
+      groups = std::max(groups, c.time_group_count);
+      for (std::uint32_t i = 0; i < joint_count_ * baked::CHANNELS_PER_JOINT; ++i) {
+        const std::size_t ci = std::size_t{c.first_channel} + i;
+        if (ci >= rig_->channels.size()) break;  // rejected by the rig's own validation
+        const baked::BakedChannel& ch = rig_->channels[ci];
+        if (ch.mode != baked::CHANNEL_MODE_CONSTANT &&
+            (ch.time_group < c.first_time_group || ch.time_group - c.first_time_group >= c.time_group_count))
+          contained = false;
+      }
+    }
+    const std::uint64_t entries = std::uint64_t{kLocalSize / joint_count_} * contributors_per_unit_ * groups;
+    const char* env = std::getenv("POSECAST_GPU_POSE_CACHE");
+    const bool off = env != nullptr && std::string(env) == "0";
+    if (contained && contributors_per_unit_ > 0 && entries <= kLocalSize && !off) segment_groups_ = groups;
+  }
   {
     std::uint32_t slots = 0;
     for (const baked::BakedLayer& l : rig_->layers) {
@@ -236,7 +266,7 @@ void GpuPoseEvaluator::record_dispatch(VkCommandBuffer cb, const Pipeline& pipel
   const std::uint32_t gx = static_cast<std::uint32_t>(std::min<std::uint64_t>(groups, max_x));
   const std::uint32_t gy = static_cast<std::uint32_t>((groups + gx - 1) / gx);
   const PushConstants push{unit_count_, joint_count_, contributors_per_unit_, layer_count_, gx * kLocalSize,
-                           has_frozen_ ? 1u : 0u, float_count_};
+                           has_frozen_ ? 1u : 0u, float_count_, pipeline.get() == fused_pipeline_.get() ? segment_groups_ : 0u};
   vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.get());
   vkCmdPushConstants(cb, pipeline_layout_.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
   vkCmdDispatch(cb, gx, gy, 1);

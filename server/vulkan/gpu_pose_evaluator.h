@@ -116,6 +116,8 @@ class GpuPoseEvaluator {
 
   std::uint32_t unit_count() const { return unit_count_; }
   bool fused() const { return fused_; }
+  // Time groups per contributor in the fused pass's workgroup cache (0: cache not used).
+  std::uint32_t segment_groups() const { return segment_groups_; }
   std::uint32_t layer_count() const { return layer_count_; }
 
  private:
@@ -158,6 +160,7 @@ class GpuPoseEvaluator {
   Pipeline sample_blend_, hierarchy_, skinning_, fused_pipeline_, float_curves_pipeline_;
   std::uint32_t float_count_ = 0;  // float curve slots per unit
   bool fused_ = false;
+  std::uint32_t segment_groups_ = 0;  // pose_fused.comp's cache: time groups per contributor, 0 = off
   std::uint32_t stamps_written_ = 0;
   CommandSlot slot_;
   std::vector<PassTiming> timings_;

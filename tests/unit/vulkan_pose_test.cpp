@@ -131,6 +131,8 @@ Synthetic make_synthetic(std::uint32_t joint_count, std::uint32_t clip_count, st
     clip.inv_duration = 0.5f;
     clip.flags = CLIP_FLAG_LOOP;
     clip.reference_pose = PC_NONE;
+    clip.first_time_group = 0;  // every clip may use every group
+    clip.time_group_count = static_cast<std::uint32_t>(rig.time_groups.size());
     for (std::uint32_t j = 0; j < joint_count; ++j) {
       for (std::uint32_t slot = 0; slot < CHANNELS_PER_JOINT; ++slot) {
         RawCurve raw;
@@ -413,6 +415,9 @@ TEST_F(VulkanTest, FusedPoseCoversEveryJointCountUpTo64) {
     auto separate_made = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kSeparate);
     ASSERT_TRUE(fused_made.ok()) << fused_made.status().message;
     ASSERT_TRUE(separate_made.ok()) << separate_made.status().message;
+    // The workgroup's contributor/segment cache is used where (64 / joints) units x 4 slots x 3
+    // time groups fit in 64 entries (64, 33 and 21 joints), and not for 5 and 1 joints.
+    EXPECT_EQ(fused_made.value()->segment_groups(), joints >= 21 ? 3u : 0u);
     std::vector<std::uint32_t> all(kUnits);
     for (std::uint32_t u = 0; u < kUnits; ++u) all[u] = u;
     const Workload w = random_workload(*syn.rig, kUnits, kSlots, joints);
