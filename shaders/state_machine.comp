@@ -11,6 +11,16 @@
 
 layout(local_size_x = 64) in;
 
+// Sizes of the per-invocation arrays, specialized per rig by GpuStateMachine (the rig's largest
+// blend node, leaf count, tree depth and layer count; the defaults are the format's limits). The
+// arrays live in each invocation's private memory: sized for the worst case they take ~6 KB per
+// invocation, which GPUs keep in slow local memory; sized for the rig, a few hundred bytes. The
+// limits' semantics (STATE_MAX_LEAVES, BLEND_MAX_DEPTH) do not change with the sizes.
+layout(constant_id = 0) const uint kMaxChildren = BLEND_MAX_CHILDREN;
+layout(constant_id = 1) const uint kMaxLeaves = STATE_MAX_LEAVES;
+layout(constant_id = 2) const uint kMaxFrames = BLEND_MAX_DEPTH;
+layout(constant_id = 3) const uint kMaxLayers = LAYER_MAX;
+
 // ---- scalar_math.h ----------------------------------------------------------------------------
 // The float values of the C++ constants, written with 9 significant digits (round-trip exact);
 // the polynomial coefficients below are given by bit pattern.
@@ -72,7 +82,7 @@ float parameter_value(uint p) {
 
 // ---- blend_tree_weights.cpp ------------------------------------------------------------------------
 // `cb` = index of the node's first child in blend_children.
-void blend_weights_1d(uint cb, uint n, float x_in, inout float w[BLEND_MAX_CHILDREN]) {
+void blend_weights_1d(uint cb, uint n, float x_in, inout float w[kMaxChildren]) {
   for (uint i = 0u; i < n; ++i) w[i] = 0.0;
   if (n == 0u) return;
   if (n == 1u) {
@@ -105,7 +115,7 @@ void blend_weights_1d(uint cb, uint n, float x_in, inout float w[BLEND_MAX_CHILD
 
 bool at_origin(uint c) { return blend_children[c].position_x == 0.0 && blend_children[c].position_y == 0.0; }
 
-void blend_weights_simple_directional(uint cb, uint n, float bx, float by, inout float w[BLEND_MAX_CHILDREN]) {
+void blend_weights_simple_directional(uint cb, uint n, float bx, float by, inout float w[kMaxChildren]) {
   for (uint i = 0u; i < n; ++i) w[i] = 0.0;
   if (n == 0u) return;
   if (n == 1u) {
@@ -187,7 +197,7 @@ void blend_weights_simple_directional(uint cb, uint n, float bx, float by, inout
   }
 }
 
-void nearest_child(uint cb, uint n, float bx, float by, inout float w[BLEND_MAX_CHILDREN]) {
+void nearest_child(uint cb, uint n, float bx, float by, inout float w[kMaxChildren]) {
   uint best = 0u;
   float best_d = 0.0;
   for (uint i = 0u; i < n; ++i) {
@@ -200,7 +210,7 @@ void nearest_child(uint cb, uint n, float bx, float by, inout float w[BLEND_MAX_
   w[best] = 1.0;
 }
 
-void normalize_or_nearest(uint cb, uint n, float bx, float by, inout float w[BLEND_MAX_CHILDREN]) {
+void normalize_or_nearest(uint cb, uint n, float bx, float by, inout float w[kMaxChildren]) {
   precise float sum = 0.0;
   for (uint i = 0u; i < n; ++i) sum += w[i];
   if (sum > 0.0) {
@@ -210,7 +220,7 @@ void normalize_or_nearest(uint cb, uint n, float bx, float by, inout float w[BLE
   }
 }
 
-void blend_weights_freeform_cartesian(uint cb, uint n, float bx, float by, inout float w[BLEND_MAX_CHILDREN]) {
+void blend_weights_freeform_cartesian(uint cb, uint n, float bx, float by, inout float w[kMaxChildren]) {
   if (n == 0u) return;
   for (uint i = 0u; i < n; ++i) {
     precise float ox = bx - blend_children[cb + i].position_x;
@@ -238,7 +248,7 @@ float signed_angle(float ax, float ay, float cx, float cy) {
   return atan2_f(y, x);
 }
 
-void blend_weights_freeform_directional(uint cb, uint n, float bx, float by, inout float w[BLEND_MAX_CHILDREN]) {
+void blend_weights_freeform_directional(uint cb, uint n, float bx, float by, inout float w[kMaxChildren]) {
   if (n == 0u) return;
   precise float r = sqrt_f(bx * bx + by * by);
   bool b_zero = bx == 0.0 && by == 0.0;
@@ -282,7 +292,7 @@ void blend_weights_freeform_directional(uint cb, uint n, float bx, float by, ino
   normalize_or_nearest(cb, n, bx, by, w);
 }
 
-void blend_weights_direct(float values[BLEND_MAX_CHILDREN], uint n, bool normalized, inout float w[BLEND_MAX_CHILDREN]) {
+void blend_weights_direct(float values[kMaxChildren], uint n, bool normalized, inout float w[kMaxChildren]) {
   precise float sum = 0.0;
   for (uint i = 0u; i < n; ++i) {
     w[i] = values[i];
@@ -305,7 +315,7 @@ struct MotionLeaf {
 const uint ME_CUR = 0u;
 const uint ME_DST = 1u;
 const uint ME_TMP = 2u;
-MotionLeaf g_leaves[3][STATE_MAX_LEAVES];
+MotionLeaf g_leaves[3][kMaxLeaves];
 uint g_me_count[3];
 float g_me_duration[3];
 
@@ -321,7 +331,7 @@ struct Frame {
 };
 
 
-void node_weights(uint node_index, inout float w[BLEND_MAX_CHILDREN]) {
+void node_weights(uint node_index, inout float w[kMaxChildren]) {
   BakedBlendNode node = blend_nodes[node_index];
   uint cb = node.first_child;
   uint n = node.child_count;
@@ -336,7 +346,7 @@ void node_weights(uint node_index, inout float w[BLEND_MAX_CHILDREN]) {
   } else if (node.type == BLEND_FREEFORM_CARTESIAN_2D) {
     blend_weights_freeform_cartesian(cb, n, x, y, w);
   } else {
-    float values[BLEND_MAX_CHILDREN];
+    float values[kMaxChildren];
     for (uint i = 0u; i < n; ++i) values[i] = parameter_value(blend_children[cb + i].direct_parameter);
     blend_weights_direct(values, n, (node.flags & BLEND_FLAG_NORMALIZED) != 0u, w);
   }
@@ -350,14 +360,14 @@ float child_weight(uint node_first_child, uint i) { return blend_weights[g_wbase
 
 void compute_blend_weights() {
   for (uint nd = 0u; nd < pc.blend_node_count; ++nd) {
-    float w[BLEND_MAX_CHILDREN];
+    float w[kMaxChildren];
     node_weights(nd, w);
     uint first = blend_nodes[nd].first_child;
     for (uint i = 0u; i < blend_nodes[nd].child_count; ++i) blend_weights[g_wbase + first + i] = w[i];
   }
 }
 
-Frame g_stack[BLEND_MAX_DEPTH];
+Frame g_stack[kMaxFrames];
 
 void push_frame(inout uint depth, uint node, float weight, float sign, float offset, float time_scale) {
   uint d = depth++;
@@ -426,11 +436,11 @@ void evaluate_motion(uint kind, uint index, uint m) {
       precise float acc = g_stack[fi].acc + wi * abs_f(q);
       g_stack[fi].acc = acc;
       uint n = g_me_count[m];
-      if (n < STATE_MAX_LEAVES) {
+      if (n < STATE_MAX_LEAVES && n < kMaxLeaves) {
         g_leaves[m][n] = MotionLeaf(c.motion_index, eff, sign, offset);
         g_me_count[m] = n + 1u;
       }
-    } else if (c.motion_kind == MOTION_BLEND_TREE && depth < BLEND_MAX_DEPTH) {
+    } else if (c.motion_kind == MOTION_BLEND_TREE && depth < BLEND_MAX_DEPTH && depth < kMaxFrames) {
       push = true;
       p_node = c.motion_index;
       p_weight = eff;
@@ -767,7 +777,7 @@ struct LayerPass {
   bool captured;
 };
 
-LayerPass g_passes[LAYER_MAX];
+LayerPass g_passes[kMaxLayers];
 
 void enter_instance_events(uint layer, uint state, float layer_weight) {
   fire(FIRED_STATE_ENTER, layer, state, PC_NONE, PC_NONE, 0.0, layer_weight);
@@ -995,9 +1005,9 @@ void main() {
   for (uint p = 0u; p < pcount; ++p) consumed[g_pbase + p] = 0u;
   for (uint l = 0u; l < lc; ++l) states_out[g_sbase + l] = states_in[g_sbase + l];
 
-  uint layer_offset[LAYER_MAX];
+  uint layer_offset[kMaxLayers];
   uint acc = 0u;
-  for (uint l = 0u; l < lc && l < LAYER_MAX; ++l) {
+  for (uint l = 0u; l < lc && l < kMaxLayers; ++l) {
     layer_offset[l] = acc;
     acc += layers[l].max_contributors;
   }

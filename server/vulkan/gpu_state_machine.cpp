@@ -74,10 +74,52 @@ VkExpected<std::shared_ptr<GpuStateMachinePipelines>> GpuStateMachinePipelines::
   auto p1 = ctx.create_compute_pipeline(p->pipeline_layout, spirv::sm_apply_writes_code(), "sm_apply_writes");
   if (!p1.ok()) return p1.status();
   p->apply_writes = p1.take();
-  auto p2 = ctx.create_compute_pipeline(p->pipeline_layout, spirv::state_machine_code(), "state_machine");
-  if (!p2.ok()) return p2.status();
-  p->state_machine = p2.take();
   return p;
+}
+
+VkExpected<VkPipeline> GpuStateMachinePipelines::state_machine(VulkanContext& ctx, const StateMachineShape& shape) const {
+  auto it = state_machines_.find(shape);
+  if (it == state_machines_.end()) {
+    const std::uint32_t spec[] = {shape.max_children, shape.max_leaves, shape.max_frames, shape.max_layers};
+    auto made = ctx.create_compute_pipeline(pipeline_layout, spirv::state_machine_code(), "state_machine", spec);
+    if (!made.ok()) return made.status();
+    it = state_machines_.emplace(shape, made.take()).first;
+  }
+  return it->second.get();
+}
+
+StateMachineShape state_machine_shape(const BakedRig& rig) {
+  StateMachineShape s;
+  s.max_layers = std::max<std::uint32_t>(1, static_cast<std::uint32_t>(rig.layers.size()));
+  for (const baked::BakedBlendNode& n : rig.blend_nodes) s.max_children = std::max(s.max_children, n.child_count);
+  // As evaluate_motion walks a tree rooted at any node (a state's or a synced layer's motion):
+  // frames on its stack (a child tree is entered while fewer than BLEND_MAX_DEPTH are) and clip
+  // leaves (at most STATE_MAX_LEAVES). memo[(node, depth)] = leaves below; bounded work per node.
+  const std::size_t nodes = rig.blend_nodes.size();
+  std::vector<std::int64_t> memo(nodes * (baked::BLEND_MAX_DEPTH + 1), -1);
+  auto walk = [&](auto&& self, std::uint32_t node, std::uint32_t depth) -> std::uint64_t {
+    s.max_frames = std::max(s.max_frames, depth);
+    std::int64_t& m = memo[node * (baked::BLEND_MAX_DEPTH + 1) + depth];
+    if (m >= 0) return static_cast<std::uint64_t>(m);
+    std::uint64_t leaves = 0;
+    const baked::BakedBlendNode& n = rig.blend_nodes[node];
+    for (std::uint32_t i = 0; i < n.child_count; ++i) {
+      const std::size_t ci = std::size_t{n.first_child} + i;
+      if (ci >= rig.blend_children.size()) break;
+      const baked::BakedBlendChild& c = rig.blend_children[ci];
+      if (c.motion_kind == baked::MOTION_CLIP) {
+        ++leaves;
+      } else if (c.motion_kind == baked::MOTION_BLEND_TREE && depth < baked::BLEND_MAX_DEPTH && c.motion_index < nodes) {
+        leaves += self(self, c.motion_index, depth + 1);
+      }
+      leaves = std::min<std::uint64_t>(leaves, baked::STATE_MAX_LEAVES);
+    }
+    m = static_cast<std::int64_t>(leaves);
+    return leaves;
+  };
+  for (std::uint32_t n = 0; n < nodes; ++n)
+    s.max_leaves = std::max<std::uint32_t>(s.max_leaves, static_cast<std::uint32_t>(walk(walk, n, 1)));
+  return s;
 }
 
 VkExpected<std::unique_ptr<GpuStateMachine>> GpuStateMachine::create(
@@ -105,6 +147,9 @@ VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_
   }
   rig_ = std::move(rig);
   const BakedRig& r = *rig_;
+  auto sm = pipelines_->state_machine(ctx_, state_machine_shape(r));
+  if (!sm.ok()) return sm.status();
+  state_machine_ = sm.value();
   unit_count_ = unit_count;
   param_count_ = static_cast<std::uint32_t>(r.parameters.size());
   layer_count_ = static_cast<std::uint32_t>(r.layers.size());
@@ -310,7 +355,7 @@ VkStatus GpuStateMachine::prepare(std::span<const ParameterWrite> writes, std::s
   return {};
 }
 
-void GpuStateMachine::dispatch(VkCommandBuffer cb, const Pipeline& p, std::uint32_t invocations,
+void GpuStateMachine::dispatch(VkCommandBuffer cb, VkPipeline p, std::uint32_t invocations,
                                std::uint32_t param_writes, std::uint32_t weight_writes) {
   const std::uint32_t max_x = std::max<std::uint32_t>(ctx_.limits().maxComputeWorkGroupCount[0], 1u);
   const std::uint32_t groups = (invocations + kLocalSize - 1) / kLocalSize;
@@ -327,7 +372,7 @@ void GpuStateMachine::dispatch(VkCommandBuffer cb, const Pipeline& p, std::uint3
                            dt_,
                            static_cast<std::uint32_t>(rig_->blend_nodes.size()),
                            static_cast<std::uint32_t>(rig_->blend_children.size())};
-  vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, p.get());
+  vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, p);
   vkCmdPushConstants(cb, pipelines_->pipeline_layout.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
   vkCmdDispatch(cb, gx, gy, 1);
 }
@@ -335,7 +380,7 @@ void GpuStateMachine::dispatch(VkCommandBuffer cb, const Pipeline& p, std::uint3
 // The state_machine dispatch and the copy of the event list (shared by record() and a re-run).
 void GpuStateMachine::record_state_machine(VkCommandBuffer cb) {
   vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipelines_->pipeline_layout.get(), 0, 1, &sets_[cur_], 0, nullptr);
-  dispatch(cb, pipelines_->state_machine, unit_count_, recorded_writes_[0], recorded_writes_[1]);
+  dispatch(cb, state_machine_, unit_count_, recorded_writes_[0], recorded_writes_[1]);
 }
 
 void GpuStateMachine::record(VkCommandBuffer cb) {
@@ -350,7 +395,7 @@ void GpuStateMachine::record(VkCommandBuffer cb) {
   vkCmdFillBuffer(cb, counter_.get(), 0, sizeof(std::uint32_t), 0u);
   vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipelines_->pipeline_layout.get(), 0, 1, &sets_[cur_], 0, nullptr);
   const std::uint32_t writes = recorded_writes_[0] + recorded_writes_[1];
-  if (writes > 0) dispatch(cb, pipelines_->apply_writes, writes, recorded_writes_[0], recorded_writes_[1]);
+  if (writes > 0) dispatch(cb, pipelines_->apply_writes.get(), writes, recorded_writes_[0], recorded_writes_[1]);
   memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
           VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
           VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);

@@ -11,7 +11,9 @@
 // same inputs with a larger list.
 #pragma once
 
+#include <compare>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <span>
 #include <vector>
@@ -25,11 +27,25 @@ namespace posecast::vk {
 
 // The compiled state-machine pipelines of one context, shared by all GpuStateMachines on it (the
 // state_machine shader takes a while to compile on lavapipe; units come and go more often).
+// The sizes of state_machine.comp's per-invocation arrays for one rig (its specialization
+// constants 0..3): largest blend node, most clip leaves of one motion, deepest blend tree (frames)
+// and layers. Smaller arrays keep the invocation's private memory small (see the shader).
+struct StateMachineShape {
+  std::uint32_t max_children = 1, max_leaves = 1, max_frames = 1, max_layers = 1;
+  auto operator<=>(const StateMachineShape&) const = default;
+};
+StateMachineShape state_machine_shape(const BakedRig& rig);
+
 struct GpuStateMachinePipelines {
   DescriptorSetLayout set_layout;
   PipelineLayout pipeline_layout;
-  Pipeline apply_writes, state_machine;
+  Pipeline apply_writes;
   static VkExpected<std::shared_ptr<GpuStateMachinePipelines>> create(VulkanContext& ctx);
+  // The state_machine pipeline specialized for `shape`, compiled on first use and kept.
+  VkExpected<VkPipeline> state_machine(VulkanContext& ctx, const StateMachineShape& shape) const;
+
+ private:
+  mutable std::map<StateMachineShape, Pipeline> state_machines_;
 };
 
 class GpuStateMachine final : public PassRecorder {
@@ -76,7 +92,7 @@ class GpuStateMachine final : public PassRecorder {
   friend struct GpuStateMachinePipelines;
   VkStatus grow_events(std::uint32_t capacity);
   VkStatus grow_readback(std::uint32_t events);
-  void dispatch(VkCommandBuffer cb, const Pipeline& p, std::uint32_t invocations, std::uint32_t param_writes,
+  void dispatch(VkCommandBuffer cb, VkPipeline p, std::uint32_t invocations, std::uint32_t param_writes,
                 std::uint32_t weight_writes);
   void record_state_machine(VkCommandBuffer cb);
   void write_sets();
@@ -113,6 +129,7 @@ class GpuStateMachine final : public PassRecorder {
   bool readback_state_ = false;
   Buffer state_readback_;  // params, layer states, contributors, requests after the tick
   std::shared_ptr<const GpuStateMachinePipelines> pipelines_;
+  VkPipeline state_machine_ = VK_NULL_HANDLE;  // owned by pipelines_, specialized for rig_
   DescriptorPool descriptor_pool_;
   VkDescriptorSet sets_[2] = {VK_NULL_HANDLE, VK_NULL_HANDLE};  // [cur_] reads in = cur_
   std::uint32_t recorded_writes_[2] = {0, 0};  // param / weight writes of the recorded tick

@@ -15,6 +15,7 @@
 
 #include "core/import/rig_loader.h"
 #include "test_paths.h"
+#include "vulkan/gpu_state_machine.h"
 #include "vulkan/parity.h"
 #include "vulkan_test_support.h"
 
@@ -90,6 +91,61 @@ TEST_F(VulkanParityFullSize, EveryTransitionInterruptionAndTriggerRule) {
 
 TEST_F(VulkanParityFullSize, TwoDimensionalAndDirectBlendTrees) {
   expect_parity(*ctx_, test::data_path("controllers/complete/rig.json"), 1000, 1000, 1, false, true);
+}
+
+}  // namespace
+}  // namespace posecast
+
+namespace posecast {
+namespace {
+
+// The shader's private arrays are sized from the rig (specialization constants): the sizes must
+// cover every motion evaluate_motion can walk, and follow its limits (BLEND_MAX_DEPTH frames,
+// STATE_MAX_LEAVES leaves), or the shader would drop leaves the CPU keeps.
+TEST(GpuStateMachineShape, CoversTheLargestNodeDeepestTreeAndMostLeaves) {
+  BakedRig rig;
+  rig.layers.resize(3);
+  auto node = [&](std::vector<std::pair<std::uint32_t, std::uint32_t>> kids) {  // (motion_kind, index)
+    baked::BakedBlendNode n{};
+    n.first_child = static_cast<std::uint32_t>(rig.blend_children.size());
+    n.child_count = static_cast<std::uint32_t>(kids.size());
+    for (auto [kind, index] : kids) {
+      baked::BakedBlendChild c{};
+      c.motion_kind = kind;
+      c.motion_index = index;
+      rig.blend_children.push_back(c);
+    }
+    rig.blend_nodes.push_back(n);
+  };
+  const std::uint32_t clip = baked::MOTION_CLIP, tree = baked::MOTION_BLEND_TREE;
+  node({{clip, 0}, {tree, 1}, {clip, 0}});             // 0: 1 + leaves(1) + 1
+  node({{clip, 0}, {clip, 0}, {tree, 2}});             // 1: 2 + leaves(2)
+  node({{clip, 0}, {clip, 0}, {clip, 0}, {clip, 0}, {clip, 0}});  // 2: 5 children
+  vk::StateMachineShape s = vk::state_machine_shape(rig);
+  EXPECT_EQ(s.max_layers, 3u);
+  EXPECT_EQ(s.max_children, 5u);
+  EXPECT_EQ(s.max_frames, 3u);   // 0 -> 1 -> 2
+  EXPECT_EQ(s.max_leaves, 9u);   // 1 + (2 + 5) + 1
+
+  // A tree that contains itself: the walk stops at BLEND_MAX_DEPTH frames, as the shader does.
+  node({{clip, 0}, {clip, 0}, {tree, 3}});  // 3
+  s = vk::state_machine_shape(rig);
+  EXPECT_EQ(s.max_frames, baked::BLEND_MAX_DEPTH);
+  EXPECT_EQ(s.max_leaves, 2 * baked::BLEND_MAX_DEPTH);  // two clips per level
+  // Wide and deep: capped at STATE_MAX_LEAVES (the shader keeps no more).
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> wide(20, {clip, 0});
+  wide.push_back({tree, 4});
+  wide.push_back({tree, 4});
+  node(wide);  // 4: 20 clips + itself twice
+  s = vk::state_machine_shape(rig);
+  EXPECT_EQ(s.max_leaves, baked::STATE_MAX_LEAVES);
+  EXPECT_EQ(s.max_children, 22u);
+
+  // No blend trees at all: one clip leaf, one frame.
+  const vk::StateMachineShape none = vk::state_machine_shape(BakedRig{});
+  EXPECT_EQ(none.max_leaves, 1u);
+  EXPECT_EQ(none.max_frames, 1u);
+  EXPECT_EQ(none.max_layers, 1u);
 }
 
 }  // namespace
