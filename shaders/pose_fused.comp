@@ -19,6 +19,9 @@ layout(local_size_x = 64) in;
 // by one invocation each, instead of by every joint for each of its channels. The host sets
 // pc.segment_groups only where units per group x contributors x groups fits in 64 entries.
 #define POSE_SEGMENT_CACHE 1
+// Set by the host for rigs of one override layer without mask or frozen poses (dense64, the Fox,
+// most crowds): the compiler then drops the layer loop's other cases. Same operations either way.
+layout(constant_id = 0) const bool kOneOverrideLayer = false;
 shared uint s_con_channel[64];
 shared uint s_con_ref[64];
 shared uint s_con_tg[64];

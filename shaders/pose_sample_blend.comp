@@ -7,6 +7,8 @@
 
 layout(local_size_x = 64) in;
 
+const bool kOneOverrideLayer = false;  // see pose_fused.comp
+
 #include "pose_sample_blend.glsl"
 
 void main() {

@@ -153,17 +153,18 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx, uint cache_base) {
   vec3 out_s = v3(lp.s);
 
   uint slot = unit * pc.contributors_per_unit;
-  for (uint l = 0u; l < pc.layer_count; ++l) {
+  uint layer_count = kOneOverrideLayer ? 1u : pc.layer_count;
+  for (uint l = 0u; l < layer_count; ++l) {
     BakedLayer layer = layers[l];
     LayerPoseRequest req = pose_requests[unit * pc.layer_count + l];
     uint first_contrib = slot;
     slot += layer.max_contributors;
     uint n = min(req.contributor_count, layer.max_contributors);
-    bool has_frozen = pc.has_frozen != 0u && (req.flags & (LAYER_POSE_USE_FROZEN | LAYER_POSE_CAPTURE_FROZEN)) != 0u;
+    bool has_frozen = !kOneOverrideLayer && pc.has_frozen != 0u && (req.flags & (LAYER_POSE_USE_FROZEN | LAYER_POSE_CAPTURE_FROZEN)) != 0u;
     uint frozen_idx = (unit * pc.layer_count + l) * pc.joint_count + j;
     bool use_frozen = has_frozen && (req.flags & LAYER_POSE_USE_FROZEN) != 0u;
     bool capture = has_frozen && (req.flags & LAYER_POSE_CAPTURE_FROZEN) != 0u;
-    bool additive = layer.blending == LAYER_ADDITIVE;
+    bool additive = !kOneOverrideLayer && layer.blending == LAYER_ADDITIVE;
     bool wr_t = false, wr_r = false, wr_s = false;
 
     if (n == 0u && !use_frozen) {
@@ -262,7 +263,7 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx, uint cache_base) {
     // L4 / L5 compositing onto the unit's pose, written properties only; L7 mask per joint.
     float w_layer = l == 0u ? 1.0 : req.layer_weight;  // L2
     if (!(w_layer > 0.0)) continue;
-    precise float aw = layer.mask == PC_NONE ? w_layer : w_layer * mask_weights[layer.mask + j];
+    precise float aw = kOneOverrideLayer || layer.mask == PC_NONE ? w_layer : w_layer * mask_weights[layer.mask + j];
     if (additive) {
       if (wr_t) out_t = out_t + aw * a.t;
       if (wr_r) out_r = quat_normalize(quat_mul(out_r, quat_pow_nlerp(a.r, aw)));

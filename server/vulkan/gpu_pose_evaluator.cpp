@@ -220,7 +220,12 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   if (!p1.ok()) return p1.status();
   sample_blend_ = p1.take();
   if (fused_) {
-    auto p4 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_fused_code(), "pose_fused");
+    // pose_fused.comp's kOneOverrideLayer: the layer loop's common case, specialized.
+    const bool one_layer = layer_count_ == 1 && rig_->layers[0].blending == baked::LAYER_OVERRIDE &&
+                           rig_->layers[0].mask == baked::PC_NONE && !has_frozen_;
+    const std::uint32_t spec[] = {one_layer ? 1u : 0u};
+    one_override_layer_ = one_layer;
+    auto p4 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_fused_code(), "pose_fused", spec);
     if (!p4.ok()) return p4.status();
     fused_pipeline_ = p4.take();
   }

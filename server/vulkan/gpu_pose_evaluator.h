@@ -118,6 +118,8 @@ class GpuPoseEvaluator {
   bool fused() const { return fused_; }
   // Time groups per contributor in the fused pass's workgroup cache (0: cache not used).
   std::uint32_t segment_groups() const { return segment_groups_; }
+  // Whether the fused pipeline is specialized for one override layer without mask or frozen pose.
+  bool one_override_layer() const { return one_override_layer_; }
   std::uint32_t layer_count() const { return layer_count_; }
 
  private:
@@ -160,7 +162,8 @@ class GpuPoseEvaluator {
   Pipeline sample_blend_, hierarchy_, skinning_, fused_pipeline_, float_curves_pipeline_;
   std::uint32_t float_count_ = 0;  // float curve slots per unit
   bool fused_ = false;
-  std::uint32_t segment_groups_ = 0;  // pose_fused.comp's cache: time groups per contributor, 0 = off
+  std::uint32_t segment_groups_ = 0;
+  bool one_override_layer_ = false;  // the fused pipeline is specialized for one plain layer  // pose_fused.comp's cache: time groups per contributor, 0 = off
   std::uint32_t stamps_written_ = 0;
   CommandSlot slot_;
   std::vector<PassTiming> timings_;

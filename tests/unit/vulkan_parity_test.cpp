@@ -261,17 +261,24 @@ void expect_near_skin(const Mat3x4& g, const Mat3x4& c, const Mat3x4& model, con
   }
 }
 
+struct FusedForm {
+  bool one_override_layer = false;
+  std::uint32_t segment_groups = 0;
+};
+
 // Runs `ticks` ticks on both backends from the same state and compares every unit each tick.
+// `passes`: the GPU's pose pass form (kFused also on lavapipe, where kAuto picks kSeparate).
 void run_parity(vk::VulkanContext& ctx, std::shared_ptr<const BakedRig> rig, std::uint32_t units, std::uint32_t ticks,
-                std::uint32_t seed, float metres_per_unit) {
+                std::uint32_t seed, float metres_per_unit, vk::PosePasses passes, FusedForm* form = nullptr) {
   ASSERT_TRUE(rig);
   const float tol_t = kTolMetres / metres_per_unit;
   float max_time = 0.0f;
   for (const BakedClip& c : rig->clips) max_time = std::max(max_time, c.start_time + c.duration);
   RigInstances cpu = make_instances(rig, units);
-  auto created = vk::GpuPoseEvaluator::create(ctx, rig, units);
+  auto created = vk::GpuPoseEvaluator::create(ctx, rig, units, passes);
   ASSERT_TRUE(created.ok()) << created.status().message;
   vk::GpuPoseEvaluator& gpu = *created.value();
+  if (form != nullptr) *form = {gpu.one_override_layer(), gpu.segment_groups()};
   ASSERT_TRUE(gpu.upload_state(cpu.local_poses, cpu.frozen_poses).ok());
   std::vector<std::uint32_t> all(units);
   for (std::uint32_t u = 0; u < units; ++u) all[u] = u;
@@ -303,8 +310,16 @@ void run_parity(vk::VulkanContext& ctx, std::shared_ptr<const BakedRig> rig, std
 }
 
 TEST_F(VulkanTest, PoseParityWithCpuOnFox) {
-  std::mt19937 rng(11);
-  run_parity(*ctx_, fox_rig(rng), 500, 5, 21, /*metres_per_unit=*/0.01f);
+  for (vk::PosePasses passes : {vk::PosePasses::kSeparate, vk::PosePasses::kFused}) {
+    SCOPED_TRACE(passes == vk::PosePasses::kFused ? "fused" : "separate");
+    std::mt19937 rng(11);
+    FusedForm form;
+    run_parity(*ctx_, fox_rig(rng), 500, 5, 21, /*metres_per_unit=*/0.01f, passes, &form);
+    if (passes == vk::PosePasses::kFused) {  // three layers, the general form, with the workgroup cache
+      EXPECT_FALSE(form.one_override_layer);
+      EXPECT_GT(form.segment_groups, 0u);
+    }
+  }
 }
 
 TEST_F(VulkanTest, PoseParityWithCpuOnAuthoredRig) {
@@ -312,7 +327,14 @@ TEST_F(VulkanTest, PoseParityWithCpuOnAuthoredRig) {
   auto rig = authored_rig(rng);
   ASSERT_TRUE(rig);
   ASSERT_EQ(rig->float_curve_names.size(), 3u) << "the float curves are part of the comparison";
-  run_parity(*ctx_, rig, 800, 5, 22, /*metres_per_unit=*/1.0f);
+  for (vk::PosePasses passes : {vk::PosePasses::kSeparate, vk::PosePasses::kFused}) {
+    SCOPED_TRACE(passes == vk::PosePasses::kFused ? "fused" : "separate");
+    FusedForm form;
+    run_parity(*ctx_, rig, 800, 5, 22, /*metres_per_unit=*/1.0f, passes, &form);
+    if (passes == vk::PosePasses::kFused) {
+      EXPECT_FALSE(form.one_override_layer);
+    }
+  }
 }
 
 }  // namespace

@@ -418,6 +418,7 @@ TEST_F(VulkanTest, FusedPoseCoversEveryJointCountUpTo64) {
     // The workgroup's contributor/segment cache is used where (64 / joints) units x 4 slots x 3
     // time groups fit in 64 entries (64, 33 and 21 joints), and not for 5 and 1 joints.
     EXPECT_EQ(fused_made.value()->segment_groups(), joints >= 21 ? 3u : 0u);
+    EXPECT_TRUE(fused_made.value()->one_override_layer());  // one plain layer: the specialized form
     std::vector<std::uint32_t> all(kUnits);
     for (std::uint32_t u = 0; u < kUnits; ++u) all[u] = u;
     const Workload w = random_workload(*syn.rig, kUnits, kSlots, joints);
