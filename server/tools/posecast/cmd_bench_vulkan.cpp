@@ -4,7 +4,8 @@
 // the fired events come back, as for a server with no subscriber) ticked at 30 Hz for --seconds,
 // driven by the randomized parameter script. Prints wall ms per tick, joints per second, the GPU
 // time of each pass (timestamp queries) and the bytes each pass must read and write per tick with
-// the time that takes at --bandwidth GB/s (the roofline; H100 HBM3 ~3350). --compare-cpu also
+// the time that takes at --bandwidth GB/s (the roofline; H100 HBM3 ~3350; bytes that cross the
+// host link, the parameter writes and read-back poses, at --link-bandwidth). --compare-cpu also
 // runs the same world on the CPU backend (all cores) and prints the ratio.
 //   dense64: the 64-joint synthetic rig of `bench cpu` with a controller: a 1D blend tree of two
 //            clips (the CPU benchmark's workload) and a second tree state reached by transitions.
@@ -54,6 +55,7 @@ struct VulkanBenchOptions {
   bool shader_stats = false;  // print the driver's statistics of each pipeline (registers, spills, ...)
   std::string device;
   double bandwidth_gbs = 3350.0;
+  double link_gbs = 64.0;  // PCIe 5.0 x16, one direction
   std::string fox_manifest = std::string(POSECAST_SOURCE_DIR) + "/assets/fox/rig.json";
 };
 
@@ -114,6 +116,7 @@ struct PassTotals {
 // state and poses; the rig's baked clips and controller are shared by all units and cache-resident.
 struct PassBytes {
   double read = 0.0, written = 0.0;
+  double link = 0.0;  // of those, bytes that cross the host link (PCIe): its own, lower ceiling
 };
 std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, std::uint32_t units, std::uint32_t subscribed,
                                             double writes_per_tick, double events_per_tick) {
@@ -123,7 +126,8 @@ std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, std::uint32_t u
   const double slots = rig.contributors_per_unit, children = static_cast<double>(rig.blend_children.size());
   const double pose = sizeof(baked::PoseTransform), mat = sizeof(baked::Mat3x4);
   std::map<std::string, PassBytes> m;
-  m["upload"] = {writes_per_tick * 8.0, writes_per_tick * 4.0};
+  // upload: apply_writes reads the (index, bits) pairs from host-visible memory, over the link.
+  m["upload"] = {writes_per_tick * 8.0, writes_per_tick * 4.0, writes_per_tick * 8.0};
   // state_machine: parameters in/out, layer states in/out, consumed triggers, blend weights,
   // contributors (all slots, upper bound) and pose requests, plus the compact event list.
   m["state_machine"] = {u * (p * 4 + l * sizeof(baked::LayerState) + p * 4 + children * 4),
@@ -139,8 +143,14 @@ std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, std::uint32_t u
   m["pose"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + u * j * pose,
                u * j * pose + sub * j * 2 * mat};
   // The subscribed units' local, model and skinning poses, device -> host-visible memory.
-  m["readback"] = {sub * j * (pose + 2 * mat), sub * j * (pose + 2 * mat)};
+  m["readback"] = {sub * j * (pose + 2 * mat), sub * j * (pose + 2 * mat), sub * j * (pose + 2 * mat)};
   return m;
+}
+
+// The time the pass's bytes take at the device's memory bandwidth, or over the host link where
+// that is longer.
+double roofline_ms(const PassBytes& b, const VulkanBenchOptions& o) {
+  return std::max((b.read + b.written) / (o.bandwidth_gbs * 1e9), b.link / (o.link_gbs * 1e9)) * 1e3;
 }
 
 int run_vulkan_bench(const VulkanBenchOptions& o) {
@@ -294,16 +304,15 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
       const PassTotals& p = passes[order[i]];
       std::printf("%s\"%s\": %.4f", i ? ", " : "", order[i].c_str(), p.ms / static_cast<double>(p.samples));
     }
-    std::printf("}, \"roofline\": {\"bandwidth_gbs\": %.0f", o.bandwidth_gbs);
+    std::printf("}, \"roofline\": {\"bandwidth_gbs\": %.0f, \"link_gbs\": %.0f", o.bandwidth_gbs, o.link_gbs);
     for (const std::string& name : order) {
       const auto it = bytes.find(name);
       if (it == bytes.end()) continue;
-      const double total = it->second.read + it->second.written;
-      const double roof_ms = total / (o.bandwidth_gbs * 1e9) * 1e3;
+      const double roof_ms = roofline_ms(it->second, o);
       const PassTotals& p = passes[name];
       const double ms = p.ms / static_cast<double>(p.samples);
-      std::printf(", \"%s\": {\"bytes_read\": %.0f, \"bytes_written\": %.0f, \"roofline_ms\": %.5f, \"fraction\": %.3f}",
-                  name.c_str(), it->second.read, it->second.written, roof_ms, ms > 0 ? roof_ms / ms : 0.0);
+      std::printf(", \"%s\": {\"bytes_read\": %.0f, \"bytes_written\": %.0f, \"link_bytes\": %.0f, \"roofline_ms\": %.5f, \"fraction\": %.3f}",
+                  name.c_str(), it->second.read, it->second.written, it->second.link, roof_ms, ms > 0 ? roof_ms / ms : 0.0);
     }
     std::printf("}");
     if (o.shader_stats) {
@@ -333,7 +342,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
       const double ms = p.ms / static_cast<double>(p.samples);
       const auto it = bytes.find(name);
       const double total = it != bytes.end() ? it->second.read + it->second.written : 0.0;
-      const double roof_ms = total / (o.bandwidth_gbs * 1e9) * 1e3;
+      const double roof_ms = it != bytes.end() ? roofline_ms(it->second, o) : 0.0;
       std::printf("  %-14s %9.4f ms  %12.0f B  roofline@%.0fGB/s %9.5f ms (%5.1f%%)\n", name.c_str(), ms, total,
                   o.bandwidth_gbs, roof_ms, ms > 0 ? 100.0 * roof_ms / ms : 0.0);
     }
@@ -359,6 +368,8 @@ void add_bench_vulkan_command(CLI::App* bench, int& exit_code) {
   cmd->add_option("--seconds", o->seconds, "measuring time in seconds");
   cmd->add_option("--device", o->device, "Vulkan device: index or name substring");
   cmd->add_option("--bandwidth", o->bandwidth_gbs, "memory bandwidth for the roofline, GB/s (H100: 3350)");
+  cmd->add_option("--link-bandwidth", o->link_gbs,
+                  "host link bandwidth for the upload/readback rooflines, GB/s (PCIe 5.0 x16: 64)");
   cmd->add_option("--fox", o->fox_manifest, "rig manifest of the fox workload");
   cmd->add_flag("--state-machines-only", o->state_machines_only, "run only the upload and state-machine passes");
   cmd->add_flag("--compare-cpu", o->compare_cpu, "also time the same world on the CPU backend (all cores)");
