@@ -28,15 +28,6 @@ struct GpuVertex {
   float weights[4];
 };
 
-void barrier(VkCommandBuffer cb, VkPipelineStageFlags src, VkAccessFlags src_access, VkPipelineStageFlags dst,
-             VkAccessFlags dst_access) {
-  VkMemoryBarrier b{};
-  b.sType = VK_STRUCTURE_TYPE_MEMORY_BARRIER;
-  b.srcAccessMask = src_access;
-  b.dstAccessMask = dst_access;
-  vkCmdPipelineBarrier(cb, src, dst, 0, 1, &b, 0, nullptr, 0, nullptr);
-}
-
 class SdkSkinningVulkan : public test::VulkanTest {};
 
 TEST_F(SdkSkinningVulkan, ShaderMatchesTheCpuReferenceOnAStreamedPalette) {
@@ -141,16 +132,16 @@ TEST_F(SdkSkinningVulkan, ShaderMatchesTheCpuReferenceOnAStreamedPalette) {
   bi.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
   bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
   ASSERT_EQ(vkBeginCommandBuffer(cb, &bi), VK_SUCCESS);
-  barrier(cb, VK_PIPELINE_STAGE_HOST_BIT, VK_ACCESS_HOST_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
-          VK_ACCESS_SHADER_READ_BIT);
+  vk::memory_barrier(cb, VK_PIPELINE_STAGE_HOST_BIT, VK_ACCESS_HOST_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                     VK_ACCESS_SHADER_READ_BIT);
   VkDescriptorSet ds = set.value();
   vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout.value().get(), 0, 1, &ds, 0, nullptr);
   vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.value().get());
   const std::uint32_t count = static_cast<std::uint32_t>(verts.size());
   vkCmdPushConstants(cb, pipeline_layout.value().get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof count, &count);
   vkCmdDispatch(cb, (count + 63) / 64, 2, 1);
-  barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
-          VK_ACCESS_HOST_READ_BIT);
+  vk::memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
+                     VK_ACCESS_HOST_READ_BIT);
   ASSERT_EQ(vkEndCommandBuffer(cb), VK_SUCCESS);
   ASSERT_TRUE(ctx_->submit(cmd.value(), fence.value(), "skinning").ok());
   ASSERT_TRUE(ctx_->wait_and_reset(fence.value(), 10'000'000'000ull, "skinning").ok());
