@@ -143,11 +143,36 @@ vec4 v4(float a[4]) { return vec4(a[0], a[1], a[2], a[3]); }
 // writes frozen poses when a layer captures one. The caller stores the result (L6: the next
 // tick reads it back as `local_poses[idx]`).
 // cache_base: pose_fused.comp's first cache entry of this unit (local unit * contributors_per_unit).
+// Whether layer 0 overwrites every property of joint j outright: an override layer without mask
+// (weight 1, L2) whose contributors all write translation, rotation and scale (animated or write
+// defaults). Then nothing below reads last tick's pose (L6 pass-through never happens) and the
+// load, half of the pass's device-memory traffic per joint, is skipped; the result is the same.
+bool layer0_overwrites_joint(uint unit, uint j, uint cache_base) {
+  BakedLayer layer = layers[0];
+  if (layer.blending == LAYER_ADDITIVE || (!kOneOverrideLayer && layer.mask != PC_NONE)) return false;
+  uint n = min(pose_requests[unit * pc.layer_count].contributor_count, layer.max_contributors);
+  if (n == 0u) return false;
+  uint slot = unit * pc.contributors_per_unit;
+  for (uint c = 0u; c < n; ++c) {
+    ContribView con = view_contributor(slot + c, cache_base + c);
+    if ((con.flags & CONTRIB_WRITE_DEFAULTS) != 0u) continue;
+    uint ch = con.first_channel + j * CHANNELS_PER_JOINT;
+    if ((channels[ch].flags & channels[ch + 1u].flags & channels[ch + 2u].flags & CHANNEL_FLAG_ANIMATED) == 0u)
+      return false;
+  }
+  return true;
+}
+
 PoseTransform sample_blend_joint(uint unit, uint j, uint idx, uint cache_base) {
   BakedJoint bj = joints[j];
 
   // The unit's pose so far: last tick's output, composited in place layer by layer (L6).
-  PoseTransform lp = local_poses[idx];
+  PoseTransform lp;
+  if (layer0_overwrites_joint(unit, j, cache_base)) {
+    lp.t = float[3](0.0, 0.0, 0.0); lp.r = float[4](0.0, 0.0, 0.0, 1.0); lp.s = float[3](1.0, 1.0, 1.0);
+  } else {
+    lp = local_poses[idx];
+  }
   vec3 out_t = v3(lp.t);
   vec4 out_r = v4(lp.r);
   vec3 out_s = v3(lp.s);
