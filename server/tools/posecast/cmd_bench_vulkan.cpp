@@ -118,6 +118,18 @@ struct PassBytes {
   double read = 0.0, written = 0.0;
   double link = 0.0;  // of those, bytes that cross the host link (PCIe): its own, lower ceiling
 };
+// Whether the pose passes skip reading last tick's local pose (sample_blend_joint): layer 0 is an
+// override layer without mask whose states all write defaults (L6), so it overwrites every property.
+// Otherwise the bench counts the read for every joint (an upper bound).
+bool layer0_overwrites_every_joint(const BakedRig& rig) {
+  if (rig.layers.empty()) return false;
+  const baked::BakedLayer& l0 = rig.layers[0];
+  if (l0.blending == baked::LAYER_ADDITIVE || l0.mask != baked::PC_NONE) return false;
+  for (const baked::BakedState& s : rig.states)
+    if (s.layer == 0 && (s.flags & baked::STATE_WRITE_DEFAULTS) == 0u) return false;
+  return true;
+}
+
 std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, std::uint32_t units, std::uint32_t subscribed,
                                             double writes_per_tick, double events_per_tick) {
   const double u = units, j = rig.joint_count(), l = static_cast<double>(rig.layers.size());
@@ -134,13 +146,14 @@ std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, std::uint32_t u
                         u * (p * 4 + l * sizeof(baked::LayerState) + p * 4 + children * 4 +
                              slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) +
                             events_per_tick * (sizeof(baked::FiredEvent) + 4)};
-  m["sample_blend"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + u * j * pose,
+  const double previous_pose = layer0_overwrites_every_joint(rig) ? 0.0 : u * j * pose;  // L6 pass-through
+  m["sample_blend"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + previous_pose,
                        u * j * pose};
   m["hierarchy"] = {u * j * pose, u * j * mat};
   m["skinning"] = {u * j * mat, u * j * mat};
-  // The fused pass: last tick's local pose in; local pose out, and the model and skinning
-  // matrices of the units read back (the others' stay on the chip).
-  m["pose"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + u * j * pose,
+  // The fused pass: last tick's local pose in where needed; local pose out, and the model and
+  // skinning matrices of the units read back (the others' stay on the chip).
+  m["pose"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + previous_pose,
                u * j * pose + sub * j * 2 * mat};
   // The subscribed units' local, model and skinning poses, device -> host-visible memory.
   m["readback"] = {sub * j * (pose + 2 * mat), sub * j * (pose + 2 * mat), sub * j * (pose + 2 * mat)};
