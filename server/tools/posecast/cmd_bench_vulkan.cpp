@@ -226,12 +226,27 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     pl.apply(w, static_cast<float>(clock));
     writes += w.data().rigs[0].pending_writes.size() - queued;
   };
+  // Host time per tick by step (finish_tick includes waiting for the GPU): where wall time goes
+  // once the GPU is faster than the host.
+  struct HostTimes {
+    double script = 0.0, begin = 0.0, finish = 0.0;
+  } host;
+  auto since = [](clk::time_point t) { return std::chrono::duration<double, std::milli>(clk::now() - t).count(); };
+  auto timed_script = [&](World& w, ScriptPlayer& pl) {
+    const auto t = clk::now();
+    script(w, pl);
+    host.script += since(t);
+  };
   auto tick = [&](World& w, ScriptPlayer& pl) {
-    if (o.serial) script(w, pl);
+    if (o.serial) timed_script(w, pl);
+    auto t = clk::now();
     w.begin_tick(kDt);
+    host.begin += since(t);
     clock += kDt;
-    if (!o.serial) script(w, pl);
+    if (!o.serial) timed_script(w, pl);
+    t = clk::now();
     w.finish_tick();
+    host.finish += since(t);
     events += w.data().rigs[0].fired.size();
   };
   script(world, player);  // the writes of the first tick
@@ -248,6 +263,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     return 1;
   }
   writes = events = 0;
+  host = HostTimes{};
   std::map<std::string, PassTotals> passes;
   std::vector<std::string> order;
   std::uint64_t ticks = 0;
@@ -282,6 +298,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     if (std::find_if(stats.begin(), stats.end(), same) == stats.end()) stats.push_back(ps);
   }
 
+  const HostTimes measured_host = host;  // before --compare-cpu ticks the CPU world
   double cpu_ms = 0.0;
   unsigned cpu_threads = 0;
   if (o.compare_cpu) {
@@ -317,7 +334,10 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
       const PassTotals& p = passes[order[i]];
       std::printf("%s\"%s\": %.4f", i ? ", " : "", order[i].c_str(), p.ms / static_cast<double>(p.samples));
     }
-    std::printf("}, \"roofline\": {\"bandwidth_gbs\": %.0f, \"link_gbs\": %.0f", o.bandwidth_gbs, o.link_gbs);
+    const double n = static_cast<double>(ticks);
+    std::printf("}, \"host_ms\": {\"script\": %.4f, \"begin_tick\": %.4f, \"finish_tick\": %.4f}", measured_host.script / n,
+                measured_host.begin / n, measured_host.finish / n);
+    std::printf(", \"roofline\": {\"bandwidth_gbs\": %.0f, \"link_gbs\": %.0f", o.bandwidth_gbs, o.link_gbs);
     for (const std::string& name : order) {
       const auto it = bytes.find(name);
       if (it == bytes.end()) continue;
@@ -350,6 +370,9 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
                 device.driver_name.c_str(), device.driver_info.c_str());
     std::printf("  %.3f ms/tick wall (%.3f ms GPU), %.2f M joints/s, %.1f events/tick, %.1f writes/tick\n", ms_per_tick,
                 gpu_ms, joints_per_second / 1e6, events_per_tick, writes_per_tick);
+    const double n = static_cast<double>(ticks);
+    std::printf("  host per tick: script %.3f ms, begin_tick %.3f ms, finish_tick (incl. waiting) %.3f ms\n",
+                measured_host.script / n, measured_host.begin / n, measured_host.finish / n);
     for (const std::string& name : order) {
       const PassTotals& p = passes[name];
       const double ms = p.ms / static_cast<double>(p.samples);
