@@ -51,6 +51,7 @@ struct VulkanBenchOptions {
   bool json = false;
   bool compare_cpu = false;
   bool serial = false;  // no host/GPU overlap: the host writes, then the tick runs
+  bool no_writes = false;  // measured ticks write no parameters (the GPU's own time per tick)
   std::uint32_t subscribed = 0;  // units 0..subscribed-1 have their poses read back every tick
   bool shader_stats = false;  // print the driver's statistics of each pipeline (registers, spills, ...)
   std::string device;
@@ -221,7 +222,9 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   std::uint64_t writes = 0, events = 0;
   // Double buffered, as a game server drives it: while the GPU runs tick N the host produces the
   // parameter writes of tick N+1 (World::begin_tick / finish_tick). --serial: writes, then tick.
+  bool script_on = true;
   auto script = [&](World& w, ScriptPlayer& pl) {
+    if (!script_on) return;
     const std::size_t queued = w.data().rigs[0].pending_writes.size();
     pl.apply(w, static_cast<float>(clock));
     writes += w.data().rigs[0].pending_writes.size() - queued;
@@ -264,6 +267,9 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   }
   writes = events = 0;
   host = HostTimes{};
+  // --no-writes: parameters stay as the warm-up left them; every unit's state machine, sampling
+  // and blending still run each tick, so the tick is as long as the GPU takes.
+  if (o.no_writes) script_on = false;
   std::map<std::string, PassTotals> passes;
   std::vector<std::string> order;
   std::uint64_t ticks = 0;
@@ -309,8 +315,10 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     ScriptPlayer cp(parity::randomized_script(*rig, o.units, script_seconds, 7), cu);
     cpu_threads = std::thread::hardware_concurrency();
     clock = 0.0;
+    script_on = true;
     script(cw, cp);
     for (int i = 0; i < 3; ++i) tick(cw, cp);
+    script_on = !o.no_writes;
     std::uint64_t cticks = 0;
     const auto c0 = clk::now();
     double ce = 0.0;
@@ -412,6 +420,8 @@ void add_bench_vulkan_command(CLI::App* bench, int& exit_code) {
   cmd->add_option("--subscribed", o->subscribed,
                   "units whose poses (local, model, skinning) are read back every tick, as a server streams them");
   cmd->add_flag("--serial", o->serial, "no double buffering: the host writes the parameters, then the tick runs");
+  cmd->add_flag("--no-writes", o->no_writes,
+                "measured ticks write no parameters: wall time is the GPU's (state machines and poses still run for every unit)");
   cmd->add_flag("--shader-stats", o->shader_stats,
                "print the driver's statistics of each compute pipeline (VK_KHR_pipeline_executable_properties)");
   cmd->add_flag("--json", o->json, "print one JSON object");
