@@ -69,6 +69,9 @@ uint g_unit;   // slot
 uint g_pbase;  // unit * param_count
 uint g_sbase;  // unit * layer_count
 uint g_seq;    // events fired by this unit so far (their E6 rank)
+// This unit's layer states during the update: read from states_in once and written to states_out
+// once at the end, instead of a device-memory round trip for each read after a write.
+LayerState g_ls[kMaxLayers];
 
 // motion_eval.cpp: parameter_value
 float parameter_value(uint p) {
@@ -585,7 +588,7 @@ float state_length(uint layer, uint state, float own_length) {
     if (L.synced_layer != layer || (L.flags & LAYER_FLAG_SYNC_AFFECTS_TIMING) == 0u) continue;
     uint base = L.first_synced_motion + 2u * state;
     evaluate_motion(synced_motions[base], synced_motions[base + 1u], ME_TMP);
-    float w = states_out[g_sbase + k].weight;
+    float w = g_ls[k].weight;
     len = (1.0 - w) * len + w * g_me_duration[ME_TMP];
   }
   return len;
@@ -786,10 +789,10 @@ void exit_instance_events(uint layer, uint state, float layer_weight) {
   fire(FIRED_STATE_EXIT, layer, state, PC_NONE, PC_NONE, 0.0, layer_weight);
 }
 
-// U2 for layer l on states_out[g_sbase + l]; the pass record goes to g_passes[l].
+// U2 for layer l on g_ls[l]; the pass record goes to g_passes[l].
 void update_layer(uint l) {
   BakedLayer layer = layers[l];
-  LayerState ls = states_out[g_sbase + l];
+  LayerState ls = g_ls[l];
   g_passes[l].advanced = false;
   g_passes[l].captured = false;
 
@@ -810,7 +813,7 @@ void update_layer(uint l) {
       enter_instance_events(l, route.state, ls.weight);
     }
     g_passes[l].pre = ls;
-    states_out[g_sbase + l] = ls;
+    g_ls[l] = ls;
     return;
   }
 
@@ -940,7 +943,7 @@ void update_layer(uint l) {
     }
   }
   if (choice.transition == PC_NONE) {
-    states_out[g_sbase + l] = ls;
+    g_ls[l] = ls;
     return;
   }
 
@@ -988,7 +991,7 @@ void update_layer(uint l) {
     ls.dst_state = PC_NONE;
     g_passes[l].captured = false;
   }
-  states_out[g_sbase + l] = ls;
+  g_ls[l] = ls;
 }
 
 void main() {
@@ -1003,7 +1006,7 @@ void main() {
   uint lc = pc.layer_count;
   uint pcount = pc.param_count;
   for (uint p = 0u; p < pcount; ++p) consumed[g_pbase + p] = 0u;
-  for (uint l = 0u; l < lc; ++l) states_out[g_sbase + l] = states_in[g_sbase + l];
+  for (uint l = 0u; l < lc && l < kMaxLayers; ++l) g_ls[l] = states_in[g_sbase + l];
 
   uint layer_offset[kMaxLayers];
   uint acc = 0u;
@@ -1021,7 +1024,7 @@ void main() {
       bool synced = layer.synced_layer != PC_NONE;
       if (synced != (round == 1u)) continue;
       uint src = synced ? layer.synced_layer : l;
-      float weight = states_out[g_sbase + l].weight;
+      float weight = g_ls[l].weight;
       uint synced_base = synced ? layer.first_synced_motion : PC_NONE;
       if (!synced) {
         update_layer(l);
@@ -1039,15 +1042,15 @@ void main() {
         }
       }
       if (synced) {
-        LayerState mirrored = states_out[g_sbase + src];
+        LayerState mirrored = g_ls[src];
         mirrored.weight = weight;
-        states_out[g_sbase + l] = mirrored;
+        g_ls[l] = mirrored;
       }
       LayerState basis;  // (no ?: between a block struct and a local one: glslang emits invalid SPIR-V)
       if (g_passes[src].captured) {
         basis = g_passes[src].pre;
       } else {
-        basis = states_out[g_sbase + src];
+        basis = g_ls[src];
       }
       if (synced) basis.weight = weight;
       write_pose(basis, synced_base, g_passes[src].captured, contrib_base + layer_offset[l], layer.max_contributors,
@@ -1056,4 +1059,5 @@ void main() {
   }
   for (uint p = 0u; p < pcount; ++p)
     params_out[g_pbase + p] = consumed[g_pbase + p] != 0u ? 0u : params_in[g_pbase + p];
+  for (uint l = 0u; l < lc && l < kMaxLayers; ++l) states_out[g_sbase + l] = g_ls[l];
 }
