@@ -139,10 +139,6 @@ vec4 add_rotation(vec4 acc, vec4 q, float w, bool first) {
 vec3 v3(float a[3]) { return vec3(a[0], a[1], a[2]); }
 vec4 v4(float a[4]) { return vec4(a[0], a[1], a[2], a[3]); }
 
-// The local pose of joint j of `unit` (idx = unit * joint_count + j) after every layer;
-// writes frozen poses when a layer captures one. The caller stores the result (L6: the next
-// tick reads it back as `local_poses[idx]`).
-// cache_base: pose_fused.comp's first cache entry of this unit (local unit * contributors_per_unit).
 // Whether layer 0 overwrites every property of joint j outright: an override layer without mask
 // (weight 1, L2) whose contributors all write translation, rotation and scale (animated or write
 // defaults). Then nothing below reads last tick's pose (L6 pass-through never happens) and the
@@ -163,6 +159,10 @@ bool layer0_overwrites_joint(uint unit, uint j, uint cache_base) {
   return true;
 }
 
+// The local pose of joint j of `unit` (idx = unit * joint_count + j) after every layer;
+// writes frozen poses when a layer captures one. The caller stores the result (L6: the next
+// tick reads it back as `local_poses[idx]`).
+// cache_base: pose_fused.comp's first cache entry of this unit (local unit * contributors_per_unit).
 PoseTransform sample_blend_joint(uint unit, uint j, uint idx, uint cache_base) {
   BakedJoint bj = joints[j];
 
