@@ -36,14 +36,15 @@ VkDeviceSize bytes_of(const std::vector<T>& v) {
 VkExpected<std::unique_ptr<GpuPoseEvaluator>> GpuPoseEvaluator::create(VulkanContext& ctx,
                                                                        std::shared_ptr<const BakedRig> rig,
                                                                        std::uint32_t unit_count,
-                                                                       PosePasses passes) {
+                                                                       PosePasses passes, PoseStorage storage) {
   std::unique_ptr<GpuPoseEvaluator> e(new GpuPoseEvaluator(ctx));
-  VkStatus s = e->init(std::move(rig), unit_count, passes);
+  VkStatus s = e->init(std::move(rig), unit_count, passes, storage);
   if (!s.ok()) return s;
   return e;
 }
 
-VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, PosePasses passes) {
+VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, PosePasses passes,
+                                PoseStorage pose_storage) {
   if (!rig || rig->joint_count() == 0 || unit_count == 0) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator: empty rig or zero units");
   }
@@ -54,6 +55,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   layer_count_ = static_cast<std::uint32_t>(rig_->layers.size());
   has_frozen_ = rig_->needs_frozen_pose && layer_count_ > 0;
   float_count_ = static_cast<std::uint32_t>(rig_->float_curve_names.size());
+  poses_ = pose_storage == PoseStorage::kPoses;
   if (passes == PosePasses::kFused && joint_count_ > kLocalSize) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
                              "GpuPoseEvaluator: the fused pose pass takes rigs of at most 64 joints");
@@ -112,7 +114,9 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     const char* what;
   };
   const VkDeviceSize units = unit_count_;
-  const VkDeviceSize per_unit_joints = units * joint_count_;
+  // kInputsOnly: the per-unit pose buffers shrink to the 16 bytes a binding needs.
+  const VkDeviceSize pose_units = poses_ ? units : 0;
+  const VkDeviceSize per_unit_joints = pose_units * joint_count_;
   const Source sources[kBindingCount] = {
       {r.joints.data(), bytes_of(r.joints), "joints"},
       {r.inverse_bind.data(), bytes_of(r.inverse_bind), "inverse_bind"},
@@ -132,8 +136,8 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
       {r.mask_weights.data(), bytes_of(r.mask_weights), "mask_weights"},
       {r.reference_poses.data(), bytes_of(r.reference_poses), "reference_poses"},
       {nullptr, has_frozen_ ? per_unit_joints * layer_count_ * sizeof(baked::PoseTransform) : 0, "frozen_poses"},
-      {nullptr, units * sizeof(std::uint32_t), "matrix_units"},
-      {nullptr, units * float_count_ * sizeof(float), "float_curves"},
+      {nullptr, pose_units * sizeof(std::uint32_t), "matrix_units"},
+      {nullptr, pose_units * float_count_ * sizeof(float), "float_curves"},
   };
   if (r.inverse_bind.size() != r.joints.size()) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator: inverse_bind size != joint count");
@@ -156,7 +160,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     }
   }
 
-  {
+  if (poses_) {
     // Local poses start at the bind pose (as World::init_unit); frozen poses at zero.
     std::vector<baked::PoseTransform> bind(joint_count_);
     for (std::uint32_t j = 0; j < joint_count_; ++j) {
@@ -182,7 +186,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
       if (!s.ok()) return s;
     }
   }
-  {
+  if (poses_) {
     // No unit's matrices are written by the fused pass until it is read back.
     VkExpected<Buffer> b = ctx_.create_buffer(sources[kMatrixUnits].bytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
                                               MemoryKind::kUpload, "matrix unit flags");
@@ -402,6 +406,11 @@ VkStatus GpuPoseEvaluator::submit(const PoseRunOptions& o) {
   std::span<const baked::Contributor> contributors = o.contributors;
   std::span<const baked::LayerPoseRequest> requests = o.requests;
   std::span<const std::uint32_t> readback_units = o.readback_units;
+  if (!poses_ && (o.pose_passes || !readback_units.empty() || o.readback_frozen)) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
+                             "GpuPoseEvaluator::evaluate: created without pose buffers (PoseStorage::kInputsOnly): "
+                             "no pose passes, no readback");
+  }
   const std::size_t want_contrib = std::size_t{unit_count_} * contributors_per_unit_;
   const std::size_t want_requests = std::size_t{unit_count_} * layer_count_;
   if ((o.upload_inputs && (contributors.size() != want_contrib || requests.size() != want_requests)) ||
@@ -444,7 +453,7 @@ VkStatus GpuPoseEvaluator::submit(const PoseRunOptions& o) {
   VkStatus s = ensure_readback(static_cast<std::uint32_t>(readback_units.size()), o.readback_frozen);
   if (!s.ok()) return s;
   matrix_upload_ = false;
-  if (fused_) {
+  if (fused_ && poses_) {
     // The fused pass writes model/skinning matrices only for the units read back: a world of a
     // million units streams a few thousand, and the rest never leave the chip (176 -> 80 bytes
     // per joint and tick). complete_matrices() fills in the others when the host asks for all.
@@ -524,6 +533,10 @@ GpuPoseEvaluator::~GpuPoseEvaluator() {
 
 VkStatus GpuPoseEvaluator::upload_state(std::span<const baked::PoseTransform> local,
                                         std::span<const baked::PoseTransform> frozen, std::span<const float> floats) {
+  if (!poses_) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
+                             "GpuPoseEvaluator::upload_state: created without pose buffers (PoseStorage::kInputsOnly)");
+  }
   const std::size_t unit_joints = std::size_t{unit_count_} * joint_count_;
   if (local.size() != unit_joints || (!frozen.empty() && (!has_frozen_ || frozen.size() != unit_joints * layer_count_)) ||
       (!floats.empty() && floats.size() != std::size_t{unit_count_} * float_count_)) {
@@ -541,6 +554,10 @@ VkStatus GpuPoseEvaluator::upload_state(std::span<const baked::PoseTransform> lo
 VkStatus GpuPoseEvaluator::download_state(std::span<baked::PoseTransform> local, std::span<baked::Mat3x4> model,
                                           std::span<baked::Mat3x4> skin, std::span<baked::PoseTransform> frozen,
                                           std::span<float> floats) {
+  if (!poses_) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
+                             "GpuPoseEvaluator::download_state: created without pose buffers (PoseStorage::kInputsOnly)");
+  }
   const std::size_t unit_joints = std::size_t{unit_count_} * joint_count_;
   auto bad = [&](std::size_t n, std::size_t want) { return n != 0 && n != want; };
   if (bad(local.size(), unit_joints) || bad(model.size(), unit_joints) || bad(skin.size(), unit_joints) ||

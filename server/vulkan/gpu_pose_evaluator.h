@@ -41,6 +41,14 @@ class PassRecorder {
   ~PassRecorder() = default;
 };
 
+// Which per-unit buffers an evaluator allocates.
+enum class PoseStorage {
+  kPoses,       // the units' poses (local, model, skinning, frozen, float curves) and the inputs
+  kInputsOnly,  // contributors and requests only: for the state machines alone (benchmarks), so a
+                // world's pose buffers do not limit how many state machines fit on the device.
+                // The pose passes cannot run and nothing is read back or up/downloaded.
+};
+
 // What one GpuPoseEvaluator::run() does.
 struct PoseRunOptions {
   // true: copy `contributors`/`requests` (layouts as RigInstances) to the GPU first; false: they
@@ -62,7 +70,8 @@ class GpuPoseEvaluator {
   static VkExpected<std::unique_ptr<GpuPoseEvaluator>> create(VulkanContext& ctx,
                                                               std::shared_ptr<const BakedRig> rig,
                                                               std::uint32_t unit_count,
-                                                              PosePasses passes = PosePasses::kAuto);
+                                                              PosePasses passes = PosePasses::kAuto,
+                                                              PoseStorage storage = PoseStorage::kPoses);
 
   ~GpuPoseEvaluator();  // waits for a submission still in flight (its buffers are in use)
   GpuPoseEvaluator(const GpuPoseEvaluator&) = delete;
@@ -124,7 +133,7 @@ class GpuPoseEvaluator {
 
  private:
   explicit GpuPoseEvaluator(VulkanContext& ctx) : ctx_(ctx) {}
-  VkStatus init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, PosePasses passes);
+  VkStatus init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, PosePasses passes, PoseStorage storage);
   VkStatus record(const PoseRunOptions& o, VkDeviceSize contributor_bytes, VkDeviceSize request_bytes);
   void record_dispatch(VkCommandBuffer cb, const Pipeline& pipeline, std::uint64_t invocations);
   VkStatus ensure_readback(std::uint32_t units, bool frozen);
@@ -145,6 +154,7 @@ class GpuPoseEvaluator {
   std::uint32_t contributors_per_unit_ = 0;
   std::uint32_t layer_count_ = 0;
   bool has_frozen_ = false;
+  bool poses_ = true;  // PoseStorage::kPoses
   std::array<Buffer, kBindingCount> buffers_;
   Buffer staging_;   // contributors then requests, host-written every evaluate()
   Buffer readback_;  // local, model, skin of up to readback_capacity_ requested units, GPU-written

@@ -102,7 +102,9 @@ VkStatus VulkanBackend::resync(WorldData& world) {
       g->rig = r.rig;
       g->units = r.unit_count;
       if (r.unit_count == 0) continue;
-      auto pose = GpuPoseEvaluator::create(*ctx_, r.rig, r.unit_count);
+      // State machines alone: no pose buffers, so they do not cap the units that fit.
+      const PoseStorage storage = options_.evaluate_poses ? PoseStorage::kPoses : PoseStorage::kInputsOnly;
+      auto pose = GpuPoseEvaluator::create(*ctx_, r.rig, r.unit_count, PosePasses::kAuto, storage);
       if (!pose.ok()) return pose.status();
       g->pose = pose.take();
       if (options_.state_machines == StateMachineStage::kGpu) {
@@ -120,10 +122,12 @@ VkStatus VulkanBackend::resync(WorldData& world) {
       for (std::uint32_t u = 0; u < r.unit_count; ++u) g->all[u] = u;
     }
     if (r.unit_count == 0) continue;
-    std::span<const baked::PoseTransform> frozen;
-    if (r.rig->needs_frozen_pose) frozen = r.frozen_poses;
-    s = g->pose->upload_state(r.local_poses, frozen, r.float_curves);
-    if (!s.ok()) return s;
+    if (options_.evaluate_poses) {
+      std::span<const baked::PoseTransform> frozen;
+      if (r.rig->needs_frozen_pose) frozen = r.frozen_poses;
+      s = g->pose->upload_state(r.local_poses, frozen, r.float_curves);
+      if (!s.ok()) return s;
+    }
     if (g->sm) {
       s = g->sm->upload_state(r.params, r.layer_states);
       if (!s.ok()) return s;
@@ -141,10 +145,12 @@ VkStatus VulkanBackend::download(WorldData& world) {
     RigInstances& r = world.rigs[i];
     RigGpu* g = rigs_[i].get();
     if (!g || !g->pose || g->units != r.unit_count) continue;
-    std::span<baked::PoseTransform> frozen;
-    if (r.rig->needs_frozen_pose) frozen = r.frozen_poses;
-    s = g->pose->download_state(r.local_poses, r.model_poses, r.skinning, frozen, r.float_curves);
-    if (!s.ok()) return s;
+    if (options_.evaluate_poses) {
+      std::span<baked::PoseTransform> frozen;
+      if (r.rig->needs_frozen_pose) frozen = r.frozen_poses;
+      s = g->pose->download_state(r.local_poses, r.model_poses, r.skinning, frozen, r.float_curves);
+      if (!s.ok()) return s;
+    }
     if (g->sm) {
       s = g->sm->download_state(r.params, r.layer_states, r.contributors, r.pose_requests);
       if (!s.ok()) return s;
@@ -169,7 +175,9 @@ VkStatus VulkanBackend::begin_rig(std::size_t index, RigGpu& g, RigInstances& r,
   PoseRunOptions& o = g.run;
   o = PoseRunOptions{};
   o.pose_passes = options_.evaluate_poses;
-  if (everything) {
+  if (!options_.evaluate_poses) {
+    // State machines alone: no poses to read back (WorldData's keep their last values).
+  } else if (everything) {
     o.readback_units = g.all;
     o.readback_frozen = r.rig->needs_frozen_pose;
   } else if (index < subscribed_.size()) {
@@ -240,7 +248,9 @@ VkStatus VulkanBackend::finish_rig(RigGpu& g, RigInstances& r) {
     host_stale_ = true;
   }
   const std::size_t joints = r.joint_count();
-  if (everything) {
+  if (!options_.evaluate_poses) {
+    // nothing read back (begin_rig)
+  } else if (everything) {
     const std::size_t n = std::size_t{r.unit_count} * joints;
     std::memcpy(r.local_poses.data(), g.pose->local(0).data(), n * sizeof(baked::PoseTransform));
     std::memcpy(r.model_poses.data(), g.pose->model(0).data(), n * sizeof(baked::Mat3x4));

@@ -42,7 +42,9 @@ struct VulkanBackendOptions {
   bool shader_statistics = false;  // ditto (ContextOptions::shader_statistics; benchmarks)
   StateMachineStage state_machines = StateMachineStage::kGpu;
   Readback readback = Readback::kEvents;  // never the whole world unless asked for
-  bool evaluate_poses = true;  // false: state machines only (benchmarks; poses keep their last values)
+  // false: state machines only (benchmarks): no pose passes and no pose buffers on the device;
+  // WorldData's poses keep their last values.
+  bool evaluate_poses = true;
   unsigned fallback_threads = 0;  // worker threads of the CPU backend after a fallback (0 = all)
   // Initial size of each rig's compact event list (0: max(1024, units)); it grows, re-running the
   // tick's state-machine pass, when a tick fires more (tests use a tiny list to exercise that).

@@ -148,6 +148,58 @@ TEST_F(VulkanTest, BackendDoubleBufferedTicksMatchCpuTickForTickCpuStateMachines
   run_double_buffered(*ctx_, test::source_path("assets/fox/rig-layers.json"), vk::StateMachineStage::kCpu);
 }
 
+// evaluate_poses = false (`bench vulkan --state-machines-only`): the state machines run on the
+// GPU exactly as in a full tick (states, contributors, events bit for bit the CPU's, in both
+// readback modes), while no pose pass runs and WorldData's poses keep their last values.
+void run_state_machines_only(vk::VulkanContext& ctx, vk::Readback readback) {
+  auto rig = load_baked(test::source_path("assets/fox/rig-layers.json"));
+  ASSERT_TRUE(rig);
+  Driven ref(rig, 40, 19), gpu(rig, 40, 19);
+  vk::VulkanBackendOptions o = options(vk::StateMachineStage::kGpu);
+  o.readback = readback;
+  o.evaluate_poses = false;
+  auto backend = vk::VulkanBackend::create(ctx, o);
+  const std::vector<std::uint32_t> subscribed = {2, 7};  // ignored: no poses to read back
+  backend->subscribe(0, subscribed);
+  gpu.world.set_backend(std::move(backend));
+  const RigInstances& a = ref.world.data().rigs[0];
+  const std::vector<baked::PoseTransform> initial = gpu.world.data().rigs[0].local_poses;
+  const float dt = 1.0f / 30.0f;
+  std::uint64_t enters = 0;
+  for (std::uint64_t t = 0; t < 90; ++t) {
+    ref.tick(t, dt);
+    gpu.tick(t, dt);
+    ASSERT_EQ(gpu.world.backend_name(), "vulkan");
+    if (readback == vk::Readback::kEvents) gpu.world.create_unit(0);  // a sync: the GPU's state comes back
+    RigInstances b = gpu.world.data().rigs[0];
+    ASSERT_EQ(std::memcmp(b.local_poses.data(), initial.data(), std::min(initial.size(), b.local_poses.size()) *
+                                                                    sizeof(baked::PoseTransform)),
+              0)
+        << "tick " << t << ": a pose changed";
+    if (readback == vk::Readback::kEvents) {
+      ref.world.create_unit(0);
+      ASSERT_EQ(b.unit_count, a.unit_count);
+    }
+    // Everything but the poses must be the reference's, bit for bit.
+    b.local_poses = a.local_poses;
+    b.model_poses = a.model_poses;
+    b.skinning = a.skinning;
+    b.float_curves = a.float_curves;
+    const parity::Divergence d = parity::compare(a, b, parity::Tolerance{});
+    ASSERT_FALSE(d.found) << "tick " << t << " unit slot " << d.slot << ": " << d.what;
+    for (const WorldEvent& e : gpu.world.events()) enters += e.kind == WorldEvent::Kind::kStateEnter;
+  }
+  EXPECT_GT(enters, 40u) << "the script made no transitions: the comparison covered nothing";
+}
+
+TEST_F(VulkanTest, BackendStateMachinesOnlyMatchCpuAndLeavePoses) {
+  run_state_machines_only(*ctx_, vk::Readback::kEverything);
+}
+
+TEST_F(VulkanTest, BackendStateMachinesOnlyMatchCpuAndLeavePosesEventsReadback) {
+  run_state_machines_only(*ctx_, vk::Readback::kEvents);
+}
+
 // Readback::kEvents (the default): per tick only the fired events and the subscribed units'
 // poses come back; the other units' poses in WorldData are left as they were until a sync
 // (here: a unit is added), after which the whole world matches the CPU reference again.

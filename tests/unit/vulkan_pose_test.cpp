@@ -507,5 +507,44 @@ TEST_F(VulkanTest, GpuPoseTooLargeForOneBufferIsAnErrorValue) {
   EXPECT_NE(created.status().message.find("maxStorageBufferRange"), std::string::npos) << created.status().message;
 }
 
+// PoseStorage::kInputsOnly (the state machines alone): the per-unit pose buffers are not
+// allocated, so a unit count whose model poses exceed one buffer still fits; the evaluator then
+// refuses everything that would touch poses instead of reading or writing out of bounds.
+TEST_F(VulkanTest, GpuPoseInputsOnlyFitsWherePosesDoNotAndRefusesPoseWork) {
+  const Synthetic syn = make_synthetic(4, 1, 2);
+  const VkDeviceSize range = ctx_->limits().maxStorageBufferRange;
+  const VkDeviceSize units = range / (4 * sizeof(Mat3x4)) + 1;  // model poses would exceed the range
+  if (units > 0xFFFFFFFFull) GTEST_SKIP() << "maxStorageBufferRange too large to exceed";
+  if (units * syn.rig->contributors_per_unit * sizeof(baked::Contributor) > range)
+    GTEST_SKIP() << "the contributors would not fit either";
+  const auto n = static_cast<std::uint32_t>(units);
+  auto created = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, n, vk::PosePasses::kAuto, vk::PoseStorage::kInputsOnly);
+  ASSERT_TRUE(created.ok()) << created.status().message;
+  auto& gpu = *created.value();
+  EXPECT_EQ(gpu.contributor_buffer().size(), units * syn.rig->contributors_per_unit * sizeof(baked::Contributor));
+
+  std::vector<baked::Contributor> contributors(std::size_t{n} * syn.rig->contributors_per_unit);
+  std::vector<baked::LayerPoseRequest> requests(std::size_t{n} * syn.rig->layers.size());
+  vk::PoseRunOptions inputs;
+  inputs.contributors = contributors;
+  inputs.requests = requests;
+  inputs.pose_passes = false;
+  EXPECT_TRUE(gpu.run(inputs).ok());  // upload alone (what the state machines' tick records around)
+
+  vk::PoseRunOptions poses = inputs;
+  poses.pose_passes = true;
+  vk::VkStatus s = gpu.run(poses);
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.message.find("without pose buffers"), std::string::npos) << s.message;
+  const std::uint32_t one[] = {0};
+  vk::PoseRunOptions readback = inputs;
+  readback.readback_units = one;
+  EXPECT_FALSE(gpu.run(readback).ok());
+  const std::vector<baked::PoseTransform> local(std::size_t{n} * 4);
+  EXPECT_FALSE(gpu.upload_state(local, {}).ok());
+  std::vector<baked::PoseTransform> out(std::size_t{n} * 4);
+  EXPECT_FALSE(gpu.download_state(out, {}, {}, {}).ok());
+}
+
 }  // namespace
 }  // namespace posecast

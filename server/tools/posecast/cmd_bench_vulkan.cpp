@@ -209,7 +209,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   for (std::uint32_t i = 0; i < o.units; ++i) units.push_back(world.create_unit(id));
   const float script_seconds = static_cast<float>(o.seconds) * 4.0f + 600.0f;  // covers warm-up and slow devices
   ScriptPlayer player(parity::randomized_script(*rig, o.units, script_seconds, 7), units);
-  const std::uint32_t subscribed = std::min(o.subscribed, o.units);
+  const std::uint32_t subscribed = o.state_machines_only ? 0 : std::min(o.subscribed, o.units);  // no poses to read
   {
     std::vector<std::uint32_t> slots(subscribed);  // units were created in slot order
     for (std::uint32_t i = 0; i < subscribed; ++i) slots[i] = i;
