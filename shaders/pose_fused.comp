@@ -6,8 +6,9 @@
 // by level (BakedJoint::depth = number of ancestors): level d reads only level d-1's matrices, with
 // a barrier between levels. Each joint does exactly the operations of the separate passes
 // (to_mat3x4, mul by the parent's model matrix, mul by the inverse bind), so results are the same
-// bits as sample_blend + hierarchy + skinning. Model and skinning matrices are written for the
-// units flagged in matrix_units (those read back); GpuPoseEvaluator::complete_matrices runs the
+// bits as sample_blend + hierarchy + skinning. Model and skinning matrices are computed and written
+// only for the units flagged in matrix_units (those read back: a server streams a few thousand of
+// a million) and the others of their workgroup; GpuPoseEvaluator::complete_matrices runs the
 // separate hierarchy + skinning passes when every unit's are wanted.
 #extension GL_GOOGLE_include_directive : require
 #include "pose_common.glsl"
@@ -36,6 +37,7 @@ shared float s_seg_s[64];
 
 shared Mat3x4 s_model[64];
 shared uint s_max_depth;
+shared uint s_matrices;  // nonzero: a unit of this workgroup is read back (matrix_units)
 
 // Whether contributor slot c of unit holds one of its layer's contributors this tick.
 bool contributor_live(uint unit, uint c) {
@@ -89,28 +91,38 @@ void main() {
   bool live = lu < units_per_group && unit < pc.unit_count;
   uint idx = unit * jc + j;
 
-  if (t == 0u) s_max_depth = 0u;
+  if (t == 0u) {
+    s_max_depth = 0u;
+    s_matrices = 0u;
+  }
   if (pc.segment_groups != 0u) fill_segment_cache(t, group, units_per_group);
   barrier();
   uint depth = 0u;
   uint parent = PC_NONE;
+  bool wanted = false;
+  PoseTransform p;
   if (live) {
-    PoseTransform p = sample_blend_joint(unit, j, idx, lu * pc.contributors_per_unit);
+    p = sample_blend_joint(unit, j, idx, lu * pc.contributors_per_unit);
     local_poses[idx] = p;
-    s_model[t] = to_mat3x4(p);
     parent = joints[j].parent;
     depth = joints[j].depth;  // baked: parent's depth + 1, parents first
     atomicMax(s_max_depth, depth);
+    wanted = matrix_units[unit] != 0u;
+    if (wanted && j == 0u) atomicOr(s_matrices, 1u);
   }
+  barrier();
+  // Only the units the host reads this tick need their matrices (and leave the chip with them:
+  // 96 of the 176 bytes per joint); the others keep just their local pose (L6). A workgroup
+  // without such a unit skips the hierarchy (s_matrices is uniform across it, so are its barriers).
+  if (s_matrices == 0u) return;
+  if (live) s_model[t] = to_mat3x4(p);
   barrier();
   uint levels = s_max_depth;
   for (uint d = 1u; d <= levels && d < jc; ++d) {
     if (live && depth == d) s_model[t] = mul(s_model[t - j + parent], s_model[t]);
     barrier();
   }
-  // Only the units the host reads this tick leave the chip with their matrices (96 of the 176
-  // bytes per joint); the others keep just their local pose (L6).
-  if (live && matrix_units[unit] != 0u) {
+  if (wanted) {
     Mat3x4 m = s_model[t];
     model_poses[idx] = m;
     skinning[idx] = mul(m, inverse_bind[j]);

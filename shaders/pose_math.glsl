@@ -43,20 +43,14 @@ float quat_dot(vec4 a, vec4 b) {
 }
 
 const int kSlerpTerms = 16;
-const float kSlerpMu = 1.917;
+// u_i = 1/(i(2i+1)), v_i = i/(2i+1), the last scaled by mu: the CPU's values (pose_math.h).
+#include "core/runtime/math/slerp_series.h"
+const float kSlerpU[kSlerpTerms] = float[kSlerpTerms](PC_SLERP_U_VALUES);
+const float kSlerpV[kSlerpTerms] = float[kSlerpTerms](PC_SLERP_V_VALUES);
 
 float slerp_factor(float u, float xm1) {
   precise float acc = 1.0;
-  for (int i = kSlerpTerms; i >= 1; --i) {
-    precise float fi = float(i);
-    precise float cu = 1.0 / (fi * (2.0 * fi + 1.0));
-    precise float cv = fi / (2.0 * fi + 1.0);
-    if (i == kSlerpTerms) {
-      cu = cu * kSlerpMu;
-      cv = cv * kSlerpMu;
-    }
-    acc = 1.0 + (cu * (u * u) - cv) * xm1 * acc;
-  }
+  for (int i = kSlerpTerms - 1; i >= 0; --i) acc = 1.0 + (kSlerpU[i] * (u * u) - kSlerpV[i]) * xm1 * acc;
   precise float r = u * acc;
   return r;
 }

@@ -8,6 +8,8 @@
 #include <cmath>
 #include <cstdint>
 
+#include "core/runtime/math/slerp_series.h"
+
 namespace posecast::pmath {
 
 // The one square root of the runtime (D2). IEEE sqrt is correctly rounded; a GLSL port must
@@ -79,6 +81,16 @@ inline constexpr SlerpConstants make_slerp_constants() {
   return k;
 }
 inline constexpr SlerpConstants kSlerp = make_slerp_constants();
+
+// The shaders' copy of the same values (slerp_series.h) must be these bits.
+inline constexpr float kSlerpShaderU[kSlerpTerms] = {PC_SLERP_U_VALUES};
+inline constexpr float kSlerpShaderV[kSlerpTerms] = {PC_SLERP_V_VALUES};
+inline constexpr bool slerp_shader_constants_match() {
+  for (int i = 0; i < kSlerpTerms; ++i)
+    if (kSlerpShaderU[i] != kSlerp.u[i] || kSlerpShaderV[i] != kSlerp.v[i]) return false;
+  return true;
+}
+static_assert(slerp_shader_constants_match(), "slerp_series.h differs from make_slerp_constants()");
 
 // sin(u·θ)/sin θ for xm1 = cos θ − 1.
 inline float slerp_factor(float u, float xm1) {
