@@ -1,8 +1,8 @@
 // slerp_series.h — the constants of pose_math.h's slerp series (make_slerp_constants: u_i, v_i
 // for i = 1..16, the last scaled by mu) as float literals, shared by C++ and GLSL: the shaders
-// read the CPU's exact values instead of computing them with two divisions per term on every
-// call (GPU division is not correctly rounded, and 64 divisions per slerp cost more than the
-// rest of it). Valid C++ and GLSL; pose_math.h static_asserts that they equal the computed ones.
+// read the CPU's exact values instead of computing them with two divisions per term, 64 per
+// slerp, on every call (and GPU division is not correctly rounded). Valid C++ and GLSL;
+// pose_math.h static_asserts that they equal the computed ones.
 #ifndef POSECAST_SLERP_SERIES_H
 #define POSECAST_SLERP_SERIES_H
 
