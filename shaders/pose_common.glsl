@@ -27,6 +27,13 @@ layout(std430, set = 0, binding = 17) buffer FrozenBuf { PoseTransform frozen_po
 // Per unit: nonzero = the fused pass writes its model and skinning matrices (the host reads them).
 layout(std430, set = 0, binding = 18) readonly buffer MatrixUnitsBuf { uint matrix_units[]; };
 layout(std430, set = 0, binding = 19) buffer FloatCurvesBuf { float float_curves[]; };  // unit*float_curve_count+slot
+// K2 segments located once per (unit, contributor slot, time group) by pose_segments.comp:
+// (k, k1, bits of s, 0) at (unit * contributors_per_unit + slot) * segment_groups + group.
+#ifdef POSE_SEGMENTS_WRITER
+layout(std430, set = 0, binding = 20) buffer SegmentsBuf { uvec4 segments[]; };
+#else
+layout(std430, set = 0, binding = 20) readonly buffer SegmentsBuf { uvec4 segments[]; };
+#endif
 
 layout(push_constant) uniform Push {
   uint unit_count;
@@ -36,8 +43,19 @@ layout(push_constant) uniform Push {
   uint row_invocations;        // invocations per dispatch row (2D dispatch, see invocation_index)
   uint has_frozen;             // frozen_poses holds unit_count * layer_count * joint_count poses (I6)
   uint float_curve_count;      // float curve slots per unit (float_curves stride)
-  uint segment_groups;         // pose_fused.comp: time groups cached per contributor (0 = no cache)
+  uint segment_groups;         // time groups per contributor slot in `segments` (0: every joint locates its own)
 } pc;
+
+// Whether contributor slot c of unit holds one of its layer's contributors this tick.
+bool contributor_live(uint unit, uint c) {
+  uint first = 0u;
+  for (uint l = 0u; l < pc.layer_count; ++l) {
+    uint m = layers[l].max_contributors;
+    if (c < first + m) return c - first < min(pose_requests[unit * pc.layer_count + l].contributor_count, m);
+    first += m;
+  }
+  return false;
+}
 
 // Dispatches are 2D when one row would exceed maxComputeWorkGroupCount[0].
 uint invocation_index() { return gl_GlobalInvocationID.y * pc.row_invocations + gl_GlobalInvocationID.x; }

@@ -16,5 +16,5 @@ void main() {
   if (idx >= pc.unit_count * pc.joint_count) return;
   uint unit = idx / pc.joint_count;
   uint j = idx - unit * pc.joint_count;
-  local_poses[idx] = sample_blend_joint(unit, j, idx, 0u);
+  local_poses[idx] = sample_blend_joint(unit, j, idx);
 }

@@ -55,35 +55,19 @@ vec4 eval_channel(uint ci, float t) {
   return eval_segment(ch, locate_segment(ch.time_group, t));
 }
 
-// What the joint loop needs of one contributor: from the contributor and clip buffers, or (in
-// pose_fused.comp, POSE_SEGMENT_CACHE) from the workgroup's shared copy, with the K2 segments of
-// its clip's time groups located once per unit instead of once per joint and channel.
+// What the joint loop needs of one contributor (slot: unit * contributors_per_unit + slot index).
 struct ContribView {
   uint first_channel;
   uint reference_pose;
   float time;
   float weight;
   uint flags;
-  bool cached;
-  uint entry;           // cache entry of this contributor (POSE_SEGMENT_CACHE)
+  uint slot;
   uint first_time_group;
 };
 
-ContribView view_contributor(uint slot, uint cache_entry) {
+ContribView view_contributor(uint slot) {
   ContribView v;
-#ifdef POSE_SEGMENT_CACHE
-  if (pc.segment_groups != 0u) {
-    v.first_channel = s_con_channel[cache_entry];
-    v.reference_pose = s_con_ref[cache_entry];
-    v.time = s_con_time[cache_entry];
-    v.weight = s_con_weight[cache_entry];
-    v.flags = s_con_flags[cache_entry];
-    v.first_time_group = s_con_tg[cache_entry];
-    v.cached = true;
-    v.entry = cache_entry;
-    return v;
-  }
-#endif
   Contributor con = contributors[slot];
   BakedClip clip = clips[con.clip];
   v.first_channel = clip.first_channel;
@@ -91,25 +75,25 @@ ContribView view_contributor(uint slot, uint cache_entry) {
   v.time = con.time;
   v.weight = con.weight;
   v.flags = con.flags;
-  v.cached = false;
-  v.entry = 0u;
+  v.slot = slot;
   v.first_time_group = clip.first_time_group;
   return v;
 }
 
+// With pc.segment_groups set, the segment comes from pose_segments.comp (located once per unit,
+// contributor and time group instead of once per joint and channel: the same function on the
+// same inputs, so the same bits).
 vec4 eval_contributor_channel(uint ci, ContribView v) {
   BakedChannel ch = channels[ci];
   if (ch.mode == CHANNEL_MODE_CONSTANT) return load4(ch.first_coeff);
-#ifdef POSE_SEGMENT_CACHE
-  if (v.cached) {
-    uint e = v.entry * pc.segment_groups + (ch.time_group - v.first_time_group);
+  if (pc.segment_groups != 0u) {
+    uvec4 w = segments[v.slot * pc.segment_groups + (ch.time_group - v.first_time_group)];
     Segment seg;
-    seg.k = s_seg_k[e];
-    seg.k1 = s_seg_k1[e];
-    seg.s = s_seg_s[e];
+    seg.k = w.x;
+    seg.k1 = w.y;
+    seg.s = uintBitsToFloat(w.z);
     return eval_segment(ch, seg);
   }
-#endif
   return eval_segment(ch, locate_segment(ch.time_group, v.time));
 }
 
@@ -143,14 +127,14 @@ vec4 v4(float a[4]) { return vec4(a[0], a[1], a[2], a[3]); }
 // (weight 1, L2) whose contributors all write translation, rotation and scale (animated or write
 // defaults). Then nothing below reads last tick's pose (L6 pass-through never happens) and the
 // load, half of the pass's device-memory traffic per joint, is skipped; the result is the same.
-bool layer0_overwrites_joint(uint unit, uint j, uint cache_base) {
+bool layer0_overwrites_joint(uint unit, uint j) {
   BakedLayer layer = layers[0];
   if (layer.blending == LAYER_ADDITIVE || (!kOneOverrideLayer && layer.mask != PC_NONE)) return false;
   uint n = min(pose_requests[unit * pc.layer_count].contributor_count, layer.max_contributors);
   if (n == 0u) return false;
   uint slot = unit * pc.contributors_per_unit;
   for (uint c = 0u; c < n; ++c) {
-    ContribView con = view_contributor(slot + c, cache_base + c);
+    ContribView con = view_contributor(slot + c);
     if ((con.flags & CONTRIB_WRITE_DEFAULTS) != 0u) continue;
     uint ch = con.first_channel + j * CHANNELS_PER_JOINT;
     if ((channels[ch].flags & channels[ch + 1u].flags & channels[ch + 2u].flags & CHANNEL_FLAG_ANIMATED) == 0u)
@@ -162,13 +146,12 @@ bool layer0_overwrites_joint(uint unit, uint j, uint cache_base) {
 // The local pose of joint j of `unit` (idx = unit * joint_count + j) after every layer;
 // writes frozen poses when a layer captures one. The caller stores the result (L6: the next
 // tick reads it back as `local_poses[idx]`).
-// cache_base: pose_fused.comp's first cache entry of this unit (local unit * contributors_per_unit).
-PoseTransform sample_blend_joint(uint unit, uint j, uint idx, uint cache_base) {
+PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
   BakedJoint bj = joints[j];
 
   // The unit's pose so far: last tick's output, composited in place layer by layer (L6).
   PoseTransform lp;
-  if (layer0_overwrites_joint(unit, j, cache_base)) {
+  if (layer0_overwrites_joint(unit, j)) {
     lp.t = float[3](0.0, 0.0, 0.0); lp.r = float[4](0.0, 0.0, 0.0, 1.0); lp.s = float[3](1.0, 1.0, 1.0);
   } else {
     lp = local_poses[idx];
@@ -222,7 +205,7 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx, uint cache_base) {
       first = false;
     }
     for (uint c = 0u; c < n; ++c) {
-      ContribView con = view_contributor(first_contrib + c, cache_base + (first_contrib - unit * pc.contributors_per_unit) + c);
+      ContribView con = view_contributor(first_contrib + c);
       uint ch = con.first_channel + j * CHANNELS_PER_JOINT;
       bool write_defaults = (con.flags & CONTRIB_WRITE_DEFAULTS) != 0u;
       PoseTransform ref;

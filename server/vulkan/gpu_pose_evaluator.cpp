@@ -33,6 +33,23 @@ VkDeviceSize bytes_of(const std::vector<T>& v) {
 
 }  // namespace
 
+std::uint32_t GpuPoseEvaluator::fused_local_size_for(std::uint32_t joints) {
+  constexpr std::uint32_t kSubgroup = 32, kMaxInvocations = 128;  // NVIDIA's warp; Vulkan's minimum limit
+  if (joints == 0 || joints > kLocalSize) return kLocalSize;
+  std::uint32_t best = joints;
+  std::uint32_t best_idle = 0, best_lanes = 1;
+  for (std::uint32_t n = joints; n <= kMaxInvocations; n += joints) {
+    const std::uint32_t lanes = (n + kSubgroup - 1) / kSubgroup * kSubgroup;
+    const std::uint32_t idle = lanes - n;
+    if (n == joints || std::uint64_t{idle} * best_lanes < std::uint64_t{best_idle} * lanes) {
+      best = n;
+      best_idle = idle;
+      best_lanes = lanes;
+    }
+  }
+  return best;
+}
+
 VkExpected<std::unique_ptr<GpuPoseEvaluator>> GpuPoseEvaluator::create(VulkanContext& ctx,
                                                                        std::shared_ptr<const BakedRig> rig,
                                                                        std::uint32_t unit_count,
@@ -69,8 +86,11 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
       return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator: a channel's coefficients are not 16-byte aligned");
     }
   }
-  // The fused pass's per-workgroup contributor/segment cache (pose_fused.comp): 64 entries.
-  // POSECAST_GPU_POSE_CACHE=0 turns it off (benchmarks compare both; the results are the same bits).
+  // The segments pass (pose_segments.comp) locates each (unit, contributor, time group) segment
+  // once for the fused pass. POSECAST_GPU_POSE_SEGMENTS=0 turns it off: every joint then locates
+  // its own, as in the separate sample_blend pass (benchmarks compare both; the same bits). Not
+  // for the separate passes: on lavapipe, their default, locating per joint measured faster
+  // (dense64 sample_blend 194 ms against 206 ms with the segments, 3,000 units).
   segment_groups_ = 0;
   if (fused_) {
     std::uint32_t groups = 1;
@@ -86,11 +106,14 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
           contained = false;
       }
     }
-    const std::uint64_t entries = std::uint64_t{kLocalSize / joint_count_} * contributors_per_unit_ * groups;
-    const char* env = std::getenv("POSECAST_GPU_POSE_CACHE");
+    const char* env = std::getenv("POSECAST_GPU_POSE_SEGMENTS");
     const bool off = env != nullptr && std::string(env) == "0";
-    if (contained && contributors_per_unit_ > 0 && entries <= kLocalSize && !off) segment_groups_ = groups;
+    // (16 bytes per entry, bound whole: where that exceeds one descriptor range, joints locate.)
+    const std::uint64_t bytes = std::uint64_t{unit_count_} * contributors_per_unit_ * groups * 16u;
+    if (contained && contributors_per_unit_ > 0 && !off && bytes <= ctx_.limits().maxStorageBufferRange)
+      segment_groups_ = groups;
   }
+  if (fused_) fused_local_size_ = fused_local_size_for(joint_count_);
   {
     std::uint32_t slots = 0;
     for (const baked::BakedLayer& l : rig_->layers) {
@@ -138,6 +161,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
       {nullptr, has_frozen_ ? per_unit_joints * layer_count_ * sizeof(baked::PoseTransform) : 0, "frozen_poses"},
       {nullptr, pose_units * sizeof(std::uint32_t), "matrix_units"},
       {nullptr, pose_units * float_count_ * sizeof(float), "float_curves"},
+      {nullptr, pose_units * contributors_per_unit_ * segment_groups_ * sizeof(std::uint32_t[4]), "segments"},
   };
   if (r.inverse_bind.size() != r.joints.size()) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator: inverse_bind size != joint count");
@@ -220,6 +244,9 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   auto pl = ctx_.create_pipeline_layout(set_layout_, sizeof(PushConstants), "pose pipeline layout");
   if (!pl.ok()) return pl.status();
   pipeline_layout_ = pl.take();
+  auto p0 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_segments_code(), "pose_segments");
+  if (!p0.ok()) return p0.status();
+  segments_ = p0.take();
   auto p1 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_sample_blend_code(), "pose_sample_blend");
   if (!p1.ok()) return p1.status();
   sample_blend_ = p1.take();
@@ -227,7 +254,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     // pose_fused.comp's kOneOverrideLayer: the layer loop's common case, specialized.
     const bool one_layer = layer_count_ == 1 && rig_->layers[0].blending == baked::LAYER_OVERRIDE &&
                            rig_->layers[0].mask == baked::PC_NONE && !has_frozen_;
-    const std::uint32_t spec[] = {one_layer ? 1u : 0u};
+    const std::uint32_t spec[] = {one_layer ? 1u : 0u, fused_local_size_};
     one_override_layer_ = one_layer;
     auto p4 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_fused_code(), "pose_fused", spec);
     if (!p4.ok()) return p4.status();
@@ -271,11 +298,15 @@ void GpuPoseEvaluator::add_copies(VkCommandBuffer cb, const Buffer& src, VkDevic
 
 void GpuPoseEvaluator::record_dispatch(VkCommandBuffer cb, const Pipeline& pipeline, std::uint64_t invocations) {
   const std::uint32_t max_x = std::max<std::uint32_t>(ctx_.limits().maxComputeWorkGroupCount[0], 1u);
-  const std::uint64_t groups = (invocations + kLocalSize - 1) / kLocalSize;
+  const bool fused = pipeline.get() == fused_pipeline_.get();
+  const std::uint32_t local_size = fused ? fused_local_size_ : kLocalSize;
+  const std::uint64_t groups = (invocations + local_size - 1) / local_size;
   const std::uint32_t gx = static_cast<std::uint32_t>(std::min<std::uint64_t>(groups, max_x));
   const std::uint32_t gy = static_cast<std::uint32_t>((groups + gx - 1) / gx);
-  const PushConstants push{unit_count_, joint_count_, contributors_per_unit_, layer_count_, gx * kLocalSize,
-                           has_frozen_ ? 1u : 0u, float_count_, pipeline.get() == fused_pipeline_.get() ? segment_groups_ : 0u};
+  // The float-curve and separate passes locate their own segments.
+  const bool segments = fused || pipeline.get() == segments_.get();
+  const PushConstants push{unit_count_, joint_count_, contributors_per_unit_, layer_count_, gx * local_size,
+                           has_frozen_ ? 1u : 0u, float_count_, segments ? segment_groups_ : 0u};
   vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.get());
   vkCmdPushConstants(cb, pipeline_layout_.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
   vkCmdDispatch(cb, gx, gy, 1);
@@ -316,10 +347,16 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, VkDeviceSize contribu
   auto dispatch = [&](const Pipeline& pipeline, std::uint64_t invocations) { record_dispatch(cb, pipeline, invocations); };
   const std::uint64_t unit_joints = static_cast<std::uint64_t>(unit_count_) * joint_count_;
   const std::uint64_t unit_floats = static_cast<std::uint64_t>(unit_count_) * float_count_;
+  if (o.pose_passes && segment_groups_ > 0) {  // timed with the pose pass
+    dispatch(segments_, std::uint64_t{unit_count_} * contributors_per_unit_ * segment_groups_);
+    memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+  }
   if (fused_) {
-    // One workgroup per floor(64 / joints) units (pose_fused.comp).
-    const std::uint64_t units_per_group = kLocalSize / joint_count_;
-    if (o.pose_passes) dispatch(fused_pipeline_, (unit_count_ + units_per_group - 1) / units_per_group * kLocalSize);
+    // Workgroups of fused_local_size_ / joints whole units (pose_fused.comp).
+    const std::uint64_t units_per_group = fused_local_size_ / joint_count_;
+    if (o.pose_passes)
+      dispatch(fused_pipeline_, (unit_count_ + units_per_group - 1) / units_per_group * fused_local_size_);
     if (o.pose_passes && float_count_ > 0) dispatch(float_curves_pipeline_, unit_floats);  // timed with "pose"
     stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
   } else {

@@ -125,8 +125,14 @@ class GpuPoseEvaluator {
 
   std::uint32_t unit_count() const { return unit_count_; }
   bool fused() const { return fused_; }
-  // Time groups per contributor in the fused pass's workgroup cache (0: cache not used).
+  // Time groups per contributor slot located by the segments pass (0: not used, every joint
+  // locates its own segments; see docs/vulkan-backend.md).
   std::uint32_t segment_groups() const { return segment_groups_; }
+  // Invocations per workgroup of the fused pass: whole units, few idle lanes (0 unless fused).
+  std::uint32_t fused_local_size() const { return fused_ ? fused_local_size_ : 0; }
+  // The fused local size for a rig of `joints` (1..64): units per workgroup such that the fewest
+  // lanes of 32-wide subgroups idle, at most 128 invocations.
+  static std::uint32_t fused_local_size_for(std::uint32_t joints);
   // Whether the fused pipeline is specialized for one override layer without mask or frozen pose.
   bool one_override_layer() const { return one_override_layer_; }
   std::uint32_t layer_count() const { return layer_count_; }
@@ -143,7 +149,7 @@ class GpuPoseEvaluator {
   enum Binding : std::uint32_t {
     kJoints, kInverseBind, kClips, kChannels, kTimeGroups, kKeyTimes, kKeyInvDt, kBuckets, kCoeffs,
     kContributors, kRequests, kLocal, kModel, kSkin, kLayers, kMaskWeights, kReferencePoses, kFrozen,
-    kMatrixUnits, kFloatCurves, kBindingCount
+    kMatrixUnits, kFloatCurves, kSegments, kBindingCount
   };
   static constexpr std::uint32_t kTimestampCount = 6;
 
@@ -169,11 +175,12 @@ class GpuPoseEvaluator {
   DescriptorPool descriptor_pool_;
   VkDescriptorSet set_ = VK_NULL_HANDLE;
   PipelineLayout pipeline_layout_;
-  Pipeline sample_blend_, hierarchy_, skinning_, fused_pipeline_, float_curves_pipeline_;
+  Pipeline segments_, sample_blend_, hierarchy_, skinning_, fused_pipeline_, float_curves_pipeline_;
   std::uint32_t float_count_ = 0;  // float curve slots per unit
   bool fused_ = false;
-  std::uint32_t segment_groups_ = 0;
-  bool one_override_layer_ = false;  // the fused pipeline is specialized for one plain layer  // pose_fused.comp's cache: time groups per contributor, 0 = off
+  std::uint32_t fused_local_size_ = 64;
+  std::uint32_t segment_groups_ = 0;  // time groups per contributor slot in kSegments, 0 = off
+  bool one_override_layer_ = false;  // the fused pipeline is specialized for one plain layer
   std::uint32_t stamps_written_ = 0;
   CommandSlot slot_;
   std::vector<PassTiming> timings_;

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <random>
@@ -405,9 +406,56 @@ TEST_F(VulkanTest, GpuPoseMatchesReferenceOnSyntheticRig) {
   }
 }
 
+// K2: the segments pass locates each (unit, contributor, time group) segment once for the fused
+// pass; with it off (POSECAST_GPU_POSE_SEGMENTS=0), and in the separate sample_blend pass, every
+// joint locates its own per channel. The same function on the same inputs: the same bits.
+TEST_F(VulkanTest, K2_SegmentsPassGivesTheBitsOfLocatingPerJoint) {
+  const Synthetic syn = make_synthetic(24, 5, 9);
+  constexpr std::uint32_t kUnits = 700, kSlots = 4;
+  struct EnvOff {
+    EnvOff() { setenv("POSECAST_GPU_POSE_SEGMENTS", "0", 1); }
+    ~EnvOff() { unsetenv("POSECAST_GPU_POSE_SEGMENTS"); }
+  };
+  auto with = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kFused);
+  ASSERT_TRUE(with.ok()) << with.status().message;
+  EXPECT_EQ(with.value()->segment_groups(), 3u);
+  std::vector<std::unique_ptr<vk::GpuPoseEvaluator>> others;
+  {
+    EnvOff off;
+    auto per_joint = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kFused);
+    ASSERT_TRUE(per_joint.ok()) << per_joint.status().message;
+    EXPECT_EQ(per_joint.value()->segment_groups(), 0u);
+    others.push_back(per_joint.take());
+  }
+  auto separate = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kSeparate);
+  ASSERT_TRUE(separate.ok()) << separate.status().message;
+  EXPECT_EQ(separate.value()->segment_groups(), 0u);
+  others.push_back(separate.take());
+  std::vector<std::uint32_t> all(kUnits);
+  for (std::uint32_t u = 0; u < kUnits; ++u) all[u] = u;
+  for (std::uint32_t round = 0; round < 2; ++round) {
+    SCOPED_TRACE(round);
+    const Workload w = random_workload(*syn.rig, kUnits, kSlots, 60 + round);
+    ASSERT_TRUE(with.value()->evaluate(w.contributors, w.requests, all).ok());
+    if (round == 0) check_units(syn, *with.value(), w, kSlots, all);
+    for (std::size_t f = 0; f < others.size(); ++f) {
+      ASSERT_TRUE(others[f]->evaluate(w.contributors, w.requests, all).ok());
+      for (std::uint32_t u = 0; u < kUnits; ++u) {
+        const auto& a = *with.value();
+        ASSERT_EQ(std::memcmp(a.local(u).data(), others[f]->local(u).data(), a.local(u).size_bytes()), 0)
+            << (f == 0 ? "fused, segments off" : "separate") << " unit " << u;
+        ASSERT_EQ(std::memcmp(a.skin(u).data(), others[f]->skin(u).data(), a.skin(u).size_bytes()), 0)
+            << (f == 0 ? "fused, segments off" : "separate") << " unit " << u;
+      }
+    }
+  }
+}
+
 TEST_F(VulkanTest, FusedPoseCoversEveryJointCountUpTo64) {
-  // Units per workgroup = floor(64 / joints): 64 (1 each), 33 (1, 31 idle), 21 (3), 5 (12), 1 (64).
-  for (std::uint32_t joints : {64u, 33u, 21u, 5u, 1u}) {
+  // Workgroups of whole units with the fewest idle lanes of 32: 64 joints: 1 unit (64
+  // invocations); 33: 3 (99); 21: 3 (63); 24: 4 (96); 5: 19 (95); 1: 32 (32).
+  const std::pair<std::uint32_t, std::uint32_t> kLocalSizes[] = {{64, 64}, {33, 99}, {21, 63}, {24, 96}, {5, 95}, {1, 32}};
+  for (auto [joints, local_size] : kLocalSizes) {
     SCOPED_TRACE(joints);
     const Synthetic syn = make_synthetic(joints, 3, joints + 1);
     constexpr std::uint32_t kUnits = 131, kSlots = 4;
@@ -415,9 +463,11 @@ TEST_F(VulkanTest, FusedPoseCoversEveryJointCountUpTo64) {
     auto separate_made = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kSeparate);
     ASSERT_TRUE(fused_made.ok()) << fused_made.status().message;
     ASSERT_TRUE(separate_made.ok()) << separate_made.status().message;
-    // The workgroup's contributor/segment cache is used where (64 / joints) units x 4 slots x 3
-    // time groups fit in 64 entries (64, 33 and 21 joints), and not for 5 and 1 joints.
-    EXPECT_EQ(fused_made.value()->segment_groups(), joints >= 21 ? 3u : 0u);
+    EXPECT_EQ(fused_made.value()->fused_local_size(), local_size);
+    EXPECT_EQ(vk::GpuPoseEvaluator::fused_local_size_for(joints), local_size);
+    // The segments pass locates each unit's 4 slots x 3 time groups for the fused form.
+    EXPECT_EQ(fused_made.value()->segment_groups(), 3u);
+    EXPECT_EQ(separate_made.value()->segment_groups(), 0u);
     EXPECT_TRUE(fused_made.value()->one_override_layer());  // one plain layer: the specialized form
     std::vector<std::uint32_t> all(kUnits);
     for (std::uint32_t u = 0; u < kUnits; ++u) all[u] = u;

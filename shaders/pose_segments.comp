@@ -1,0 +1,32 @@
+#version 450
+// Pass "segments" (timed with the pose pass): one invocation per (unit, contributor slot, time
+// group of its clip): the K2 segment (key, next key, parameter) of that group at the contributor's
+// clip time, located once here instead of once per joint and channel in the sampling passes.
+// Before this pass the fused pass located them at the start of every workgroup, and every joint
+// waited behind that chain of dependent loads (contributor -> clip -> time group -> bucket -> key
+// times); here a million such chains run side by side.
+#extension GL_GOOGLE_include_directive : require
+#define POSE_SEGMENTS_WRITER 1
+#include "pose_common.glsl"
+
+layout(local_size_x = 64) in;
+
+const bool kOneOverrideLayer = false;  // see pose_fused.comp
+#include "pose_sample_blend.glsl"
+
+void main() {
+  uint e = invocation_index();
+  uint groups = pc.segment_groups;
+  uint per_unit = pc.contributors_per_unit * groups;
+  if (groups == 0u || e >= pc.unit_count * per_unit) return;
+  uint unit = e / per_unit;
+  uint rest = e - unit * per_unit;
+  uint c = rest / groups;
+  uint g = rest - c * groups;
+  if (!contributor_live(unit, c)) return;  // the sampling passes read only live slots
+  Contributor con = contributors[unit * pc.contributors_per_unit + c];
+  BakedClip clip = clips[con.clip];
+  if (g >= clip.time_group_count) return;
+  Segment seg = locate_segment(clip.first_time_group + g, con.time);
+  segments[e] = uvec4(seg.k, seg.k1, floatBitsToUint(seg.s), 0u);
+}
