@@ -1,10 +1,11 @@
 #version 450
 // Pass "segments" (timed with the pose pass): one invocation per (unit, contributor slot, time
 // group of its clip): the K2 segment (key, next key, parameter) of that group at the contributor's
-// clip time, located once here instead of once per joint and channel in the sampling passes.
-// Before this pass the fused pass located them at the start of every workgroup, and every joint
-// waited behind that chain of dependent loads (contributor -> clip -> time group -> bucket -> key
-// times); here a million such chains run side by side.
+// clip time, located once here for the fused pass instead of once per joint and channel (the
+// separate sample_blend pass still locates per joint). Before this pass the fused pass located
+// them at the start of every workgroup while its other invocations waited at a barrier behind
+// that chain of dependent loads (contributor -> clip -> time group -> bucket -> key times); here
+// the chains of all units run side by side, in a small shader (16 registers on NVIDIA).
 #extension GL_GOOGLE_include_directive : require
 #define POSE_SEGMENTS_WRITER 1
 #include "pose_common.glsl"
