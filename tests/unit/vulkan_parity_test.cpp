@@ -315,7 +315,7 @@ TEST_F(VulkanTest, PoseParityWithCpuOnFox) {
     std::mt19937 rng(11);
     FusedForm form;
     run_parity(*ctx_, fox_rig(rng), 500, 5, 21, /*metres_per_unit=*/0.01f, passes, &form);
-    if (passes == vk::PosePasses::kFused) {  // three layers, the general form, with the workgroup cache
+    if (passes == vk::PosePasses::kFused) {  // three layers, the general form, with the segments pass
       EXPECT_FALSE(form.one_override_layer);
       EXPECT_GT(form.segment_groups, 0u);
     }
