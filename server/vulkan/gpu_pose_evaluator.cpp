@@ -319,36 +319,40 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, VkDeviceSize contribu
 
   std::uint32_t ts = 0;
   const bool timestamps = slot_.has_timestamps();
-  auto stamp = [&](VkPipelineStageFlagBits stage) {
-    if (timestamps) vkCmdWriteTimestamp(cb, stage, slot_.timestamps.get(), ts++);
+  // Each timestamp after the first ends the interval it names.
+  auto stamp = [&](VkPipelineStageFlagBits stage, const char* ends) {
+    if (!timestamps) return;
+    if (ts > 0) interval_names_[ts - 1] = ends;
+    vkCmdWriteTimestamp(cb, stage, slot_.timestamps.get(), ts++);
   };
   if (timestamps) vkCmdResetQueryPool(cb, slot_.timestamps.get(), 0, kTimestampCount);
-  stamp(VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT);
+  stamp(VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, nullptr);
 
   // Pass "upload": this tick's contributors and requests, staging -> device.
   const VkBufferCopy up_contrib{0, 0, contributor_bytes};
   const VkBufferCopy up_requests{contributor_bytes, 0, request_bytes};
   if (contributor_bytes > 0) vkCmdCopyBuffer(cb, staging_.get(), buffers_[kContributors].get(), 1, &up_contrib);
   if (request_bytes > 0) vkCmdCopyBuffer(cb, staging_.get(), buffers_[kRequests].get(), 1, &up_requests);
-  stamp(VK_PIPELINE_STAGE_TRANSFER_BIT);
-  memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
-                 VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
   if (matrix_upload_) {
     const VkBufferCopy flags{0, 0, buffers_[kMatrixUnits].size()};
     vkCmdCopyBuffer(cb, matrix_staging_.get(), buffers_[kMatrixUnits].get(), 1, &flags);
-    memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
-                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
   }
+  stamp(VK_PIPELINE_STAGE_TRANSFER_BIT, "upload");
+  memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
+                 VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
   if (o.before != nullptr) {
     o.before->record(cb);  // ends with its writes made visible to compute reads
+    // Its own timestamps time it; this interval keeps its commands out of the pose passes'.
+    stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, kBeforeInterval);
   }
 
   vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_.get(), 0, 1, &set_, 0, nullptr);
   auto dispatch = [&](const Pipeline& pipeline, std::uint64_t invocations) { record_dispatch(cb, pipeline, invocations); };
   const std::uint64_t unit_joints = static_cast<std::uint64_t>(unit_count_) * joint_count_;
   const std::uint64_t unit_floats = static_cast<std::uint64_t>(unit_count_) * float_count_;
-  if (o.pose_passes && segment_groups_ > 0) {  // timed with the pose pass
+  if (o.pose_passes && segment_groups_ > 0) {
     dispatch(segments_, std::uint64_t{unit_count_} * contributors_per_unit_ * segment_groups_);
+    stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, "segments");
     memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
                    VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
   }
@@ -358,20 +362,20 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, VkDeviceSize contribu
     if (o.pose_passes)
       dispatch(fused_pipeline_, (unit_count_ + units_per_group - 1) / units_per_group * fused_local_size_);
     if (o.pose_passes && float_count_ > 0) dispatch(float_curves_pipeline_, unit_floats);  // timed with "pose"
-    stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+    stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, "pose");
   } else {
     // Each pass reads what the previous wrote: shader write -> shader read barriers between them.
     if (o.pose_passes) dispatch(sample_blend_, unit_joints);
     if (o.pose_passes && float_count_ > 0) dispatch(float_curves_pipeline_, unit_floats);  // timed with "sample_blend"
-    stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+    stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, "sample_blend");
     memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
                    VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
     if (o.pose_passes) dispatch(hierarchy_, unit_count_);
-    stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+    stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, "hierarchy");
     memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
                    VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
     if (o.pose_passes) dispatch(skinning_, unit_joints);
-    stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+    stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, "skinning");
   }
 
   // Pass "readback": only the requested units, into their slots of the readback buffer.
@@ -394,7 +398,7 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, VkDeviceSize contribu
     const VkBufferCopy all{0, 0, buffers_[kFrozen].size()};
     vkCmdCopyBuffer(cb, buffers_[kFrozen].get(), frozen_readback_.get(), 1, &all);
   }
-  stamp(VK_PIPELINE_STAGE_TRANSFER_BIT);
+  stamp(VK_PIPELINE_STAGE_TRANSFER_BIT, "readback");
   stamps_written_ = ts;
   memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
                  VK_ACCESS_HOST_READ_BIT);
@@ -549,13 +553,10 @@ VkStatus GpuPoseEvaluator::wait() {
     VkResult r = vkGetQueryPoolResults(ctx_.device(), slot_.timestamps.get(), 0, stamps_written_, sizeof(stamps), stamps,
                                        sizeof(std::uint64_t), VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT);
     if (r != VK_SUCCESS) return VkStatus::failure(r, "vkGetQueryPoolResults (pose)");
-    static constexpr const char* kSeparateNames[] = {"upload", "sample_blend", "hierarchy", "skinning", "readback"};
-    static constexpr const char* kFusedNames[] = {"upload", "pose", "readback"};
-    const char* const* kNames = fused_ ? kFusedNames : kSeparateNames;
     const double ns_per_tick = static_cast<double>(ctx_.info().timestamp_period_ns);
     for (std::uint32_t i = 0; i + 1 < stamps_written_; ++i) {
       const double dt = static_cast<double>(stamps[i + 1] - stamps[i]) * ns_per_tick;
-      timings_.push_back({kNames[i], dt * 1e-6});
+      timings_.push_back({interval_names_[i], dt * 1e-6});
     }
   }
   return {};

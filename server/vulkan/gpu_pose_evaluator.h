@@ -120,8 +120,11 @@ class GpuPoseEvaluator {
   // Every unit's frozen poses of the last run() with readback_frozen (unit_count * layers * joints).
   std::span<const baked::PoseTransform> frozen() const;
 
-  // Per-pass GPU times of the last evaluate(); empty if the queue has no timestamps.
+  // Per-pass GPU times of the last evaluate(); empty if the queue has no timestamps. In order:
+  // "upload", kBeforeInterval (the commands of PoseRunOptions::before, if any), "segments" (if
+  // used), then "pose" or "sample_blend", "hierarchy", "skinning", and "readback".
   const std::vector<PassTiming>& timings() const { return timings_; }
+  static constexpr const char* kBeforeInterval = "before";
 
   std::uint32_t unit_count() const { return unit_count_; }
   bool fused() const { return fused_; }
@@ -151,7 +154,9 @@ class GpuPoseEvaluator {
     kContributors, kRequests, kLocal, kModel, kSkin, kLayers, kMaskWeights, kReferencePoses, kFrozen,
     kMatrixUnits, kFloatCurves, kSegments, kBindingCount
   };
-  static constexpr std::uint32_t kTimestampCount = 6;
+  // Top, upload, before, segments, sample_blend, hierarchy, skinning, readback (at most).
+  static constexpr std::uint32_t kTimestampCount = 8;
+  const char* interval_names_[kTimestampCount - 1] = {};  // of the last record(), by interval
 
   VulkanContext& ctx_;
   std::shared_ptr<const BakedRig> rig_;

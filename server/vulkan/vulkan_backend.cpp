@@ -276,6 +276,8 @@ VkStatus VulkanBackend::finish_rig(RigGpu& g, RigInstances& r) {
   if (g.sm) g.timings = g.sm->timings();
   for (const PassTiming& t : g.pose->timings()) {
     if (g.sm && std::strcmp(t.name, "upload") == 0) continue;  // nothing uploaded by the pose stage
+    // The state machines' commands, recorded into the pose command buffer: timed by their own.
+    if (std::strcmp(t.name, GpuPoseEvaluator::kBeforeInterval) == 0) continue;
     if (!options_.evaluate_poses && std::strcmp(t.name, "readback") != 0) continue;
     g.timings.push_back(t);
   }

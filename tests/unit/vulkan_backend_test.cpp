@@ -200,6 +200,38 @@ TEST_F(VulkanTest, BackendStateMachinesOnlyMatchCpuAndLeavePosesEventsReadback) 
   run_state_machines_only(*ctx_, vk::Readback::kEvents);
 }
 
+// Every GPU pass of a tick is timed once, under its own name: the state machines' commands are
+// recorded into the pose command buffer, and its interval around them is not counted as a pose
+// pass (it was, until the pose evaluator named its intervals: "pose" included the state machines).
+TEST_F(VulkanTest, BackendTimesEachPassOnceByName) {
+  if (!ctx_->info().timestamps) GTEST_SKIP() << "no timestamps on this queue";
+  auto rig = load_baked(test::source_path("assets/fox/rig.json"));
+  ASSERT_TRUE(rig);
+  for (bool poses : {true, false}) {
+    SCOPED_TRACE(poses ? "full tick" : "state machines only");
+    Driven gpu(rig, 20, 5);
+    vk::VulkanBackendOptions o = options(vk::StateMachineStage::kGpu);
+    o.evaluate_poses = poses;
+    auto backend = vk::VulkanBackend::create(*ctx_, o);
+    vk::VulkanBackend* vb = backend.get();
+    gpu.world.set_backend(std::move(backend));
+    for (std::uint64_t t = 0; t < 3; ++t) gpu.tick(t, 1.0f / 30.0f);
+    std::vector<std::string> got;
+    for (const vk::PassTiming& p : vb->timings(0)) {
+      EXPECT_GE(p.ms, 0.0) << p.name;
+      got.emplace_back(p.name);
+    }
+    std::vector<std::string> want = {"upload", "state_machine"};
+    if (poses && ctx_->info().type == VK_PHYSICAL_DEVICE_TYPE_CPU) {
+      want.insert(want.end(), {"sample_blend", "hierarchy", "skinning"});
+    } else if (poses) {
+      want.insert(want.end(), {"segments", "pose"});
+    }
+    want.push_back("readback");
+    EXPECT_EQ(got, want);
+  }
+}
+
 // Readback::kEvents (the default): per tick only the fired events and the subscribed units'
 // poses come back; the other units' poses in WorldData are left as they were until a sync
 // (here: a unit is added), after which the whole world matches the CPU reference again.

@@ -12,6 +12,7 @@
 #include <cstring>
 #include <memory>
 #include <random>
+#include <string>
 #include <vector>
 
 #include <glm/glm.hpp>
@@ -392,9 +393,16 @@ TEST_F(VulkanTest, GpuPoseMatchesReferenceOnSyntheticRig) {
       ASSERT_TRUE(s.ok()) << s.message;
       check_units(syn, *gpu, w, kSlots, readback);
       if (ctx_->info().timestamps) {
-        ASSERT_EQ(gpu->timings().size(), gpu->fused() ? 3u : 5u);
-        for (const vk::PassTiming& t : gpu->timings()) EXPECT_GE(t.ms, 0.0) << t.name;
-        EXPECT_STREQ(gpu->timings()[1].name, gpu->fused() ? "pose" : "sample_blend");
+        // One interval per pass, in order (the fused form's segments pass has its own).
+        const std::vector<std::string> want =
+            gpu->fused() ? std::vector<std::string>{"upload", "segments", "pose", "readback"}
+                         : std::vector<std::string>{"upload", "sample_blend", "hierarchy", "skinning", "readback"};
+        std::vector<std::string> got;
+        for (const vk::PassTiming& t : gpu->timings()) {
+          EXPECT_GE(t.ms, 0.0) << t.name;
+          got.emplace_back(t.name);
+        }
+        EXPECT_EQ(got, want);
       }
     }
     // Same operations per joint in both forms: the same bits.

@@ -132,7 +132,7 @@ bool layer0_overwrites_every_joint(const BakedRig& rig) {
 }
 
 std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, std::uint32_t units, std::uint32_t subscribed,
-                                            double writes_per_tick, double events_per_tick) {
+                                            double writes_per_tick, double events_per_tick, bool segments_pass) {
   const double u = units, j = rig.joint_count(), l = static_cast<double>(rig.layers.size());
   const double sub = subscribed;
   const double p = static_cast<double>(rig.parameters.size());
@@ -154,7 +154,12 @@ std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, std::uint32_t u
   m["skinning"] = {u * j * mat, u * j * mat};
   // The fused pass: last tick's local pose in where needed; local pose out, and the model and
   // skinning matrices of the units read back (the others' stay on the chip).
-  m["pose"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + previous_pose,
+  // segments: one 16-byte entry per (unit, contributor slot, time group), written, then read by pose.
+  double groups = 1.0;
+  for (const baked::BakedClip& c : rig.clips) groups = std::max(groups, static_cast<double>(c.time_group_count));
+  const double segments = segments_pass ? u * slots * groups * 16.0 : 0.0;
+  m["segments"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)), segments};
+  m["pose"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + previous_pose + segments,
                u * j * pose + sub * j * 2 * mat};
   // The subscribed units' local, model and skinning poses, device -> host-visible memory.
   m["readback"] = {sub * j * (pose + 2 * mat), sub * j * (pose + 2 * mat), sub * j * (pose + 2 * mat)};
@@ -296,7 +301,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   for (const auto& [name, p] : passes) gpu_ms += p.ms / static_cast<double>(std::max<std::uint64_t>(p.samples, 1));
   const double writes_per_tick = static_cast<double>(writes) / static_cast<double>(ticks);
   const double events_per_tick = static_cast<double>(events) / static_cast<double>(ticks);
-  const auto bytes = pass_bytes(*rig, o.units, subscribed, writes_per_tick, events_per_tick);
+  const auto bytes = pass_bytes(*rig, o.units, subscribed, writes_per_tick, events_per_tick, passes.count("segments") > 0);
   // One entry per pipeline name (a rig's pipelines may be created more than once).
   std::vector<vk::PipelineStatistics> stats;
   for (const vk::PipelineStatistics& ps : vb->context().shader_statistics()) {
