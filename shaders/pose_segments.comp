@@ -1,5 +1,5 @@
 #version 450
-// Pass "segments" (timed with the pose pass): one invocation per (unit, contributor slot, time
+// Pass "segments" (its own timestamp interval): one invocation per (unit, contributor slot, time
 // group of its clip): the K2 segment (key, next key, parameter) of that group at the contributor's
 // clip time, located once here for the fused pass instead of once per joint and channel (the
 // separate sample_blend pass still locates per joint). Before this pass the fused pass located

@@ -152,13 +152,13 @@ std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, std::uint32_t u
                        u * j * pose};
   m["hierarchy"] = {u * j * pose, u * j * mat};
   m["skinning"] = {u * j * mat, u * j * mat};
-  // The fused pass: last tick's local pose in where needed; local pose out, and the model and
-  // skinning matrices of the units read back (the others' stay on the chip).
   // segments: one 16-byte entry per (unit, contributor slot, time group), written, then read by pose.
   double groups = 1.0;
   for (const baked::BakedClip& c : rig.clips) groups = std::max(groups, static_cast<double>(c.time_group_count));
   const double segments = segments_pass ? u * slots * groups * 16.0 : 0.0;
   m["segments"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)), segments};
+  // The fused pass: last tick's local pose in where needed, the segments; local pose out, and the
+  // model and skinning matrices of the units read back (the others' stay on the chip).
   m["pose"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + previous_pose + segments,
                u * j * pose + sub * j * 2 * mat};
   // The subscribed units' local, model and skinning poses, device -> host-visible memory.
