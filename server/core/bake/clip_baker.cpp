@@ -57,6 +57,8 @@ class ClipBaker {
 
   bool bake_clip(std::uint32_t ci);
   bool validate_channel(const Clip& clip, const ChannelDesc& d);
+  // Baked as CHANNEL_MODE_CONSTANT (not animated, or a single key).
+  static bool is_constant(const ChannelDesc& d);
   BakedChannel bake_channel(const ChannelDesc& d, std::map<std::vector<std::uint32_t>, std::uint32_t>& groups);
   std::uint32_t time_group(const std::vector<Key>& keys, std::map<std::vector<std::uint32_t>, std::uint32_t>& groups);
   void error(const Clip& clip, const std::string& msg) {
@@ -161,6 +163,8 @@ std::uint32_t ClipBaker::time_group(const std::vector<Key>& keys, std::map<std::
   groups.emplace(std::move(bits), index);
   return index;
 }
+
+bool ClipBaker::is_constant(const ChannelDesc& d) { return !d.channel || d.channel->keys.size() <= 1; }
 
 BakedChannel ClipBaker::bake_channel(const ChannelDesc& d, std::map<std::vector<std::uint32_t>, std::uint32_t>& groups) {
   BakedChannel ch{};
@@ -296,7 +300,20 @@ bool ClipBaker::bake_clip(std::uint32_t ci) {
   bc.first_time_group = u32(b_.time_groups.size());
   std::map<std::vector<std::uint32_t>, std::uint32_t> groups;
   bc.first_channel = u32(b_.channels.size());
-  for (std::uint32_t i = 0; i < n * 3; ++i) b_.channels.push_back(bake_channel(descs[i], groups));
+  // Constant channels' values first, translations of every joint, then rotations, then scales,
+  // each in joint order; the animated channels after them. Channel records keep their order
+  // (joint * 3 + property): only where the coefficients lie changes. The GPU evaluates one joint
+  // per invocation, so the constants of neighbouring joints (most translations and scales of a
+  // typical clip) are then one contiguous run per warp-wide load instead of one cache line each.
+  std::vector<BakedChannel> joint_channels(n * 3);
+  for (std::uint32_t property = 0; property < 3; ++property)
+    for (std::uint32_t j = 0; j < n; ++j) {
+      const ChannelDesc& d = descs[j * 3 + property];
+      if (is_constant(d)) joint_channels[j * 3 + property] = bake_channel(d, groups);
+    }
+  for (std::uint32_t i = 0; i < n * 3; ++i)
+    if (!is_constant(descs[i])) joint_channels[i] = bake_channel(descs[i], groups);
+  b_.channels.insert(b_.channels.end(), joint_channels.begin(), joint_channels.end());
   bc.first_float_curve = u32(b_.channels.size());
   bc.float_curve_count = u32(curves.size());
   for (std::size_t i = n * 3; i < descs.size(); ++i) b_.channels.push_back(bake_channel(descs[i], groups));
