@@ -33,8 +33,10 @@ VkDeviceSize bytes_of(const std::vector<T>& v) {
 
 }  // namespace
 
-std::uint32_t GpuPoseEvaluator::fused_local_size_for(std::uint32_t joints) {
-  constexpr std::uint32_t kSubgroup = 32, kMaxInvocations = 128;  // NVIDIA's warp; Vulkan's minimum limit
+std::uint32_t GpuPoseEvaluator::fused_local_size_for(std::uint32_t joints, std::uint32_t subgroup_size) {
+  constexpr std::uint32_t kMaxInvocations = 128;  // Vulkan's minimum maxComputeWorkGroupInvocations
+  // A device that reports no subgroup size is taken as 32 wide (NVIDIA's warp).
+  const std::uint32_t kSubgroup = subgroup_size == 0 ? 32u : std::min(subgroup_size, kMaxInvocations);
   if (joints == 0 || joints > kLocalSize) return kLocalSize;
   std::uint32_t best = joints;
   std::uint32_t best_idle = 0, best_lanes = 1;
@@ -113,7 +115,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     if (contained && contributors_per_unit_ > 0 && !off && bytes <= ctx_.limits().maxStorageBufferRange)
       segment_groups_ = groups;
   }
-  if (fused_) fused_local_size_ = fused_local_size_for(joint_count_);
+  if (fused_) fused_local_size_ = fused_local_size_for(joint_count_, ctx_.info().subgroup_size);
   {
     std::uint32_t slots = 0;
     for (const baked::BakedLayer& l : rig_->layers) {
@@ -343,7 +345,8 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, VkDeviceSize contribu
   if (o.before != nullptr) {
     o.before->record(cb);  // ends with its writes made visible to compute reads
     // Its own timestamps time it; this interval keeps its commands out of the pose passes'.
-    stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, kBeforeInterval);
+    // Bottom of pipe: its last commands may be copies (the event lists), not dispatches.
+    stamp(VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, kBeforeInterval);
   }
 
   vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_.get(), 0, 1, &set_, 0, nullptr);

@@ -134,8 +134,9 @@ class GpuPoseEvaluator {
   // Invocations per workgroup of the fused pass: whole units, few idle lanes (0 unless fused).
   std::uint32_t fused_local_size() const { return fused_ ? fused_local_size_ : 0; }
   // The fused local size for a rig of `joints` (1..64): units per workgroup such that the fewest
-  // lanes of 32-wide subgroups idle, at most 128 invocations.
-  static std::uint32_t fused_local_size_for(std::uint32_t joints);
+  // lanes of the device's subgroups idle (32 wide on NVIDIA, 64 on AMD's GCN, 8 on lavapipe;
+  // 0 = not reported: 32), at most 128 invocations.
+  static std::uint32_t fused_local_size_for(std::uint32_t joints, std::uint32_t subgroup_size);
   // Whether the fused pipeline is specialized for one override layer without mask or frozen pose.
   bool one_override_layer() const { return one_override_layer_; }
   std::uint32_t layer_count() const { return layer_count_; }

@@ -86,6 +86,9 @@ DeviceInfo describe(VkPhysicalDevice pd, std::uint32_t index) {
   d.index = index;
   VkPhysicalDeviceDriverProperties driver{};
   driver.sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_DRIVER_PROPERTIES;
+  VkPhysicalDeviceSubgroupProperties subgroup{};
+  subgroup.sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_SUBGROUP_PROPERTIES;
+  driver.pNext = &subgroup;
   VkPhysicalDeviceProperties2 props{};
   props.sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2;
   VkPhysicalDeviceProperties basic{};
@@ -96,6 +99,7 @@ DeviceInfo describe(VkPhysicalDevice pd, std::uint32_t index) {
     vkGetPhysicalDeviceProperties2(pd, &props);
     d.driver_name = driver.driverName;
     d.driver_info = driver.driverInfo;
+    d.subgroup_size = subgroup.subgroupSize;
   } else {
     props.properties = basic;
   }

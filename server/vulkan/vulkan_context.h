@@ -64,6 +64,7 @@ struct DeviceInfo {
   std::uint32_t max_workgroup_size[3] = {0, 0, 0};
   std::uint32_t max_workgroup_invocations = 0;
   std::uint32_t max_workgroup_count[3] = {0, 0, 0};
+  std::uint32_t subgroup_size = 0;    // VkPhysicalDeviceSubgroupProperties (0: not reported)
   bool has_compute_queue = false;
   bool timestamps = false;            // compute queue has timestampValidBits > 0
   float timestamp_period_ns = 0.0f;   // ns per timestamp tick

@@ -459,6 +459,19 @@ TEST_F(VulkanTest, K2_SegmentsPassGivesTheBitsOfLocatingPerJoint) {
   }
 }
 
+// Whole units per workgroup with the fewest idle subgroup lanes, for the widths devices report.
+TEST(GpuPoseEvaluatorLocalSize, FollowsTheSubgroupSize) {
+  using vk::GpuPoseEvaluator;
+  EXPECT_EQ(GpuPoseEvaluator::fused_local_size_for(24, 32), 96u);  // 4 units, no idle lane
+  EXPECT_EQ(GpuPoseEvaluator::fused_local_size_for(24, 0), 96u);   // not reported: 32
+  EXPECT_EQ(GpuPoseEvaluator::fused_local_size_for(24, 8), 24u);   // lavapipe: one unit fills 3 subgroups
+  EXPECT_EQ(GpuPoseEvaluator::fused_local_size_for(24, 64), 120u); // 5 units: 8 of 128 lanes idle
+  EXPECT_EQ(GpuPoseEvaluator::fused_local_size_for(1, 8), 8u);
+  EXPECT_EQ(GpuPoseEvaluator::fused_local_size_for(33, 8), 99u);
+  EXPECT_EQ(GpuPoseEvaluator::fused_local_size_for(64, 64), 64u);
+  EXPECT_EQ(GpuPoseEvaluator::fused_local_size_for(5, 64), 125u);
+}
+
 TEST_F(VulkanTest, FusedPoseCoversEveryJointCountUpTo64) {
   // Workgroups of whole units with the fewest idle lanes of 32: 64 joints: 1 unit (64
   // invocations); 33: 3 (99); 21: 3 (63); 24: 4 (96); 5: 19 (95); 1: 32 (32).
@@ -471,8 +484,9 @@ TEST_F(VulkanTest, FusedPoseCoversEveryJointCountUpTo64) {
     auto separate_made = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kSeparate);
     ASSERT_TRUE(fused_made.ok()) << fused_made.status().message;
     ASSERT_TRUE(separate_made.ok()) << separate_made.status().message;
-    EXPECT_EQ(fused_made.value()->fused_local_size(), local_size);
-    EXPECT_EQ(vk::GpuPoseEvaluator::fused_local_size_for(joints), local_size);
+    EXPECT_EQ(vk::GpuPoseEvaluator::fused_local_size_for(joints, 32), local_size);
+    EXPECT_EQ(fused_made.value()->fused_local_size(),
+              vk::GpuPoseEvaluator::fused_local_size_for(joints, ctx_->info().subgroup_size));
     // The segments pass locates each unit's 4 slots x 3 time groups for the fused form.
     EXPECT_EQ(fused_made.value()->segment_groups(), 3u);
     EXPECT_EQ(separate_made.value()->segment_groups(), 0u);

@@ -49,6 +49,7 @@ void add_devices_command(CLI::App& app, int& exit_code) {
                   d.max_workgroup_size[0], d.max_workgroup_size[1], d.max_workgroup_size[2],
                   d.max_workgroup_invocations, d.max_workgroup_count[0], d.max_workgroup_count[1],
                   d.max_workgroup_count[2]);
+      if (d.subgroup_size != 0) std::printf("    subgroup size: %u\n", d.subgroup_size);
       std::printf("    compute queue: %s, timestamps: %s (%.3f ns/tick)\n", d.has_compute_queue ? "yes" : "no",
                   d.timestamps ? "yes" : "no", static_cast<double>(d.timestamp_period_ns));
       if (!d.supports_vulkan_1_2) std::printf("    (unusable: posecast needs Vulkan 1.2)\n");
