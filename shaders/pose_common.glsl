@@ -28,7 +28,7 @@ layout(std430, set = 0, binding = 17) buffer FrozenBuf { PoseTransform frozen_po
 layout(std430, set = 0, binding = 18) readonly buffer MatrixUnitsBuf { uint matrix_units[]; };
 layout(std430, set = 0, binding = 19) buffer FloatCurvesBuf { float float_curves[]; };  // unit*float_curve_count+slot
 // K2 segments located once per (unit, contributor slot, time group) by pose_segments.comp:
-// (k, k1, bits of s, 0) at (unit * contributors_per_unit + slot) * segment_groups + group.
+// (k, k1, bits of s, coeff_stride) at (unit * contributors_per_unit + slot) * segment_groups + group.
 #ifdef POSE_SEGMENTS_WRITER
 layout(std430, set = 0, binding = 20) buffer SegmentsBuf { uvec4 segments[]; };
 #else

@@ -19,11 +19,12 @@ uint find_key(BakedTimeGroup g, float t) {
 vec4 load4(uint i) { return coeffs4[i >> 2u]; }  // i: a multiple of 4
 
 // The segment of time group tg at time t (K2): key k, the key after it k1 (k at the last key)
-// and the parameter s in [0, 1], as cpu::locate_segment.
+// and the parameter s in [0, 1], as cpu::locate_segment; stride: the group's coeff_stride.
 struct Segment {
   uint k;
   uint k1;
   float s;
+  uint stride;
 };
 Segment locate_segment(uint tg, float t) {
   BakedTimeGroup g = time_groups[tg];
@@ -31,6 +32,7 @@ Segment locate_segment(uint tg, float t) {
   seg.k = find_key(g, t);
   seg.k1 = seg.k + 1u < g.key_count ? seg.k + 1u : seg.k;
   seg.s = segment_param(t, key_times[g.first_time + seg.k], key_inv_dt[g.first_time + seg.k]);
+  seg.stride = g.coeff_stride;
   return seg;
 }
 
@@ -38,8 +40,10 @@ Segment locate_segment(uint tg, float t) {
 vec4 eval_segment(BakedChannel ch, Segment seg) {
   precise vec4 y;
   if (ch.mode == CHANNEL_MODE_HERMITE) {
-    uint base = (ch.first_coeff >> 2u) + 4u * seg.k;
-    vec4 a = coeffs4[base], b = coeffs4[base + 1u], m0 = coeffs4[base + 2u], v0 = coeffs4[base + 3u];
+    // Planes a, b, m0, v0 of key k, seg.stride vec4s apart (baked_layout.h, CHANNEL_MODE_HERMITE).
+    uint base = (ch.first_coeff >> 2u) + 4u * seg.stride * seg.k;
+    vec4 a = coeffs4[base], b = coeffs4[base + seg.stride], m0 = coeffs4[base + 2u * seg.stride],
+         v0 = coeffs4[base + 3u * seg.stride];
     for (uint i = 0u; i < 4u; ++i) y[i] = hermite(a[i], b[i], m0[i], v0[i], seg.s);
   } else {
     y = quat_slerp(load4(ch.first_coeff + 4u * seg.k), load4(ch.first_coeff + 4u * seg.k1), seg.s);
@@ -92,6 +96,7 @@ vec4 eval_contributor_channel(uint ci, ContribView v) {
     seg.k = w.x;
     seg.k1 = w.y;
     seg.s = uintBitsToFloat(w.z);
+    seg.stride = w.w;
     return eval_segment(ch, seg);
   }
   return eval_segment(ch, locate_segment(ch.time_group, v.time));

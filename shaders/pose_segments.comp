@@ -29,5 +29,5 @@ void main() {
   BakedClip clip = clips[con.clip];
   if (g >= clip.time_group_count) return;
   Segment seg = locate_segment(clip.first_time_group + g, con.time);
-  segments[e] = uvec4(seg.k, seg.k1, floatBitsToUint(seg.s), 0u);
+  segments[e] = uvec4(seg.k, seg.k1, floatBitsToUint(seg.s), seg.stride);
 }

@@ -77,14 +77,53 @@ TEST(ClipBaker, LinearAndStepBakeIntoPolynomialForm) {
   const BakedRig b = bake_or_fail(rig);
   const BakedChannel& t1 = b.channels[b.clips[0].first_channel + 3];
   EXPECT_EQ(t1.mode, CHANNEL_MODE_HERMITE);
+  const std::uint32_t plane = 4 * b.time_groups[t1.time_group].coeff_stride;
   const float* k0 = &b.coeffs[t1.first_coeff];
-  EXPECT_EQ(k0[0], 0.0f);   // a
-  EXPECT_EQ(k0[4], 0.0f);   // b
-  EXPECT_EQ(k0[8], 1.0f);   // m0 = v1 - v0
-  EXPECT_EQ(k0[12], 0.0f);  // v0
-  const float* k1 = k0 + 16;  // last key: constant
-  EXPECT_EQ(k1[8], 0.0f);
-  EXPECT_EQ(k1[12], 1.0f);
+  EXPECT_EQ(k0[0], 0.0f);          // a
+  EXPECT_EQ(k0[plane], 0.0f);      // b
+  EXPECT_EQ(k0[2 * plane], 1.0f);  // m0 = v1 - v0
+  EXPECT_EQ(k0[3 * plane], 0.0f);  // v0
+  const float* k1 = k0 + 4 * plane;  // last key: constant
+  EXPECT_EQ(k1[2 * plane], 0.0f);
+  EXPECT_EQ(k1[3 * plane], 1.0f);
+}
+
+// The Hermite channels of one time group are interleaved: per key, plane by plane (a, b, m0, v0),
+// the group's channels side by side in property-major joint order, so that neighbouring joints'
+// rotations are neighbouring 16-byte words; constants come first, also property-major.
+TEST(ClipBaker, HermiteChannelsOfATimeGroupLieSideBySide) {
+  Rig rig = chain_rig(3);
+  Clip c = simple_clip("a");
+  c.tracks.clear();
+  const std::vector<Key> keys = {key(0, glm::vec4(0, 0, 0, 1)), key(0.5f, glm::vec4(0, 0.6f, 0, 0.8f)), key(1, glm::vec4(0, 0, 0, 1))};
+  for (std::uint32_t j = 0; j < 3; ++j) {
+    JointTrack tr;
+    tr.joint_name = "j" + std::to_string(j);
+    tr.rotation = channel(Interpolation::kHermite, keys);
+    if (j == 1) tr.translation = channel(Interpolation::kLinear, {key(0, glm::vec4(0)), key(0.5f, glm::vec4(1)), key(1, glm::vec4(2))});
+    c.tracks.push_back(tr);
+  }
+  rig.clips = {c};
+  const BakedRig b = bake_or_fail(rig);
+  const BakedChannel* ch = &b.channels[b.clips[0].first_channel];
+  const BakedChannel& t1 = ch[1 * 3 + CHANNEL_SLOT_TRANSLATION];
+  ASSERT_EQ(t1.mode, CHANNEL_MODE_HERMITE);
+  const std::uint32_t group = t1.time_group;
+  EXPECT_EQ(b.time_groups[group].coeff_stride, 4u);  // joint 1's translation + 3 rotations
+  for (std::uint32_t j = 0; j < 3; ++j) {
+    const BakedChannel& r = ch[j * 3 + CHANNEL_SLOT_ROTATION];
+    ASSERT_EQ(r.mode, CHANNEL_MODE_HERMITE);
+    EXPECT_EQ(r.time_group, group);
+    EXPECT_EQ(r.first_coeff, t1.first_coeff + 4 * (j + 1)) << "rotations after the translation, in joint order";
+    // v0 of key 1 (plane 3) is the authored value.
+    const float* v0 = &b.coeffs[r.first_coeff + (4 * 1 + 3) * 4 * 4];
+    EXPECT_FLOAT_EQ(v0[1], 0.6f);
+    EXPECT_FLOAT_EQ(v0[3], 0.8f);
+  }
+  // Constants: the untouched translations and the scales, property-major, before the keys.
+  EXPECT_EQ(ch[0 * 3 + CHANNEL_SLOT_TRANSLATION].first_coeff + 4, ch[2 * 3 + CHANNEL_SLOT_TRANSLATION].first_coeff);
+  EXPECT_EQ(ch[2 * 3 + CHANNEL_SLOT_TRANSLATION].first_coeff + 4, ch[0 * 3 + CHANNEL_SLOT_SCALE].first_coeff);
+  EXPECT_LT(ch[2 * 3 + CHANNEL_SLOT_SCALE].first_coeff, t1.first_coeff);
 }
 
 TEST(ClipBaker, S2_ZeroLengthClipLastsOneSample) {

@@ -110,6 +110,7 @@ Synthetic make_synthetic(std::uint32_t joint_count, std::uint32_t clip_count, st
     g.t0 = times.front();
     const float span = times.back() - times.front();
     g.bucket_scale = span > 0.0f ? static_cast<float>(g.bucket_count) / span : 0.0f;
+    g.coeff_stride = 1;  // each channel's keys contiguous (the baker interleaves a group's)
     for (std::size_t k = 0; k < times.size(); ++k) {
       rig.key_times.push_back(times[k]);
       const bool step = k + 1 < times.size() && times[k + 1] > times[k];

@@ -90,10 +90,15 @@ struct BakedTimeGroup {
   uint bucket_count;  // >= 1
   float t0;           // time of the first key
   float bucket_scale; // buckets per second
+  uint coeff_stride;  // Hermite channels of this group interleaved in its coefficient block (>= 1;
+                      // see CHANNEL_MODE_HERMITE)
 };
 
 PC_CONST CHANNEL_MODE_CONSTANT = 0u;  // coeffs[first_coeff .. +4): the value
-PC_CONST CHANNEL_MODE_HERMITE = 1u;   // per key k: 16 floats at first_coeff + 16k: a[4], b[4], m0[4], v0[4]
+PC_CONST CHANNEL_MODE_HERMITE = 1u;   // per key k: a[4], b[4], m0[4], v0[4], plane p (a = 0 .. v0 = 3)
+                                      // at first_coeff + (4k + p) * 4 * S, S = its time group's
+                                      // coeff_stride: the group's S Hermite channels side by side
+                                      // (S = 1: 16 floats per key at first_coeff + 16k);
                                       // y = ((a*s + b)*s + m0)*s + v0 (K4); step and linear
                                       // segments are baked into the same form; the last key's
                                       // segment is constant (a = b = m0 = 0).

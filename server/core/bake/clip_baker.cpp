@@ -56,10 +56,22 @@ class ClipBaker {
   };
 
   bool bake_clip(std::uint32_t ci);
+  // A clip's Hermite channels per time group, in baking order, until lay_out_hermite.
+  struct HermiteBlock {
+    std::vector<std::uint32_t> members;       // channel indices
+    std::vector<std::vector<float>> values;   // per member: 16 floats per key (a, b, m0, v0)
+  };
+  std::map<std::uint32_t, HermiteBlock> hermite_;
   bool validate_channel(const Clip& clip, const ChannelDesc& d);
   // Baked as CHANNEL_MODE_CONSTANT (not animated, or a single key).
   static bool is_constant(const ChannelDesc& d);
-  BakedChannel bake_channel(const ChannelDesc& d, std::map<std::vector<std::uint32_t>, std::uint32_t>& groups);
+  // channel_index: where the record will be in b_.channels (lay_out_hermite sets first_coeff
+  // of Hermite channels there).
+  BakedChannel bake_channel(const ChannelDesc& d, std::uint32_t channel_index,
+                            std::map<std::vector<std::uint32_t>, std::uint32_t>& groups);
+  // Writes the pending Hermite keys of the clip's time groups (BakedTimeGroup::coeff_stride):
+  // channels[i] is the record of channel first_channel + i.
+  void lay_out_hermite(std::vector<BakedChannel>& channels, std::uint32_t first_channel);
   std::uint32_t time_group(const std::vector<Key>& keys, std::map<std::vector<std::uint32_t>, std::uint32_t>& groups);
   void error(const Clip& clip, const std::string& msg) {
     diag_.error(rig_.manifest_path, clip.source.empty() ? "clips/" + clip.name : clip.source, "clip '" + clip.name + "': " + msg);
@@ -143,6 +155,7 @@ std::uint32_t ClipBaker::time_group(const std::vector<Key>& keys, std::map<std::
   const float span = keys.back().time - g.t0;
   g.bucket_count = span > 0.0f ? n : 1u;
   g.bucket_scale = span > 0.0f ? static_cast<float>(g.bucket_count) / span : 0.0f;
+  g.coeff_stride = 1;  // lay_out_hermite sets it for groups with Hermite channels
   g.first_bucket = u32(b_.buckets.size());
   for (std::uint32_t k = 0; k < n; ++k) {
     b_.key_times.push_back(keys[k].time);
@@ -166,7 +179,8 @@ std::uint32_t ClipBaker::time_group(const std::vector<Key>& keys, std::map<std::
 
 bool ClipBaker::is_constant(const ChannelDesc& d) { return !d.channel || d.channel->keys.size() <= 1; }
 
-BakedChannel ClipBaker::bake_channel(const ChannelDesc& d, std::map<std::vector<std::uint32_t>, std::uint32_t>& groups) {
+BakedChannel ClipBaker::bake_channel(const ChannelDesc& d, std::uint32_t channel_index,
+                                     std::map<std::vector<std::uint32_t>, std::uint32_t>& groups) {
   BakedChannel ch{};
   ch.flags = d.rotation ? CHANNEL_FLAG_ROTATION : 0u;
   ch.time_group = PC_NONE;
@@ -197,6 +211,10 @@ BakedChannel ClipBaker::bake_channel(const ChannelDesc& d, std::map<std::vector<
   }
   ch.mode = CHANNEL_MODE_HERMITE;
   const Interpolation interp = d.channel->interpolation;
+  HermiteBlock& block = hermite_[ch.time_group];
+  block.members.push_back(channel_index);
+  std::vector<float>& out = block.values.emplace_back();
+  out.reserve(keys.size() * 16);
   for (std::size_t k = 0; k < keys.size(); ++k) {
     float a[4] = {0, 0, 0, 0}, bb[4] = {0, 0, 0, 0}, m0[4] = {0, 0, 0, 0}, v0[4] = {0, 0, 0, 0};
     for (int c = 0; c < d.components; ++c) v0[c] = keys[k].value[c];
@@ -220,12 +238,31 @@ BakedChannel ClipBaker::bake_channel(const ChannelDesc& d, std::map<std::vector<
         m0[c] = mm0;
       }
     }
-    b_.coeffs.insert(b_.coeffs.end(), a, a + 4);
-    b_.coeffs.insert(b_.coeffs.end(), bb, bb + 4);
-    b_.coeffs.insert(b_.coeffs.end(), m0, m0 + 4);
-    b_.coeffs.insert(b_.coeffs.end(), v0, v0 + 4);
+    out.insert(out.end(), a, a + 4);
+    out.insert(out.end(), bb, bb + 4);
+    out.insert(out.end(), m0, m0 + 4);
+    out.insert(out.end(), v0, v0 + 4);
   }
   return ch;
+}
+
+void ClipBaker::lay_out_hermite(std::vector<BakedChannel>& channels, std::uint32_t first_channel) {
+  for (auto& [group, block] : hermite_) {
+    BakedTimeGroup& g = b_.time_groups[group];
+    const std::uint32_t stride = u32(block.members.size());
+    const std::size_t base = b_.coeffs.size();
+    g.coeff_stride = stride;
+    b_.coeffs.resize(base + std::size_t{g.key_count} * 16u * stride);
+    for (std::uint32_t i = 0; i < stride; ++i) {
+      channels[block.members[i] - first_channel].first_coeff = u32(base + 4u * i);
+      const std::vector<float>& v = block.values[i];
+      for (std::uint32_t k = 0; k < g.key_count; ++k)
+        for (std::uint32_t plane = 0; plane < 4; ++plane)
+          std::copy_n(v.data() + 16u * k + 4u * plane, 4,
+                      b_.coeffs.data() + base + (std::size_t{4u * k + plane} * stride + i) * 4u);
+    }
+  }
+  hermite_.clear();
 }
 
 bool ClipBaker::bake_clip(std::uint32_t ci) {
@@ -300,23 +337,26 @@ bool ClipBaker::bake_clip(std::uint32_t ci) {
   bc.first_time_group = u32(b_.time_groups.size());
   std::map<std::vector<std::uint32_t>, std::uint32_t> groups;
   bc.first_channel = u32(b_.channels.size());
-  // Constant channels' values first, translations of every joint, then rotations, then scales,
-  // each in joint order; the animated channels after them. Channel records keep their order
-  // (joint * 3 + property): only where the coefficients lie changes. The GPU evaluates one joint
-  // per invocation, so the constants of neighbouring joints (most translations and scales of a
-  // typical clip) are then one contiguous run per warp-wide load instead of one cache line each.
-  std::vector<BakedChannel> joint_channels(n * 3);
-  for (std::uint32_t property = 0; property < 3; ++property)
-    for (std::uint32_t j = 0; j < n; ++j) {
-      const ChannelDesc& d = descs[j * 3 + property];
-      if (is_constant(d)) joint_channels[j * 3 + property] = bake_channel(d, groups);
-    }
-  for (std::uint32_t i = 0; i < n * 3; ++i)
-    if (!is_constant(descs[i])) joint_channels[i] = bake_channel(descs[i], groups);
-  b_.channels.insert(b_.channels.end(), joint_channels.begin(), joint_channels.end());
-  bc.first_float_curve = u32(b_.channels.size());
+  // Where the coefficients lie (channel records keep their order, joint * 3 + property, then
+  // the float curves): constant values first, then slerp keys, then each time group's Hermite
+  // keys interleaved (BakedTimeGroup::coeff_stride), everything in property-major joint order
+  // (all translations, then rotations, then scales). The GPU evaluates one joint per invocation,
+  // so neighbouring joints' values are then neighbouring 16-byte words: one contiguous run per
+  // warp-wide load instead of one cache line per joint.
+  const std::uint32_t channel_count = u32(descs.size());
+  std::vector<BakedChannel> baked(channel_count);
+  auto desc_index = [&](std::uint32_t order) {  // property-major joints, then float curves
+    if (order >= n * 3) return order;
+    return (order % n) * 3 + order / n;
+  };
+  for (std::uint32_t o = 0; o < channel_count; ++o)
+    if (is_constant(descs[desc_index(o)])) baked[desc_index(o)] = bake_channel(descs[desc_index(o)], bc.first_channel + desc_index(o), groups);
+  for (std::uint32_t o = 0; o < channel_count; ++o)
+    if (!is_constant(descs[desc_index(o)])) baked[desc_index(o)] = bake_channel(descs[desc_index(o)], bc.first_channel + desc_index(o), groups);
+  lay_out_hermite(baked, bc.first_channel);
+  b_.channels.insert(b_.channels.end(), baked.begin(), baked.end());
+  bc.first_float_curve = bc.first_channel + n * 3;
   bc.float_curve_count = u32(curves.size());
-  for (std::size_t i = n * 3; i < descs.size(); ++i) b_.channels.push_back(bake_channel(descs[i], groups));
   bc.time_group_count = u32(b_.time_groups.size()) - bc.first_time_group;
 
   std::vector<std::size_t> order(clip.events.size());

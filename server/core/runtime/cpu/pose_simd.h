@@ -34,8 +34,10 @@ inline __m128 quat_normalize(__m128 q) {
 }
 
 // K4 for 4 components.
-inline __m128 hermite(const float* k, __m128 s) {
-  const __m128 a = _mm_loadu_ps(k), b = _mm_loadu_ps(k + 4), m0 = _mm_loadu_ps(k + 8), v0 = _mm_loadu_ps(k + 12);
+// k: the key's first plane (a); the others follow `plane` floats apart (SegmentRef::hermite_plane).
+inline __m128 hermite(const float* k, std::uint32_t plane, __m128 s) {
+  const __m128 a = _mm_loadu_ps(k), b = _mm_loadu_ps(k + plane), m0 = _mm_loadu_ps(k + 2 * plane),
+               v0 = _mm_loadu_ps(k + 3 * plane);
   return _mm_add_ps(_mm_mul_ps(_mm_add_ps(_mm_mul_ps(_mm_add_ps(_mm_mul_ps(a, s), b), s), m0), s), v0);
 }
 

@@ -126,7 +126,7 @@ __attribute__((always_inline)) inline __m128 eval_raw(const BakedRig& rig, const
   const float* c = rig.coeffs.data() + ch.first_coeff;
   if (ch.mode == CHANNEL_MODE_HERMITE) {
     const SegmentRef seg = segs[ch.time_group - first_group];
-    return simd::hermite(c + 16u * seg.key, _mm_set1_ps(seg.s));
+    return simd::hermite(c + seg.hermite_offset(), seg.hermite_plane(), _mm_set1_ps(seg.s));
   }
   if (ch.mode == CHANNEL_MODE_SLERP) {
     const SegmentRef seg = segs[ch.time_group - first_group];
@@ -569,7 +569,7 @@ void fused_unit(const BakedRig& rig, PosePlan& plan, const Contributor* cs, std:
       out = plan.clip_samples.data() + std::size_t{ci} * padded * CHANNELS_PER_JOINT;
       for (const PlanChannel* end = e + pc.hermite; e != end; ++e) {
         const SegmentRef seg = segs[e->group];
-        _mm_store_ps(out[e->slot].v, simd::hermite(coeffs + e->coeff + 16u * seg.key, _mm_set1_ps(seg.s)));
+        _mm_store_ps(out[e->slot].v, simd::hermite(coeffs + e->coeff + seg.hermite_offset(), seg.hermite_plane(), _mm_set1_ps(seg.s)));
       }
       e += pc.constant;
       const PlanChannel* send = e + pc.slerp;
@@ -598,7 +598,7 @@ void fused_unit(const BakedRig& rig, PosePlan& plan, const Contributor* cs, std:
       for (const PlanChannel* end = e + pc.hermite; e != end; ++e) {
         if ((e->extra & 1u) < need) continue;
         const SegmentRef seg = segs[e->group];
-        _mm_store_ps(out[e->slot].v, simd::hermite(coeffs + e->coeff + 16u * seg.key, _mm_set1_ps(seg.s)));
+        _mm_store_ps(out[e->slot].v, simd::hermite(coeffs + e->coeff + seg.hermite_offset(), seg.hermite_plane(), _mm_set1_ps(seg.s)));
       }
       for (const PlanChannel* end = e + pc.constant; e != end; ++e) {
         if ((e->extra & 1u) < need) continue;

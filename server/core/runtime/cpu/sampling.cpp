@@ -10,7 +10,7 @@ SegmentRef locate_segment(const BakedRig& rig, const BakedTimeGroup& g, float ti
   const float* times = rig.key_times.data() + g.first_time;
   std::uint32_t k = rig.buckets[g.first_bucket + pmath::bucket_index(time, g.t0, g.bucket_scale, g.bucket_count)];
   while (k + 1 < g.key_count && times[k + 1] <= time) ++k;
-  return {k, pmath::segment_param(time, times[k], rig.key_inv_dt[g.first_time + k])};
+  return {k, pmath::segment_param(time, times[k], rig.key_inv_dt[g.first_time + k]), g.coeff_stride};
 }
 
 void locate_clip_segments(const BakedRig& rig, const BakedClip& clip, float time, std::span<SegmentRef> out) {
@@ -23,8 +23,9 @@ namespace {
 void eval_at(const BakedRig& rig, const BakedChannel& ch, SegmentRef seg, float out[4]) {
   const float* c = rig.coeffs.data() + ch.first_coeff;
   if (ch.mode == CHANNEL_MODE_HERMITE) {
-    const float* k = c + 16u * seg.key;
-    for (int i = 0; i < 4; ++i) out[i] = pmath::hermite(k[i], k[4 + i], k[8 + i], k[12 + i], seg.s);
+    const float* k = c + seg.hermite_offset();
+    const std::uint32_t p = seg.hermite_plane();
+    for (int i = 0; i < 4; ++i) out[i] = pmath::hermite(k[i], k[p + i], k[2 * p + i], k[3 * p + i], seg.s);
   } else if (ch.mode == CHANNEL_MODE_SLERP) {
     const std::uint32_t n = rig.time_groups[ch.time_group].key_count;
     const std::uint32_t k1 = seg.key + 1 < n ? seg.key + 1 : seg.key;
@@ -37,7 +38,7 @@ void eval_at(const BakedRig& rig, const BakedChannel& ch, SegmentRef seg, float 
 }
 
 void eval_channel_direct(const BakedRig& rig, const BakedChannel& ch, float time, float out[4]) {
-  SegmentRef seg{0, 0.0f};
+  SegmentRef seg{0, 0.0f, 1};
   if (ch.mode != CHANNEL_MODE_CONSTANT) seg = locate_segment(rig, rig.time_groups[ch.time_group], time);
   eval_at(rig, ch, seg, out);
 }
@@ -46,7 +47,7 @@ void eval_channel_direct(const BakedRig& rig, const BakedChannel& ch, float time
 
 void eval_channel(const BakedRig& rig, const BakedChannel& ch, const BakedClip& clip, const SegmentRef* clip_segments,
                   float out[4]) {
-  SegmentRef seg{0, 0.0f};
+  SegmentRef seg{0, 0.0f, 1};
   if (ch.mode != CHANNEL_MODE_CONSTANT) seg = clip_segments[ch.time_group - clip.first_time_group];
   eval_at(rig, ch, seg, out);
 }

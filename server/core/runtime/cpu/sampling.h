@@ -19,6 +19,12 @@ void sample_float_curves(const BakedRig& rig, std::uint32_t clip, float time, st
 struct SegmentRef {
   std::uint32_t key;  // last key with time <= t (0 before the first key)
   float s;            // (t - t_key) * inv_dt[key], clamped to [0,1]; 0 on the last key / jumps
+  std::uint32_t coeff_stride = 1;  // the group's BakedTimeGroup::coeff_stride
+
+  // Offset of key `key`'s first Hermite plane from a channel's first_coeff; the planes follow
+  // hermite_plane() floats apart (baked_layout.h, CHANNEL_MODE_HERMITE).
+  std::uint32_t hermite_offset() const { return 16u * coeff_stride * key; }
+  std::uint32_t hermite_plane() const { return 4u * coeff_stride; }
 };
 
 // K2 lookup through the group's uniform buckets; cost independent of the key count.
