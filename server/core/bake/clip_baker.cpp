@@ -55,13 +55,13 @@ class ClipBaker {
     std::string what;        // "joint 'Hips' rotation" for messages
   };
 
-  bool bake_clip(std::uint32_t ci);
   // A clip's Hermite channels per time group, in baking order, until lay_out_hermite.
   struct HermiteBlock {
-    std::vector<std::uint32_t> members;       // channel indices
-    std::vector<std::vector<float>> values;   // per member: 16 floats per key (a, b, m0, v0)
+    std::vector<std::uint32_t> members;      // channel indices
+    std::vector<std::vector<float>> values;  // per member: 16 floats per key (a, b, m0, v0)
   };
-  std::map<std::uint32_t, HermiteBlock> hermite_;
+
+  bool bake_clip(std::uint32_t ci);
   bool validate_channel(const Clip& clip, const ChannelDesc& d);
   // Baked as CHANNEL_MODE_CONSTANT (not animated, or a single key).
   static bool is_constant(const ChannelDesc& d);
@@ -80,6 +80,7 @@ class ClipBaker {
   const Rig& rig_;
   BakedRig& b_;
   Diagnostics& diag_;
+  std::map<std::uint32_t, HermiteBlock> hermite_;  // by time group
 };
 
 bool ClipBaker::validate_channel(const Clip& clip, const ChannelDesc& d) {
@@ -349,10 +350,11 @@ bool ClipBaker::bake_clip(std::uint32_t ci) {
     if (order >= n * 3) return order;
     return (order % n) * 3 + order / n;
   };
-  for (std::uint32_t o = 0; o < channel_count; ++o)
-    if (is_constant(descs[desc_index(o)])) baked[desc_index(o)] = bake_channel(descs[desc_index(o)], bc.first_channel + desc_index(o), groups);
-  for (std::uint32_t o = 0; o < channel_count; ++o)
-    if (!is_constant(descs[desc_index(o)])) baked[desc_index(o)] = bake_channel(descs[desc_index(o)], bc.first_channel + desc_index(o), groups);
+  for (const bool constants : {true, false})
+    for (std::uint32_t o = 0; o < channel_count; ++o) {
+      const std::uint32_t i = desc_index(o);
+      if (is_constant(descs[i]) == constants) baked[i] = bake_channel(descs[i], bc.first_channel + i, groups);
+    }
   lay_out_hermite(baked, bc.first_channel);
   b_.channels.insert(b_.channels.end(), baked.begin(), baked.end());
   bc.first_float_curve = bc.first_channel + n * 3;
