@@ -30,51 +30,58 @@ void main() {
   uint t = gl_LocalInvocationID.x;
   uint jc = pc.joint_count;  // 1..64 (the host uses the separate passes above that)
   uint units_per_group = WG / jc;
-  uint group = gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x;
-  uint first_unit = group * units_per_group;
   uint lu = t / jc;
   uint j = t - lu * jc;
-  uint unit = first_unit + lu;
-  bool live = lu < units_per_group && unit < pc.unit_count;
-  uint idx = unit * jc + j;
+  uint group_count = (pc.unit_count + units_per_group - 1u) / units_per_group;
+  // The host may dispatch fewer workgroups than there are groups of units (a persistent grid,
+  // GpuPoseEvaluator::fused_dispatch_groups): each workgroup then walks groups
+  // dispatch-size apart. With one workgroup per group the loop runs once.
+  uint dispatched = gl_NumWorkGroups.x * gl_NumWorkGroups.y;
+  for (uint group = gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x; group < group_count;
+       group += dispatched) {
+    uint first_unit = group * units_per_group;
+    uint unit = first_unit + lu;
+    bool live = lu < units_per_group && unit < pc.unit_count;
+    uint idx = unit * jc + j;
 
-  // Whether any unit of the workgroup is read back: the same loads in every invocation, so the
-  // answer (and the barriers below it) are uniform across the workgroup.
-  // (A 2D dispatch's last row may hold workgroups past the last unit.)
-  uint group_units = first_unit < pc.unit_count ? min(units_per_group, pc.unit_count - first_unit) : 0u;
-  bool matrices = false;
-  for (uint i = 0u; i < group_units; ++i) matrices = matrices || matrix_units[first_unit + i] != 0u;
+    // Whether any unit of the workgroup is read back: the same loads in every invocation, so the
+    // answer (and the barriers below it) are uniform across the workgroup.
+    uint group_units = min(units_per_group, pc.unit_count - first_unit);
+    bool matrices = false;
+    for (uint i = 0u; i < group_units; ++i) matrices = matrices || matrix_units[first_unit + i] != 0u;
 
-  PoseTransform p;
-  if (live) p = sample_blend_joint(unit, j, idx);
+    PoseTransform p;
+    if (live) p = sample_blend_joint(unit, j, idx);
 
-  if (!matrices) {
-    // Only the units the host reads this tick need their matrices (96 of the 176 bytes per joint
-    // leaving the chip); the others keep just their local pose (L6), and no barrier.
-    if (live) local_poses[idx] = p;
-    return;
-  }
+    if (!matrices) {
+      // Only the units the host reads this tick need their matrices (96 of the 176 bytes per joint
+      // leaving the chip); the others keep just their local pose (L6), and no barrier.
+      if (live) local_poses[idx] = p;
+      continue;
+    }
 
-  uint depth = 0u;
-  uint parent = PC_NONE;
-  if (t == 0u) s_max_depth = 0u;
-  barrier();
-  if (live) {
-    local_poses[idx] = p;
-    parent = joints[j].parent;
-    depth = joints[j].depth;  // baked: parent's depth + 1, parents first
-    atomicMax(s_max_depth, depth);
-    s_model[t] = to_mat3x4(p);
-  }
-  barrier();
-  uint levels = s_max_depth;
-  for (uint d = 1u; d <= levels && d < jc; ++d) {
-    if (live && depth == d) s_model[t] = mul(s_model[t - j + parent], s_model[t]);
+    uint depth = 0u;
+    uint parent = PC_NONE;
+    barrier();  // the previous group's readers of s_max_depth and s_model are done
+    if (t == 0u) s_max_depth = 0u;
     barrier();
-  }
-  if (live && matrix_units[unit] != 0u) {
-    Mat3x4 m = s_model[t];
-    model_poses[idx] = m;
-    skinning[idx] = mul(m, inverse_bind[j]);
+    if (live) {
+      local_poses[idx] = p;
+      parent = joints[j].parent;
+      depth = joints[j].depth;  // baked: parent's depth + 1, parents first
+      atomicMax(s_max_depth, depth);
+      s_model[t] = to_mat3x4(p);
+    }
+    barrier();
+    uint levels = s_max_depth;
+    for (uint d = 1u; d <= levels && d < jc; ++d) {
+      if (live && depth == d) s_model[t] = mul(s_model[t - j + parent], s_model[t]);
+      barrier();
+    }
+    if (live && matrix_units[unit] != 0u) {
+      Mat3x4 m = s_model[t];
+      model_poses[idx] = m;
+      skinning[idx] = mul(m, inverse_bind[j]);
+    }
   }
 }

@@ -152,8 +152,6 @@ bool layer0_overwrites_joint(uint unit, uint j) {
 // writes frozen poses when a layer captures one. The caller stores the result (L6: the next
 // tick reads it back as `local_poses[idx]`).
 PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
-  BakedJoint bj = joints[j];
-
   // The unit's pose so far: last tick's output, composited in place layer by layer (L6).
   PoseTransform lp;
   if (layer0_overwrites_joint(unit, j)) {
@@ -260,6 +258,9 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
 
     // Q2/Q3 default fill with the missing weight, then normalize (K7 rule for |acc| ~ 0).
     if (wsum < 1.0) {
+      // Loaded here, not up front: blends whose weights sum to 1 never read it, and a value held
+      // across the layer loop costs registers (occupancy).
+      BakedJoint bj = joints[j];
       precise float missing = 1.0 - wsum;
       a.t = add_linear(a.t, additive ? vec3(0.0) : v3(bj.bind_t), missing, false);
       a.r = add_rotation(a.r, additive ? vec4(0.0, 0.0, 0.0, 1.0) : v4(bj.bind_r), missing, false);

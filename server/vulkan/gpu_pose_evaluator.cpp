@@ -116,6 +116,8 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
       segment_groups_ = groups;
   }
   if (fused_) fused_local_size_ = fused_local_size_for(joint_count_, ctx_.info().subgroup_size);
+  if (const char* env = std::getenv("POSECAST_GPU_POSE_WORKGROUPS"); env != nullptr)
+    fused_workgroup_cap_ = static_cast<std::uint32_t>(std::strtoul(env, nullptr, 10));
   {
     std::uint32_t slots = 0;
     for (const baked::BakedLayer& l : rig_->layers) {
@@ -302,7 +304,8 @@ void GpuPoseEvaluator::record_dispatch(VkCommandBuffer cb, const Pipeline& pipel
   const std::uint32_t max_x = std::max<std::uint32_t>(ctx_.limits().maxComputeWorkGroupCount[0], 1u);
   const bool fused = pipeline.get() == fused_pipeline_.get();
   const std::uint32_t local_size = fused ? fused_local_size_ : kLocalSize;
-  const std::uint64_t groups = (invocations + local_size - 1) / local_size;
+  std::uint64_t groups = (invocations + local_size - 1) / local_size;
+  if (fused && fused_workgroup_cap_ > 0) groups = std::min<std::uint64_t>(groups, fused_workgroup_cap_);
   const std::uint32_t gx = static_cast<std::uint32_t>(std::min<std::uint64_t>(groups, max_x));
   const std::uint32_t gy = static_cast<std::uint32_t>((groups + gx - 1) / gx);
   // The float-curve and separate passes locate their own segments.

@@ -547,6 +547,46 @@ TEST_F(VulkanTest, FusedPoseWritesMatricesOfReadUnitsAndCompletesTheRestOnDownlo
   EXPECT_EQ(std::memcmp(fs.data(), ss.data(), n * sizeof(baked::Mat3x4)), 0) << "skinning matrices not completed";
 }
 
+// A persistent grid (fewer fused workgroups than groups of units, each walking several groups,
+// matrix and plain groups mixed in one workgroup's walk) gives the bits of one workgroup per group.
+TEST_F(VulkanTest, FusedPoseOnAPersistentGridGivesTheSameBits) {
+  const Synthetic syn = make_synthetic(24, 5, 13);
+  constexpr std::uint32_t kUnits = 301, kSlots = 4;
+  const std::uint32_t units_per_group =
+      vk::GpuPoseEvaluator::fused_local_size_for(syn.rig->joint_count(), ctx_->info().subgroup_size) /
+      syn.rig->joint_count();
+  const std::uint32_t groups = (kUnits + units_per_group - 1) / units_per_group;
+  const std::vector<std::uint32_t> readback = {0, 7, 150, kUnits - 1};
+  for (std::uint32_t cap : {1u, 3u, groups - 1, groups + 5}) {
+    SCOPED_TRACE(cap);
+    // Both start at the bind pose: L6 pass-through reads the previous tick's pose.
+    auto one_each = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kFused);
+    ASSERT_TRUE(one_each.ok()) << one_each.status().message;
+    ASSERT_EQ(one_each.value()->fused_local_size() / syn.rig->joint_count(), units_per_group);
+    auto capped = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kFused);
+    ASSERT_TRUE(capped.ok()) << capped.status().message;
+    capped.value()->set_fused_workgroup_cap(cap);
+    EXPECT_EQ(capped.value()->fused_workgroup_cap(), cap);
+    for (std::uint32_t round = 0; round < 2; ++round) {  // the second reads back the first's poses (L6)
+      const Workload w = random_workload(*syn.rig, kUnits, kSlots, 90 + round);
+      ASSERT_TRUE(one_each.value()->evaluate(w.contributors, w.requests, readback).ok());
+      ASSERT_TRUE(capped.value()->evaluate(w.contributors, w.requests, readback).ok());
+      for (std::uint32_t i = 0; i < readback.size(); ++i) {
+        const auto& a = *one_each.value();
+        const auto& b = *capped.value();
+        ASSERT_EQ(std::memcmp(a.local(i).data(), b.local(i).data(), a.local(i).size_bytes()), 0) << readback[i];
+        ASSERT_EQ(std::memcmp(a.model(i).data(), b.model(i).data(), a.model(i).size_bytes()), 0) << readback[i];
+        ASSERT_EQ(std::memcmp(a.skin(i).data(), b.skin(i).data(), a.skin(i).size_bytes()), 0) << readback[i];
+      }
+    }
+    const std::size_t n = std::size_t{kUnits} * syn.rig->joint_count();
+    std::vector<baked::PoseTransform> la(n), lb(n);
+    ASSERT_TRUE(one_each.value()->download_state(la, {}, {}, {}).ok());
+    ASSERT_TRUE(capped.value()->download_state(lb, {}, {}, {}).ok());
+    EXPECT_EQ(std::memcmp(la.data(), lb.data(), n * sizeof(baked::PoseTransform)), 0) << "every unit's local pose";
+  }
+}
+
 TEST_F(VulkanTest, GpuPoseRejectsBadInputWithoutRunning) {
   const Synthetic syn = make_synthetic(4, 2, 1);
   auto created = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, 8);
