@@ -36,12 +36,12 @@ VkDeviceSize bytes_of(const std::vector<T>& v) {
 std::uint32_t GpuPoseEvaluator::fused_local_size_for(std::uint32_t joints, std::uint32_t subgroup_size) {
   constexpr std::uint32_t kMaxInvocations = 128;  // Vulkan's minimum maxComputeWorkGroupInvocations
   // A device that reports no subgroup size is taken as 32 wide (NVIDIA's warp).
-  const std::uint32_t kSubgroup = subgroup_size == 0 ? 32u : std::min(subgroup_size, kMaxInvocations);
+  const std::uint32_t subgroup = subgroup_size == 0 ? 32u : std::min(subgroup_size, kMaxInvocations);
   if (joints == 0 || joints > kLocalSize) return kLocalSize;
   std::uint32_t best = joints;
   std::uint32_t best_idle = 0, best_lanes = 1;
   for (std::uint32_t n = joints; n <= kMaxInvocations; n += joints) {
-    const std::uint32_t lanes = (n + kSubgroup - 1) / kSubgroup * kSubgroup;
+    const std::uint32_t lanes = (n + subgroup - 1) / subgroup * subgroup;
     const std::uint32_t idle = lanes - n;
     if (n == joints || std::uint64_t{idle} * best_lanes < std::uint64_t{best_idle} * lanes) {
       best = n;
