@@ -19,12 +19,14 @@ layout(std430, set = 0, binding = 12) buffer ParamsInBuf { uint params_in[]; }; 
 layout(std430, set = 0, binding = 13) buffer ParamsOutBuf { uint params_out[]; };   // after trigger clearing
 layout(std430, set = 0, binding = 14) buffer StatesInBuf { LayerState states_in[]; };
 layout(std430, set = 0, binding = 15) buffer StatesOutBuf { LayerState states_out[]; };
-layout(std430, set = 0, binding = 16) buffer ContributorsBuf { Contributor contributors[]; };
-layout(std430, set = 0, binding = 17) buffer RequestsBuf { LayerPoseRequest pose_requests[]; };
-layout(std430, set = 0, binding = 18) buffer FiredBuf { FiredEvent fired[]; };
-layout(std430, set = 0, binding = 19) buffer FiredSeqBuf { uint fired_seq[]; };     // per event: its rank in its unit
-layout(std430, set = 0, binding = 20) buffer CounterBuf { uint fired_count; };      // may exceed the capacity
-layout(std430, set = 0, binding = 21) readonly buffer WritesBuf { uint writes[]; }; // (word index, bits) pairs
+layout(std430, set = 0, binding = 16) buffer ConsumedBuf { uint consumed[]; };      // per unit and parameter
+layout(std430, set = 0, binding = 17) buffer ContributorsBuf { Contributor contributors[]; };
+layout(std430, set = 0, binding = 18) buffer RequestsBuf { LayerPoseRequest pose_requests[]; };
+layout(std430, set = 0, binding = 19) buffer FiredBuf { FiredEvent fired[]; };
+layout(std430, set = 0, binding = 20) buffer FiredSeqBuf { uint fired_seq[]; };     // per event: its rank in its unit
+layout(std430, set = 0, binding = 21) buffer CounterBuf { uint fired_count; };      // may exceed the capacity
+layout(std430, set = 0, binding = 22) readonly buffer WritesBuf { uint writes[]; }; // (word index, bits) pairs
+layout(std430, set = 0, binding = 23) buffer BlendWeightsBuf { float blend_weights[]; };  // unit * child_count + child
 
 layout(push_constant) uniform Push {
   uint unit_count;
@@ -37,6 +39,7 @@ layout(push_constant) uniform Push {
   uint event_capacity;      // entries of fired / fired_seq
   float dt;
   uint blend_node_count;    // rig's blend nodes
+  uint blend_child_count;   // rig's blend children: stride of a unit's blend_weights
 } pc;
 
 uint invocation_index() { return gl_GlobalInvocationID.y * pc.row_invocations + gl_GlobalInvocationID.x; }

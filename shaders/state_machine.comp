@@ -20,12 +20,6 @@ layout(constant_id = 0) const uint kMaxChildren = BLEND_MAX_CHILDREN;
 layout(constant_id = 1) const uint kMaxLeaves = STATE_MAX_LEAVES;
 layout(constant_id = 2) const uint kMaxFrames = BLEND_MAX_DEPTH;
 layout(constant_id = 3) const uint kMaxLayers = LAYER_MAX;
-// Words of the consumed-trigger bits (one bit per parameter) and slots of the blend children's
-// weights: the rig's parameter and blend-child counts. Per-invocation scratch of one update, so
-// private (the GPU keeps what does not fit in registers in local memory, laid out for coalesced
-// access) rather than per-unit ranges of a device buffer.
-layout(constant_id = 4) const uint kParamWords = 1;
-layout(constant_id = 5) const uint kBlendSlots = 1;
 
 // ---- scalar_math.h ----------------------------------------------------------------------------
 // The float values of the C++ constants, written with 9 significant digits (round-trip exact);
@@ -73,7 +67,6 @@ float atan2_f(float y, float x) {
 // ---- the unit being updated (C++ struct Unit) ---------------------------------------------------
 uint g_unit;   // slot
 uint g_pbase;  // unit * param_count
-uint g_consumed[kParamWords];  // bit p: trigger p was consumed this update (cleared on the way out)
 uint g_sbase;  // unit * layer_count
 uint g_seq;    // events fired by this unit so far (their E6 rank)
 // This unit's layer states during the update: read from states_in once and written to states_out
@@ -365,15 +358,15 @@ void node_weights(uint node_index, inout float w[kMaxChildren]) {
 // Child weights of every blend node of the rig at this update's parameter snapshot (P7: the
 // parameters do not change during the update, so each node's weights are the same wherever
 // evaluate_motion meets it). Computed once per unit, at one place, then read by the walk.
-float g_blend_weights[kBlendSlots];  // every blend child's weight this update, by child index
-float child_weight(uint node_first_child, uint i) { return g_blend_weights[node_first_child + i]; }
+uint g_wbase;  // unit * blend_child_count
+float child_weight(uint node_first_child, uint i) { return blend_weights[g_wbase + node_first_child + i]; }
 
 void compute_blend_weights() {
   for (uint nd = 0u; nd < pc.blend_node_count; ++nd) {
     float w[kMaxChildren];
     node_weights(nd, w);
     uint first = blend_nodes[nd].first_child;
-    for (uint i = 0u; i < blend_nodes[nd].child_count; ++i) g_blend_weights[first + i] = w[i];
+    for (uint i = 0u; i < blend_nodes[nd].child_count; ++i) blend_weights[g_wbase + first + i] = w[i];
   }
 }
 
@@ -495,7 +488,7 @@ bool conditions_pass(uint first, uint count) {
 void consume_triggers(uint first, uint count) {
   for (uint i = 0u; i < count; ++i) {
     BakedCondition c = conditions[first + i];
-    if (c.param_type == PARAM_TRIGGER && c.mode != COND_IF_NOT) g_consumed[c.parameter >> 5u] |= 1u << (c.parameter & 31u);
+    if (c.param_type == PARAM_TRIGGER && c.mode != COND_IF_NOT) consumed[g_pbase + c.parameter] = 1u;
   }
 }
 
@@ -1008,10 +1001,11 @@ void main() {
   g_pbase = slot * pc.param_count;
   g_sbase = slot * pc.layer_count;
   g_seq = 0u;
+  g_wbase = slot * pc.blend_child_count;
   compute_blend_weights();
   uint lc = pc.layer_count;
   uint pcount = pc.param_count;
-  for (uint w = 0u; w < kParamWords; ++w) g_consumed[w] = 0u;
+  for (uint p = 0u; p < pcount; ++p) consumed[g_pbase + p] = 0u;
   for (uint l = 0u; l < lc && l < kMaxLayers; ++l) g_ls[l] = states_in[g_sbase + l];
 
   uint layer_offset[kMaxLayers];
@@ -1064,6 +1058,6 @@ void main() {
     }
   }
   for (uint p = 0u; p < pcount; ++p)
-    params_out[g_pbase + p] = (g_consumed[p >> 5u] & (1u << (p & 31u))) != 0u ? 0u : params_in[g_pbase + p];
+    params_out[g_pbase + p] = consumed[g_pbase + p] != 0u ? 0u : params_in[g_pbase + p];
   for (uint l = 0u; l < lc && l < kMaxLayers; ++l) states_out[g_sbase + l] = g_ls[l];
 }

@@ -23,6 +23,7 @@ struct PushConstants {
   std::uint32_t event_capacity;
   float dt;
   std::uint32_t blend_node_count;
+  std::uint32_t blend_child_count;
 };
 
 constexpr std::uint32_t kLocalSize = 64;  // local_size_x of the state-machine shaders
@@ -79,8 +80,7 @@ VkExpected<std::shared_ptr<GpuStateMachinePipelines>> GpuStateMachinePipelines::
 VkExpected<VkPipeline> GpuStateMachinePipelines::state_machine(VulkanContext& ctx, const StateMachineShape& shape) const {
   auto it = state_machines_.find(shape);
   if (it == state_machines_.end()) {
-    const std::uint32_t spec[] = {shape.max_children, shape.max_leaves, shape.max_frames,
-                                  shape.max_layers,   shape.param_words, shape.blend_slots};
+    const std::uint32_t spec[] = {shape.max_children, shape.max_leaves, shape.max_frames, shape.max_layers};
     auto made = ctx.create_compute_pipeline(pipeline_layout, spirv::state_machine_code(), "state_machine", spec);
     if (!made.ok()) return made.status();
     it = state_machines_.emplace(shape, made.take()).first;
@@ -91,8 +91,6 @@ VkExpected<VkPipeline> GpuStateMachinePipelines::state_machine(VulkanContext& ct
 StateMachineShape state_machine_shape(const BakedRig& rig) {
   StateMachineShape s;
   s.max_layers = std::max<std::uint32_t>(1, static_cast<std::uint32_t>(rig.layers.size()));
-  s.param_words = std::max<std::uint32_t>(1, static_cast<std::uint32_t>((rig.parameters.size() + 31) / 32));
-  s.blend_slots = std::max<std::uint32_t>(1, static_cast<std::uint32_t>(rig.blend_children.size()));
   for (const baked::BakedBlendNode& n : rig.blend_nodes) s.max_children = std::max(s.max_children, n.child_count);
   // As evaluate_motion walks a tree rooted at any node (a state's or a synced layer's motion):
   // frames on its stack (a child tree is entered while fewer than BLEND_MAX_DEPTH are) and clip
@@ -209,7 +207,11 @@ VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_
     if (s.ok()) s = make(states_[i], state_bytes, MemoryKind::kDevice, "layer states");
     if (!s.ok()) return s;
   }
-  VkStatus s = make(counter_, sizeof(std::uint32_t), MemoryKind::kDevice, "fired event counter");
+  VkStatus s = make(consumed_, param_bytes, MemoryKind::kDevice, "consumed triggers");
+  if (s.ok())
+    s = make(blend_weights_, VkDeviceSize{unit_count_} * r.blend_children.size() * sizeof(float), MemoryKind::kDevice,
+             "blend weights");
+  if (s.ok()) s = make(counter_, sizeof(std::uint32_t), MemoryKind::kDevice, "fired event counter");
   if (s.ok()) s = make(writes_, 16, MemoryKind::kUpload, "parameter writes");
   if (!s.ok()) return s;
   writes_capacity_ = 2;
@@ -273,12 +275,14 @@ void GpuStateMachine::write_sets() {
     h[kParamsOut] = params_[1 - c].get();
     h[kStatesIn] = states_[c].get();
     h[kStatesOut] = states_[1 - c].get();
+    h[kConsumed] = consumed_.get();
     h[kContributors] = contributors_->get();
     h[kRequests] = requests_->get();
     h[kFired] = fired_.get();
     h[kFiredSeq] = fired_seq_.get();
     h[kCounter] = counter_.get();
     h[kWrites] = writes_.get();
+    h[kBlendWeights] = blend_weights_.get();
     ctx_.write_storage_set(sets_[c], h);
   }
 }
@@ -366,7 +370,8 @@ void GpuStateMachine::dispatch(VkCommandBuffer cb, VkPipeline p, std::uint32_t i
                            weight_writes,
                            event_capacity_,
                            dt_,
-                           static_cast<std::uint32_t>(rig_->blend_nodes.size())};
+                           static_cast<std::uint32_t>(rig_->blend_nodes.size()),
+                           static_cast<std::uint32_t>(rig_->blend_children.size())};
   vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, p);
   vkCmdPushConstants(cb, pipelines_->pipeline_layout.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
   vkCmdDispatch(cb, gx, gy, 1);

@@ -28,12 +28,10 @@ namespace posecast::vk {
 // The compiled state-machine pipelines of one context, shared by all GpuStateMachines on it (the
 // state_machine shader takes a while to compile on lavapipe; units come and go more often).
 // The sizes of state_machine.comp's per-invocation arrays for one rig (its specialization
-// constants 0..5): largest blend node, most clip leaves of one motion, deepest blend tree (frames),
-// layers, 32-bit words of one bit per parameter (consumed triggers) and blend children (their
-// weights). Smaller arrays keep the invocation's private memory small (see the shader).
+// constants 0..3): largest blend node, most clip leaves of one motion, deepest blend tree (frames)
+// and layers. Smaller arrays keep the invocation's private memory small (see the shader).
 struct StateMachineShape {
   std::uint32_t max_children = 1, max_leaves = 1, max_frames = 1, max_layers = 1;
-  std::uint32_t param_words = 1, blend_slots = 1;
   auto operator<=>(const StateMachineShape&) const = default;
 };
 StateMachineShape state_machine_shape(const BakedRig& rig);
@@ -101,8 +99,8 @@ class GpuStateMachine final : public PassRecorder {
 
   enum Binding : std::uint32_t {
     kParameters, kConditions, kTransitions, kRoutings, kStates, kMachines, kLayers, kBlendNodes, kBlendChildren,
-    kSyncedMotions, kClips, kEvents, kParamsIn, kParamsOut, kStatesIn, kStatesOut, kContributors, kRequests,
-    kFired, kFiredSeq, kCounter, kWrites, kBindingCount
+    kSyncedMotions, kClips, kEvents, kParamsIn, kParamsOut, kStatesIn, kStatesOut, kConsumed, kContributors,
+    kRequests, kFired, kFiredSeq, kCounter, kWrites, kBlendWeights, kBindingCount
   };
   static constexpr std::uint32_t kTimestampCount = 3;
 
@@ -114,6 +112,8 @@ class GpuStateMachine final : public PassRecorder {
   float dt_ = 0.0f;
   std::vector<Buffer> owned_;           // rig constants, in binding order up to kEvents
   Buffer params_[2], states_[2];        // double buffered: [cur_] is this tick's input
+  Buffer consumed_;
+  Buffer blend_weights_;                // per unit: every blend child's weight this update
   Buffer fired_, fired_seq_, counter_;  // host-visible: the shader appends, the host reads
   Buffer writes_;                       // host-visible upload of the deduplicated writes
   std::uint32_t writes_capacity_ = 0;   // (index, bits) pairs

@@ -126,12 +126,6 @@ TEST(GpuStateMachineShape, CoversTheLargestNodeDeepestTreeAndMostLeaves) {
   EXPECT_EQ(s.max_children, 5u);
   EXPECT_EQ(s.max_frames, 3u);   // 0 -> 1 -> 2
   EXPECT_EQ(s.max_leaves, 9u);   // 1 + (2 + 5) + 1
-  EXPECT_EQ(s.blend_slots, 11u);  // every child of every node: its weight this update
-  EXPECT_EQ(s.param_words, 1u);   // no parameters: still one word of consumed-trigger bits
-  rig.parameters.resize(32);
-  EXPECT_EQ(vk::state_machine_shape(rig).param_words, 1u);
-  rig.parameters.resize(33);
-  EXPECT_EQ(vk::state_machine_shape(rig).param_words, 2u);
 
   // A tree that contains itself: the walk stops at BLEND_MAX_DEPTH frames, as the shader does.
   node({{clip, 0}, {clip, 0}, {tree, 3}});  // 3

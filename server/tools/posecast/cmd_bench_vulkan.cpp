@@ -136,17 +136,16 @@ std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, std::uint32_t u
   const double u = units, j = rig.joint_count(), l = static_cast<double>(rig.layers.size());
   const double sub = subscribed;
   const double p = static_cast<double>(rig.parameters.size());
-  const double slots = rig.contributors_per_unit;
+  const double slots = rig.contributors_per_unit, children = static_cast<double>(rig.blend_children.size());
   const double pose = sizeof(baked::PoseTransform), mat = sizeof(baked::Mat3x4);
   std::map<std::string, PassBytes> m;
   // upload: apply_writes reads the (index, bits) pairs from host-visible memory, over the link.
   m["upload"] = {writes_per_tick * 8.0, writes_per_tick * 4.0, writes_per_tick * 8.0};
-  // state_machine: parameters in/out, layer states in/out, contributors (all slots, upper bound)
-  // and pose requests, plus the compact event list (consumed triggers and blend weights are
-  // private scratch of the invocation).
-  m["state_machine"] = {u * (p * 4 + l * sizeof(baked::LayerState)),
-                        u * (p * 4 + l * sizeof(baked::LayerState) + slots * sizeof(baked::Contributor) +
-                             l * sizeof(baked::LayerPoseRequest)) +
+  // state_machine: parameters in/out, layer states in/out, consumed triggers, blend weights,
+  // contributors (all slots, upper bound) and pose requests, plus the compact event list.
+  m["state_machine"] = {u * (p * 4 + l * sizeof(baked::LayerState) + p * 4 + children * 4),
+                        u * (p * 4 + l * sizeof(baked::LayerState) + p * 4 + children * 4 +
+                             slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) +
                             events_per_tick * (sizeof(baked::FiredEvent) + 4)};
   const double previous_pose = layer0_overwrites_every_joint(rig) ? 0.0 : u * j * pose;  // L6 pass-through
   m["sample_blend"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + previous_pose,
