@@ -33,9 +33,9 @@ void main() {
   uint lu = t / jc;
   uint j = t - lu * jc;
   uint group_count = (pc.unit_count + units_per_group - 1u) / units_per_group;
-  // The host may dispatch fewer workgroups than there are groups of units (a persistent grid,
-  // GpuPoseEvaluator::fused_dispatch_groups): each workgroup then walks groups
-  // dispatch-size apart. With one workgroup per group the loop runs once.
+  // The host dispatches at most GpuPoseEvaluator::fused_workgroup_cap() workgroups (a persistent
+  // grid, 8192 by default): each walks the groups of units dispatch-size apart. With one
+  // workgroup per group the loop runs once.
   uint dispatched = gl_NumWorkGroups.x * gl_NumWorkGroups.y;
   for (uint group = gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x; group < group_count;
        group += dispatched) {

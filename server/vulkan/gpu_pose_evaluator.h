@@ -138,8 +138,10 @@ class GpuPoseEvaluator {
   // 0 = not reported: 32), at most 128 invocations.
   static std::uint32_t fused_local_size_for(std::uint32_t joints, std::uint32_t subgroup_size);
   // At most `groups` workgroups per fused dispatch (0: one per group of units): each walks the
-  // groups dispatch-size apart (a persistent grid; the same results). POSECAST_GPU_POSE_WORKGROUPS
-  // sets the initial value (benchmarks compare grid sizes).
+  // groups dispatch-size apart (a persistent grid; the same results). Default
+  // kDefaultFusedWorkgroupCap; POSECAST_GPU_POSE_WORKGROUPS sets the initial value (benchmarks
+  // compare grid sizes).
+  static constexpr std::uint32_t kDefaultFusedWorkgroupCap = 8192;
   void set_fused_workgroup_cap(std::uint32_t groups) { fused_workgroup_cap_ = groups; }
   std::uint32_t fused_workgroup_cap() const { return fused_workgroup_cap_; }
   // Whether the fused pipeline is specialized for one override layer without mask or frozen pose.
@@ -190,7 +192,7 @@ class GpuPoseEvaluator {
   std::uint32_t float_count_ = 0;  // float curve slots per unit
   bool fused_ = false;
   std::uint32_t fused_local_size_ = 64;
-  std::uint32_t fused_workgroup_cap_ = 0;  // set_fused_workgroup_cap
+  std::uint32_t fused_workgroup_cap_ = kDefaultFusedWorkgroupCap;  // set_fused_workgroup_cap
   std::uint32_t segment_groups_ = 0;  // time groups per contributor slot in kSegments, 0 = off
   bool one_override_layer_ = false;  // the fused pipeline is specialized for one plain layer
   std::uint32_t stamps_written_ = 0;

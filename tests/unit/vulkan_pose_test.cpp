@@ -562,6 +562,8 @@ TEST_F(VulkanTest, FusedPoseOnAPersistentGridGivesTheSameBits) {
     // Both start at the bind pose: L6 pass-through reads the previous tick's pose.
     auto one_each = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kFused);
     ASSERT_TRUE(one_each.ok()) << one_each.status().message;
+    EXPECT_EQ(one_each.value()->fused_workgroup_cap(), vk::GpuPoseEvaluator::kDefaultFusedWorkgroupCap);
+    one_each.value()->set_fused_workgroup_cap(0);  // one workgroup per group of units
     ASSERT_EQ(one_each.value()->fused_local_size() / syn.rig->joint_count(), units_per_group);
     auto capped = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kFused);
     ASSERT_TRUE(capped.ok()) << capped.status().message;
