@@ -385,6 +385,11 @@ std::uint32_t VulkanBackend::event_overflow_reruns(std::uint32_t rig) const {
   return rigs_[rig]->sm->overflow_reruns();
 }
 
+std::uint32_t VulkanBackend::fused_workgroup_cap(std::uint32_t rig) const {
+  if (rig >= rigs_.size() || !rigs_[rig] || !rigs_[rig]->pose || !rigs_[rig]->pose->fused()) return 0;
+  return rigs_[rig]->pose->fused_workgroup_cap();
+}
+
 std::vector<PassTiming> VulkanBackend::timings(std::uint32_t rig) const {
   if (rig >= rigs_.size() || !rigs_[rig]) return {};
   return rigs_[rig]->timings;

@@ -87,6 +87,9 @@ class VulkanBackend final : public Backend {
 
   // GPU time per pass of rig `rig` in the last tick (timestamp queries; empty without them).
   std::vector<PassTiming> timings(std::uint32_t rig) const;
+  // Workgroups per dispatch of rig `rig`'s fused pose pass (GpuPoseEvaluator::fused_workgroup_cap;
+  // 0: not fused, or one workgroup per group of units), for benchmark records.
+  std::uint32_t fused_workgroup_cap(std::uint32_t rig) const;
   // How often rig `rig`'s event list overflowed and its state-machine pass was re-run.
   std::uint32_t event_overflow_reruns(std::uint32_t rig) const;
 

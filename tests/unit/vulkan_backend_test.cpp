@@ -229,6 +229,10 @@ TEST_F(VulkanTest, BackendTimesEachPassOnceByName) {
     }
     want.push_back("readback");
     EXPECT_EQ(got, want);
+    // The fused pass (GPUs) dispatches a persistent grid by default; no fused pass, no count.
+    const bool fused = poses && ctx_->info().type != VK_PHYSICAL_DEVICE_TYPE_CPU;
+    EXPECT_EQ(vb->fused_workgroup_cap(0), fused ? vk::GpuPoseEvaluator::kDefaultFusedWorkgroupCap : 0u);
+    EXPECT_EQ(vb->fused_workgroup_cap(1), 0u);  // no such rig
   }
 }
 

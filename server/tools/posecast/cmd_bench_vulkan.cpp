@@ -310,6 +310,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   }
 
   const HostTimes measured_host = host;  // before --compare-cpu ticks the CPU world
+  const std::uint32_t fused_workgroups = vb->fused_workgroup_cap(0);  // 0: separate passes or one per group
   double cpu_ms = 0.0;
   unsigned cpu_threads = 0;
   if (o.compare_cpu) {
@@ -350,6 +351,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     const double n = static_cast<double>(ticks);
     std::printf("}, \"host_ms\": {\"script\": %.4f, \"begin_tick\": %.4f, \"finish_tick\": %.4f}", measured_host.script / n,
                 measured_host.begin / n, measured_host.finish / n);
+    std::printf(", \"fused_workgroups\": %u", fused_workgroups);
     std::printf(", \"roofline\": {\"bandwidth_gbs\": %.0f, \"link_gbs\": %.0f", o.bandwidth_gbs, o.link_gbs);
     for (const std::string& name : order) {
       const auto it = bytes.find(name);
@@ -386,6 +388,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     const double n = static_cast<double>(ticks);
     std::printf("  host per tick: script %.3f ms, begin_tick %.3f ms, finish_tick (incl. waiting) %.3f ms\n",
                 measured_host.script / n, measured_host.begin / n, measured_host.finish / n);
+    if (fused_workgroups > 0) std::printf("  fused pose pass: at most %u workgroups per dispatch\n", fused_workgroups);
     for (const std::string& name : order) {
       const PassTotals& p = passes[name];
       const double ms = p.ms / static_cast<double>(p.samples);
