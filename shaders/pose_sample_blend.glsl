@@ -259,7 +259,7 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
     // Q2/Q3 default fill with the missing weight, then normalize (K7 rule for |acc| ~ 0).
     if (wsum < 1.0) {
       // Loaded here, not up front: blends whose weights sum to 1 never read it, and a value held
-      // across the layer loop costs registers (occupancy).
+      // across the layer loop may cost registers (the change measured within noise on an H100).
       BakedJoint bj = joints[j];
       precise float missing = 1.0 - wsum;
       a.t = add_linear(a.t, additive ? vec3(0.0) : v3(bj.bind_t), missing, false);

@@ -118,8 +118,8 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   if (fused_) fused_local_size_ = fused_local_size_for(joint_count_, ctx_.info().subgroup_size);
   // A persistent grid by default: on an H100 (132 SMs, ~14 resident fused workgroups each) 1M
   // dense64 units' pose pass measured ~1.17x faster with 3,696-14,784 workgroups walking the
-  // groups than with one workgroup per unit (docs/performance.md); 8192 lies in that range and is
-  // many waves on smaller GPUs, where it acts as the plain dispatch does.
+  // groups than with one workgroup per unit (docs/performance.md); 8192 lies in that range. On a
+  // smaller GPU it is several waves of workgroups, each still walking many groups (not measured).
   if (const char* env = std::getenv("POSECAST_GPU_POSE_WORKGROUPS"); env != nullptr)
     fused_workgroup_cap_ = static_cast<std::uint32_t>(std::strtoul(env, nullptr, 10));
   {
