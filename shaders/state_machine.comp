@@ -321,6 +321,11 @@ const uint ME_TMP = 2u;
 MotionLeaf g_leaves[3][kMaxLeaves];
 uint g_me_count[3];
 float g_me_duration[3];
+// Which motion (kind, index) each slot holds, PC_NONE for none: an evaluation is a pure function
+// of the motion and the update's parameter snapshot (P7), so write_pose and the synced layers reuse
+// the slot update_layer filled instead of walking the same tree again (as cpu::MotionSlots).
+uint g_me_kind[3];
+uint g_me_index[3];
 
 struct Frame {
   uint node;
@@ -387,6 +392,8 @@ void push_frame(inout uint depth, uint node, float weight, float sign, float off
 // Writes slot `m`. The frame push is deferred to the top of the loop so that the node weights
 // are computed at one place (same operations, same order as the C++ recursion-free walk).
 void evaluate_motion(uint kind, uint index, uint m) {
+  g_me_kind[m] = kind;
+  g_me_index[m] = index;
   g_me_count[m] = 0u;
   g_me_duration[m] = 1.0;
   if (kind == MOTION_CLIP) {
@@ -457,6 +464,22 @@ void evaluate_motion(uint kind, uint index, uint m) {
     }
   }
   g_me_duration[m] = duration > 0.0 ? duration : 1.0;
+}
+
+// The slot holding motion (kind, index): one that already does, else ME_TMP evaluated now. The
+// slot is valid until the next evaluation into it.
+uint motion_slot(uint kind, uint index) {
+  for (uint m = 0u; m < 3u; ++m)
+    if (g_me_kind[m] == kind && g_me_index[m] == index) return m;
+  evaluate_motion(kind, index, ME_TMP);
+  return ME_TMP;
+}
+
+void clear_motion_slot(uint m) {
+  g_me_kind[m] = PC_NONE;
+  g_me_index[m] = PC_NONE;
+  g_me_count[m] = 0u;
+  g_me_duration[m] = 1.0;
 }
 
 // ---- state_machine_stage.cpp ----------------------------------------------------------------------
@@ -587,17 +610,17 @@ float state_length(uint layer, uint state, float own_length) {
     BakedLayer L = layers[k];
     if (L.synced_layer != layer || (L.flags & LAYER_FLAG_SYNC_AFFECTS_TIMING) == 0u) continue;
     uint base = L.first_synced_motion + 2u * state;
-    evaluate_motion(synced_motions[base], synced_motions[base + 1u], ME_TMP);
+    uint m = motion_slot(synced_motions[base], synced_motions[base + 1u]);
     float w = g_ls[k].weight;
-    len = (1.0 - w) * len + w * g_me_duration[ME_TMP];
+    len = (1.0 - w) * len + w * g_me_duration[m];
   }
   return len;
 }
 
 float state_length_now(uint layer, uint state) {
   BakedState s = states[state];
-  evaluate_motion(s.motion_kind, s.motion_index, ME_TMP);
-  return state_length(layer, state, g_me_duration[ME_TMP]);
+  float own = g_me_duration[motion_slot(s.motion_kind, s.motion_index)];
+  return state_length(layer, state, own);
 }
 
 void advance_instance(BakedState s, float len, inout float tau, inout float tau_prev, inout uint flags, uint is_new,
@@ -697,7 +720,8 @@ void emit_contributors(uint state, uint m, float tau, float instance_weight, uin
 }
 
 // MotionSource: synced_base == PC_NONE for the states' own motions, else a synced layer's.
-void motion_eval_of(uint synced_base, uint state, uint m) {
+// Returns the slot that holds the evaluation.
+uint motion_eval_of(uint synced_base, uint state) {
   uint kind, index;
   if (synced_base == PC_NONE) {
     kind = states[state].motion_kind;
@@ -707,7 +731,7 @@ void motion_eval_of(uint synced_base, uint state, uint m) {
     kind = synced_motions[base];
     index = synced_motions[base + 1u];
   }
-  evaluate_motion(kind, index, m);
+  return motion_slot(kind, index);
 }
 
 void write_pose(LayerState ls, uint synced_base, bool capture, uint out_base, uint capacity, uint req_index) {
@@ -728,9 +752,9 @@ void write_pose(LayerState ls, uint synced_base, bool capture, uint out_base, ui
     [[dont_unroll]] for (uint inst = 0u; inst < 2u; ++inst) {
       if (inst == 0u ? (ls.flags & LAYER_STATE_FROM_FROZEN) != 0u : !in_tr) continue;
       uint st = inst == 0u ? ls.current_state : ls.dst_state;
-      motion_eval_of(synced_base, st, ME_TMP);
+      uint m = motion_eval_of(synced_base, st);
       precise float iw = inst == 0u ? (in_tr ? 1.0 - p : 1.0) : p;
-      emit_contributors(st, ME_TMP, inst == 0u ? ls.tau : ls.dst_tau, iw, out_base, count, capacity);
+      emit_contributors(st, m, inst == 0u ? ls.tau : ls.dst_tau, iw, out_base, count, capacity);
     }
   }
   req.contributor_count = count;
@@ -820,10 +844,8 @@ void update_layer(uint l) {
   // U2.1
   bool frozen = (ls.flags & LAYER_STATE_FROM_FROZEN) != 0u;
   bool in_tr = (ls.flags & LAYER_STATE_IN_TRANSITION) != 0u;
-  g_me_count[ME_CUR] = 0u;
-  g_me_count[ME_DST] = 0u;
-  g_me_duration[ME_CUR] = 1.0;
-  g_me_duration[ME_DST] = 1.0;
+  clear_motion_slot(ME_CUR);
+  clear_motion_slot(ME_DST);
   [[dont_unroll]] for (uint inst = 0u; inst < 2u; ++inst) {  // current (unless frozen), then destination
     if (inst == 0u ? frozen : !in_tr) continue;
     uint st = inst == 0u ? ls.current_state : ls.dst_state;
@@ -1002,6 +1024,7 @@ void main() {
   g_sbase = slot * pc.layer_count;
   g_seq = 0u;
   g_wbase = slot * pc.blend_child_count;
+  for (uint m = 0u; m < 3u; ++m) clear_motion_slot(m);
   compute_blend_weights();
   uint lc = pc.layer_count;
   uint pcount = pc.param_count;
@@ -1034,10 +1057,10 @@ void main() {
         [[dont_unroll]] for (uint inst = 0u; inst < 2u; ++inst) {
           if (inst == 0u ? (pre.flags & LAYER_STATE_FROM_FROZEN) != 0u : !in_tr) continue;
           uint st = inst == 0u ? pre.current_state : pre.dst_state;
-          motion_eval_of(synced_base, st, ME_TMP);
+          uint m = motion_eval_of(synced_base, st);
           precise float iw = inst == 0u ? (in_tr ? 1.0 - pre.progress : 1.0) : pre.progress;
           bool has_prev = (pre.flags & (inst == 0u ? LAYER_STATE_CUR_HAS_PREV : LAYER_STATE_DST_HAS_PREV)) != 0u;
-          instance_events(l, st, ME_TMP, inst == 0u ? pre.tau_prev : pre.dst_tau_prev, inst == 0u ? pre.tau : pre.dst_tau,
+          instance_events(l, st, m, inst == 0u ? pre.tau_prev : pre.dst_tau_prev, inst == 0u ? pre.tau : pre.dst_tau,
                           has_prev, iw, weight);
         }
       }

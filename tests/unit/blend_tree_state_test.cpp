@@ -197,5 +197,74 @@ TEST(BlendTreeState, S3_TreeLengthFollowsWeightsEveryUpdate) {
   EXPECT_NEAR(sim.ls().tau, 0.3f, 1e-6f);  // run only: 0.5 s
 }
 
+// The stage reuses an update's tree evaluations by motion (MotionSlots, as the GPU's
+// motion_slot): the contributors must still be each state's own tree, whether its state's
+// evaluation came from the advance (source, destination) or was made for the pose (a state
+// entered this update). Move and Idle blend different clips on the same parameter.
+TEST(BlendTreeState, Q1_ContributorsComeFromEachStatesOwnTreeAcrossTransitions) {
+  Controller c = tree_state(tree1d("speed", {child("walk", 0.0f), child("run", 1.0f)}),
+                            {param("speed", ParameterType::kFloat, 0.25f), param("Go", ParameterType::kBool),
+                             param("Now", ParameterType::kBool)});
+  State idle = state("Idle");
+  idle.motion.tree = tree1d("speed", {child("idle", 0.0f), child("walk", 1.0f)});
+  StateTransition go = to_state("Idle");
+  go.conditions = {cond("Go")};
+  go.has_fixed_duration = true;
+  go.duration = 0.5f;
+  StateTransition now = to_state("Move");
+  now.conditions = {cond("Now")};
+  now.duration = 0.0f;  // completes in the update it starts (T9)
+  c.layers[0].state_machine.states[0].transitions = {go};
+  idle.transitions = {now};
+  c.layers[0].state_machine.states.push_back(idle);
+  Sim sim(c, kWalkRun);
+  ASSERT_TRUE(sim.ok()) << sim.diag().to_string();
+  const std::uint32_t walk = sim.clip_index("walk"), run = sim.clip_index("run"), idle_clip = sim.clip_index("idle");
+  sim.ticks(2);
+  auto cs = sim.contributors();
+  ASSERT_EQ(cs.size(), 2u);  // Move: walk 0.75, run 0.25
+  EXPECT_EQ(cs[0].clip, walk);
+  EXPECT_FLOAT_EQ(cs[0].weight, 0.75f);
+  EXPECT_EQ(cs[1].clip, run);
+  EXPECT_FLOAT_EQ(cs[1].weight, 0.25f);
+
+  sim.set_bool("Go", true);
+  sim.tick();  // Move -> Idle starts: the destination's leaves at weight 0 are not emitted (B6)
+  ASSERT_TRUE(sim.in_transition());
+  sim.set_bool("Go", false);
+  sim.tick();  // progress 0.2: Move's tree at 0.8, then Idle's own tree at 0.2
+  cs = sim.contributors();
+  ASSERT_EQ(cs.size(), 4u);
+  EXPECT_EQ(cs[0].clip, walk);
+  EXPECT_FLOAT_EQ(cs[0].weight, 0.8f * 0.75f);
+  EXPECT_EQ(cs[1].clip, run);
+  EXPECT_FLOAT_EQ(cs[1].weight, 0.8f * 0.25f);
+  EXPECT_EQ(cs[2].clip, idle_clip);
+  EXPECT_FLOAT_EQ(cs[2].weight, 0.2f * 0.75f);
+  EXPECT_EQ(cs[3].clip, walk);
+  EXPECT_FLOAT_EQ(cs[3].weight, 0.2f * 0.25f);
+
+  for (int i = 0; i < 10 && sim.in_transition(); ++i) sim.tick();  // completes: Idle alone, from the destination's evaluation
+  ASSERT_FALSE(sim.in_transition());
+  ASSERT_EQ(sim.current(), "Base Layer.Idle");
+  cs = sim.contributors();
+  ASSERT_EQ(cs.size(), 2u);
+  EXPECT_EQ(cs[0].clip, idle_clip);
+  EXPECT_FLOAT_EQ(cs[0].weight, 0.75f);
+  EXPECT_EQ(cs[1].clip, walk);
+  EXPECT_FLOAT_EQ(cs[1].weight, 0.25f);
+
+  sim.set_bool("Now", true);
+  sim.tick();  // Idle -> Move in one update: Move's tree, evaluated for the pose only
+  sim.set_bool("Now", false);
+  ASSERT_EQ(sim.current(), "Base Layer.Move");
+  cs = sim.contributors();
+  ASSERT_EQ(cs.size(), 2u);
+  EXPECT_EQ(cs[0].clip, walk);
+  EXPECT_FLOAT_EQ(cs[0].weight, 0.75f);
+  EXPECT_EQ(cs[1].clip, run);
+  EXPECT_FLOAT_EQ(cs[1].weight, 0.25f);
+}
+
 }  // namespace
 }  // namespace posecast::test

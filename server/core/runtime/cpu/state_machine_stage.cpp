@@ -31,6 +31,35 @@ struct InstanceTimes {
   bool looping;
 };
 
+// This update's motion evaluations, by motion (kind, index): an evaluation is a pure function of
+// the motion and the parameter snapshot (P7), so write_pose and the synced layers reuse what
+// update_layer evaluated instead of walking the same tree again. kCur and kDst hold the layer's
+// instances, kTmp anything else (the GPU keeps the same three slots: state_machine.comp's
+// motion_slot). A reference from get() is valid until the next get() that misses.
+struct MotionSlots {
+  static constexpr uint kCur = 0, kDst = 1, kTmp = 2;
+  MotionEval me[3];
+  uint kind[3] = {PC_NONE, PC_NONE, PC_NONE};
+  uint index[3] = {PC_NONE, PC_NONE, PC_NONE};
+
+  const MotionEval& evaluate(const BakedRig& rig, const uint* params, uint k, uint i, uint slot) {
+    kind[slot] = k;
+    index[slot] = i;
+    evaluate_motion(rig, params, k, i, me[slot]);
+    return me[slot];
+  }
+  const MotionEval& get(const BakedRig& rig, const uint* params, uint k, uint i) {
+    for (uint m = 0; m < 3; ++m)
+      if (kind[m] == k && index[m] == i) return me[m];
+    return evaluate(rig, params, k, i, kTmp);
+  }
+  void clear(uint slot) {
+    kind[slot] = index[slot] = PC_NONE;
+    me[slot].count = 0;
+    me[slot].duration = 1.0f;
+  }
+};
+
 struct Unit {
   const BakedRig& rig;
   const uint* params;  // the parameter snapshot of this update (P7)
@@ -38,6 +67,7 @@ struct Unit {
   uint slot;
   float dt;
   std::vector<FiredEvent>* fired;
+  MotionSlots& motions;  // this unit's evaluations so far (cleared per unit)
 };
 
 // ---- conditions (C1-C6) --------------------------------------------------------------------------
@@ -165,9 +195,8 @@ float state_length(const Unit& u, uint layer, uint state, float own_length, cons
   for (uint k = 0; k < layer_count; ++k) {
     const BakedLayer& L = u.rig.layers[k];
     if (L.synced_layer != layer || (L.flags & LAYER_FLAG_SYNC_AFFECTS_TIMING) == 0u) continue;
-    MotionEval me;
     const uint base = L.first_synced_motion + 2u * state;
-    evaluate_motion(u.rig, u.params, u.rig.synced_motions[base], u.rig.synced_motions[base + 1], me);
+    const MotionEval& me = u.motions.get(u.rig, u.params, u.rig.synced_motions[base], u.rig.synced_motions[base + 1]);
     const float w = layer_states[k].weight;
     len = (1.0f - w) * len + w * me.duration;
   }
@@ -176,9 +205,8 @@ float state_length(const Unit& u, uint layer, uint state, float own_length, cons
 
 float state_length_now(const Unit& u, uint layer, uint state, const LayerState* layer_states) {
   const BakedState& s = u.rig.states[state];
-  MotionEval me;
-  evaluate_motion(u.rig, u.params, s.motion_kind, s.motion_index, me);
-  return state_length(u, layer, state, me.duration, layer_states);
+  const float own = u.motions.get(u.rig, u.params, s.motion_kind, s.motion_index).duration;
+  return state_length(u, layer, state, own, layer_states);
 }
 
 void advance_instance(const Unit& u, const BakedState& s, float length, float& tau, float& tau_prev, uint& flags,
@@ -272,14 +300,13 @@ void emit_contributors(const Unit& u, uint state, const MotionEval& me, float ta
 struct MotionSource {
   const BakedRig* rig;
   uint synced_base;  // PC_NONE: the states' own motions; else first_synced_motion of a synced layer
-  void eval(const Unit& u, uint state, MotionEval& me) const {
+  const MotionEval& eval(const Unit& u, uint state) const {
     if (synced_base == PC_NONE) {
       const BakedState& s = rig->states[state];
-      evaluate_motion(*rig, u.params, s.motion_kind, s.motion_index, me);
-    } else {
-      const uint base = synced_base + 2u * state;
-      evaluate_motion(*rig, u.params, rig->synced_motions[base], rig->synced_motions[base + 1], me);
+      return u.motions.get(*rig, u.params, s.motion_kind, s.motion_index);
     }
+    const uint base = synced_base + 2u * state;
+    return u.motions.get(*rig, u.params, rig->synced_motions[base], rig->synced_motions[base + 1]);
   }
 };
 
@@ -292,20 +319,17 @@ void write_pose(const Unit& u, const LayerState& ls, const MotionSource& motions
   req.frozen_weight = 0.0f;
   req.layer_weight = ls.weight;
   if (ls.flags & LAYER_STATE_STARTED) {
-    MotionEval me;
     const bool in_tr = (ls.flags & LAYER_STATE_IN_TRANSITION) != 0u;
     const float p = ls.progress;
     if (ls.flags & LAYER_STATE_FROM_FROZEN) {
       req.flags |= LAYER_POSE_USE_FROZEN;
       req.frozen_weight = 1.0f - p;
     } else {
-      motions.eval(u, ls.current_state, me);
-      emit_contributors(u, ls.current_state, me, ls.tau, in_tr ? 1.0f - p : 1.0f, out, count, capacity);
+      emit_contributors(u, ls.current_state, motions.eval(u, ls.current_state), ls.tau, in_tr ? 1.0f - p : 1.0f, out,
+                        count, capacity);
     }
-    if (in_tr) {
-      motions.eval(u, ls.dst_state, me);
-      emit_contributors(u, ls.dst_state, me, ls.dst_tau, p, out, count, capacity);
-    }
+    if (in_tr)
+      emit_contributors(u, ls.dst_state, motions.eval(u, ls.dst_state), ls.dst_tau, p, out, count, capacity);
   }
   req.contributor_count = count;
 }
@@ -396,19 +420,19 @@ void update_layer(Unit& u, uint l, LayerState* layer_states, LayerPass& pass) {
   // U2.1: advance the playing instances.
   const bool frozen = (ls.flags & LAYER_STATE_FROM_FROZEN) != 0u;
   bool in_tr = (ls.flags & LAYER_STATE_IN_TRANSITION) != 0u;
-  MotionEval cur_me;
-  MotionEval dst_me;
-  cur_me.count = 0;
-  dst_me.count = 0;
+  u.motions.clear(MotionSlots::kCur);
+  u.motions.clear(MotionSlots::kDst);
+  const MotionEval& cur_me = u.motions.me[MotionSlots::kCur];
+  const MotionEval& dst_me = u.motions.me[MotionSlots::kDst];
   if (!frozen) {
     const BakedState& s = rig.states[ls.current_state];
-    evaluate_motion(rig, u.params, s.motion_kind, s.motion_index, cur_me);
+    u.motions.evaluate(rig, u.params, s.motion_kind, s.motion_index, MotionSlots::kCur);
     const float len = state_length(u, l, ls.current_state, cur_me.duration, layer_states);
     advance_instance(u, s, len, ls.tau, ls.tau_prev, ls.flags, kCur);
   }
   if (in_tr) {
     const BakedState& s = rig.states[ls.dst_state];
-    evaluate_motion(rig, u.params, s.motion_kind, s.motion_index, dst_me);
+    u.motions.evaluate(rig, u.params, s.motion_kind, s.motion_index, MotionSlots::kDst);
     const float len = state_length(u, l, ls.dst_state, dst_me.duration, layer_states);
     advance_instance(u, s, len, ls.dst_tau, ls.dst_tau_prev, ls.flags, kDst);
   }
@@ -592,11 +616,13 @@ void update_state_machines(RigInstances& r, std::uint32_t begin, std::uint32_t e
     acc += rig.layers[l].max_contributors;
   }
   LayerPass passes[LAYER_MAX];
+  MotionSlots motions;
   for (uint slot = begin; slot < end; ++slot) {
     uint* params = r.params.data() + static_cast<std::size_t>(slot) * pc;
     uint* consumed = r.consumed_triggers.data() + static_cast<std::size_t>(slot) * pc;
     for (uint p = 0; p < pc; ++p) consumed[p] = 0u;
-    Unit u{rig, params, consumed, slot, dt, &fired};
+    for (uint m = 0; m < 3; ++m) motions.clear(m);
+    Unit u{rig, params, consumed, slot, dt, &fired, motions};
     LayerState* states = r.layer_states.data() + static_cast<std::size_t>(slot) * lc;
     Contributor* contribs = r.contributors.data() + static_cast<std::size_t>(slot) * rig.contributors_per_unit;
     LayerPoseRequest* requests = r.pose_requests.data() + static_cast<std::size_t>(slot) * lc;
@@ -620,17 +646,12 @@ void update_state_machines(RigInstances& r, std::uint32_t begin, std::uint32_t e
       if (sp.advanced) {  // events of the mirrored instances with this layer's leaves
         const LayerState& pre = sp.pre;
         const bool in_tr = (pre.flags & LAYER_STATE_IN_TRANSITION) != 0u;
-        MotionEval me;
-        if ((pre.flags & LAYER_STATE_FROM_FROZEN) == 0u) {
-          synced.eval(u, pre.current_state, me);
-          instance_events(u, l, pre.current_state, me, pre.tau_prev, pre.tau,
+        if ((pre.flags & LAYER_STATE_FROM_FROZEN) == 0u)
+          instance_events(u, l, pre.current_state, synced.eval(u, pre.current_state), pre.tau_prev, pre.tau,
                           (pre.flags & LAYER_STATE_CUR_HAS_PREV) != 0u, in_tr ? 1.0f - pre.progress : 1.0f, weight);
-        }
-        if (in_tr) {
-          synced.eval(u, pre.dst_state, me);
-          instance_events(u, l, pre.dst_state, me, pre.dst_tau_prev, pre.dst_tau,
+        if (in_tr)
+          instance_events(u, l, pre.dst_state, synced.eval(u, pre.dst_state), pre.dst_tau_prev, pre.dst_tau,
                           (pre.flags & LAYER_STATE_DST_HAS_PREV) != 0u, pre.progress, weight);
-        }
       }
       states[l] = states[src];
       states[l].weight = weight;
