@@ -1,6 +1,9 @@
 // Blend trees inside states: durations, phases, nesting and contributors (spec §13.1, W5).
 #include <gtest/gtest.h>
 
+#include <utility>
+#include <vector>
+
 #include "core/runtime/cpu/motion_eval.h"
 #include "state_machine_test_util.h"
 
@@ -220,50 +223,37 @@ TEST(BlendTreeState, Q1_ContributorsComeFromEachStatesOwnTreeAcrossTransitions) 
   Sim sim(c, kWalkRun);
   ASSERT_TRUE(sim.ok()) << sim.diag().to_string();
   const std::uint32_t walk = sim.clip_index("walk"), run = sim.clip_index("run"), idle_clip = sim.clip_index("idle");
+  // The layer's contributors this update, in Q1 order: (clip, weight) each.
+  auto expect_contributors = [&](const std::vector<std::pair<std::uint32_t, float>>& want, const char* when) {
+    SCOPED_TRACE(when);
+    const auto cs = sim.contributors();
+    ASSERT_EQ(cs.size(), want.size());
+    for (std::size_t i = 0; i < want.size(); ++i) {
+      EXPECT_EQ(cs[i].clip, want[i].first) << "contributor " << i;
+      EXPECT_FLOAT_EQ(cs[i].weight, want[i].second) << "contributor " << i;
+    }
+  };
   sim.ticks(2);
-  auto cs = sim.contributors();
-  ASSERT_EQ(cs.size(), 2u);  // Move: walk 0.75, run 0.25
-  EXPECT_EQ(cs[0].clip, walk);
-  EXPECT_FLOAT_EQ(cs[0].weight, 0.75f);
-  EXPECT_EQ(cs[1].clip, run);
-  EXPECT_FLOAT_EQ(cs[1].weight, 0.25f);
+  expect_contributors({{walk, 0.75f}, {run, 0.25f}}, "Move");
 
   sim.set_bool("Go", true);
   sim.tick();  // Move -> Idle starts: the destination's leaves at weight 0 are not emitted (B6)
   ASSERT_TRUE(sim.in_transition());
   sim.set_bool("Go", false);
   sim.tick();  // progress 0.2: Move's tree at 0.8, then Idle's own tree at 0.2
-  cs = sim.contributors();
-  ASSERT_EQ(cs.size(), 4u);
-  EXPECT_EQ(cs[0].clip, walk);
-  EXPECT_FLOAT_EQ(cs[0].weight, 0.8f * 0.75f);
-  EXPECT_EQ(cs[1].clip, run);
-  EXPECT_FLOAT_EQ(cs[1].weight, 0.8f * 0.25f);
-  EXPECT_EQ(cs[2].clip, idle_clip);
-  EXPECT_FLOAT_EQ(cs[2].weight, 0.2f * 0.75f);
-  EXPECT_EQ(cs[3].clip, walk);
-  EXPECT_FLOAT_EQ(cs[3].weight, 0.2f * 0.25f);
+  expect_contributors({{walk, 0.8f * 0.75f}, {run, 0.8f * 0.25f}, {idle_clip, 0.2f * 0.75f}, {walk, 0.2f * 0.25f}},
+                      "Move -> Idle at progress 0.2");
 
-  for (int i = 0; i < 10 && sim.in_transition(); ++i) sim.tick();  // completes: Idle alone, from the destination's evaluation
+  for (int i = 0; i < 10 && sim.in_transition(); ++i) sim.tick();
   ASSERT_FALSE(sim.in_transition());
   ASSERT_EQ(sim.current(), "Base Layer.Idle");
-  cs = sim.contributors();
-  ASSERT_EQ(cs.size(), 2u);
-  EXPECT_EQ(cs[0].clip, idle_clip);
-  EXPECT_FLOAT_EQ(cs[0].weight, 0.75f);
-  EXPECT_EQ(cs[1].clip, walk);
-  EXPECT_FLOAT_EQ(cs[1].weight, 0.25f);
+  expect_contributors({{idle_clip, 0.75f}, {walk, 0.25f}}, "Idle, from the destination's evaluation");
 
   sim.set_bool("Now", true);
   sim.tick();  // Idle -> Move in one update: Move's tree, evaluated for the pose only
   sim.set_bool("Now", false);
   ASSERT_EQ(sim.current(), "Base Layer.Move");
-  cs = sim.contributors();
-  ASSERT_EQ(cs.size(), 2u);
-  EXPECT_EQ(cs[0].clip, walk);
-  EXPECT_FLOAT_EQ(cs[0].weight, 0.75f);
-  EXPECT_EQ(cs[1].clip, run);
-  EXPECT_FLOAT_EQ(cs[1].weight, 0.25f);
+  expect_contributors({{walk, 0.75f}, {run, 0.25f}}, "Move, entered this update");
 }
 
 }  // namespace
