@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <bit>
+#include <cstdlib>
 #include <cstring>
 #include <utility>
 
@@ -26,7 +27,7 @@ struct PushConstants {
   std::uint32_t blend_child_count;
 };
 
-constexpr std::uint32_t kLocalSize = 64;  // local_size_x of the state-machine shaders
+constexpr std::uint32_t kApplyWritesLocalSize = 64;  // local_size_x of sm_apply_writes.comp
 
 template <class T>
 VkDeviceSize bytes_of(const std::vector<T>& v) {
@@ -63,8 +64,17 @@ constexpr VkBufferUsageFlags kStorage =
 
 }  // namespace
 
-VkExpected<std::shared_ptr<GpuStateMachinePipelines>> GpuStateMachinePipelines::create(VulkanContext& ctx) {
+VkExpected<std::shared_ptr<GpuStateMachinePipelines>> GpuStateMachinePipelines::create(VulkanContext& ctx,
+                                                                                     std::uint32_t local_size) {
   auto p = std::make_shared<GpuStateMachinePipelines>();
+  if (local_size == 0) {
+    local_size = kDefaultLocalSize;
+    if (const char* env = std::getenv("POSECAST_GPU_SM_LOCAL_SIZE"); env != nullptr && *env != '\0')
+      local_size = static_cast<std::uint32_t>(std::strtoul(env, nullptr, 10));
+  }
+  const VkPhysicalDeviceLimits& lim = ctx.limits();
+  p->local_size = std::clamp<std::uint32_t>(local_size, 1u,
+                                            std::max(1u, std::min(lim.maxComputeWorkGroupSize[0], lim.maxComputeWorkGroupInvocations)));
   auto layout = ctx.create_storage_set_layout(GpuStateMachine::kBindingCount, "state-machine set layout");
   if (!layout.ok()) return layout.status();
   p->set_layout = layout.take();
@@ -80,7 +90,7 @@ VkExpected<std::shared_ptr<GpuStateMachinePipelines>> GpuStateMachinePipelines::
 VkExpected<VkPipeline> GpuStateMachinePipelines::state_machine(VulkanContext& ctx, const StateMachineShape& shape) const {
   auto it = state_machines_.find(shape);
   if (it == state_machines_.end()) {
-    const std::uint32_t spec[] = {shape.max_children, shape.max_leaves, shape.max_frames, shape.max_layers};
+    const std::uint32_t spec[] = {shape.max_children, shape.max_leaves, shape.max_frames, shape.max_layers, local_size};
     auto made = ctx.create_compute_pipeline(pipeline_layout, spirv::state_machine_code(), "state_machine", spec);
     if (!made.ok()) return made.status();
     it = state_machines_.emplace(shape, made.take()).first;
@@ -355,17 +365,17 @@ VkStatus GpuStateMachine::prepare(std::span<const ParameterWrite> writes, std::s
   return {};
 }
 
-void GpuStateMachine::dispatch(VkCommandBuffer cb, VkPipeline p, std::uint32_t invocations,
+void GpuStateMachine::dispatch(VkCommandBuffer cb, VkPipeline p, std::uint32_t local_size, std::uint32_t invocations,
                                std::uint32_t param_writes, std::uint32_t weight_writes) {
   const std::uint32_t max_x = std::max<std::uint32_t>(ctx_.limits().maxComputeWorkGroupCount[0], 1u);
-  const std::uint32_t groups = (invocations + kLocalSize - 1) / kLocalSize;
+  const std::uint32_t groups = (invocations + local_size - 1) / local_size;
   const std::uint32_t gx = std::min(groups, max_x);
   const std::uint32_t gy = (groups + gx - 1) / gx;
   const PushConstants push{unit_count_,
                            param_count_,
                            layer_count_,
                            rig_->contributors_per_unit,
-                           gx * kLocalSize,
+                           gx * local_size,
                            param_writes,
                            weight_writes,
                            event_capacity_,
@@ -380,7 +390,7 @@ void GpuStateMachine::dispatch(VkCommandBuffer cb, VkPipeline p, std::uint32_t i
 // The state_machine dispatch and the copy of the event list (shared by record() and a re-run).
 void GpuStateMachine::record_state_machine(VkCommandBuffer cb) {
   vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipelines_->pipeline_layout.get(), 0, 1, &sets_[cur_], 0, nullptr);
-  dispatch(cb, state_machine_, unit_count_, recorded_writes_[0], recorded_writes_[1]);
+  dispatch(cb, state_machine_, pipelines_->local_size, unit_count_, recorded_writes_[0], recorded_writes_[1]);
 }
 
 void GpuStateMachine::record(VkCommandBuffer cb) {
@@ -395,7 +405,8 @@ void GpuStateMachine::record(VkCommandBuffer cb) {
   vkCmdFillBuffer(cb, counter_.get(), 0, sizeof(std::uint32_t), 0u);
   vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipelines_->pipeline_layout.get(), 0, 1, &sets_[cur_], 0, nullptr);
   const std::uint32_t writes = recorded_writes_[0] + recorded_writes_[1];
-  if (writes > 0) dispatch(cb, pipelines_->apply_writes.get(), writes, recorded_writes_[0], recorded_writes_[1]);
+  if (writes > 0)
+    dispatch(cb, pipelines_->apply_writes.get(), kApplyWritesLocalSize, writes, recorded_writes_[0], recorded_writes_[1]);
   memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
           VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
           VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);

@@ -40,7 +40,13 @@ struct GpuStateMachinePipelines {
   DescriptorSetLayout set_layout;
   PipelineLayout pipeline_layout;
   Pipeline apply_writes;
-  static VkExpected<std::shared_ptr<GpuStateMachinePipelines>> create(VulkanContext& ctx);
+  // state_machine.comp's workgroup size (its specialization constant 4). Units are independent,
+  // so the results do not depend on it; on NVIDIA it bounds the registers per invocation (65,536
+  // per SM / size), which trades occupancy against spills. `local_size` 0: POSECAST_GPU_SM_LOCAL_SIZE
+  // if set (benchmarks compare sizes), else kDefaultLocalSize; clamped to the device's limits.
+  static constexpr std::uint32_t kDefaultLocalSize = 64;
+  std::uint32_t local_size = kDefaultLocalSize;
+  static VkExpected<std::shared_ptr<GpuStateMachinePipelines>> create(VulkanContext& ctx, std::uint32_t local_size = 0);
   // The state_machine pipeline specialized for `shape`, compiled on first use and kept.
   VkExpected<VkPipeline> state_machine(VulkanContext& ctx, const StateMachineShape& shape) const;
 
@@ -92,8 +98,8 @@ class GpuStateMachine final : public PassRecorder {
   friend struct GpuStateMachinePipelines;
   VkStatus grow_events(std::uint32_t capacity);
   VkStatus grow_readback(std::uint32_t events);
-  void dispatch(VkCommandBuffer cb, VkPipeline p, std::uint32_t invocations, std::uint32_t param_writes,
-                std::uint32_t weight_writes);
+  void dispatch(VkCommandBuffer cb, VkPipeline p, std::uint32_t local_size, std::uint32_t invocations,
+                std::uint32_t param_writes, std::uint32_t weight_writes);
   void record_state_machine(VkCommandBuffer cb);
   void write_sets();
 

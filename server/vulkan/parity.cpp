@@ -250,6 +250,7 @@ RunResult run(std::shared_ptr<const BakedRig> rig, const RunOptions& o) {
     cpu_world.tick(o.dt);
     gpu_world.tick(o.dt);
     res.ticks_run = t + 1;
+    res.state_machine_local_size = vb->state_machine_local_size();
     if (vb->fell_back()) {
       res.fell_back = true;
       res.diverged = true;

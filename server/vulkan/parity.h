@@ -65,6 +65,7 @@ struct RunResult {
   // What the comparison covered (a run that fires nothing proves little).
   std::uint64_t events = 0, state_enters = 0, animation_events = 0, interruptions = 0;
   std::string device;         // the Vulkan device used
+  std::uint32_t state_machine_local_size = 0;  // the state-machine shader's workgroup size used
   bool fell_back = false;     // the Vulkan world fell back to the CPU (counts as a failure)
 };
 

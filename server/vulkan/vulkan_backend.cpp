@@ -109,7 +109,7 @@ VkStatus VulkanBackend::resync(WorldData& world) {
       g->pose = pose.take();
       if (options_.state_machines == StateMachineStage::kGpu) {
         if (!sm_pipelines_) {
-          auto p = GpuStateMachinePipelines::create(*ctx_);
+          auto p = GpuStateMachinePipelines::create(*ctx_, options_.state_machine_local_size);
           if (!p.ok()) return p.status();
           sm_pipelines_ = p.take();
         }
@@ -389,6 +389,8 @@ std::uint32_t VulkanBackend::fused_workgroup_cap(std::uint32_t rig) const {
   if (rig >= rigs_.size() || !rigs_[rig] || !rigs_[rig]->pose || !rigs_[rig]->pose->fused()) return 0;
   return rigs_[rig]->pose->fused_workgroup_cap();
 }
+
+std::uint32_t VulkanBackend::state_machine_local_size() const { return sm_pipelines_ ? sm_pipelines_->local_size : 0; }
 
 std::vector<PassTiming> VulkanBackend::timings(std::uint32_t rig) const {
   if (rig >= rigs_.size() || !rigs_[rig]) return {};

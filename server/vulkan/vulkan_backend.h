@@ -49,6 +49,9 @@ struct VulkanBackendOptions {
   // Initial size of each rig's compact event list (0: max(1024, units)); it grows, re-running the
   // tick's state-machine pass, when a tick fires more (tests use a tiny list to exercise that).
   std::uint32_t initial_event_capacity = 0;
+  // The state-machine shader's workgroup size (GpuStateMachinePipelines::create; 0: the
+  // POSECAST_GPU_SM_LOCAL_SIZE environment variable or the default). The same results at any size.
+  std::uint32_t state_machine_local_size = 0;
   // Where fallback reasons go; default: one line on stderr.
   std::function<void(const std::string&)> log;
 };
@@ -90,6 +93,9 @@ class VulkanBackend final : public Backend {
   // Workgroups per dispatch of rig `rig`'s fused pose pass (GpuPoseEvaluator::fused_workgroup_cap;
   // 0: not fused, or one workgroup per group of units), for benchmark records.
   std::uint32_t fused_workgroup_cap(std::uint32_t rig) const;
+  // The state-machine shader's workgroup size (GpuStateMachinePipelines::local_size; 0: the state
+  // machines run on the CPU or no rig has been added yet), for benchmark records.
+  std::uint32_t state_machine_local_size() const;
   // How often rig `rig`'s event list overflowed and its state-machine pass was re-run.
   std::uint32_t event_overflow_reruns(std::uint32_t rig) const;
 

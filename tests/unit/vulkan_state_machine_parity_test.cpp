@@ -26,10 +26,12 @@ using test::load_baked;
 using test::VulkanTest;
 
 void expect_parity(vk::VulkanContext& ctx, const std::string& manifest, std::uint32_t units, std::uint64_t ticks,
-                   std::uint64_t seed, bool expect_animation_events, bool expect_interruptions) {
+                   std::uint64_t seed, bool expect_animation_events, bool expect_interruptions,
+                   std::uint32_t sm_local_size = 0) {
   auto rig = load_baked(manifest);
   ASSERT_TRUE(rig);
   parity::RunOptions o;
+  o.backend.state_machine_local_size = sm_local_size;
   o.units = units;
   o.ticks = ticks;
   o.seed = seed;
@@ -40,6 +42,9 @@ void expect_parity(vk::VulkanContext& ctx, const std::string& manifest, std::uin
   ASSERT_FALSE(r.fell_back) << "the Vulkan world fell back to the CPU";
   ASSERT_FALSE(r.diverged) << manifest << ": tick " << r.tick << ", unit " << r.unit << ": " << r.what;
   EXPECT_EQ(r.ticks_run, ticks);
+  if (sm_local_size != 0) {
+    EXPECT_EQ(r.state_machine_local_size, sm_local_size);
+  }
   // The comparison must have covered something: transitions, events, interruptions.
   EXPECT_GT(r.state_enters, units) << "no transitions happened";
   if (expect_animation_events) {
@@ -70,6 +75,16 @@ TEST_F(VulkanTest, StateMachineParityCompleteExampleTrees) {
 
 TEST_F(VulkanTest, StateMachineParityInterruptionsTriggersEvents) {
   expect_parity(*ctx_, test::data_path("controllers/interrupts/rig.json"), 200, 300, 34, true, true);
+}
+
+// Units are independent invocations, so the workgroup size changes nothing but the packing: a
+// size that divides neither the unit count nor a subgroup (7: a partial last workgroup) and one
+// larger than the unit count (256) give the same results as the CPU.
+TEST_F(VulkanTest, StateMachineParityAtAnyWorkgroupSize) {
+  for (std::uint32_t size : {7u, 256u}) {
+    SCOPED_TRACE("state-machine workgroup size " + std::to_string(size));
+    expect_parity(*ctx_, test::data_path("controllers/interrupts/rig.json"), 101, 120, 35, true, true, size);
+  }
 }
 
 // The full size for every parity rig: 1000 units x 1000 ticks. Minutes on lavapipe, so CI

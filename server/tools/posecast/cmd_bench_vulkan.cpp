@@ -311,6 +311,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
 
   const HostTimes measured_host = host;  // before --compare-cpu ticks the CPU world
   const std::uint32_t fused_workgroups = vb->fused_workgroup_cap(0);  // 0: separate passes or one per group
+  const std::uint32_t sm_local_size = vb->state_machine_local_size();  // 0: state machines on the CPU
   double cpu_ms = 0.0;
   unsigned cpu_threads = 0;
   if (o.compare_cpu) {
@@ -351,7 +352,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     const double n = static_cast<double>(ticks);
     std::printf("}, \"host_ms\": {\"script\": %.4f, \"begin_tick\": %.4f, \"finish_tick\": %.4f}", measured_host.script / n,
                 measured_host.begin / n, measured_host.finish / n);
-    std::printf(", \"fused_workgroups\": %u", fused_workgroups);
+    std::printf(", \"fused_workgroups\": %u, \"state_machine_local_size\": %u", fused_workgroups, sm_local_size);
     std::printf(", \"roofline\": {\"bandwidth_gbs\": %.0f, \"link_gbs\": %.0f", o.bandwidth_gbs, o.link_gbs);
     for (const std::string& name : order) {
       const auto it = bytes.find(name);
@@ -389,6 +390,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     std::printf("  host per tick: script %.3f ms, begin_tick %.3f ms, finish_tick (incl. waiting) %.3f ms\n",
                 measured_host.script / n, measured_host.begin / n, measured_host.finish / n);
     if (fused_workgroups > 0) std::printf("  fused pose pass: at most %u workgroups per dispatch\n", fused_workgroups);
+    if (sm_local_size > 0) std::printf("  state machines: workgroups of %u invocations\n", sm_local_size);
     for (const std::string& name : order) {
       const PassTotals& p = passes[name];
       const double ms = p.ms / static_cast<double>(p.samples);

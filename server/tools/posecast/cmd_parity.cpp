@@ -60,9 +60,11 @@ int run_parity_cli(const ParityCli& o) {
     std::cerr << "posecast parity: " << r.error << "\n";
     return 2;
   }
-  std::printf("parity: rig '%s', %u units, %llu ticks, device %s, state machines on the %s\n", baked->name.c_str(),
+  std::printf("parity: rig '%s', %u units, %llu ticks, device %s, state machines on the %s", baked->name.c_str(),
               o.units, static_cast<unsigned long long>(o.ticks), r.device.c_str(),
               o.cpu_state_machines ? "CPU" : "GPU");
+  if (r.state_machine_local_size > 0) std::printf(" (workgroups of %u)", r.state_machine_local_size);
+  std::printf("\n");
   if (r.diverged) {
     std::printf("first divergence: tick %llu, unit %u: %s\n", static_cast<unsigned long long>(r.tick), r.unit,
                 r.what.c_str());
