@@ -103,6 +103,16 @@ TEST(ClipJson, ErrorsNameTheJsonPointer) {
   expect_error_at(head + R"({"name": "a"}, {"name": "a"}]})", "/clips/1/name");
   expect_error_at(head + R"({"name": "a", "float_curves": [{"name": "f", "curve": {"interpolation": "cubic", "keys": []}}]}]})",
                   "/clips/0/float_curves/0/curve/interpolation");
+  // Values of the wrong type or out of range are errors too, not exceptions or wrapped values
+  // (found by mutating tests/data's clips: a number as the format or an interpolation threw).
+  expect_error_at(R"({"format": 0, "version": 1, "clips": []})", "/format");
+  expect_error_at(R"({"format": "posecast-clips", "version": 4294967297, "clips": []})", "/version");
+  expect_error_at(head + R"({"name": "a", "tracks": [{"joint": "j", "rotation": {"interpolation": 1, "keys": []}}]}]})",
+                  "/clips/0/tracks/0/rotation/interpolation");
+  expect_error_at(head + R"({"name": "a", "tracks": [{"joint": "j", "scale": {"keys": [{"t": 0, "v": [1, 1, 1], "weighted": 4294967298}]}}]}]})",
+                  "/clips/0/tracks/0/scale/keys/0/weighted");
+  expect_error_at(head + R"({"name": "a", "events": [{"time": 0.5, "name": "e", "int": 4294967296}]}]})", "/clips/0/events/0/int");
+  expect_error_at(head + R"({"name": "a", "events": [{"time": 0.5, "name": "e", "int": -2147483649}]}]})", "/clips/0/events/0/int");
   std::vector<Clip> out;
   Diagnostics d;
   EXPECT_FALSE(parse_clips_json("{\"format\": ", "bad.json", out, d));

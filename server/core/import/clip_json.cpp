@@ -1,6 +1,7 @@
 #include "core/import/clip_json.h"
 
 #include <cmath>
+#include <cstdint>
 #include <fstream>
 #include <limits>
 #include <set>
@@ -95,6 +96,21 @@ struct Reader {
     return false;
   }
 
+  // An integer in [lo, hi] (0 <= hi). get<int>() alone would wrap a larger one into range, and
+  // value(key, default) throws on a value of another type: both checked here instead.
+  static bool integer_in(const json& j, std::int64_t lo, std::int64_t hi, std::int64_t& out) {
+    if (j.is_number_unsigned()) {
+      const std::uint64_t u = j.get<std::uint64_t>();
+      if (u > static_cast<std::uint64_t>(hi)) return false;
+      out = static_cast<std::int64_t>(u);
+    } else if (j.is_number_integer()) {
+      out = j.get<std::int64_t>();
+    } else {
+      return false;
+    }
+    return out >= lo && out <= hi;
+  }
+
   void opt_float(const json& obj, const char* key, const std::string& ptr, float& out) {
     if (obj.contains(key)) get_float(obj[key], ptr + "/" + key, out);
   }
@@ -118,7 +134,8 @@ struct Reader {
       return false;
     }
     Channel ch;
-    const std::string interp = j.value("interpolation", std::string("linear"));
+    std::string interp = "linear";
+    if (j.contains("interpolation")) interp = j["interpolation"].is_string() ? j["interpolation"].get<std::string>() : "";
     if (interp == "step") ch.interpolation = Interpolation::kStep;
     else if (interp == "linear") ch.interpolation = Interpolation::kLinear;
     else if (interp == "hermite") ch.interpolation = Interpolation::kHermite;
@@ -145,9 +162,9 @@ struct Reader {
       if (jk.contains("in")) get_vec(jk["in"], kp + "/in", n, k.in_tangent, true);
       if (jk.contains("out")) get_vec(jk["out"], kp + "/out", n, k.out_tangent, true);
       if (jk.contains("weighted")) {
-        const json& w = jk["weighted"];
-        if (!w.is_number_integer() || w.get<int>() < 0 || w.get<int>() > 3) error(kp + "/weighted", "expected 0..3");
-        else k.weighted_mode = static_cast<std::uint8_t>(w.get<int>());
+        std::int64_t w = 0;
+        if (!integer_in(jk["weighted"], 0, 3, w)) error(kp + "/weighted", "expected 0..3");
+        else k.weighted_mode = static_cast<std::uint8_t>(w);
       }
       if (jk.contains("in_weight")) get_vec(jk["in_weight"], kp + "/in_weight", n, k.in_weight, false);
       if (jk.contains("out_weight")) get_vec(jk["out_weight"], kp + "/out_weight", n, k.out_weight, false);
@@ -248,8 +265,10 @@ struct Reader {
           get_float(e["time"], ep + "/time", ev.time);
           ev.name = e["name"].get<std::string>();
           if (e.contains("int")) {
-            if (!e["int"].is_number_integer()) error(ep + "/int", "expected an integer");
-            else ev.int_value = e["int"].get<std::int32_t>();
+            std::int64_t v = 0;
+            if (!integer_in(e["int"], std::numeric_limits<std::int32_t>::min(), std::numeric_limits<std::int32_t>::max(), v))
+              error(ep + "/int", "expected a 32-bit integer");
+            else ev.int_value = static_cast<std::int32_t>(v);
           }
           if (e.contains("float")) {
             float f = 0.0f;
@@ -328,9 +347,10 @@ bool parse_clips_json(const std::string& text, const std::string& file, std::vec
   if (!root.is_object()) {
     r.error("", "expected an object {format, version, clips}");
   } else {
-    if (root.value("format", std::string()) != "posecast-clips")
+    if (!root.contains("format") || !root["format"].is_string() || root["format"].get<std::string>() != "posecast-clips")
       r.error("/format", "expected \"posecast-clips\"");
-    if (!root.contains("version") || !root["version"].is_number_integer() || root["version"].get<int>() != kFormatVersion)
+    std::int64_t version = 0;
+    if (!root.contains("version") || !Reader::integer_in(root["version"], kFormatVersion, kFormatVersion, version))
       r.error("/version", "expected version " + std::to_string(kFormatVersion));
     if (!root.contains("clips") || !root["clips"].is_array()) r.error("/clips", "expected an array of clips");
   }
