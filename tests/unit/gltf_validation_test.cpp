@@ -385,6 +385,21 @@ TEST(GltfReject, AccessorOverrunsBufferView) {
     d["accessors"][static_cast<std::size_t>(out)]["count"] = 1000;
   }, "accessors[", "do not fit");
 }
+// A corrupt count is rejected before anything is allocated for it (found by mutating the Fox:
+// 4294967295 elements of a VEC3 output allocated 48 GB before the bounds check).
+TEST(GltfReject, HugeAccessorCountAllocatesNothing) {
+  expect_rejected("accessor_count", [](json& d) {
+    const int out = d["animations"][1]["samplers"][2]["output"];
+    d["accessors"][static_cast<std::size_t>(out)]["count"] = 4294967295u;
+  }, "accessors[", "4294967295 elements at byteOffset");
+}
+TEST(GltfReject, HugeCountWithoutBufferView) {
+  expect_rejected("zeros_count", [](json& d) {
+    const int out = d["animations"][1]["samplers"][2]["output"];
+    d["accessors"][static_cast<std::size_t>(out)].erase("bufferView");
+    d["accessors"][static_cast<std::size_t>(out)]["count"] = 4294967295u;
+  }, "accessors[", "exceeds 16777216 for an accessor without a bufferView");
+}
 TEST(GltfReject, BufferViewOverrunsBuffer) {
   expect_rejected("view_overrun", [](json& d) {
     const int out = d["animations"][1]["samplers"][2]["output"];

@@ -67,6 +67,9 @@ glm::dquat dq(double w, double x, double y, double z) {
   return q;
 }
 
+// The most elements an accessor without a bufferView (all zeros) may have: 2^24, hours of keys.
+constexpr std::size_t kMaxZeroAccessorElements = std::size_t{1} << 24;
+
 struct Importer {
   const Model& m;
   const std::string& file;
@@ -109,8 +112,18 @@ struct Importer {
     }
     const int comps = type_components(want_type);
     const std::size_t n = a.count * static_cast<std::size_t>(comps);
-    out.assign(n, 0.0f);
-    if (a.bufferView < 0) return true;  // glTF: an accessor without a bufferView is all zeros
+    if (a.bufferView < 0) {
+      // glTF: an accessor without a bufferView is all zeros. Nothing in the file bounds its count,
+      // so a limit does (else a corrupt count allocates gigabytes).
+      if (a.count > kMaxZeroAccessorElements) {
+        diag.error(file, loc,
+                   "count " + std::to_string(a.count) + " exceeds " + std::to_string(kMaxZeroAccessorElements) +
+                       " for an accessor without a bufferView" + used);
+        return false;
+      }
+      out.assign(n, 0.0f);
+      return true;
+    }
     if (static_cast<std::size_t>(a.bufferView) >= m.bufferViews.size()) {
       diag.error(file, loc, "bufferView " + std::to_string(a.bufferView) + " is out of range" + used);
       return false;
@@ -142,6 +155,7 @@ struct Importer {
                      bvloc + " (" + std::to_string(bv.byteLength) + " bytes)" + used);
       return false;
     }
+    out.assign(n, 0.0f);  // only now: the count is bounded by the buffer's bytes
     const unsigned char* base = data.data() + bv.byteOffset + a.byteOffset;
     for (std::size_t e = 0; e < a.count; ++e) {
       const unsigned char* p = base + e * stride;
