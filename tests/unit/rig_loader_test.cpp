@@ -206,6 +206,12 @@ TEST_F(RigLoader, NegativeSkin) {
   expect_error(R"({"name":"fox","skeleton":{"gltf":"Fox.gltf","skin":-1},"controller":"fox.controller.json"})", "/skeleton/skin",
                "negative skin");
 }
+TEST_F(RigLoader, SkinBeyond32BitsIsNotWrapped) {  // 2^32 + 1 would wrap to skin 1
+  expect_error(R"({"name":"fox","skeleton":{"gltf":"Fox.gltf","skin":4294967297},"controller":"fox.controller.json"})",
+               "/skeleton/skin", "does not fit in 32 bits");
+  expect_error(R"({"name":"fox","skeleton":{"gltf":"Fox.gltf","skin":-2147483649},"controller":"fox.controller.json"})",
+               "/skeleton/skin", "does not fit in 32 bits");
+}
 TEST_F(RigLoader, SkinOutOfRangeIsReportedByTheImporterInTheGltfFile) {
   const std::string path = write("rig.json", R"({"name":"fox","skeleton":{"gltf":"Fox.gltf","skin":3},"controller":"fox.controller.json"})");
   Rig out = sentinel();

@@ -9,11 +9,14 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/import/json_reader.h"
+
 namespace posecast {
 
 namespace {
 
 using nlohmann::json;
+namespace json_format = ::posecast::json;  // the shared strict reader's helpers
 
 constexpr int kFormatVersion = 1;
 
@@ -96,21 +99,6 @@ struct Reader {
     return false;
   }
 
-  // An integer in [lo, hi] (0 <= hi). get<int>() alone would wrap a larger one into range, and
-  // value(key, default) throws on a value of another type: both checked here instead.
-  static bool integer_in(const json& j, std::int64_t lo, std::int64_t hi, std::int64_t& out) {
-    if (j.is_number_unsigned()) {
-      const std::uint64_t u = j.get<std::uint64_t>();
-      if (u > static_cast<std::uint64_t>(hi)) return false;
-      out = static_cast<std::int64_t>(u);
-    } else if (j.is_number_integer()) {
-      out = j.get<std::int64_t>();
-    } else {
-      return false;
-    }
-    return out >= lo && out <= hi;
-  }
-
   void opt_float(const json& obj, const char* key, const std::string& ptr, float& out) {
     if (obj.contains(key)) get_float(obj[key], ptr + "/" + key, out);
   }
@@ -163,7 +151,7 @@ struct Reader {
       if (jk.contains("out")) get_vec(jk["out"], kp + "/out", n, k.out_tangent, true);
       if (jk.contains("weighted")) {
         std::int64_t w = 0;
-        if (!integer_in(jk["weighted"], 0, 3, w)) error(kp + "/weighted", "expected 0..3");
+        if (!json_format::integer_in(jk["weighted"], 0, 3, w)) error(kp + "/weighted", "expected 0..3");
         else k.weighted_mode = static_cast<std::uint8_t>(w);
       }
       if (jk.contains("in_weight")) get_vec(jk["in_weight"], kp + "/in_weight", n, k.in_weight, false);
@@ -266,7 +254,7 @@ struct Reader {
           ev.name = e["name"].get<std::string>();
           if (e.contains("int")) {
             std::int64_t v = 0;
-            if (!integer_in(e["int"], std::numeric_limits<std::int32_t>::min(), std::numeric_limits<std::int32_t>::max(), v))
+            if (!json_format::integer_in(e["int"], std::numeric_limits<std::int32_t>::min(), std::numeric_limits<std::int32_t>::max(), v))
               error(ep + "/int", "expected a 32-bit integer");
             else ev.int_value = static_cast<std::int32_t>(v);
           }
@@ -289,6 +277,7 @@ struct Reader {
 }  // namespace
 
 std::string clips_to_json(const std::vector<Clip>& clips) {
+  using nlohmann::json;  // not posecast::json, the strict reader's namespace
   json root;
   root["format"] = "posecast-clips";
   root["version"] = kFormatVersion;
@@ -335,6 +324,7 @@ std::string clips_to_json(const std::vector<Clip>& clips) {
 }
 
 bool parse_clips_json(const std::string& text, const std::string& file, std::vector<Clip>& out, Diagnostics& diag) {
+  using nlohmann::json;  // not posecast::json, the strict reader's namespace
   Diagnostics local;
   json root;
   try {
@@ -350,7 +340,7 @@ bool parse_clips_json(const std::string& text, const std::string& file, std::vec
     if (!root.contains("format") || !root["format"].is_string() || root["format"].get<std::string>() != "posecast-clips")
       r.error("/format", "expected \"posecast-clips\"");
     std::int64_t version = 0;
-    if (!root.contains("version") || !Reader::integer_in(root["version"], kFormatVersion, kFormatVersion, version))
+    if (!root.contains("version") || !json_format::integer_in(root["version"], kFormatVersion, kFormatVersion, version))
       r.error("/version", "expected version " + std::to_string(kFormatVersion));
     if (!root.contains("clips") || !root["clips"].is_array()) r.error("/clips", "expected an array of clips");
   }

@@ -184,13 +184,12 @@ bool ObjectReader::read_int(const char* key, std::int32_t& out, bool required) {
     error(pointer(key), "expected an integer, got " + v->dump());
     return false;
   }
-  if (v->is_number_unsigned() ? v->get<std::uint64_t>() > static_cast<std::uint64_t>(std::numeric_limits<std::int32_t>::max())
-                              : (v->get<std::int64_t>() < std::numeric_limits<std::int32_t>::min() ||
-                                 v->get<std::int64_t>() > std::numeric_limits<std::int32_t>::max())) {
+  std::int64_t i = 0;
+  if (!integer_in(*v, std::numeric_limits<std::int32_t>::min(), std::numeric_limits<std::int32_t>::max(), i)) {
     error(pointer(key), "integer " + v->dump() + " does not fit in 32 bits");
     return false;
   }
-  out = static_cast<std::int32_t>(v->get<std::int64_t>());
+  out = static_cast<std::int32_t>(i);
   return true;
 }
 

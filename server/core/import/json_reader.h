@@ -28,6 +28,22 @@ bool read_file(const std::string& path, std::string& text, Diagnostics& diag);
 // 0.100000001490116).
 Json float_value(float value);
 
+// Whether `v` is an integer in [lo, hi] (0 <= hi), stored in `out`: get<int>() alone would wrap a
+// larger one into range. A template because the clip format reads with nlohmann::json.
+template <typename J>
+bool integer_in(const J& v, std::int64_t lo, std::int64_t hi, std::int64_t& out) {
+  if (v.is_number_unsigned()) {
+    const std::uint64_t u = v.template get<std::uint64_t>();
+    if (u > static_cast<std::uint64_t>(hi)) return false;
+    out = static_cast<std::int64_t>(u);
+  } else if (v.is_number_integer()) {
+    out = v.template get<std::int64_t>();
+  } else {
+    return false;
+  }
+  return out >= lo && out <= hi;
+}
+
 // Reads one JSON object. Accessors mark keys as known; finish() reports the rest as unknown.
 // Every accessor leaves `out` unchanged when the key is absent or the value is wrong.
 class ObjectReader {
