@@ -393,6 +393,12 @@ TEST(GltfReject, HugeAccessorCountAllocatesNothing) {
     d["accessors"][static_cast<std::size_t>(out)]["count"] = 4294967295u;
   }, "accessors[", "4294967295 elements at byteOffset");
 }
+// tinygltf's own reader took a directory for a file of 2^63 bytes and threw bad_alloc (found by
+// MutationCase.FoxGltf).
+TEST(GltfReject, BufferUriNamingADirectory) {
+  expect_rejected("buffer_dir", [](json& d) { d["buffers"][0]["uri"] = "."; }, "", "not a regular file");
+  expect_rejected("buffer_parent_dir", [](json& d) { d["buffers"][0]["uri"] = "../"; }, "", "not a regular file");
+}
 TEST(GltfReject, HugeCountWithoutBufferView) {
   expect_rejected("zeros_count", [](json& d) {
     const int out = d["animations"][1]["samplers"][2]["output"];

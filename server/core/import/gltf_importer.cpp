@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <map>
 #include <set>
 #include <unordered_map>
@@ -320,6 +322,28 @@ bool skip_image(tinygltf::Image*, const int, std::string*, std::string*, int, in
   return true;
 }
 
+// Reads the .gltf / .glb and its buffers for tinygltf. Its own reader takes a directory (a
+// buffer uri of "../") for a file of 2^63 bytes and throws bad_alloc; this one reads regular
+// files only, and none larger than a GLB can address (4 GiB).
+bool read_regular_file(std::vector<unsigned char>* out, std::string* err, const std::string& path, void*) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const auto fail = [&](const std::string& why) {
+    if (err) *err += path + ": " + why + "\n";
+    return false;
+  };
+  if (!fs::is_regular_file(path, ec)) return fail(fs::exists(path, ec) ? "not a regular file" : "file not found");
+  const std::uintmax_t size = fs::file_size(path, ec);
+  if (ec) return fail("cannot read its size: " + ec.message());
+  if (size == 0) return fail("file is empty");
+  if (size > (std::uintmax_t{1} << 32)) return fail("larger than 4 GiB");
+  std::ifstream in(path, std::ios::binary);
+  std::vector<unsigned char> bytes(static_cast<std::size_t>(size));
+  if (!in.read(reinterpret_cast<char*>(bytes.data()), static_cast<std::streamsize>(size))) return fail("read error");
+  *out = std::move(bytes);
+  return true;
+}
+
 enum class Path { kTranslation, kRotation, kScale };
 
 }  // namespace
@@ -330,15 +354,20 @@ bool import_gltf(const std::string& path, const GltfImportOptions& options, Gltf
   {
     tinygltf::TinyGLTF loader;
     loader.SetImageLoader(skip_image, nullptr);
+    loader.SetFsCallbacks({&tinygltf::FileExists, &tinygltf::ExpandFilePath, &read_regular_file,
+                           &tinygltf::WriteWholeFile, nullptr});
     std::string err, warn;
     const std::string ext = lower_ext(path);
-    bool loaded = false;
-    if (ext == "glb") {
-      loaded = loader.LoadBinaryFromFile(&model, &err, &warn, path);
-    } else if (ext == "gltf") {
-      loaded = loader.LoadASCIIFromFile(&model, &err, &warn, path);
-    } else {
+    if (ext != "glb" && ext != "gltf") {
       diag.error(path, "", "not a glTF file: expected a .gltf or .glb extension");
+      return false;
+    }
+    bool loaded = false;
+    try {
+      loaded = ext == "glb" ? loader.LoadBinaryFromFile(&model, &err, &warn, path)
+                            : loader.LoadASCIIFromFile(&model, &err, &warn, path);
+    } catch (const std::exception& e) {  // tinygltf's parser may throw (e.g. bad_alloc)
+      diag.error(path, "", std::string("cannot load glTF: ") + e.what());
       return false;
     }
     // Images are never loaded (skip_image), so tinygltf's notes about missing image files are
