@@ -113,6 +113,13 @@ TEST(ClipJson, ErrorsNameTheJsonPointer) {
                   "/clips/0/tracks/0/scale/keys/0/weighted");
   expect_error_at(head + R"({"name": "a", "events": [{"time": 0.5, "name": "e", "int": 4294967296}]}]})", "/clips/0/events/0/int");
   expect_error_at(head + R"({"name": "a", "events": [{"time": 0.5, "name": "e", "int": -2147483649}]}]})", "/clips/0/events/0/int");
+  // A zero-length rotation key passed the reader and failed only in bake_rig, whose error named
+  // the manifest rather than this file (found by MutationCase.InterruptionRigJson).
+  for (const char* interpolation : {"linear", "hermite", "step"}) {
+    expect_error_at(head + R"({"name": "a", "tracks": [{"joint": "j", "rotation": {"interpolation": ")" + interpolation +
+                        R"(", "keys": [{"t": 0, "v": [0, 0, 0, 1]}, {"t": 1, "v": [0, 0, 0, 0]}]}}]}]})",
+                    "/clips/0/tracks/0/rotation/keys/1/v");
+  }
   std::vector<Clip> out;
   Diagnostics d;
   EXPECT_FALSE(parse_clips_json("{\"format\": ", "bad.json", out, d));

@@ -146,7 +146,11 @@ struct Reader {
         continue;
       }
       get_float(jk["t"], kp + "/t", k.time);
-      get_vec(jk["v"], kp + "/v", n, k.value, false);
+      // A rotation key of zero length is no rotation, and nothing can normalize it (K7).
+      if (get_vec(jk["v"], kp + "/v", n, k.value, false) && n == 4 &&
+          k.value.x * k.value.x + k.value.y * k.value.y + k.value.z * k.value.z + k.value.w * k.value.w < 1e-12f) {
+        error(kp + "/v", "zero quaternion");
+      }
       if (jk.contains("in")) get_vec(jk["in"], kp + "/in", n, k.in_tangent, true);
       if (jk.contains("out")) get_vec(jk["out"], kp + "/out", n, k.out_tangent, true);
       if (jk.contains("weighted")) {
