@@ -289,6 +289,21 @@ TEST(ClipBaker, RejectsBadClipFields) {
   c.sample_rate = 0.0f;
   rig.clips = {c};
   expect_rejected(rig, "sample_rate");
+  // 1/duration would overflow: a 1e-45 s clip gave NaN poses (found by
+  // MutationCase.InterruptionRigJson), as would a zero-length clip's 1/sample_rate.
+  c = simple_clip("walk");
+  c.duration = 1e-45f;
+  rig.clips = {c};
+  expect_rejected(rig, "below 1e-6 s");
+  c = simple_clip("walk");
+  c.duration = 1e-6f;
+  rig.clips = {c};
+  EXPECT_TRUE(std::isfinite(bake_or_fail(rig).clips[0].inv_duration));
+  c = simple_clip("walk");
+  c.duration = 0.0f;
+  c.sample_rate = 3e38f;
+  rig.clips = {c};
+  expect_rejected(rig, "sample_rate in (0, 1e6]");
   c = simple_clip("walk");
   c.additive_reference_clip = "missing";
   rig.clips = {c};

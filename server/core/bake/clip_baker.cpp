@@ -6,6 +6,7 @@
 #include <cstring>
 #include <map>
 #include <numeric>
+#include <sstream>
 
 #include "core/import/binding.h"
 #include "core/runtime/cpu/sampling.h"
@@ -18,6 +19,8 @@ using namespace baked;
 namespace {
 
 constexpr float kOneThird = 1.0f / 3.0f;
+constexpr float kMinClipDuration = 1e-6f;     // seconds
+constexpr float kMaxZeroLengthSampleRate = 1e6f;  // 1 / kMinClipDuration
 
 std::uint32_t u32(std::size_t v) { return static_cast<std::uint32_t>(v); }
 
@@ -274,8 +277,18 @@ bool ClipBaker::bake_clip(std::uint32_t ci) {
     error(clip, "start_time and duration must be finite, duration >= 0");
     ok = false;
   }
-  if (clip.duration == 0.0f && !(std::isfinite(clip.sample_rate) && clip.sample_rate > 0.0f)) {
-    error(clip, "zero-length clip needs a positive sample_rate (S2)");
+  // Phases divide by the length (S3): below a microsecond 1/length overflows to infinity (a
+  // duration of 1e-45 gave NaN poses), so a clip is 0 or at least kMinClipDuration long, and a
+  // zero-length clip's 1/sample_rate (S2) is too.
+  if (clip.duration > 0.0f && clip.duration < kMinClipDuration) {
+    std::ostringstream duration;
+    duration << clip.duration;
+    error(clip, "duration " + duration.str() + " s is below 1e-6 s (0 makes a zero-length clip, S2)");
+    ok = false;
+  }
+  if (clip.duration == 0.0f &&
+      !(std::isfinite(clip.sample_rate) && clip.sample_rate > 0.0f && clip.sample_rate <= kMaxZeroLengthSampleRate)) {
+    error(clip, "zero-length clip needs a sample_rate in (0, 1e6] (S2)");
     ok = false;
   }
   if (!std::isfinite(clip.cycle_offset) || !std::isfinite(clip.additive_reference_time)) {
