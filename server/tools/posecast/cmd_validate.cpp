@@ -1,8 +1,10 @@
 // posecast validate <rig manifest>: loads a rig package (skeleton, clips, controller) with every
-// check of load_rig, prints every error and warning, and exits 1 if there was any error.
+// check of load_rig, bakes it as posecastd's LoadRig does, prints every error and warning, and
+// exits 1 if there was any error. OK here means the server accepts the rig.
 #include <iostream>
 
 #include "commands.h"
+#include "core/bake/baked_rig.h"
 #include "core/import/rig_loader.h"
 
 namespace posecast::tool {
@@ -18,7 +20,9 @@ std::size_t count_states(const StateMachine& m) {
 int run_validate(const std::string& manifest) {
   Rig rig;
   Diagnostics diag;
-  const bool ok = load_rig_source(manifest, rig, diag);  // a manifest, or a .controller beside a glTF
+  // A manifest, or a .controller beside a glTF; then the bake, whose few checks of their own
+  // (K5 weights, sizes the baked layout cannot hold) the server applies too.
+  const bool ok = load_rig_source(manifest, rig, diag) && bake_rig(rig, diag) != nullptr;
   for (const auto& d : diag.all()) {
     (d.severity == Diagnostic::Severity::kError ? std::cerr : std::cout) << d.to_string() << '\n';
   }
