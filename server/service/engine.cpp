@@ -171,10 +171,17 @@ void fill_summary(const RigEntry& r, v1::RigSummary* s) {
 Status prepare_manifest(const std::string& path, float metres_per_unit, PreparedRig& out) {
   Rig rig;
   Diagnostics diag;
-  // A manifest, or a Unity .controller beside the glTF that gives its skeleton (issue 5).
-  if (!load_rig_source(path, rig, diag))
-    return error(kFailedPrecondition, path + ": rig package has errors:\n" + diag.to_string());
-  std::shared_ptr<const BakedRig> baked = bake_rig(rig, diag);
+  // A manifest, or a Unity .controller beside the glTF that gives its skeleton (issue 5). The
+  // importers report bad input as errors; an exception that still escapes one (a bug, or
+  // bad_alloc) fails this request instead of the whole server.
+  std::shared_ptr<const BakedRig> baked;
+  try {
+    if (!load_rig_source(path, rig, diag))
+      return error(kFailedPrecondition, path + ": rig package has errors:\n" + diag.to_string());
+    baked = bake_rig(rig, diag);
+  } catch (const std::exception& e) {
+    return error(kInternal, path + ": rig import failed: " + e.what());
+  }
   if (!baked || !diag.ok()) return error(kFailedPrecondition, path + ": rig does not bake:\n" + diag.to_string());
   out.baked = std::move(baked);
   out.name = rig.name.empty() ? fs::path(path).stem().string() : rig.name;

@@ -71,6 +71,7 @@ inline constexpr int kResourceExhausted = 8;
 inline constexpr int kFailedPrecondition = 9;
 inline constexpr int kOutOfRange = 11;
 inline constexpr int kUnimplemented = 12;
+inline constexpr int kInternal = 13;
 inline constexpr int kUnavailable = 14;
 
 // One frame for one stream: `body` is a serialized SubscribeResponse, possibly shared by many
