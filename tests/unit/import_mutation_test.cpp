@@ -1,0 +1,389 @@
+// Importers under mutation: fixed-seed random edits of real rig files (the interruption rig's
+// JSON, the layered Fox rig, the Fox glTF, a Unity project's YAML). Every mutant must be either
+// rejected, with errors that each name a file and a rejected load's output untouched, or
+// accepted (loaded and baked, as posecastd's LoadRig does) and then simulate with finite poses.
+// Under ASan/UBSan (CI's second stage) this keeps out the classes of crash that fuzzing found:
+// non-string JSON where a string was read, counts that allocated before they were checked.
+//
+// The default number of cases per test is small enough for CI; POSECAST_MUTATION_CASES=N and
+// POSECAST_MUTATION_SEED=S run N cases from seed S (docs/testing.md, "Mutation tests").
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <regex>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "core/bake/baked_rig.h"
+#include "core/import/rig_loader.h"
+#include "core/import/unity/unity_import.h"
+#include "core/runtime/world.h"
+#include "test_paths.h"
+
+namespace posecast {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using Rng = std::mt19937_64;
+
+std::uint64_t env_number(const char* name, std::uint64_t fallback) {
+  const char* v = std::getenv(name);
+  return v != nullptr && *v != '\0' ? std::strtoull(v, nullptr, 10) : fallback;
+}
+std::uint64_t case_count(std::uint64_t fallback) { return env_number("POSECAST_MUTATION_CASES", fallback); }
+std::uint64_t first_seed() { return env_number("POSECAST_MUTATION_SEED", 1); }
+
+std::string read_text(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+void write_text(const fs::path& p, const std::string& text) { std::ofstream(p, std::ios::binary) << text; }
+
+std::size_t pick(Rng& rng, std::size_t n) { return std::uniform_int_distribution<std::size_t>(0, n - 1)(rng); }
+double uniform(Rng& rng) { return std::uniform_real_distribution<double>(0.0, 1.0)(rng); }
+
+// Values that break importers: wrong types, out-of-range integers, floats beyond fp32.
+json weird_value(Rng& rng) {
+  static const std::vector<json> kWeird = {
+      nullptr, true, false, 0, -1, 1, std::int64_t{1} << 31, (std::int64_t{1} << 32) + 5,
+      -(std::int64_t{1} << 31), 1e39, -1e39, 1e-45, 0.5, -0.0, "", "x", "NaN", json::array(),
+      json::object(), json::array({1, 2}), json{{"a", 1}}, 65535, 4294967295u,
+      std::numeric_limits<std::uint64_t>::max()};
+  return kWeird[pick(rng, kWeird.size())];
+}
+
+void collect_pointers(const json& j, const json::json_pointer& at, std::vector<json::json_pointer>& out) {
+  if (!at.empty()) out.push_back(at);
+  if (j.is_object()) {
+    for (auto it = j.begin(); it != j.end(); ++it) collect_pointers(it.value(), at / it.key(), out);
+  } else if (j.is_array()) {
+    for (std::size_t i = 0; i < j.size(); ++i) collect_pointers(j[i], at / i, out);
+  }
+}
+
+// One to three edits anywhere in `doc`: remove a member, duplicate or drop an array element,
+// nudge a number, edit a string, or replace a value with a weird one. Returns what it did.
+std::string mutate_json(json& doc, Rng& rng) {
+  std::string what;
+  const int edits = std::array{1, 1, 1, 2, 3}[pick(rng, 5)];
+  for (int e = 0; e < edits; ++e) {
+    std::vector<json::json_pointer> pointers;
+    collect_pointers(doc, json::json_pointer(), pointers);
+    if (pointers.empty()) break;
+    const json::json_pointer p = pointers[pick(rng, pointers.size())];
+    json& parent = doc[p.parent_pointer()];
+    json& value = doc[p];
+    const double r = uniform(rng);
+    what += (what.empty() ? "" : "; ") + p.to_string();
+    if (r < 0.15 && parent.is_object()) {
+      parent.erase(p.back());
+      what += " removed";
+    } else if (r < 0.25 && parent.is_array()) {
+      const json copy = parent[pick(rng, parent.size())];
+      parent.insert(parent.begin() + static_cast<std::ptrdiff_t>(pick(rng, parent.size() + 1)), copy);
+      what += " array element duplicated";
+    } else if (r < 0.32 && parent.is_array()) {
+      parent.erase(parent.begin() + static_cast<std::ptrdiff_t>(pick(rng, parent.size())));
+      what += " array element removed";
+    } else if (value.is_number() && uniform(rng) < 0.5) {
+      const double v = value.get<double>();
+      const double nudged[] = {v + 1, v - 1, -v, v * 1000, 0};
+      value = value.is_number_float() ? json(nudged[pick(rng, 5)])
+                                      : json(static_cast<std::int64_t>(nudged[pick(rng, 5)]));
+      what += " = " + value.dump();
+    } else if (value.is_string() && uniform(rng) < 0.5) {
+      const std::string s = value.get<std::string>();
+      const std::string edited[] = {s + "x", "", s.empty() ? s : s.substr(0, s.size() - 1), "../" + s};
+      value = edited[pick(rng, 4)];
+      what += " = " + value.dump();
+    } else {
+      value = weird_value(rng);
+      what += " = " + value.dump();
+    }
+  }
+  return what;
+}
+
+// One to three line edits of a Unity YAML file: drop or repeat a line, replace a value or a
+// number with a token that YAML or Unity's schema does not expect, or truncate a line.
+std::string mutate_yaml(std::string& text, Rng& rng) {
+  static const std::vector<std::string> kTokens = {
+      "", "-1", "0", "4294967296", "1e39", "-1e39", "nan", "inf", "{}", "[]", "{fileID: 0}",
+      "{fileID: 99, guid: 1}", "~", "'", "\"", "- ", ":", "&1", "*1", "!u!", "--- !u!91 &9100000",
+      "9999999999999999999999", "  ", "\t"};
+  std::vector<std::string> lines;
+  std::stringstream ss(text);
+  for (std::string l; std::getline(ss, l);) lines.push_back(l);
+  if (lines.empty()) lines.emplace_back();
+  std::string what;
+  const int edits = std::array{1, 1, 2, 3}[pick(rng, 4)];
+  static const std::regex kNumber(R"(-?\d+(\.\d+)?)");
+  for (int e = 0; e < edits; ++e) {
+    const std::size_t i = pick(rng, lines.size());
+    const double r = uniform(rng);
+    what += (what.empty() ? "line " : "; line ") + std::to_string(i + 1);
+    std::string& line = lines[i];
+    if (r < 0.2 && lines.size() > 1) {
+      lines.erase(lines.begin() + static_cast<std::ptrdiff_t>(i));
+      what += " removed";
+    } else if (r < 0.3) {
+      const std::string copy = lines[pick(rng, lines.size())];
+      lines.insert(lines.begin() + static_cast<std::ptrdiff_t>(i), copy);
+      what += " inserted a copy";
+    } else if (r < 0.75 && line.find(':') != std::string::npos) {
+      const std::string key = line.substr(0, line.find(':'));
+      line = key + ": " + kTokens[pick(rng, kTokens.size())];
+      what += " value replaced";
+    } else {
+      std::vector<std::smatch> numbers;
+      for (auto it = std::sregex_iterator(line.begin(), line.end(), kNumber); it != std::sregex_iterator(); ++it) {
+        numbers.push_back(*it);
+      }
+      if (!numbers.empty()) {
+        const std::smatch& m = numbers[pick(rng, numbers.size())];
+        line = line.substr(0, static_cast<std::size_t>(m.position())) + kTokens[pick(rng, kTokens.size())] +
+               line.substr(static_cast<std::size_t>(m.position() + m.length()));
+        what += " number replaced";
+      } else {
+        line = line.substr(0, pick(rng, line.size() + 1));
+        what += " truncated";
+      }
+    }
+  }
+  text.clear();
+  for (const auto& l : lines) text += l + "\n";
+  return what;
+}
+
+// A rejected import: at least one error, every error names a file.
+void expect_named_errors(const Diagnostics& diag, const std::string& mutant) {
+  EXPECT_GT(diag.error_count(), 0u) << mutant << ": rejected without an error";
+  for (const auto& d : diag.all()) {
+    if (d.severity == Diagnostic::Severity::kError) {
+      EXPECT_FALSE(d.file.empty()) << mutant << ": error without a file: " << d.to_string();
+    }
+  }
+}
+
+bool finite(std::span<const float> v) {
+  for (float x : v) {
+    if (!std::isfinite(x)) return false;
+  }
+  return true;
+}
+
+// An accepted rig must play: a few units, random parameter writes, finite poses.
+void expect_plays(const std::shared_ptr<const BakedRig>& baked, const Rig& rig, Rng& rng, const std::string& mutant) {
+  World world(WorldOptions{.threads = 1});
+  const RigId id = world.add_rig(baked);
+  std::vector<UnitId> units;
+  for (int i = 0; i < 3; ++i) units.push_back(world.create_unit(id));
+  for (int tick = 0; tick < 45; ++tick) {
+    if (tick % 5 == 0) {
+      for (UnitId u : units) {
+        for (const Parameter& p : rig.controller.parameters) {
+          switch (p.type) {
+            case ParameterType::kFloat:
+              world.set_parameter(u, p.name, ParameterValue::from_float(static_cast<float>(uniform(rng) * 4.0 - 1.0)));
+              break;
+            case ParameterType::kInt:
+              world.set_parameter(u, p.name, ParameterValue::from_int(static_cast<std::int32_t>(pick(rng, 4))));
+              break;
+            case ParameterType::kBool:
+              world.set_parameter(u, p.name, ParameterValue::from_bool(uniform(rng) < 0.5));
+              break;
+            case ParameterType::kTrigger:
+              if (uniform(rng) < 0.5) world.set_trigger(u, p.name);
+              break;
+          }
+        }
+      }
+    }
+    world.tick(1.0f / 30.0f);
+    for (UnitId u : units) {
+      const auto local = world.local_pose(u);
+      const auto model = world.model_pose(u);
+      const auto skin = world.skinning_matrices(u);
+      const bool ok = finite({reinterpret_cast<const float*>(local.data()), local.size_bytes() / sizeof(float)}) &&
+                      finite({reinterpret_cast<const float*>(model.data()), model.size_bytes() / sizeof(float)}) &&
+                      finite({reinterpret_cast<const float*>(skin.data()), skin.size_bytes() / sizeof(float)}) &&
+                      finite(world.float_curves(u));
+      ASSERT_TRUE(ok) << mutant << ": accepted rig gives a non-finite pose at tick " << tick << ", unit " << u;
+    }
+  }
+}
+
+// A scratch copy of some rig files; each case rewrites one of them.
+class MutationCase : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::path(::testing::TempDir()) /
+           ("posecast_mutation_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  // Loads and bakes `manifest` as posecastd's LoadRig and `posecast validate` do; a mutant is
+  // either rejected with named errors (a rejected load leaving `out` untouched), or it plays.
+  void check_rig(const fs::path& manifest, Rng& rng, const std::string& mutant) {
+    Rig out;
+    out.name = "sentinel";
+    Diagnostics diag;
+    bool loaded = false;
+    std::shared_ptr<const BakedRig> baked;
+    try {
+      loaded = load_rig(manifest.string(), out, diag);
+      if (loaded) baked = bake_rig(out, diag);
+    } catch (const std::exception& e) {
+      FAIL() << mutant << ": load_rig or bake_rig threw " << e.what();
+    }
+    if (!loaded) {
+      EXPECT_EQ(out.name, "sentinel") << mutant << ": rejected load changed its output";
+      EXPECT_TRUE(out.clips.empty()) << mutant << ": rejected load changed its output";
+    }
+    if (baked) {
+      ++accepted_;
+      EXPECT_EQ(diag.error_count(), 0u) << mutant;
+      expect_plays(baked, out, rng, mutant);
+    } else {
+      ++rejected_;
+      expect_named_errors(diag, mutant);
+    }
+  }
+
+  // Runs `cases` JSON mutants: each case copies `originals` into the scratch folder, mutates
+  // one of them and loads `manifest`.
+  void run_json_cases(const std::vector<std::pair<std::string, json>>& originals, const std::string& manifest,
+                      std::uint64_t cases) {
+    for (std::uint64_t seed = first_seed(); seed < first_seed() + cases; ++seed) {
+      Rng rng(seed);
+      const std::size_t target = pick(rng, originals.size());
+      std::string mutant;
+      for (std::size_t i = 0; i < originals.size(); ++i) {
+        json doc = originals[i].second;
+        if (i == target) mutant = "seed " + std::to_string(seed) + ", " + originals[i].first + ": " + mutate_json(doc, rng);
+        write_text(dir_ / originals[i].first, doc.dump(1));
+      }
+      SCOPED_TRACE(mutant);
+      check_rig(dir_ / manifest, rng, mutant);
+      if (HasFatalFailure() || HasFailure()) return;  // the first failing seed is the report
+    }
+  }
+
+  // Both outcomes must occur, or the mutants do not reach what they are meant to test.
+  void expect_both_outcomes() const {
+    EXPECT_GT(accepted_, 0u) << "no mutant was accepted";
+    EXPECT_GT(rejected_, 0u) << "no mutant was rejected";
+    std::printf("  %llu mutants accepted, %llu rejected\n", static_cast<unsigned long long>(accepted_),
+                static_cast<unsigned long long>(rejected_));
+  }
+
+  fs::path dir_;
+  std::uint64_t accepted_ = 0;
+  std::uint64_t rejected_ = 0;
+};
+
+json load_json(const std::string& path) { return json::parse(read_text(path)); }
+
+TEST_F(MutationCase, InterruptionRigJson) {
+  const std::string fox = test::source_path("assets/fox/Fox.gltf");
+  json manifest = load_json(test::data_path("controllers/interrupts/rig.json"));
+  manifest["skeleton"]["gltf"] = fox;
+  manifest["clips"][0]["gltf"] = fox;
+  run_json_cases({{"rig.json", manifest},
+                  {"interrupts.controller.json", load_json(test::data_path("controllers/interrupts/interrupts.controller.json"))},
+                  {"event-clips.json", load_json(test::data_path("controllers/interrupts/event-clips.json"))}},
+                 "rig.json", case_count(300));
+  expect_both_outcomes();
+}
+
+TEST_F(MutationCase, LayeredFoxRigJson) {
+  for (const char* f : {"Fox.gltf", "Fox.bin"}) fs::copy_file(test::source_path(std::string("assets/fox/") + f), dir_ / f);
+  run_json_cases({{"rig-layers.json", load_json(test::source_path("assets/fox/rig-layers.json"))},
+                  {"fox-layers.controller.json", load_json(test::source_path("assets/fox/fox-layers.controller.json"))}},
+                 "rig-layers.json", case_count(150));
+  expect_both_outcomes();
+}
+
+// The glTF's skins, nodes, accessors, buffer views and animations: what the skeleton and clip
+// importers read.
+TEST_F(MutationCase, FoxGltf) {
+  for (const char* f : {"Fox.bin", "rig.json", "fox.controller.json"}) {
+    fs::copy_file(test::source_path(std::string("assets/fox/") + f), dir_ / f);
+  }
+  const json original = load_json(test::source_path("assets/fox/Fox.gltf"));
+  const char* sections[] = {"skins", "nodes", "accessors", "bufferViews", "animations", "buffers", "scenes", "meshes"};
+  for (std::uint64_t seed = first_seed(); seed < first_seed() + case_count(200); ++seed) {
+    Rng rng(seed);
+    json doc = original;
+    const std::string section = sections[pick(rng, std::size(sections))];
+    const std::string mutant = "seed " + std::to_string(seed) + ", Fox.gltf /" + section + mutate_json(doc[section], rng);
+    write_text(dir_ / "Fox.gltf", doc.dump());
+    SCOPED_TRACE(mutant);
+    check_rig(dir_ / "rig.json", rng, mutant);
+    if (HasFailure()) return;
+  }
+  expect_both_outcomes();
+}
+
+// The Unity importer on a copy of tests/data/unity/basic with one file edited (controller,
+// clips, blend tree, mask or a .meta): a controller it accepts, or errors that name files.
+TEST_F(MutationCase, UnityProjectYaml) {
+  const fs::path project = dir_ / "basic";
+  fs::copy(test::data_path("unity/basic"), project, fs::copy_options::recursive);
+  std::vector<fs::path> files;
+  for (const auto& e : fs::recursive_directory_iterator(project / "Assets")) {
+    if (e.is_regular_file()) files.push_back(e.path());
+  }
+  std::sort(files.begin(), files.end());
+  ASSERT_GE(files.size(), 8u);
+  std::vector<std::string> originals;
+  for (const auto& f : files) originals.push_back(read_text(f));
+  for (std::uint64_t seed = first_seed(); seed < first_seed() + case_count(300); ++seed) {
+    Rng rng(seed);
+    const std::size_t target = pick(rng, files.size());
+    std::string text = originals[target];
+    const std::string mutant = "seed " + std::to_string(seed) + ", " + files[target].filename().string() + ": " +
+                               mutate_yaml(text, rng);
+    write_text(files[target], text);
+    SCOPED_TRACE(mutant);
+    UnityImport out;
+    out.controller.name = "sentinel";
+    Diagnostics diag;
+    bool imported = false;
+    try {
+      imported = import_unity_controller((project / "Assets/Hero.controller").string(), "", UnityImportOptions{}, out, diag);
+    } catch (const std::exception& e) {
+      FAIL() << mutant << ": import_unity_controller threw " << e.what();
+    }
+    if (imported) {
+      ++accepted_;
+      EXPECT_EQ(diag.error_count(), 0u) << mutant;
+    } else {
+      ++rejected_;
+      expect_named_errors(diag, mutant);
+      EXPECT_EQ(out.controller.name, "sentinel") << mutant << ": rejected import changed its output";
+      EXPECT_TRUE(out.clips.empty()) << mutant;
+    }
+    write_text(files[target], originals[target]);
+    if (HasFailure()) return;
+  }
+  expect_both_outcomes();
+}
+
+}  // namespace
+}  // namespace posecast
