@@ -19,7 +19,6 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <random>
-#include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -117,6 +116,28 @@ std::string mutate_json(json& doc, Rng& rng) {
   return what;
 }
 
+// Where the numbers of a line are (-?digits, optionally .digits): (position, length) pairs.
+// (Hand-written: std::regex trips GCC 12's -Wmaybe-uninitialized under the sanitizers.)
+std::vector<std::pair<std::size_t, std::size_t>> number_spans(const std::string& line) {
+  std::vector<std::pair<std::size_t, std::size_t>> spans;
+  const auto digit = [&](std::size_t i) { return i < line.size() && line[i] >= '0' && line[i] <= '9'; };
+  for (std::size_t i = 0; i < line.size();) {
+    const std::size_t start = i;
+    if (line[i] == '-' && digit(i + 1)) ++i;
+    if (!digit(i)) {
+      i = start + 1;
+      continue;
+    }
+    while (digit(i)) ++i;
+    if (i < line.size() && line[i] == '.' && digit(i + 1)) {
+      ++i;
+      while (digit(i)) ++i;
+    }
+    spans.emplace_back(start, i - start);
+  }
+  return spans;
+}
+
 // One to three line edits of a Unity YAML file: drop or repeat a line, replace a value or a
 // number with a token that YAML or Unity's schema does not expect, or truncate a line.
 std::string mutate_yaml(std::string& text, Rng& rng) {
@@ -130,7 +151,6 @@ std::string mutate_yaml(std::string& text, Rng& rng) {
   if (lines.empty()) lines.emplace_back();
   std::string what;
   const int edits = std::array{1, 1, 2, 3}[pick(rng, 4)];
-  static const std::regex kNumber(R"(-?\d+(\.\d+)?)");
   for (int e = 0; e < edits; ++e) {
     const std::size_t i = pick(rng, lines.size());
     const double r = uniform(rng);
@@ -148,14 +168,10 @@ std::string mutate_yaml(std::string& text, Rng& rng) {
       line = key + ": " + kTokens[pick(rng, kTokens.size())];
       what += " value replaced";
     } else {
-      std::vector<std::smatch> numbers;
-      for (auto it = std::sregex_iterator(line.begin(), line.end(), kNumber); it != std::sregex_iterator(); ++it) {
-        numbers.push_back(*it);
-      }
+      const auto numbers = number_spans(line);
       if (!numbers.empty()) {
-        const std::smatch& m = numbers[pick(rng, numbers.size())];
-        line = line.substr(0, static_cast<std::size_t>(m.position())) + kTokens[pick(rng, kTokens.size())] +
-               line.substr(static_cast<std::size_t>(m.position() + m.length()));
+        const auto [at, length] = numbers[pick(rng, numbers.size())];
+        line = line.substr(0, at) + kTokens[pick(rng, kTokens.size())] + line.substr(at + length);
         what += " number replaced";
       } else {
         line = line.substr(0, pick(rng, line.size() + 1));
