@@ -113,6 +113,7 @@ TEST(ClipJson, ErrorsNameTheJsonPointer) {
                   "/clips/0/tracks/0/scale/keys/0/weighted");
   expect_error_at(head + R"({"name": "a", "events": [{"time": 0.5, "name": "e", "int": 4294967296}]}]})", "/clips/0/events/0/int");
   expect_error_at(head + R"({"name": "a", "events": [{"time": 0.5, "name": "e", "int": -2147483649}]}]})", "/clips/0/events/0/int");
+  expect_error_at(head + R"({"name": "a", "source": 7}]})", "/clips/0/source");  // was silently ignored
   // A zero-length rotation key passed the reader and failed only in bake_rig, whose error named
   // the manifest rather than this file (found by MutationCase.InterruptionRigJson).
   for (const char* interpolation : {"linear", "hermite", "step"}) {

@@ -189,7 +189,10 @@ struct Reader {
       if (!j["loop"].is_boolean()) error(ptr + "/loop", "expected true or false");
       else c.loop = j["loop"].get<bool>();
     }
-    if (j.contains("source") && j["source"].is_string()) c.source = j["source"].get<std::string>();
+    if (j.contains("source")) {
+      if (!j["source"].is_string()) error(ptr + "/source", "expected a string");
+      else c.source = j["source"].get<std::string>();
+    }
     if (j.contains("additive_reference")) {
       const json& a = j["additive_reference"];
       const std::string ap = ptr + "/additive_reference";
