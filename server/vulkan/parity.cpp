@@ -53,6 +53,13 @@ struct Checker {
   }
 };
 
+// fp32 cannot hold 1e-4 m far from the origin (one ulp is 0.03 at 3e5): a translation's bound
+// is the tolerance or 8 ulp of the value, whichever is coarser.
+float translation_bound(float tol_t, float value) {
+  const float v = std::fabs(value);
+  return std::max(tol_t, 8.0f * (std::nextafter(v, INFINITY) - v));
+}
+
 std::string fired_string(const FiredEvent& e) {
   static const char* kinds[] = {"animation event", "state enter", "state exit"};
   std::ostringstream s;
@@ -139,24 +146,25 @@ Divergence compare(const RigInstances& a, const RigInstances& b, const Tolerance
       };
       const PoseTransform& x = a.local_poses[at];
       const PoseTransform& y = b.local_poses[at];
-      for (int i = 0; i < 3; ++i) c.near(x.t[i], y.t[i], tol_t, u, [&] { return J("local t", i); });
+      for (int i = 0; i < 3; ++i) c.near(x.t[i], y.t[i], translation_bound(tol_t, x.t[i]), u, [&] { return J("local t", i); });
       for (int i = 0; i < 4; ++i) c.near(x.r[i], y.r[i], tol.rotation, u, [&] { return J("local r", i); });
       for (int i = 0; i < 3; ++i) c.near(x.s[i], y.s[i], tol.rotation, u, [&] { return J("local s", i); });
       const Mat3x4& mx = a.model_poses[at];
       const Mat3x4& my = b.model_poses[at];
       for (int i = 0; i < 12; ++i) {
-        const float bound = i % 4 == 3 ? tol_t : tol.rotation * std::max(1.0f, std::fabs(mx.m[i]));
+        const float bound = i % 4 == 3 ? translation_bound(tol_t, mx.m[i]) : tol.rotation * std::max(1.0f, std::fabs(mx.m[i]));
         c.near(mx.m[i], my.m[i], bound, u, [&] { return J("model m", i); });
       }
       // skin = model * inverse_bind: the model's bounds propagate through the inverse bind.
       const Mat3x4& ib = rig.inverse_bind[j];
       for (int r = 0; r < 3; ++r) {
         for (int col = 0; col < 4; ++col) {
-          float bound = col == 3 ? tol_t : 0.0f;
+          const float value = a.skinning[at].m[r * 4 + col];
+          float bound = col == 3 ? translation_bound(tol_t, value) : 0.0f;
           for (int k = 0; k < 3; ++k)
             bound += tol.rotation * std::max(1.0f, std::fabs(mx.m[r * 4 + k])) * std::fabs(ib.m[k * 4 + col]);
           bound = std::max(bound, tol.rotation);
-          c.near(a.skinning[at].m[r * 4 + col], b.skinning[at].m[r * 4 + col], bound, u,
+          c.near(value, b.skinning[at].m[r * 4 + col], bound, u,
                  [&] { return J("skin m", r * 4 + col); });
         }
       }

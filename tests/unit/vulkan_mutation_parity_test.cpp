@@ -1,0 +1,100 @@
+// CPU vs Vulkan on mutated rigs: the interruption rig's controller and clips edited at random
+// (tests/mutation.h, the edits of MutationCase.InterruptionRigJson); every mutant that loads and
+// bakes runs on both backends under the randomized parity script and must agree as the shipped
+// rigs do (vulkan_state_machine_parity_test.cpp). Odd but valid data — a negative speed, equal
+// thresholds, a transition of zero duration, an exit time past 1, a clip without keys — is where
+// two implementations of the same rules drift apart.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "core/runtime/world.h"
+#include "mutation.h"
+#include "support_rigs.h"
+#include "test_paths.h"
+#include "vulkan/parity.h"
+#include "vulkan_test_support.h"
+
+namespace posecast {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using namespace test::mutation;
+
+using test::VulkanTest;
+
+TEST_F(VulkanTest, ParityOnMutatedInterruptionRigs) {
+  const fs::path dir = scratch_folder("mutation_parity");
+  const std::string fox = test::source_path("assets/fox/Fox.gltf");
+  json manifest = json::parse(read_text(test::data_path("controllers/interrupts/rig.json")));
+  manifest["skeleton"]["gltf"] = fox;
+  manifest["clips"][0]["gltf"] = fox;
+  write_text(dir / "rig.json", manifest.dump(1));
+  const std::vector<std::pair<std::string, json>> originals = {
+      {"interrupts.controller.json", json::parse(read_text(test::data_path("controllers/interrupts/interrupts.controller.json")))},
+      {"event-clips.json", json::parse(read_text(test::data_path("controllers/interrupts/event-clips.json")))}};
+
+  std::uint64_t compared = 0;
+  for (std::uint64_t seed = first_seed(); seed < first_seed() + case_count(160); ++seed) {
+    Rng rng(seed);
+    const std::size_t target = pick(rng, originals.size());
+    std::string mutant;
+    for (std::size_t i = 0; i < originals.size(); ++i) {
+      json doc = originals[i].second;
+      if (i == target) mutant = "seed " + std::to_string(seed) + ", " + originals[i].first + ": " + mutate_json(doc, rng);
+      write_text(dir / originals[i].first, doc.dump(1));
+    }
+    Rig rig;
+    Diagnostics diag;
+    if (!load_rig((dir / "rig.json").string(), rig, diag)) continue;
+    auto baked = bake_rig(rig, diag);
+    if (!baked) continue;
+    parity::RunOptions o;
+    o.units = 24;
+    o.ticks = 90;
+    o.seed = seed;
+    o.tol.metres_per_unit = 0.01f;  // Fox skeleton: centimetres
+    o.context = ctx_.get();
+    const parity::RunResult r = parity::run(baked, o);
+    ASSERT_TRUE(r.error.empty()) << mutant << ": " << r.error;
+    ASSERT_FALSE(r.fell_back) << mutant << ": the Vulkan world fell back to the CPU";
+    ASSERT_FALSE(r.diverged) << mutant << ": tick " << r.tick << ", unit " << r.unit << ": " << r.what;
+    ++compared;
+  }
+  fs::remove_all(dir);
+  std::printf("[ parity   ] %llu mutated rigs identical on both backends\n", static_cast<unsigned long long>(compared));
+  EXPECT_GT(compared, 0u) << "no mutant loaded: the comparison covered nothing";
+}
+
+// The translation bound that seed 65 of the test above called for: 1e-4 m near the origin,
+// 8 ulp of the value far from it (one ulp is 0.03125 at 3e5).
+TEST(ParityCompare, TranslationBoundIsTheToleranceOrEightUlp) {
+  World world(WorldOptions{.threads = 1});
+  Diagnostics diag;
+  const RigId id = world.add_rig(bake_rig(test::make_chain_rig(), diag));
+  world.create_unit(id);
+  world.tick(0.1f);
+  const RigInstances& a = world.data().rigs.at(id);
+  parity::Tolerance tol;  // 1e-4 m, rig units = metres
+  const auto diverges = [&](float value, float other) {
+    RigInstances x = a, y = a;
+    x.local_poses[1].t[0] = value;
+    y.local_poses[1].t[0] = other;
+    return parity::compare(x, y, tol).found;
+  };
+  EXPECT_FALSE(diverges(1.0f, 1.0f + 5e-5f));
+  EXPECT_TRUE(diverges(1.0f, 1.0f + 2e-4f));
+  EXPECT_FALSE(diverges(3e5f, 3e5f + 0.03125f));      // 1 ulp
+  EXPECT_FALSE(diverges(3e5f, 3e5f + 8 * 0.03125f));  // 8 ulp
+  EXPECT_TRUE(diverges(3e5f, 3e5f + 9 * 0.03125f));
+  tol.metres_per_unit = 0.01f;  // centimetres: 1e-4 m is 0.01 units
+  EXPECT_FALSE(diverges(1.0f, 1.0f + 0.009f));
+  EXPECT_TRUE(diverges(1.0f, 1.0f + 0.011f));
+}
+
+}  // namespace
+}  // namespace posecast
