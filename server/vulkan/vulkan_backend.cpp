@@ -107,7 +107,9 @@ VkStatus VulkanBackend::resync(WorldData& world) {
       auto pose = GpuPoseEvaluator::create(*ctx_, r.rig, r.unit_count, PosePasses::kAuto, storage);
       if (!pose.ok()) return pose.status();
       g->pose = pose.take();
-      if (options_.state_machines == StateMachineStage::kGpu) {
+      // A rig without layers has no state machines to run (its units hold the bind pose): the
+      // host's empty pass stands in for them, as with StateMachineStage::kCpu.
+      if (options_.state_machines == StateMachineStage::kGpu && !r.rig->layers.empty()) {
         if (!sm_pipelines_) {
           auto p = GpuStateMachinePipelines::create(*ctx_, options_.state_machine_local_size);
           if (!p.ok()) return p.status();

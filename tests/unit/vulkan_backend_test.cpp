@@ -384,5 +384,29 @@ TEST_F(VulkanTest, BackendAllocationFailureFallsBackToCpuAndKeepsTicking) {
   run_fallback(*ctx_, vk::StateMachineStage::kGpu, "resync", 30);
 }
 
+// A controller without layers is valid (its units hold the bind pose). The GPU state machines
+// refused such a rig and the world fell back to the CPU (found by
+// VulkanTest.ParityOnMutatedInterruptionRigs); the backend runs it without them now.
+TEST_F(VulkanTest, BackendRunsARigWithoutLayers) {
+  Rig rig = test::make_chain_rig();
+  rig.controller.layers.clear();
+  Diagnostics diag;
+  auto baked = bake_rig(rig, diag);
+  ASSERT_TRUE(baked) << diag.to_string();
+  ASSERT_TRUE(baked->layers.empty());
+  for (const auto stage : {vk::StateMachineStage::kGpu, vk::StateMachineStage::kCpu}) {
+    parity::RunOptions o;
+    o.units = 5;
+    o.ticks = 10;
+    o.backend.state_machines = stage;
+    o.context = ctx_.get();
+    const parity::RunResult r = parity::run(baked, o);
+    ASSERT_TRUE(r.error.empty()) << r.error;
+    EXPECT_FALSE(r.fell_back) << "the Vulkan world fell back to the CPU";
+    EXPECT_FALSE(r.diverged) << "tick " << r.tick << ", unit " << r.unit << ": " << r.what;
+    EXPECT_EQ(r.ticks_run, 10u);
+  }
+}
+
 }  // namespace
 }  // namespace posecast
