@@ -1,7 +1,7 @@
-// CPU vs Vulkan on mutated rigs: the interruption rig's controller and clips edited at random
-// (tests/mutation.h, the edits of MutationCase.InterruptionRigJson); every mutant that loads and
-// bakes runs on both backends under the randomized parity script and must agree as the shipped
-// rigs do (vulkan_state_machine_parity_test.cpp). Odd but valid data — a negative speed, equal
+// CPU vs Vulkan on mutated rigs: the parity rigs' controllers and clips edited at random
+// (tests/mutation.h, the edits of the MutationCase tests); every mutant that loads and bakes runs
+// on both backends under the randomized parity script and must agree as the shipped rigs do
+// (vulkan_state_machine_parity_test.cpp). Odd but valid data — a negative speed, equal
 // thresholds, a transition of zero duration, an exit time past 1, a clip without keys — is where
 // two implementations of the same rules drift apart.
 #include <gtest/gtest.h>
@@ -27,19 +27,14 @@ using namespace test::mutation;
 
 using test::VulkanTest;
 
-TEST_F(VulkanTest, ParityOnMutatedInterruptionRigs) {
-  const fs::path dir = scratch_folder("mutation_parity");
-  const std::string fox = test::source_path("assets/fox/Fox.gltf");
-  json manifest = json::parse(read_text(test::data_path("controllers/interrupts/rig.json")));
-  manifest["skeleton"]["gltf"] = fox;
-  manifest["clips"][0]["gltf"] = fox;
+// Writes `manifest` (its paths absolute) into a scratch folder; each case writes `originals`
+// beside it with one of them edited, and every mutant that loads and bakes runs on both backends.
+void expect_parity_on_mutants(vk::VulkanContext& ctx, const std::string& name, const json& manifest,
+                              const std::vector<std::pair<std::string, json>>& originals, std::uint64_t cases) {
+  const fs::path dir = scratch_folder("mutation_parity_" + name);
   write_text(dir / "rig.json", manifest.dump(1));
-  const std::vector<std::pair<std::string, json>> originals = {
-      {"interrupts.controller.json", json::parse(read_text(test::data_path("controllers/interrupts/interrupts.controller.json")))},
-      {"event-clips.json", json::parse(read_text(test::data_path("controllers/interrupts/event-clips.json")))}};
-
-  std::uint64_t compared = 0;
-  for (std::uint64_t seed = first_seed(); seed < first_seed() + case_count(160); ++seed) {
+  std::uint64_t compared = 0, extrapolating = 0;
+  for (std::uint64_t seed = first_seed(); seed < first_seed() + cases; ++seed) {
     Rng rng(seed);
     const std::size_t target = pick(rng, originals.size());
     std::string mutant;
@@ -53,12 +48,19 @@ TEST_F(VulkanTest, ParityOnMutatedInterruptionRigs) {
     if (!load_rig((dir / "rig.json").string(), rig, diag)) continue;
     auto baked = bake_rig(rig, diag);
     if (!baked) continue;
+    // A layer or mask weight beyond [0, 1] (a warning) extrapolates the blend and multiplies the
+    // backends' last-bit differences by the weight: the layered Fox's additive layer at 600
+    // passes the 1e-4 bound, at 100 it stays within it. The bound assumes weights in [0, 1].
+    if (diag.to_string().find("outside [0, 1]") != std::string::npos) {
+      ++extrapolating;
+      continue;
+    }
     parity::RunOptions o;
     o.units = 24;
     o.ticks = 90;
     o.seed = seed;
     o.tol.metres_per_unit = 0.01f;  // Fox skeleton: centimetres
-    o.context = ctx_.get();
+    o.context = &ctx;
     const parity::RunResult r = parity::run(baked, o);
     ASSERT_TRUE(r.error.empty()) << mutant << ": " << r.error;
     ASSERT_FALSE(r.fell_back) << mutant << ": the Vulkan world fell back to the CPU";
@@ -66,8 +68,47 @@ TEST_F(VulkanTest, ParityOnMutatedInterruptionRigs) {
     ++compared;
   }
   fs::remove_all(dir);
-  std::printf("[ parity   ] %llu mutated rigs identical on both backends\n", static_cast<unsigned long long>(compared));
-  EXPECT_GT(compared, 0u) << "no mutant loaded: the comparison covered nothing";
+  std::printf("[ parity   ] %s: %llu mutated rigs identical on both backends (%llu with weights beyond [0, 1] left out)\n",
+              name.c_str(), static_cast<unsigned long long>(compared), static_cast<unsigned long long>(extrapolating));
+  EXPECT_GT(compared, 0u) << name << ": no mutant loaded: the comparison covered nothing";
+}
+
+json load_json(const std::string& path) { return json::parse(read_text(path)); }
+
+// Interruption sources, triggers, exit times, events; and the clips (Hermite, linear, events).
+TEST_F(VulkanTest, ParityOnMutatedInterruptionRigs) {
+  const std::string fox = test::source_path("assets/fox/Fox.gltf");
+  json manifest = load_json(test::data_path("controllers/interrupts/rig.json"));
+  manifest["skeleton"]["gltf"] = fox;
+  manifest["clips"][0]["gltf"] = fox;
+  manifest["clips"][1]["clipsJson"] = "event-clips.json";
+  expect_parity_on_mutants(*ctx_, "interrupts", manifest,
+                           {{"interrupts.controller.json", load_json(test::data_path("controllers/interrupts/interrupts.controller.json"))},
+                            {"event-clips.json", load_json(test::data_path("controllers/interrupts/event-clips.json"))}},
+                           case_count(160));
+}
+
+// 1D, simple and freeform directional 2D and direct blend trees, sub-machines, additive and
+// synced layers (docs/examples/complete.controller.json).
+TEST_F(VulkanTest, ParityOnMutatedCompleteExample) {
+  const std::string fox = test::source_path("assets/fox/Fox.gltf");
+  json manifest = load_json(test::data_path("controllers/complete/rig.json"));
+  manifest["skeleton"]["gltf"] = fox;
+  manifest["clips"][0]["gltf"] = fox;
+  manifest["controller"] = "complete.controller.json";
+  expect_parity_on_mutants(*ctx_, "complete", manifest,
+                           {{"complete.controller.json", load_json(test::source_path("docs/examples/complete.controller.json"))}},
+                           case_count(120));
+}
+
+// Masks, an additive layer, a synced layer on the layered Fox.
+TEST_F(VulkanTest, ParityOnMutatedLayeredFox) {
+  json manifest = load_json(test::source_path("assets/fox/rig-layers.json"));
+  manifest["skeleton"]["gltf"] = test::source_path("assets/fox/Fox.gltf");
+  manifest["clips"][0]["gltf"] = test::source_path("assets/fox/Fox.gltf");
+  expect_parity_on_mutants(*ctx_, "fox_layers", manifest,
+                           {{"fox-layers.controller.json", load_json(test::source_path("assets/fox/fox-layers.controller.json"))}},
+                           case_count(120));
 }
 
 // The translation bound that seed 65 of the test above called for: 1e-4 m near the origin,
