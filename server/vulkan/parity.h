@@ -3,7 +3,8 @@
 // clips and counts, fired events) must be identical; float state (normalized times, progress,
 // weights, contributor times) identical bit for bit when `bitwise`, else within `float_tol`;
 // poses within issue 3's bounds (1e-4 on quaternion components and matrix basis entries
-// relative to the joint's scale, 1e-4 m on translations in rig units).
+// relative to the joint's scale, 1e-4 m on translations in rig units, or 8 ulp of a translation
+// far from the origin, where fp32 cannot hold 1e-4 m).
 #pragma once
 
 #include <cstdint>
@@ -17,7 +18,7 @@ struct Tolerance {
   bool bitwise = true;          // float state bit for bit (spec D4)
   float float_tol = 1e-5f;      // else |a - b| <= float_tol * max(1, |a|)
   float rotation = 1e-4f;       // quaternion components, matrix basis entries (relative to scale)
-  float metres = 1e-4f;         // translations
+  float metres = 1e-4f;         // translations (or 8 ulp of the value, whichever is coarser)
   float metres_per_unit = 1.0f; // the rig's length unit in metres (the Fox: 0.01)
 };
 
