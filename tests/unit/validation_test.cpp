@@ -215,6 +215,24 @@ TEST(Validation, NonFiniteThresholdPositionTimeScaleCycleOffset) {
   expect_diag(c, Sev::kError, t + "4/cycleOffset", "not a finite number");
   expect_diag(c, Sev::kError, t + "3/blendTree/children/1/threshold", "not a finite number");
 }
+// A position of length 1e-45 squared to 0 in B22 and gave NaN poses on both backends (found by
+// VulkanTest.ParityOnMutatedCompleteExample); 1e18 is the other end, where squares overflow.
+TEST(Validation, BlendCoordinatesKeepTheWeightsFinite) {
+  const std::string t = kMove + "/blendTree/children/";
+  expect_error(with(demo_json(), t + "1/position", Json::array({0, 1e-45})), t + "1/position/1",
+               "use 0 or a magnitude in [1e-18, 1e18]");
+  expect_error(with(demo_json(), t + "2/position", Json::array({-3e18, 0})), t + "2/position/0",
+               "use 0 or a magnitude in [1e-18, 1e18]");
+  expect_error(with(demo_json(), t + "3/blendTree/children/1/threshold", 1e-30), t + "3/blendTree/children/1/threshold",
+               "use 0 or a magnitude in [1e-18, 1e18]");
+  // The bounds themselves are valid, and a 1D tree's stale positions (B7) are not checked.
+  Controller c = parse(with(with(demo_json(), t + "1/position", Json::array({0, 1e-18})), t + "2/position",
+                            Json::array({1e18, 0})));
+  c.layers[0].state_machine.machines[0].states[0].motion.tree->children[3].motion.tree->children[1].position_x = 1e-45f;
+  Diagnostics diag;
+  validate_controller(c, fox_rig(), kFile, diag);
+  EXPECT_EQ(diag.error_count(), 0u) << diag.to_string();
+}
 TEST(Validation, B12_DuplicateThresholdsWarn) {
   const std::string t = kMove + "/blendTree/children/3/blendTree";
   expect_warning(with(demo_json(), t + "/children/1/threshold", 0), t + "/children/1/threshold", "(B12)");

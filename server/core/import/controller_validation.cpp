@@ -4,6 +4,7 @@
 // Controller structure one to one, so they are exact for controllers from any source.
 #include <cmath>
 #include <set>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,8 @@ namespace {
 using json::child_pointer;
 
 constexpr int kMaxTreeDepth = 32;
+constexpr float kMinBlendCoordinate = 1e-18f;  // squares stay normal fp32 numbers
+constexpr float kMaxBlendCoordinate = 1e18f;   // squares stay finite
 
 std::vector<std::string> split_path(const std::string& path) {
   std::vector<std::string> parts;
@@ -125,6 +128,18 @@ class Validator {
 
   void finite(float v, const std::string& at, const char* what) {
     if (!std::isfinite(v)) err(at, std::string(what) + " is " + std::to_string(v) + ", not a finite number");
+  }
+
+  // The weights divide by differences and lengths of thresholds and positions (B11, B22, B30,
+  // B40): a position of length 1e-45 squares to 0 and gave NaN poses, and one beyond 1e18
+  // squares to infinity. A coordinate is 0 or a magnitude that keeps those fp32 terms finite.
+  void blend_coordinate(float v, const std::string& at, const char* what) {
+    const float m = std::fabs(v);
+    if (std::isfinite(v) && v != 0.0f && (m < kMinBlendCoordinate || m > kMaxBlendCoordinate)) {
+      std::ostringstream s;
+      s << what << " " << v << " is out of range for the blend weights: use 0 or a magnitude in [1e-18, 1e18]";
+      err(at, s.str());
+    }
   }
 
   const Parameter* parameter(const std::string& name) const {
@@ -381,6 +396,11 @@ class Validator {
       finite(c.threshold, cptr + "/threshold", "the threshold");
       finite(c.position_x, cptr + "/position/0", "the x position");
       finite(c.position_y, cptr + "/position/1", "the y position");
+      if (is_1d) blend_coordinate(c.threshold, cptr + "/threshold", "the threshold");
+      if (is_2d) {
+        blend_coordinate(c.position_x, cptr + "/position/0", "the x position");
+        blend_coordinate(c.position_y, cptr + "/position/1", "the y position");
+      }
       finite(c.time_scale, cptr + "/timeScale", "the time scale");
       finite(c.cycle_offset, cptr + "/cycleOffset", "the cycle offset");
       if (c.time_scale == 0.0f) warn(cptr + "/timeScale", "time scale 0 is treated as 0.01 (B2)");
