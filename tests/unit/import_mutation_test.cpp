@@ -173,6 +173,19 @@ TEST_F(MutationCase, InterruptionRigJson) {
   expect_both_outcomes();
 }
 
+// 1D, 2D (simple and freeform directional, freeform Cartesian) and direct trees, sub-machines.
+TEST_F(MutationCase, CompleteExampleJson) {
+  const std::string fox = test::source_path("assets/fox/Fox.gltf");
+  json manifest = load_json(test::data_path("controllers/complete/rig.json"));
+  manifest["skeleton"]["gltf"] = fox;
+  manifest["clips"][0]["gltf"] = fox;
+  manifest["controller"] = "complete.controller.json";
+  run_json_cases({{"rig.json", manifest},
+                  {"complete.controller.json", load_json(test::source_path("docs/examples/complete.controller.json"))}},
+                 "rig.json", case_count(200));
+  expect_both_outcomes();
+}
+
 TEST_F(MutationCase, LayeredFoxRigJson) {
   for (const char* f : {"Fox.gltf", "Fox.bin"}) fs::copy_file(test::source_path(std::string("assets/fox/") + f), dir_ / f);
   run_json_cases({{"rig-layers.json", load_json(test::source_path("assets/fox/rig-layers.json"))},
