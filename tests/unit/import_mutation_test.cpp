@@ -16,6 +16,8 @@
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
+#include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -215,8 +217,51 @@ TEST_F(MutationCase, FoxGltf) {
   expect_both_outcomes();
 }
 
+// A rig for a Unity import, as a model would give it: a skeleton of the joint paths the
+// unmutated project's clips animate ("" is the Animator's own GameObject, the root), a stand-in
+// clip per clip that lives in an FBX, and the imported clips.
+Rig unity_rig(const UnityImport& u, const std::vector<std::string>& joint_paths, const std::string& manifest) {
+  Rig rig;
+  rig.name = "hero";
+  rig.skeleton.name = "hero";
+  std::map<std::string, int> index;
+  for (const std::string& p : joint_paths) {
+    const auto slash = p.rfind('/');
+    index[p] = static_cast<int>(rig.skeleton.joint_names.size());
+    rig.skeleton.joint_names.push_back(p.empty() ? UnityImportOptions{}.root_joint_name
+                                                 : slash == std::string::npos ? p : p.substr(slash + 1));
+    rig.skeleton.parents.push_back(p.empty() ? -1 : index.at(slash == std::string::npos ? "" : p.substr(0, slash)));
+    rig.skeleton.bind_pose.emplace_back();
+    rig.skeleton.inverse_bind.emplace_back(1.0f);
+  }
+  for (const auto& c : u.unresolved) {
+    Clip stand_in;
+    stand_in.name = c.name;
+    stand_in.duration = 1.0f;
+    rig.clips.push_back(stand_in);
+  }
+  // The project's Idle clip has K5 weighted tangents, which bake_rig rejects: cleared, so that
+  // mutants get past the bake into the World.
+  const auto unweight = [](Channel& ch) {
+    for (Key& k : ch.keys) k.weighted_mode = 0;
+  };
+  for (Clip c : u.clips) {
+    for (JointTrack& t : c.tracks) {
+      unweight(t.translation);
+      unweight(t.rotation);
+      unweight(t.scale);
+    }
+    for (FloatCurve& f : c.float_curves) unweight(f.curve);
+    rig.clips.push_back(std::move(c));
+  }
+  rig.controller = u.controller;
+  rig.manifest_path = manifest;
+  return rig;
+}
+
 // The Unity importer on a copy of tests/data/unity/basic with one file edited (controller,
-// clips, blend tree, mask or a .meta): a controller it accepts, or errors that name files.
+// clips, blend tree, mask or a .meta): errors that name files, or a controller that, with the
+// project's skeleton, validates, bakes and plays as above.
 TEST_F(MutationCase, UnityProjectYaml) {
   const fs::path project = dir_ / "basic";
   fs::copy(test::data_path("unity/basic"), project, fs::copy_options::recursive);
@@ -228,6 +273,29 @@ TEST_F(MutationCase, UnityProjectYaml) {
   ASSERT_GE(files.size(), 8u);
   std::vector<std::string> originals;
   for (const auto& f : files) originals.push_back(read_text(f));
+  const std::string controller = (project / "Assets/Hero.controller").string();
+  std::vector<std::string> joint_paths;  // parents before children
+  {
+    UnityImport u;
+    Diagnostics diag;
+    ASSERT_TRUE(import_unity_controller(controller, "", UnityImportOptions{}, u, diag)) << diag.to_string();
+    std::set<std::string> paths = {""};
+    for (const auto& [clip, tracks] : u.track_paths) {
+      for (std::string p : tracks) {
+        for (; !p.empty(); p = p.find('/') == std::string::npos ? "" : p.substr(0, p.rfind('/'))) paths.insert(p);
+      }
+    }
+    // Joints the masks name but no clip animates (the mask's "Chest") hang off the root.
+    std::set<std::string> leaves;
+    for (const auto& p : paths) leaves.insert(p.substr(p.rfind('/') == std::string::npos ? 0 : p.rfind('/') + 1));
+    for (const auto& layer : u.controller.layers) {
+      if (!layer.mask) continue;
+      for (const auto& e : layer.mask->joints)
+        if (!leaves.count(e.joint)) paths.insert(e.joint);
+    }
+    joint_paths.assign(paths.begin(), paths.end());  // sorted: a path after its prefixes
+    ASSERT_GE(joint_paths.size(), 4u);
+  }
   for (std::uint64_t seed = first_seed(); seed < first_seed() + case_count(300); ++seed) {
     Rng rng(seed);
     const std::size_t target = pick(rng, files.size());
@@ -245,14 +313,26 @@ TEST_F(MutationCase, UnityProjectYaml) {
     } catch (const std::exception& e) {
       FAIL() << mutant << ": import_unity_controller threw " << e.what();
     }
+    std::shared_ptr<const BakedRig> baked;
+    Rig rig;
     if (imported) {
-      ++accepted_;
       EXPECT_EQ(diag.error_count(), 0u) << mutant;
+      rig = unity_rig(out, joint_paths, controller);
+      try {
+        if (validate_controller(rig.controller, rig, controller, diag)) baked = bake_rig(rig, diag);
+      } catch (const std::exception& e) {
+        FAIL() << mutant << ": validate_controller or bake_rig threw " << e.what();
+      }
+    } else {
+      EXPECT_EQ(out.controller.name, "sentinel") << mutant << ": rejected import changed its output";
+      EXPECT_TRUE(out.clips.empty()) << mutant;
+    }
+    if (baked) {
+      ++accepted_;
+      expect_plays(baked, rig, rng, mutant);
     } else {
       ++rejected_;
       expect_named_errors(diag, mutant);
-      EXPECT_EQ(out.controller.name, "sentinel") << mutant << ": rejected import changed its output";
-      EXPECT_TRUE(out.clips.empty()) << mutant;
     }
     write_text(files[target], originals[target]);
     if (HasFailure()) return;
