@@ -182,4 +182,18 @@ inline std::string mutate_yaml(std::string& text, Rng& rng) {
   return what;
 }
 
+// One case of a set of JSON files: writes `originals` into `dir`, one of them (picked by `rng`)
+// edited by mutate_json; returns "seed S, file: edits".
+inline std::string write_json_mutant(const fs::path& dir, const std::vector<std::pair<std::string, json>>& originals,
+                                     std::uint64_t seed, Rng& rng) {
+  const std::size_t target = pick(rng, originals.size());
+  std::string mutant;
+  for (std::size_t i = 0; i < originals.size(); ++i) {
+    json doc = originals[i].second;
+    if (i == target) mutant = "seed " + std::to_string(seed) + ", " + originals[i].first + ": " + mutate_json(doc, rng);
+    write_text(dir / originals[i].first, doc.dump(1));
+  }
+  return mutant;
+}
+
 }  // namespace posecast::test::mutation

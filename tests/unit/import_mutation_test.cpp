@@ -135,13 +135,7 @@ class MutationCase : public ::testing::Test {
                       std::uint64_t cases) {
     for (std::uint64_t seed = first_seed(); seed < first_seed() + cases; ++seed) {
       Rng rng(seed);
-      const std::size_t target = pick(rng, originals.size());
-      std::string mutant;
-      for (std::size_t i = 0; i < originals.size(); ++i) {
-        json doc = originals[i].second;
-        if (i == target) mutant = "seed " + std::to_string(seed) + ", " + originals[i].first + ": " + mutate_json(doc, rng);
-        write_text(dir_ / originals[i].first, doc.dump(1));
-      }
+      const std::string mutant = write_json_mutant(dir_, originals, seed, rng);
       SCOPED_TRACE(mutant);
       check_rig(dir_ / manifest, rng, mutant);
       if (HasFatalFailure() || HasFailure()) return;  // the first failing seed is the report

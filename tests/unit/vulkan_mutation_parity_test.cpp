@@ -36,13 +36,7 @@ void expect_parity_on_mutants(vk::VulkanContext& ctx, const std::string& name, c
   std::uint64_t compared = 0, extrapolating = 0;
   for (std::uint64_t seed = first_seed(); seed < first_seed() + cases; ++seed) {
     Rng rng(seed);
-    const std::size_t target = pick(rng, originals.size());
-    std::string mutant;
-    for (std::size_t i = 0; i < originals.size(); ++i) {
-      json doc = originals[i].second;
-      if (i == target) mutant = "seed " + std::to_string(seed) + ", " + originals[i].first + ": " + mutate_json(doc, rng);
-      write_text(dir / originals[i].first, doc.dump(1));
-    }
+    const std::string mutant = write_json_mutant(dir, originals, seed, rng);
     Rig rig;
     Diagnostics diag;
     if (!load_rig((dir / "rig.json").string(), rig, diag)) continue;
