@@ -12,7 +12,7 @@
 // The workgroup size, specialized by the host (GpuStateMachinePipelines::local_size): invocations
 // are independent units, so it changes only how the driver packs them (on NVIDIA it also bounds
 // the registers per invocation: 65,536 per SM / the workgroup size).
-layout(local_size_x = 64, local_size_x_id = 4) in;
+layout(local_size_x = 256, local_size_x_id = 4) in;
 
 // Sizes of the per-invocation arrays, specialized per rig by GpuStateMachine (the rig's largest
 // blend node, leaf count, tree depth and layer count; the defaults are the format's limits). The

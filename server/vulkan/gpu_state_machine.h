@@ -44,7 +44,9 @@ struct GpuStateMachinePipelines {
   // so the results do not depend on it; on NVIDIA it bounds the registers per invocation (65,536
   // per SM / size), which trades occupancy against spills. `local_size` 0: POSECAST_GPU_SM_LOCAL_SIZE
   // if set (benchmarks compare sizes), else kDefaultLocalSize; clamped to the device's limits.
-  static constexpr std::uint32_t kDefaultLocalSize = 64;
+  // 256: on the H100 (1M dense64 units, docs/performance.md) 0.93x the state-machine time of 64,
+  // where the compiler takes 168 registers (128 at 256); 768 and 1,024 spill and are slower.
+  static constexpr std::uint32_t kDefaultLocalSize = 256;
   std::uint32_t local_size = kDefaultLocalSize;
   static VkExpected<std::shared_ptr<GpuStateMachinePipelines>> create(VulkanContext& ctx, std::uint32_t local_size = 0);
   // The state_machine pipeline specialized for `shape`, compiled on first use and kept.

@@ -78,10 +78,11 @@ TEST_F(VulkanTest, StateMachineParityInterruptionsTriggersEvents) {
 }
 
 // Units are independent invocations, so the workgroup size changes nothing but the packing: a
-// size that divides neither the unit count nor a subgroup (7: a partial last workgroup) and one
-// larger than the unit count (256) give the same results as the CPU.
+// size that divides neither the unit count nor a subgroup (7: a partial last workgroup), the
+// earlier default (64) and one larger than the unit count (256, the default) give the same
+// results as the CPU.
 TEST_F(VulkanTest, StateMachineParityAtAnyWorkgroupSize) {
-  for (std::uint32_t size : {7u, 256u}) {
+  for (std::uint32_t size : {7u, 64u, 256u}) {
     SCOPED_TRACE("state-machine workgroup size " + std::to_string(size));
     expect_parity(*ctx_, test::data_path("controllers/interrupts/rig.json"), 101, 120, 35, true, true, size);
   }
