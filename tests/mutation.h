@@ -39,6 +39,7 @@ inline std::string read_text(const fs::path& p) {
   return ss.str();
 }
 inline void write_text(const fs::path& p, const std::string& text) { std::ofstream(p, std::ios::binary) << text; }
+inline json read_json(const std::string& path) { return json::parse(read_text(path)); }
 
 // A fresh scratch folder for one test; the process id keeps concurrent runs (a sanitizer build
 // beside a release build) out of each other's files.

@@ -155,16 +155,14 @@ class MutationCase : public ::testing::Test {
   std::uint64_t rejected_ = 0;
 };
 
-json load_json(const std::string& path) { return json::parse(read_text(path)); }
-
 TEST_F(MutationCase, InterruptionRigJson) {
   const std::string fox = test::source_path("assets/fox/Fox.gltf");
-  json manifest = load_json(test::data_path("controllers/interrupts/rig.json"));
+  json manifest = read_json(test::data_path("controllers/interrupts/rig.json"));
   manifest["skeleton"]["gltf"] = fox;
   manifest["clips"][0]["gltf"] = fox;
   run_json_cases({{"rig.json", manifest},
-                  {"interrupts.controller.json", load_json(test::data_path("controllers/interrupts/interrupts.controller.json"))},
-                  {"event-clips.json", load_json(test::data_path("controllers/interrupts/event-clips.json"))}},
+                  {"interrupts.controller.json", read_json(test::data_path("controllers/interrupts/interrupts.controller.json"))},
+                  {"event-clips.json", read_json(test::data_path("controllers/interrupts/event-clips.json"))}},
                  "rig.json", case_count(300));
   expect_both_outcomes();
 }
@@ -172,20 +170,20 @@ TEST_F(MutationCase, InterruptionRigJson) {
 // 1D, 2D (simple and freeform directional, freeform Cartesian) and direct trees, sub-machines.
 TEST_F(MutationCase, CompleteExampleJson) {
   const std::string fox = test::source_path("assets/fox/Fox.gltf");
-  json manifest = load_json(test::data_path("controllers/complete/rig.json"));
+  json manifest = read_json(test::data_path("controllers/complete/rig.json"));
   manifest["skeleton"]["gltf"] = fox;
   manifest["clips"][0]["gltf"] = fox;
   manifest["controller"] = "complete.controller.json";
   run_json_cases({{"rig.json", manifest},
-                  {"complete.controller.json", load_json(test::source_path("docs/examples/complete.controller.json"))}},
+                  {"complete.controller.json", read_json(test::source_path("docs/examples/complete.controller.json"))}},
                  "rig.json", case_count(200));
   expect_both_outcomes();
 }
 
 TEST_F(MutationCase, LayeredFoxRigJson) {
   for (const char* f : {"Fox.gltf", "Fox.bin"}) fs::copy_file(test::source_path(std::string("assets/fox/") + f), dir_ / f);
-  run_json_cases({{"rig-layers.json", load_json(test::source_path("assets/fox/rig-layers.json"))},
-                  {"fox-layers.controller.json", load_json(test::source_path("assets/fox/fox-layers.controller.json"))}},
+  run_json_cases({{"rig-layers.json", read_json(test::source_path("assets/fox/rig-layers.json"))},
+                  {"fox-layers.controller.json", read_json(test::source_path("assets/fox/fox-layers.controller.json"))}},
                  "rig-layers.json", case_count(150));
   expect_both_outcomes();
 }
@@ -196,7 +194,7 @@ TEST_F(MutationCase, FoxGltf) {
   for (const char* f : {"Fox.bin", "rig.json", "fox.controller.json"}) {
     fs::copy_file(test::source_path(std::string("assets/fox/") + f), dir_ / f);
   }
-  const json original = load_json(test::source_path("assets/fox/Fox.gltf"));
+  const json original = read_json(test::source_path("assets/fox/Fox.gltf"));
   const char* sections[] = {"skins", "nodes", "accessors", "bufferViews", "animations", "buffers", "scenes", "meshes"};
   for (std::uint64_t seed = first_seed(); seed < first_seed() + case_count(200); ++seed) {
     Rng rng(seed);

@@ -67,18 +67,16 @@ void expect_parity_on_mutants(vk::VulkanContext& ctx, const std::string& name, c
   EXPECT_GT(compared, 0u) << name << ": no mutant loaded: the comparison covered nothing";
 }
 
-json load_json(const std::string& path) { return json::parse(read_text(path)); }
-
 // Interruption sources, triggers, exit times, events; and the clips (Hermite, linear, events).
 TEST_F(VulkanTest, ParityOnMutatedInterruptionRigs) {
   const std::string fox = test::source_path("assets/fox/Fox.gltf");
-  json manifest = load_json(test::data_path("controllers/interrupts/rig.json"));
+  json manifest = read_json(test::data_path("controllers/interrupts/rig.json"));
   manifest["skeleton"]["gltf"] = fox;
   manifest["clips"][0]["gltf"] = fox;
   manifest["clips"][1]["clipsJson"] = "event-clips.json";
   expect_parity_on_mutants(*ctx_, "interrupts", manifest,
-                           {{"interrupts.controller.json", load_json(test::data_path("controllers/interrupts/interrupts.controller.json"))},
-                            {"event-clips.json", load_json(test::data_path("controllers/interrupts/event-clips.json"))}},
+                           {{"interrupts.controller.json", read_json(test::data_path("controllers/interrupts/interrupts.controller.json"))},
+                            {"event-clips.json", read_json(test::data_path("controllers/interrupts/event-clips.json"))}},
                            case_count(160));
 }
 
@@ -86,22 +84,22 @@ TEST_F(VulkanTest, ParityOnMutatedInterruptionRigs) {
 // synced layers (docs/examples/complete.controller.json).
 TEST_F(VulkanTest, ParityOnMutatedCompleteExample) {
   const std::string fox = test::source_path("assets/fox/Fox.gltf");
-  json manifest = load_json(test::data_path("controllers/complete/rig.json"));
+  json manifest = read_json(test::data_path("controllers/complete/rig.json"));
   manifest["skeleton"]["gltf"] = fox;
   manifest["clips"][0]["gltf"] = fox;
   manifest["controller"] = "complete.controller.json";
   expect_parity_on_mutants(*ctx_, "complete", manifest,
-                           {{"complete.controller.json", load_json(test::source_path("docs/examples/complete.controller.json"))}},
+                           {{"complete.controller.json", read_json(test::source_path("docs/examples/complete.controller.json"))}},
                            case_count(120));
 }
 
 // Masks, an additive layer, a synced layer on the layered Fox.
 TEST_F(VulkanTest, ParityOnMutatedLayeredFox) {
-  json manifest = load_json(test::source_path("assets/fox/rig-layers.json"));
+  json manifest = read_json(test::source_path("assets/fox/rig-layers.json"));
   manifest["skeleton"]["gltf"] = test::source_path("assets/fox/Fox.gltf");
   manifest["clips"][0]["gltf"] = test::source_path("assets/fox/Fox.gltf");
   expect_parity_on_mutants(*ctx_, "fox_layers", manifest,
-                           {{"fox-layers.controller.json", load_json(test::source_path("assets/fox/fox-layers.controller.json"))}},
+                           {{"fox-layers.controller.json", read_json(test::source_path("assets/fox/fox-layers.controller.json"))}},
                            case_count(120));
 }
 
