@@ -221,7 +221,7 @@ RigInstances make_instances(std::shared_ptr<const BakedRig> rig, std::uint32_t u
       std::copy_n(rig->joints[j].bind_s, 3, p.s);
     }
   }
-  r.frozen_poses.assign(units * joints * rig->layers.size(), PoseTransform{});
+  if (rig->needs_frozen_pose) r.frozen_poses.assign(units * joints * rig->layers.size(), PoseTransform{});
   r.model_poses.resize(units * joints);
   r.skinning.resize(units * joints);
   r.float_curves.resize(units * rig->float_curve_names.size());
@@ -333,6 +333,54 @@ TEST_F(VulkanTest, PoseParityWithCpuOnAuthoredRig) {
     run_parity(*ctx_, rig, 800, 5, 22, /*metres_per_unit=*/1.0f, passes, &form);
     if (passes == vk::PosePasses::kFused) {
       EXPECT_FALSE(form.one_override_layer);
+    }
+  }
+}
+
+// Replaces a rig's layers with one override layer of 3 slots, without mask or frozen pose: the
+// form pose_fused.comp specializes (kOneOverrideLayer, sample_one_override_layer).
+void use_one_override_layer(BakedRig& rig) {
+  BakedLayer l{};
+  l.root_machine = PC_NONE;
+  l.default_weight = 1.0f;
+  l.blending = LAYER_OVERRIDE;
+  l.mask = PC_NONE;
+  l.synced_layer = PC_NONE;
+  l.first_synced_motion = PC_NONE;
+  l.max_contributors = 3;
+  rig.layers = {l};
+  rig.mask_weights.clear();
+  rig.contributors_per_unit = 3;
+  rig.needs_frozen_pose = false;
+}
+
+// The fused pass's one-override-layer form against the CPU, with the segments pass and with each
+// joint locating its own segments. random_inputs gives 0 to 4 contributors (clamped to 3: odd
+// counts, none), write defaults, and weights summing above, at and below 1 (default fill); the
+// authored rig's clips leave joints and properties unanimated (L6: last tick's pose passes
+// through) and use every interpolation (step, linear, Hermite, slerp).
+TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
+  for (bool segments : {true, false}) {
+    SCOPED_TRACE(segments ? "segments pass" : "joints locate");
+    struct EnvOff {
+      explicit EnvOff(bool off) : on(off) {
+        if (on) setenv("POSECAST_GPU_POSE_SEGMENTS", "0", 1);
+      }
+      ~EnvOff() {
+        if (on) unsetenv("POSECAST_GPU_POSE_SEGMENTS");
+      }
+      bool on;
+    } env(!segments);
+    std::mt19937 rng(31);
+    for (bool fox : {true, false}) {
+      SCOPED_TRACE(fox ? "Fox" : "authored");
+      std::shared_ptr<BakedRig> rig = fox ? fox_rig(rng) : authored_rig(rng);
+      ASSERT_TRUE(rig);
+      use_one_override_layer(*rig);
+      FusedForm form;
+      run_parity(*ctx_, rig, 400, 6, fox ? 41u : 42u, fox ? 0.01f : 1.0f, vk::PosePasses::kFused, &form);
+      EXPECT_TRUE(form.one_override_layer);
+      EXPECT_EQ(form.segment_groups > 0, segments);
     }
   }
 }
