@@ -6,6 +6,7 @@
 #include "core/asset/clip.h"
 #include "core/asset/skeleton.h"
 #include "core/base/diagnostics.h"
+#include "core/base/transform.h"
 
 namespace posecast {
 namespace {
@@ -78,6 +79,21 @@ TEST(SkeletonValidation, ZeroRotation) {
   Skeleton s = chain();
   s.bind_pose[0].rotation = glm::quat(0.0f, 0.0f, 0.0f, 0.0f);
   expect_skeleton_error(s, "joints[0]", "zero quaternion");
+}
+// The one threshold every importer and the baker use (core/base/transform.h): squared length
+// below 1e-12, in the caller's precision; a tiny but valid rotation passes.
+TEST(SkeletonValidation, ZeroQuaternionThreshold) {
+  EXPECT_TRUE(is_zero_quaternion(glm::vec4(0.0f)));
+  EXPECT_TRUE(is_zero_quaternion(glm::vec4(4e-7f, 4e-7f, 4e-7f, 4e-7f)));  // squared length 6.4e-13
+  EXPECT_FALSE(is_zero_quaternion(glm::vec4(0.0f, 0.0f, 0.0f, 2e-6f)));
+  EXPECT_FALSE(is_zero_quaternion(glm::quat(1.0f, 0.0f, 0.0f, 0.0f)));
+  EXPECT_TRUE(is_zero_quaternion(1e-7, -1e-7, 1e-7, 0.0));
+  EXPECT_FALSE(is_zero_quaternion(0.0, 0.0, 1e-5, 0.0));
+  EXPECT_FALSE(is_zero_quaternion(glm::vec4(std::numeric_limits<float>::quiet_NaN())));
+  Skeleton s = chain();
+  s.bind_pose[2].rotation = glm::quat(1e-5f, 0.0f, 0.0f, 0.0f);  // normalizable: accepted
+  Diagnostics d;
+  EXPECT_TRUE(validate_skeleton(s, "rig.gltf", d)) << d.to_string();
 }
 TEST(SkeletonValidation, NonFiniteInverseBind) {
   Skeleton s = chain();

@@ -53,7 +53,7 @@ bool validate_skeleton(const Skeleton& s, const std::string& file, Diagnostics& 
     const Transform& t = s.bind_pose[i];
     if (!finite(t.translation) || !finite(t.rotation) || !finite(t.scale))
       diag.error(file, loc, "bind pose has a non-finite component");
-    else if (glm::length(t.rotation) < 1e-6f)
+    else if (is_zero_quaternion(t.rotation))
       diag.error(file, loc, "bind pose rotation is a zero quaternion");
     if (!finite(s.inverse_bind[i])) diag.error(file, loc, "inverse bind matrix has a non-finite component");
   }

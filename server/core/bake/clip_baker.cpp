@@ -8,6 +8,7 @@
 #include <numeric>
 #include <sstream>
 
+#include "core/base/transform.h"
 #include "core/import/binding.h"
 #include "core/runtime/cpu/sampling.h"
 #include "core/runtime/math/pose_math.h"
@@ -136,7 +137,7 @@ bool ClipBaker::validate_channel(const Clip& clip, const ChannelDesc& d) {
     // Component-wise evaluation needs non-degenerate keys to normalize (K7).
     for (std::size_t k = 0; k < keys.size(); ++k) {
       const glm::vec4& q = keys[k].value;
-      if (finite_n(q, 4) && q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w < 1e-12f) {
+      if (finite_n(q, 4) && is_zero_quaternion(q)) {
         error(clip, d.what + " key " + std::to_string(k) + ": zero quaternion");
         ok = false;
       }
@@ -476,7 +477,7 @@ bool bake_skeleton(const Rig& rig, BakedRig& b, Diagnostics& diag) {
     if (!finite_n(tr, 3) || !finite_n(sc, 3) || !finite_n(q, 4)) {
       diag.error(file, where, jn + ": bind pose is not finite");
       ok = false;
-    } else if (glm::dot(q, q) < 1e-12f) {
+    } else if (is_zero_quaternion(q)) {
       diag.error(file, where, jn + ": bind rotation is a zero quaternion");
       ok = false;
     }

@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/base/transform.h"
 #include "core/import/json_reader.h"
 
 namespace posecast {
@@ -147,8 +148,7 @@ struct Reader {
       }
       get_float(jk["t"], kp + "/t", k.time);
       // A rotation key of zero length is no rotation, and nothing can normalize it (K7).
-      if (get_vec(jk["v"], kp + "/v", n, k.value, false) && n == 4 &&
-          k.value.x * k.value.x + k.value.y * k.value.y + k.value.z * k.value.z + k.value.w * k.value.w < 1e-12f) {
+      if (get_vec(jk["v"], kp + "/v", n, k.value, false) && n == 4 && is_zero_quaternion(k.value)) {
         error(kp + "/v", "zero quaternion");
       }
       if (jk.contains("in")) get_vec(jk["in"], kp + "/in", n, k.in_tangent, true);

@@ -14,6 +14,8 @@
 
 #include <tiny_gltf.h>
 
+#include "core/base/transform.h"
+
 namespace posecast {
 
 namespace {
@@ -247,9 +249,7 @@ struct Importer {
     check(n.rotation, 4, "rotation");
     check(n.scale, 3, "scale");
     if (ok && n.rotation.size() == 4) {
-      const double len2 = n.rotation[0] * n.rotation[0] + n.rotation[1] * n.rotation[1] +
-                          n.rotation[2] * n.rotation[2] + n.rotation[3] * n.rotation[3];
-      if (len2 < 1e-12) {
+      if (is_zero_quaternion(n.rotation[0], n.rotation[1], n.rotation[2], n.rotation[3])) {
         diag.error(file, loc, "rotation is a zero quaternion");
         ok = false;
       }
@@ -723,14 +723,13 @@ bool import_gltf(const std::string& path, const GltfImportOptions& options, Gltf
         } else {
           key.value = value_at(k);
           if (p == Path::kRotation) {
-            const float len = glm::length(key.value);
-            if (len < 1e-6f) {
+            if (is_zero_quaternion(key.value)) {
               local.error(path, at("accessors", s.output),
                           "element " + std::to_string(k) + " is a zero quaternion (used as " + sloc + ".output)");
               values_ok = false;
               break;
             }
-            key.value /= len;
+            key.value /= glm::length(key.value);
             // LINEAR rotation is slerp along the shorter arc: make neighbours hemisphere-continuous
             // so any slerp implementation takes that arc (q and -q are the same rotation).
             if (k > 0 && info.interp == Interpolation::kLinear && glm::dot(key.value, channel.keys[k - 1].value) < 0.0f)
