@@ -31,6 +31,19 @@ using test::VulkanTest;
 constexpr float kTol = 1e-4f;
 constexpr float kTolMetres = 1e-4f;
 
+// A layer without a state machine (the tests give the pose stage its inputs directly).
+BakedLayer layer(std::uint32_t blending, std::uint32_t mask_at, std::uint32_t slots) {
+  BakedLayer l{};
+  l.root_machine = PC_NONE;
+  l.default_weight = 1.0f;
+  l.blending = blending;
+  l.mask = mask_at;
+  l.synced_layer = PC_NONE;
+  l.first_synced_motion = PC_NONE;
+  l.max_contributors = slots;
+  return l;
+}
+
 // Adds three layers to a rig baked without a controller: 0 override (3 slots), 1 additive with
 // a mask (2 slots), 2 override with a mask (2 slots).
 void add_layers(BakedRig& rig, std::mt19937& rng) {
@@ -43,17 +56,6 @@ void add_layers(BakedRig& rig, std::mt19937& rng) {
       rig.mask_weights.push_back(pick == 0 ? 0.0f : pick == 1 ? 1.0f : u01(rng));
     }
     return at;
-  };
-  auto layer = [](std::uint32_t blending, std::uint32_t mask_at, std::uint32_t slots) {
-    BakedLayer l{};
-    l.root_machine = PC_NONE;
-    l.default_weight = 1.0f;
-    l.blending = blending;
-    l.mask = mask_at;
-    l.synced_layer = PC_NONE;
-    l.first_synced_motion = PC_NONE;
-    l.max_contributors = slots;
-    return l;
   };
   rig.layers.push_back(layer(LAYER_OVERRIDE, PC_NONE, 3));
   rig.layers.push_back(layer(LAYER_ADDITIVE, mask(), 2));
@@ -340,15 +342,7 @@ TEST_F(VulkanTest, PoseParityWithCpuOnAuthoredRig) {
 // Replaces a rig's layers with one override layer of 3 slots, without mask or frozen pose: the
 // form pose_fused.comp specializes (kOneOverrideLayer, sample_one_override_layer).
 void use_one_override_layer(BakedRig& rig) {
-  BakedLayer l{};
-  l.root_machine = PC_NONE;
-  l.default_weight = 1.0f;
-  l.blending = LAYER_OVERRIDE;
-  l.mask = PC_NONE;
-  l.synced_layer = PC_NONE;
-  l.first_synced_motion = PC_NONE;
-  l.max_contributors = 3;
-  rig.layers = {l};
+  rig.layers = {layer(LAYER_OVERRIDE, PC_NONE, 3)};
   rig.mask_weights.clear();
   rig.contributors_per_unit = 3;
   rig.needs_frozen_pose = false;
