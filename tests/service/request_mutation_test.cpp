@@ -1,13 +1,14 @@
 // Random control requests against a running engine (the functions the RPC handlers call, on
 // the tick thread): a valid request, or one with a single defect in one item. Each is either
 // rejected whole — an error, and the World's inputs and state and the engine's units exactly as
-// before — or applied; every valid one is applied; and the server keeps ticking with finite
-// poses. The defects: unknown or destroyed unit ids, unknown rigs, parameter names, indices,
-// types and values (NaN, infinities, extremes), layer weights, roots (zero quaternions, NaN,
-// huge scales) and requests over the size limit, over the Fox and the interruption rig (float,
-// int, bool and trigger parameters). POSECAST_MUTATION_CASES=N and POSECAST_MUTATION_SEED=S run
-// N requests from seed S; the requests build on each other's units, so a failure replays with
-// the same S and N (docs/testing.md).
+// before — or applied; every valid one is applied; QueryPose and GetDebugView never change
+// state; and the server keeps ticking with finite poses. The defects: unknown or destroyed unit
+// ids, unknown rigs, parameter names, indices, types and values (NaN, infinities, extremes),
+// layer weights, roots (zero quaternions, NaN, huge scales), pose queries of ticks not held,
+// and requests over the size limit, over the Fox and the interruption rig (float, int, bool and
+// trigger parameters). POSECAST_MUTATION_CASES=N and POSECAST_MUTATION_SEED=S run N requests
+// from seed S; the requests build on each other's units, so a failure replays with the same S
+// and N (docs/testing.md).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -200,7 +201,8 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
     SCOPED_TRACE("seed " + std::to_string(seed));
     Rng rng(seed);
     // A valid request, then (half the time) one defect in one of its items.
-    std::size_t kind = live.size() > 24 ? 4 : pick(rng, 5);  // params, roots, batch, create, destroy
+    // params, roots, batch, create, destroy, query pose, debug view
+    std::size_t kind = live.size() > 24 ? 4 : pick(rng, 7);
     if (live.size() < 3 && kind != 3) kind = 3;
     const bool corrupt = pick(rng, 2) == 0;
     const std::size_t defect = pick(rng, 5);
@@ -238,7 +240,14 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
     v1::ParameterBatch batch;
     v1::CreateUnitsRequest create;
     v1::DestroyUnitsRequest destroy;
+    v1::QueryPoseRequest query;
+    v1::GetDebugViewRequest view;
     std::vector<std::size_t> create_rigs;
+    if (kind == 5) {
+      query.set_skinning(pick(rng, 2) == 0);
+      // 0: the last tick; a defect asks for one in the future, one long gone or an arbitrary one.
+      if (corrupt && defect == 2) query.set_tick(pick(rng, 2) ? 1u << 30 : 1u + pick(rng, 1000));
+    }
     for (std::size_t i = 0; i < n; ++i) {
       switch (kind) {
         case 0: fill_params(i, *params.add_units()); break;
@@ -248,6 +257,8 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
           else fill_root(i, *batch.add_roots());
           break;
         case 4: destroy.add_unit_ids(unit_at(i).first); break;
+        case 5: query.add_unit_ids(unit_at(i).first); break;
+        case 6: view.add_unit_ids(unit_at(i).first); break;
         default: {
           v1::UnitSpec* spec = create.add_units();
           const std::size_t rig = pick(rng, 2);
@@ -286,6 +297,7 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
       bool unchanged = false;
       std::vector<UnitId> created;
       bool destroyed_gone = true;
+      bool answered = true;  // queries: one answer per unit asked, finite
     };
     const Outcome out = on_tick_thread([&](Engine& e) {
       const Snapshot before = snapshot(e, next_id + 4);
@@ -295,6 +307,25 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
         case 0: r.status = e.set_parameters(params, tick); break;
         case 1: r.status = e.set_root_transforms(roots, tick); break;
         case 2: r.status = e.apply_batch(batch, tick); break;
+        case 5: {
+          v1::QueryPoseResponse resp;
+          r.status = e.query_pose(query, resp);
+          if (r.status.ok()) {
+            r.answered = resp.units_size() == query.unit_ids_size();
+            for (const v1::UnitPose& u : resp.units()) {
+              r.answered = r.answered && u.model_size() > 0 && u.model_size() % 12 == 0 &&
+                           (!query.skinning() || u.skinning_size() == u.model_size());
+              for (float x : u.model()) r.answered = r.answered && std::isfinite(x);
+            }
+          }
+          break;
+        }
+        case 6: {
+          v1::GetDebugViewResponse resp;
+          r.status = e.debug_view(view, resp);
+          r.answered = !r.status.ok() || resp.units_size() == view.unit_ids_size();
+          break;
+        }
         case 4: {
           v1::DestroyUnitsResponse resp;
           r.status = e.destroy_units(destroy, resp);
@@ -319,7 +350,10 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
       continue;
     }
     ++applied;
-    if (kind == 4) {
+    if (kind >= 5) {
+      EXPECT_TRUE(out.unchanged) << "a query changed state";
+      EXPECT_TRUE(out.answered);
+    } else if (kind == 4) {
       EXPECT_TRUE(out.destroyed_gone);
       std::erase_if(live, [&](const auto& l) {
         return std::find(destroy.unit_ids().begin(), destroy.unit_ids().end(), l.first) != destroy.unit_ids().end();
