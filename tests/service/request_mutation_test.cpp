@@ -13,7 +13,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <future>
 #include <iostream>
 #include <limits>
 #include <vector>
@@ -24,6 +23,7 @@
 #include "service/engine.h"
 #include "service/server.h"
 #include "stream_client.h"
+#include "tick_thread.h"
 
 namespace posecast::test {
 namespace {
@@ -153,11 +153,7 @@ class RequestMutationTest : public ::testing::Test {
   }
   template <class Fn>
   auto on_tick_thread(Fn fn) {
-    using R = decltype(fn(server->engine()));
-    auto p = std::make_shared<std::promise<R>>();
-    Engine* e = &server->engine();
-    EXPECT_TRUE(e->post([p, fn, e] { p->set_value(fn(*e)); }));
-    return p->get_future().get();
+    return test::on_tick_thread(server->engine(), fn);
   }
   std::unique_ptr<Server> server;
 };

@@ -12,6 +12,7 @@
 #include "service/engine.h"
 #include "service/server.h"
 #include "stream_client.h"
+#include "tick_thread.h"
 
 #include <grpcpp/generic/generic_stub.h>
 
@@ -49,18 +50,7 @@ class ServiceTest : public ::testing::Test {
   // Runs fn on the tick thread and waits for it.
   template <class Fn>
   auto on_tick_thread(Fn fn) {
-    using R = decltype(fn(server->engine()));
-    auto p = std::make_shared<std::promise<R>>();
-    Engine* e = &server->engine();
-    EXPECT_TRUE(e->post([p, fn, e] {
-      if constexpr (std::is_void_v<R>) {
-        fn(*e);
-        p->set_value();
-      } else {
-        p->set_value(fn(*e));
-      }
-    }));
-    return p->get_future().get();
+    return test::on_tick_thread(server->engine(), fn);
   }
 
   // Records model / local-derived / skinning poses of `units` after every tick.
