@@ -340,7 +340,7 @@ TEST_F(VulkanTest, PoseParityWithCpuOnAuthoredRig) {
 }
 
 // Replaces a rig's layers with one override layer of 3 slots, without mask or frozen pose: the
-// form pose_fused.comp specializes (kOneOverrideLayer, sample_one_override_layer).
+// form pose_fused.comp specializes (kOneOverrideLayer in pose_sample_blend.glsl).
 void use_one_override_layer(BakedRig& rig) {
   rig.layers = {layer(LAYER_OVERRIDE, PC_NONE, 3)};
   rig.mask_weights.clear();
