@@ -141,9 +141,8 @@ bool layer0_overwrites_joint(uint unit, uint j) {
   for (uint c = 0u; c < n; ++c) {
     ContribView con = view_contributor(slot + c);
     if ((con.flags & CONTRIB_WRITE_DEFAULTS) != 0u) continue;
-    uint ch = clip_channel(con.first_channel, pc.joint_count, j, CHANNEL_SLOT_TRANSLATION);
-    if ((channels[ch].flags & channels[ch + pc.joint_count].flags & channels[ch + 2u * pc.joint_count].flags &
-         CHANNEL_FLAG_ANIMATED) == 0u)
+    uint ch = con.first_channel + j * CHANNELS_PER_JOINT;
+    if ((channels[ch].flags & channels[ch + 1u].flags & channels[ch + 2u].flags & CHANNEL_FLAG_ANIMATED) == 0u)
       return false;
   }
   return true;
@@ -210,16 +209,14 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
     }
     for (uint c = 0u; c < n; ++c) {
       ContribView con = view_contributor(first_contrib + c);
-      // Property-major records (clip_channel): a warp's 32 joints read one contiguous run.
-      uint ch_t = clip_channel(con.first_channel, pc.joint_count, j, CHANNEL_SLOT_TRANSLATION);
-      uint ch_r = ch_t + pc.joint_count, ch_s = ch_r + pc.joint_count;
+      uint ch = con.first_channel + j * CHANNELS_PER_JOINT;
       bool write_defaults = (con.flags & CONTRIB_WRITE_DEFAULTS) != 0u;
       PoseTransform ref;
       if (additive) ref = reference_poses[con.reference_pose + j];
       float w = con.weight;
       // Translation
-      if ((channels[ch_t].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
-        vec3 v = eval_contributor_channel(ch_t, con).xyz;
+      if ((channels[ch].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
+        vec3 v = eval_contributor_channel(ch, con).xyz;
         wr_t = true;
         if (additive) {
           precise vec3 d = v - v3(ref.t);
@@ -231,8 +228,8 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
         a.t = add_linear(a.t, additive ? vec3(0.0) : out_t, w, first);  // L6 pass-through
       }
       // Rotation
-      if ((channels[ch_r].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
-        vec4 v = eval_contributor_channel(ch_r, con);
+      if ((channels[ch + 1u].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
+        vec4 v = eval_contributor_channel(ch + 1u, con);
         wr_r = true;
         if (additive) {
           a.r = add_rotation(a.r, quat_mul(quat_conjugate(v4(ref.r)), v), w, first);
@@ -243,8 +240,8 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
         a.r = add_rotation(a.r, additive ? vec4(0.0, 0.0, 0.0, 1.0) : out_r, w, first);
       }
       // Scale
-      if ((channels[ch_s].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
-        vec3 v = eval_contributor_channel(ch_s, con).xyz;
+      if ((channels[ch + 2u].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
+        vec3 v = eval_contributor_channel(ch + 2u, con).xyz;
         wr_s = true;
         if (additive) {
           precise vec3 d = v - v3(ref.s);

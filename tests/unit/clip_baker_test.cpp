@@ -45,15 +45,15 @@ TEST(ClipBaker, UnanimatedChannelsAreConstantBindWithoutAnimatedFlag) {
   Rig rig = chain_rig(2);
   rig.clips = {simple_clip("a")};
   const BakedRig b = bake_or_fail(rig);
-  const BakedChannel& t0 = b.channels[clip_channel(b.clips[0].first_channel, 2, 0, CHANNEL_SLOT_TRANSLATION)];
+  const BakedChannel& t0 = b.channels[b.clips[0].first_channel + CHANNEL_SLOT_TRANSLATION];
   EXPECT_EQ(t0.mode, CHANNEL_MODE_CONSTANT);
   EXPECT_EQ(t0.flags & CHANNEL_FLAG_ANIMATED, 0u);
   EXPECT_EQ(b.coeffs[t0.first_coeff + 0], 1.0f);
   EXPECT_EQ(b.coeffs[t0.first_coeff + 2], 3.0f);
-  const BakedChannel& r1 = b.channels[clip_channel(b.clips[0].first_channel, 2, 1, CHANNEL_SLOT_ROTATION)];
+  const BakedChannel& r1 = b.channels[b.clips[0].first_channel + 3 + CHANNEL_SLOT_ROTATION];
   EXPECT_EQ(r1.mode, CHANNEL_MODE_HERMITE);
   EXPECT_EQ(r1.flags, CHANNEL_FLAG_ANIMATED | CHANNEL_FLAG_ROTATION);
-  const BakedChannel& s1 = b.channels[clip_channel(b.clips[0].first_channel, 2, 1, CHANNEL_SLOT_SCALE)];
+  const BakedChannel& s1 = b.channels[b.clips[0].first_channel + 3 + CHANNEL_SLOT_SCALE];
   EXPECT_EQ(s1.mode, CHANNEL_MODE_CONSTANT);
   EXPECT_EQ(b.coeffs[s1.first_coeff], 1.0f);
 }
@@ -64,9 +64,9 @@ TEST(ClipBaker, ChannelsWithSameKeyTimesShareOneTimeGroup) {
   c.tracks[0].scale = channel(Interpolation::kLinear, {key(0, glm::vec4(1)), key(0.5f, glm::vec4(2)), key(1, glm::vec4(1))});
   rig.clips = {c};
   const BakedRig b = bake_or_fail(rig);
-  auto ch = [&](std::uint32_t slot) { return b.channels[clip_channel(b.clips[0].first_channel, 2, 1, slot)]; };
-  EXPECT_EQ(ch(CHANNEL_SLOT_TRANSLATION).time_group, ch(CHANNEL_SLOT_ROTATION).time_group);
-  EXPECT_NE(ch(CHANNEL_SLOT_TRANSLATION).time_group, ch(CHANNEL_SLOT_SCALE).time_group);
+  const BakedChannel* ch = &b.channels[b.clips[0].first_channel + 3];
+  EXPECT_EQ(ch[0].time_group, ch[1].time_group);
+  EXPECT_NE(ch[0].time_group, ch[2].time_group);
   EXPECT_EQ(b.clips[0].time_group_count, 2u);
   EXPECT_EQ(b.time_groups.size(), 2u);
 }
@@ -75,7 +75,7 @@ TEST(ClipBaker, LinearAndStepBakeIntoPolynomialForm) {
   Rig rig = chain_rig(2);
   rig.clips = {simple_clip("a")};
   const BakedRig b = bake_or_fail(rig);
-  const BakedChannel& t1 = b.channels[clip_channel(b.clips[0].first_channel, 2, 1, CHANNEL_SLOT_TRANSLATION)];
+  const BakedChannel& t1 = b.channels[b.clips[0].first_channel + 3];
   EXPECT_EQ(t1.mode, CHANNEL_MODE_HERMITE);
   const std::uint32_t plane = 4 * b.time_groups[t1.time_group].coeff_stride;
   const float* k0 = &b.coeffs[t1.first_coeff];
@@ -106,18 +106,12 @@ TEST(ClipBaker, HermiteChannelsOfATimeGroupLieSideBySide) {
   rig.clips = {c};
   const BakedRig b = bake_or_fail(rig);
   const BakedChannel* ch = &b.channels[b.clips[0].first_channel];
-  // The records themselves are property-major (baked::clip_channel): translations 0-2,
-  // rotations 3-5, scales 6-8.
-  for (std::uint32_t i = 0; i < 9; ++i)
-    EXPECT_EQ((ch[i].flags & CHANNEL_FLAG_ROTATION) != 0u, i >= 3 && i < 6) << "record " << i;
-  EXPECT_EQ(ch[1].mode, CHANNEL_MODE_HERMITE) << "joint 1's translation is record 1";
-  EXPECT_EQ(ch[0].mode, CHANNEL_MODE_CONSTANT);
-  const BakedChannel& t1 = ch[CHANNEL_SLOT_TRANSLATION * 3 + 1];
+  const BakedChannel& t1 = ch[1 * 3 + CHANNEL_SLOT_TRANSLATION];
   ASSERT_EQ(t1.mode, CHANNEL_MODE_HERMITE);
   const std::uint32_t group = t1.time_group;
   EXPECT_EQ(b.time_groups[group].coeff_stride, 4u);  // joint 1's translation + 3 rotations
   for (std::uint32_t j = 0; j < 3; ++j) {
-    const BakedChannel& r = ch[CHANNEL_SLOT_ROTATION * 3 + j];
+    const BakedChannel& r = ch[j * 3 + CHANNEL_SLOT_ROTATION];
     ASSERT_EQ(r.mode, CHANNEL_MODE_HERMITE);
     EXPECT_EQ(r.time_group, group);
     EXPECT_EQ(r.first_coeff, t1.first_coeff + 4 * (j + 1)) << "rotations after the translation, in joint order";
@@ -127,9 +121,9 @@ TEST(ClipBaker, HermiteChannelsOfATimeGroupLieSideBySide) {
     EXPECT_FLOAT_EQ(v0[3], 0.8f);
   }
   // Constants: the untouched translations and the scales, property-major, before the keys.
-  EXPECT_EQ(ch[CHANNEL_SLOT_TRANSLATION * 3 + 0].first_coeff + 4, ch[CHANNEL_SLOT_TRANSLATION * 3 + 2].first_coeff);
-  EXPECT_EQ(ch[CHANNEL_SLOT_TRANSLATION * 3 + 2].first_coeff + 4, ch[CHANNEL_SLOT_SCALE * 3 + 0].first_coeff);
-  EXPECT_LT(ch[CHANNEL_SLOT_SCALE * 3 + 2].first_coeff, t1.first_coeff);
+  EXPECT_EQ(ch[0 * 3 + CHANNEL_SLOT_TRANSLATION].first_coeff + 4, ch[2 * 3 + CHANNEL_SLOT_TRANSLATION].first_coeff);
+  EXPECT_EQ(ch[2 * 3 + CHANNEL_SLOT_TRANSLATION].first_coeff + 4, ch[0 * 3 + CHANNEL_SLOT_SCALE].first_coeff);
+  EXPECT_LT(ch[2 * 3 + CHANNEL_SLOT_SCALE].first_coeff, t1.first_coeff);
 }
 
 TEST(ClipBaker, S2_ZeroLengthClipLastsOneSample) {
@@ -234,7 +228,7 @@ TEST(ClipBaker, NameMapStripsPrefix) {
   Diagnostics d;
   const BakedRig b = bake_or_fail(rig, &d);
   EXPECT_EQ(d.warning_count(), 0u);
-  EXPECT_NE(b.channels[clip_channel(b.clips[0].first_channel, 2, 1, CHANNEL_SLOT_ROTATION)].flags & CHANNEL_FLAG_ANIMATED, 0u);
+  EXPECT_NE(b.channels[b.clips[0].first_channel + 4].flags & CHANNEL_FLAG_ANIMATED, 0u);
 }
 
 // Each bad input: an error naming the clip / joint / key, and `out` untouched.

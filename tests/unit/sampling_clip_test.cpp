@@ -171,7 +171,7 @@ TEST(Sampling, SlerpChannelForGltfLinearRotation) {
   c.tracks.push_back(tr);
   rig.clips = {c};
   const BakedRig b = bake_or_fail(rig);
-  EXPECT_EQ(b.channels[baked::clip_channel(b.clips[0].first_channel, 1, 0, baked::CHANNEL_SLOT_ROTATION)].mode, baked::CHANNEL_MODE_SLERP);
+  EXPECT_EQ(b.channels[b.clips[0].first_channel + baked::CHANNEL_SLOT_ROTATION].mode, baked::CHANNEL_MODE_SLERP);
   baked::PoseTransform p[1];
   for (float t : {0.0f, 0.25f, 0.5f, 0.9f, 1.0f}) {
     cpu::sample_clip(b, 0, t, p);
@@ -232,7 +232,7 @@ TEST(Sampling, FastPathIsBitIdenticalToSampleClip) {
     cpu::locate_clip_segments(b, b.clips[0], t, segs);
     for (std::uint32_t j = 0; j < 3; ++j) {
       float v[4];
-      cpu::eval_channel(b, b.channels[baked::clip_channel(b.clips[0].first_channel, 3, j, baked::CHANNEL_SLOT_ROTATION)], b.clips[0], segs.data(), v);
+      cpu::eval_channel(b, b.channels[b.clips[0].first_channel + j * 3 + 1], b.clips[0], segs.data(), v);
       for (int i = 0; i < 4; ++i) ASSERT_EQ(v[i], p[j].r[i]);
     }
   }

@@ -136,8 +136,8 @@ Synthetic make_synthetic(std::uint32_t joint_count, std::uint32_t clip_count, st
     clip.reference_pose = PC_NONE;
     clip.first_time_group = 0;  // every clip may use every group
     clip.time_group_count = static_cast<std::uint32_t>(rig.time_groups.size());
-    for (std::uint32_t slot = 0; slot < CHANNELS_PER_JOINT; ++slot) {  // property-major (clip_channel)
-      for (std::uint32_t j = 0; j < joint_count; ++j) {
+    for (std::uint32_t j = 0; j < joint_count; ++j) {
+      for (std::uint32_t slot = 0; slot < CHANNELS_PER_JOINT; ++slot) {
         RawCurve raw;
         raw.rotation = slot == CHANNEL_SLOT_ROTATION;
         const std::uint32_t pick = static_cast<std::uint32_t>(rng() % 5);
@@ -280,10 +280,10 @@ ReferencePose reference_pose(const Synthetic& syn, std::span<const Contributor> 
     double sum = 0.0;
     auto add_rot = [&r](glm::dvec4 q, double w) { r += (glm::dot(r, q) < 0.0 ? -q : q) * w; };  // Q3
     for (const Contributor& c : contribs) {
-      auto ch = [&](std::uint32_t slot) { return clip_channel(rig.clips[c.clip].first_channel, n, j, slot); };
-      t += glm::dvec3(reference_channel(syn, ch(CHANNEL_SLOT_TRANSLATION), c.time)) * double(c.weight);
-      s += glm::dvec3(reference_channel(syn, ch(CHANNEL_SLOT_SCALE), c.time)) * double(c.weight);
-      add_rot(reference_channel(syn, ch(CHANNEL_SLOT_ROTATION), c.time), c.weight);
+      const std::uint32_t ch = rig.clips[c.clip].first_channel + j * CHANNELS_PER_JOINT;
+      t += glm::dvec3(reference_channel(syn, ch + CHANNEL_SLOT_TRANSLATION, c.time)) * double(c.weight);
+      s += glm::dvec3(reference_channel(syn, ch + CHANNEL_SLOT_SCALE, c.time)) * double(c.weight);
+      add_rot(reference_channel(syn, ch + CHANNEL_SLOT_ROTATION, c.time), c.weight);
       sum += c.weight;
     }
     if (sum < 1.0) {  // Q2: default fill

@@ -17,11 +17,9 @@ namespace posecast::baked {
 using uint = std::uint32_t;
 #define PC_CONST inline constexpr uint
 #define PC_CONSTF inline constexpr float
-#define PC_FN inline constexpr
 #else
 #define PC_CONST const uint
 #define PC_CONSTF const float
-#define PC_FN
 #endif
 
 PC_CONST PC_NONE = 0xFFFFFFFFu;
@@ -55,22 +53,14 @@ struct PoseTransform {
 // ---------------------------------------------------------------------------------------------
 PC_CONST CLIP_FLAG_LOOP = 1u;
 
-// Channel slots of a clip are dense and property-major: every joint's translation, then every
-// joint's rotation, then every joint's scale (clip_channel), then the float curves. The GPU
-// evaluates one joint per invocation, so a warp's channel records are one contiguous run, not
-// one 48-byte stride per lane.
+// Channel slots of a clip are dense: channel (clip.first_channel + joint*3 + CHANNEL_SLOT_*).
 PC_CONST CHANNEL_SLOT_TRANSLATION = 0u;
 PC_CONST CHANNEL_SLOT_ROTATION = 1u;
 PC_CONST CHANNEL_SLOT_SCALE = 2u;
 PC_CONST CHANNELS_PER_JOINT = 3u;
-// The channel of property `slot` (CHANNEL_SLOT_*) of `joint` in a clip whose records start at
-// first_channel, for a rig of joint_count joints.
-PC_FN uint clip_channel(uint first_channel, uint joint_count, uint joint, uint slot) {
-  return first_channel + slot * joint_count + joint;
-}
 
 struct BakedClip {
-  uint first_channel;      // into channels: joint_count * 3 entries (clip_channel)
+  uint first_channel;      // into channels: joint_count * 3 entries
   uint first_float_curve;  // into channels: float_curve_count entries (1 component)
   uint float_curve_count;
   uint first_event;        // into events, sorted by time

@@ -352,22 +352,22 @@ bool ClipBaker::bake_clip(std::uint32_t ci) {
   bc.first_time_group = u32(b_.time_groups.size());
   std::map<std::vector<std::uint32_t>, std::uint32_t> groups;
   bc.first_channel = u32(b_.channels.size());
-  // Channel records in property-major joint order (all translations, then rotations, then
-  // scales: baked::clip_channel), then the float curves. Their coefficients in the same order:
-  // constant values first, then slerp keys, then each time group's Hermite keys interleaved
-  // (BakedTimeGroup::coeff_stride). The GPU evaluates one joint per invocation, so neighbouring
-  // joints' records and values are then neighbouring 16-byte words: one contiguous run per
-  // warp-wide load instead of one 48-byte stride per lane.
+  // Where the coefficients lie (channel records keep their order, joint * 3 + property, then
+  // the float curves): constant values first, then slerp keys, then each time group's Hermite
+  // keys interleaved (BakedTimeGroup::coeff_stride), everything in property-major joint order
+  // (all translations, then rotations, then scales). The GPU evaluates one joint per invocation,
+  // so neighbouring joints' values are then neighbouring 16-byte words: one contiguous run per
+  // warp-wide load instead of one cache line per joint.
   const std::uint32_t channel_count = u32(descs.size());
   std::vector<BakedChannel> baked(channel_count);
-  auto desc_index = [&](std::uint32_t order) {  // descs are joint-major: joint * 3 + property
+  auto desc_index = [&](std::uint32_t order) {  // property-major joints, then float curves
     if (order >= n * 3) return order;
     return (order % n) * 3 + order / n;
   };
   for (const bool constants : {true, false})
     for (std::uint32_t o = 0; o < channel_count; ++o) {
       const std::uint32_t i = desc_index(o);
-      if (is_constant(descs[i]) == constants) baked[o] = bake_channel(descs[i], bc.first_channel + o, groups);
+      if (is_constant(descs[i]) == constants) baked[i] = bake_channel(descs[i], bc.first_channel + i, groups);
     }
   lay_out_hermite(baked, bc.first_channel);
   b_.channels.insert(b_.channels.end(), baked.begin(), baked.end());

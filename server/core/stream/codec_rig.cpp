@@ -38,12 +38,12 @@ codec::CodecRig make_codec_rig(const BakedRig& rig, float metres_per_unit) {
   std::vector<std::uint8_t> rotation_varies(n, 0);
   for (const baked::BakedClip& clip : rig.clips) {
     for (std::uint32_t j = 0; j < n; ++j) {
-      auto channel = [&](std::uint32_t slot) { return std::size_t{baked::clip_channel(clip.first_channel, n, j, slot)}; };
-      if (channel(baked::CHANNEL_SLOT_SCALE) >= rig.channels.size()) break;
+      const std::size_t base = clip.first_channel + std::size_t{j} * baked::CHANNELS_PER_JOINT;
+      if (base + baked::CHANNEL_SLOT_SCALE >= rig.channels.size()) break;
       const baked::BakedJoint& b = rig.joints[j];
-      if (varies(rig.channels[channel(baked::CHANNEL_SLOT_TRANSLATION)], b.bind_t, 3)) out.flags[j] |= codec::kJointTranslationAnimated;
-      if (varies(rig.channels[channel(baked::CHANNEL_SLOT_SCALE)], b.bind_s, 3)) out.flags[j] |= codec::kJointScaleAnimated;
-      if (varies(rig.channels[channel(baked::CHANNEL_SLOT_ROTATION)], b.bind_r, 4)) rotation_varies[j] = 1;
+      if (varies(rig.channels[base + baked::CHANNEL_SLOT_TRANSLATION], b.bind_t, 3)) out.flags[j] |= codec::kJointTranslationAnimated;
+      if (varies(rig.channels[base + baked::CHANNEL_SLOT_SCALE], b.bind_s, 3)) out.flags[j] |= codec::kJointScaleAnimated;
+      if (varies(rig.channels[base + baked::CHANNEL_SLOT_ROTATION], b.bind_r, 4)) rotation_varies[j] = 1;
     }
   }
   for (std::uint32_t j = 0; j < n; ++j)

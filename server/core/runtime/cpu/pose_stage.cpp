@@ -225,34 +225,32 @@ void add_clip(const LayerJob& job, PoseScratch& scratch, const Contributor& c, b
         norm[lane] = 0;
         continue;
       }
-      const BakedChannel& ct = ch[clip_channel(0, job.joints, j, CHANNEL_SLOT_TRANSLATION)];
-      const BakedChannel& cr = ch[clip_channel(0, job.joints, j, CHANNEL_SLOT_ROTATION)];
-      const BakedChannel& cs = ch[clip_channel(0, job.joints, j, CHANNEL_SLOT_SCALE)];
+      const BakedChannel* jc = ch + j * CHANNELS_PER_JOINT;
       std::uint8_t* wr = job.written + j * CHANNELS_PER_JOINT;
       JointAccum& a = job.acc[j];
       __m128 vt, vr, vs;
-      if ((ct.flags & CHANNEL_FLAG_ANIMATED) || wd) {
-        vt = eval(rig, ct, segs, g0);
+      if ((jc[0].flags & CHANNEL_FLAG_ANIMATED) || wd) {
+        vt = eval(rig, jc[0], segs, g0);
         if (ref) vt = _mm_sub_ps(vt, load3(ref[j].t));
         wr[0] = 1;
       } else {
         vt = ref ? _mm_setzero_ps() : load3(job.below[j].t);
       }
       norm[lane] = 0;
-      if ((cr.flags & CHANNEL_FLAG_ANIMATED) || wd) {
+      if ((jc[1].flags & CHANNEL_FLAG_ANIMATED) || wd) {
         if (ref) {
-          vr = delta_rotation(eval(rig, cr, segs, g0), ref[j].r);
+          vr = delta_rotation(eval(rig, jc[1], segs, g0), ref[j].r);
         } else {
-          vr = eval_raw(rig, cr, segs, g0);  // normalized below, 4 joints at once
-          norm[lane] = normalizes(cr) ? 0xFFFFFFFFu : 0u;
+          vr = eval_raw(rig, jc[1], segs, g0);  // normalized below, 4 joints at once
+          norm[lane] = normalizes(jc[1]) ? 0xFFFFFFFFu : 0u;
         }
         wr[1] = 1;
       } else {
         vr = ref ? identity_q() : _mm_loadu_ps(job.below[j].r);
       }
       _mm_store_ps(q[lane], vr);
-      if ((cs.flags & CHANNEL_FLAG_ANIMATED) || wd) {
-        vs = eval(rig, cs, segs, g0);
+      if ((jc[2].flags & CHANNEL_FLAG_ANIMATED) || wd) {
+        vs = eval(rig, jc[2], segs, g0);
         if (ref) vs = _mm_sub_ps(vs, load3(ref[j].s));
         wr[2] = 1;
       } else {
@@ -496,15 +494,13 @@ void build_plan(const std::shared_ptr<const BakedRig>& rig_ptr, PosePlan& plan) 
         std::uint32_t extra = anim ? 1u : 0u;
         const std::uint32_t group = mode == CHANNEL_MODE_CONSTANT ? 0u : c.time_group - clip.first_time_group;
         if (mode == CHANNEL_MODE_SLERP) extra |= rig.time_groups[c.time_group].key_count << 1;
-        // p is property-major (baked::clip_channel); the samples are joint-major (3 per joint).
-        const std::uint32_t sample = (p % joints) * CHANNELS_PER_JOINT + p / joints;
-        plan.channels.push_back({sample, c.first_coeff, group, extra});
+        plan.channels.push_back({p, c.first_coeff, group, extra});
         (pass == 0 ? pc.hermite : pass == 1 ? pc.constant : pc.slerp) += 1;
       }
     }
     for (std::uint32_t p = 0; p < joints * CHANNELS_PER_JOINT; ++p) {
       const BakedChannel& c = ch[p];
-      const std::uint32_t j = p % joints, slot = p / joints;  // property-major (baked::clip_channel)
+      const std::uint32_t j = p / CHANNELS_PER_JOINT, slot = p % CHANNELS_PER_JOINT;
       const bool anim = (c.flags & CHANNEL_FLAG_ANIMATED) != 0;
       if (c.mode != CHANNEL_MODE_CONSTANT && c.mode != CHANNEL_MODE_HERMITE && c.mode != CHANNEL_MODE_SLERP) pc.fused = false;
       // eval() normalizes any non-constant channel flagged ROTATION; the fused path does that

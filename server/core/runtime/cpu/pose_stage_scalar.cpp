@@ -68,11 +68,8 @@ void add_clip(const LayerJob& job, PoseScratch& scratch, const Contributor& c, b
   const SegmentRef* segs = scratch.segments.data();
   const bool write_defaults = (c.flags & CONTRIB_WRITE_DEFAULTS) != 0;
   const PoseTransform* ref = job.additive ? &rig.reference_poses[clip.reference_pose] : nullptr;
-  const BakedChannel* clip_ch = &rig.channels[clip.first_channel];
-  for (std::uint32_t j = 0; j < job.joints; ++j) {
-    const BakedChannel ch[3] = {clip_ch[clip_channel(0, job.joints, j, CHANNEL_SLOT_TRANSLATION)],
-                                clip_ch[clip_channel(0, job.joints, j, CHANNEL_SLOT_ROTATION)],
-                                clip_ch[clip_channel(0, job.joints, j, CHANNEL_SLOT_SCALE)]};
+  const BakedChannel* ch = &rig.channels[clip.first_channel];
+  for (std::uint32_t j = 0; j < job.joints; ++j, ch += CHANNELS_PER_JOINT) {
     std::uint8_t* wr = job.written + j * CHANNELS_PER_JOINT;
     PoseTransform& a = job.acc[j];
     float v[4], d[4];

@@ -56,13 +56,13 @@ void sample_clip(const BakedRig& rig, std::uint32_t clip, float time, std::span<
   const BakedClip& c = rig.clips[clip];
   const std::uint32_t n = rig.joint_count();
   for (std::uint32_t j = 0; j < n; ++j) {
-    auto channel = [&](std::uint32_t slot) -> const BakedChannel& { return rig.channels[clip_channel(c.first_channel, n, j, slot)]; };
+    const BakedChannel* ch = rig.channels.data() + c.first_channel + j * CHANNELS_PER_JOINT;
     float v[4];
-    eval_channel_direct(rig, channel(CHANNEL_SLOT_TRANSLATION), time, v);
+    eval_channel_direct(rig, ch[CHANNEL_SLOT_TRANSLATION], time, v);
     for (int i = 0; i < 3; ++i) out[j].t[i] = v[i];
-    eval_channel_direct(rig, channel(CHANNEL_SLOT_ROTATION), time, v);
+    eval_channel_direct(rig, ch[CHANNEL_SLOT_ROTATION], time, v);
     for (int i = 0; i < 4; ++i) out[j].r[i] = v[i];
-    eval_channel_direct(rig, channel(CHANNEL_SLOT_SCALE), time, v);
+    eval_channel_direct(rig, ch[CHANNEL_SLOT_SCALE], time, v);
     for (int i = 0; i < 3; ++i) out[j].s[i] = v[i];
   }
 }
