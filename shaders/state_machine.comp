@@ -23,6 +23,10 @@ layout(constant_id = 0) const uint kMaxChildren = BLEND_MAX_CHILDREN;
 layout(constant_id = 1) const uint kMaxLeaves = STATE_MAX_LEAVES;
 layout(constant_id = 2) const uint kMaxFrames = BLEND_MAX_DEPTH;
 layout(constant_id = 3) const uint kMaxLayers = LAYER_MAX;
+// The controller features the rig uses (SM_FEATURE_*, gpu::state_machine_shape): code for the
+// others is left out where it could only find nothing, to save registers (the same results).
+layout(constant_id = 5) const uint kFeatures = SM_FEATURE_ALL;
+bool uses(uint feature) { return (kFeatures & feature) != 0u; }
 
 // ---- scalar_math.h ----------------------------------------------------------------------------
 // The float values of the C++ constants, written with 9 significant digits (round-trip exact);
@@ -350,13 +354,13 @@ void node_weights(uint node_index, inout float w[kMaxChildren]) {
   float y = parameter_value(node.parameter_y);
   if (node.type == BLEND_1D) {
     blend_weights_1d(cb, n, x, w);
-  } else if (node.type == BLEND_SIMPLE_DIRECTIONAL_2D) {
+  } else if (uses(SM_FEATURE_BLEND_2D) && node.type == BLEND_SIMPLE_DIRECTIONAL_2D) {
     blend_weights_simple_directional(cb, n, x, y, w);
-  } else if (node.type == BLEND_FREEFORM_DIRECTIONAL_2D) {
+  } else if (uses(SM_FEATURE_BLEND_2D) && node.type == BLEND_FREEFORM_DIRECTIONAL_2D) {
     blend_weights_freeform_directional(cb, n, x, y, w);
-  } else if (node.type == BLEND_FREEFORM_CARTESIAN_2D) {
+  } else if (uses(SM_FEATURE_BLEND_2D) && node.type == BLEND_FREEFORM_CARTESIAN_2D) {
     blend_weights_freeform_cartesian(cb, n, x, y, w);
-  } else {
+  } else if (uses(SM_FEATURE_BLEND_DIRECT)) {
     float values[kMaxChildren];
     for (uint i = 0u; i < n; ++i) values[i] = parameter_value(blend_children[cb + i].direct_parameter);
     blend_weights_direct(values, n, (node.flags & BLEND_FLAG_NORMALIZED) != 0u, w);
@@ -609,6 +613,7 @@ float state_cycle_offset(BakedState s) {
 
 float state_length(uint layer, uint state, float own_length) {
   precise float len = own_length;
+  if (!uses(SM_FEATURE_SYNCED_LAYERS)) return len;
   for (uint k = 0u; k < pc.layer_count; ++k) {
     BakedLayer L = layers[k];
     if (L.synced_layer != layer || (L.flags & LAYER_FLAG_SYNC_AFFECTS_TIMING) == 0u) continue;
@@ -695,6 +700,7 @@ void clip_events(uint layer, uint state, uint clip_index, float a_in, float b_in
 
 void instance_events(uint layer, uint state, uint m, float tau_prev, float tau, bool has_prev,
                      float instance_weight, float layer_weight) {
+  if (!uses(SM_FEATURE_CLIP_EVENTS)) return;
   float state_offset = state_cycle_offset(states[state]);
   for (uint i = 0u; i < g_me_count[m]; ++i) {
     MotionLeaf leaf = g_leaves[m][i];
@@ -777,7 +783,12 @@ bool candidate_passes(uint ti, bool has_times, InstanceTimes times, uint self_st
     if (!has_times || !exit_time_crossed(t.exit_time, times)) return false;
   }
   if (!conditions_pass(t.first_condition, t.condition_count)) return false;
-  if (!resolve_route(t.target_kind, t.target_index, route)) return false;
+  if (!uses(SM_FEATURE_SUB_MACHINES)) {  // every target is a state: resolve_route's first hop
+    route.state = t.target_index;
+    route.routing_count = 0u;
+  } else if (!resolve_route(t.target_kind, t.target_index, route)) {
+    return false;
+  }
   if ((t.flags & TRANS_FROM_ANY_STATE) != 0u && (t.flags & TRANS_CAN_TRANSITION_TO_SELF) == 0u && route.state == self_state)
     return false;
   if (active_dst != PC_NONE && route.state == active_dst) return false;
@@ -925,7 +936,7 @@ void update_layer(uint l) {
     if (!scan_list(any_first, any_count, any_count, PC_NONE, true, cur_t, ls.current_state, PC_NONE, choice))
       scan_list(s.first_transition, s.transition_count, s.transition_count, PC_NONE, true, cur_t, ls.current_state,
                 PC_NONE, choice);
-  } else {
+  } else if (uses(SM_FEATURE_INTERRUPTIONS)) {  // else nothing interrupts a transition (I1, I4)
     BakedTransition t = transitions[ls.transition];
     bool any_ignores = (layer.flags & LAYER_FLAG_ANY_STATE_IGNORES_INTERRUPTION_SOURCE) != 0u;
     InstanceTimes dst_t = times_of(ls.dst_state, ls.dst_tau, ls.dst_tau_prev, ls.flags, LAYER_STATE_DST_HAS_PREV);
@@ -1044,7 +1055,8 @@ void main() {
 
   // Round 0: every non-synced layer (U2, then its pose); round 1: synced layers mirror their
   // source layer with their own motions, weight and frozen pose (L8). One call site each.
-  [[dont_unroll]] for (uint round = 0u; round < 2u; ++round) {
+  uint rounds = uses(SM_FEATURE_SYNCED_LAYERS) ? 2u : 1u;
+  [[dont_unroll]] for (uint round = 0u; round < rounds; ++round) {
     for (uint l = 0u; l < lc; ++l) {
       BakedLayer layer = layers[l];
       bool synced = layer.synced_layer != PC_NONE;

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <memory>
 #include <string>
 
@@ -26,6 +27,24 @@ inline std::shared_ptr<const BakedRig> load_baked(const std::string& manifest) {
   EXPECT_TRUE(baked) << diag.to_string();
   return baked;
 }
+
+// Sets an environment variable for one scope (the backends read their POSECAST_GPU_* knobs when
+// they create their pipelines); `active` false leaves the environment alone.
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const char* value, bool active = true) : name_(name), active_(active) {
+    if (active_) setenv(name_, value, 1);
+  }
+  ~ScopedEnv() {
+    if (active_) unsetenv(name_);
+  }
+  ScopedEnv(const ScopedEnv&) = delete;
+  ScopedEnv& operator=(const ScopedEnv&) = delete;
+
+ private:
+  const char* name_;
+  bool active_;
+};
 
 inline bool any_vulkan_device() {
   auto devices = vk::enumerate_devices();

@@ -90,7 +90,8 @@ VkExpected<std::shared_ptr<GpuStateMachinePipelines>> GpuStateMachinePipelines::
 VkExpected<VkPipeline> GpuStateMachinePipelines::state_machine(VulkanContext& ctx, const StateMachineShape& shape) const {
   auto it = state_machines_.find(shape);
   if (it == state_machines_.end()) {
-    const std::uint32_t spec[] = {shape.max_children, shape.max_leaves, shape.max_frames, shape.max_layers, local_size};
+    const std::uint32_t spec[] = {shape.max_children, shape.max_leaves, shape.max_frames, shape.max_layers, local_size,
+                                  shape.features};
     auto made = ctx.create_compute_pipeline(pipeline_layout, spirv::state_machine_code(), "state_machine", spec);
     if (!made.ok()) return made.status();
     it = state_machines_.emplace(shape, made.take()).first;
@@ -129,7 +130,32 @@ StateMachineShape state_machine_shape(const BakedRig& rig) {
   };
   for (std::uint32_t n = 0; n < nodes; ++n)
     s.max_leaves = std::max<std::uint32_t>(s.max_leaves, static_cast<std::uint32_t>(walk(walk, n, 1)));
+  s.features = rig_features(rig);
+  if (const char* env = std::getenv("POSECAST_GPU_SM_ALL_FEATURES"); env != nullptr && std::strcmp(env, "1") == 0)
+    s.features = baked::SM_FEATURE_ALL;
   return s;
+}
+
+std::uint32_t rig_features(const BakedRig& rig) {
+  std::uint32_t f = 0;
+  for (const baked::BakedTransition& t : rig.transitions) {
+    if (t.interruption_source != baked::INTERRUPT_NONE) f |= baked::SM_FEATURE_INTERRUPTIONS;
+    if (t.target_kind != baked::TARGET_STATE) f |= baked::SM_FEATURE_SUB_MACHINES;
+  }
+  for (const baked::BakedLayer& l : rig.layers) {
+    if ((l.flags & baked::LAYER_FLAG_ANY_STATE_IGNORES_INTERRUPTION_SOURCE) != 0u) f |= baked::SM_FEATURE_INTERRUPTIONS;
+    if (l.synced_layer != baked::PC_NONE) f |= baked::SM_FEATURE_SYNCED_LAYERS;
+  }
+  for (const baked::BakedBlendNode& n : rig.blend_nodes) {
+    if (n.type == baked::BLEND_SIMPLE_DIRECTIONAL_2D || n.type == baked::BLEND_FREEFORM_DIRECTIONAL_2D ||
+        n.type == baked::BLEND_FREEFORM_CARTESIAN_2D)
+      f |= baked::SM_FEATURE_BLEND_2D;
+    else if (n.type != baked::BLEND_1D)
+      f |= baked::SM_FEATURE_BLEND_DIRECT;
+  }
+  for (const baked::BakedClip& c : rig.clips)
+    if (c.event_count != 0) f |= baked::SM_FEATURE_CLIP_EVENTS;
+  return f;
 }
 
 VkExpected<std::unique_ptr<GpuStateMachine>> GpuStateMachine::create(

@@ -32,9 +32,14 @@ namespace posecast::vk {
 // and layers. Smaller arrays keep the invocation's private memory small (see the shader).
 struct StateMachineShape {
   std::uint32_t max_children = 1, max_leaves = 1, max_frames = 1, max_layers = 1;
+  // baked::SM_FEATURE_* the rig uses (state_machine.comp's kFeatures). POSECAST_GPU_SM_ALL_FEATURES=1
+  // compiles every feature in (the general shader: benchmarks compare the two; results are the same).
+  std::uint32_t features = baked::SM_FEATURE_ALL;
   auto operator<=>(const StateMachineShape&) const = default;
 };
 StateMachineShape state_machine_shape(const BakedRig& rig);
+// The baked::SM_FEATURE_* bits of the controller features `rig` uses.
+std::uint32_t rig_features(const BakedRig& rig);
 
 struct GpuStateMachinePipelines {
   DescriptorSetLayout set_layout;

@@ -356,15 +356,7 @@ void use_one_override_layer(BakedRig& rig) {
 TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
   for (bool segments : {true, false}) {
     SCOPED_TRACE(segments ? "segments pass" : "joints locate");
-    struct EnvOff {
-      explicit EnvOff(bool off) : on(off) {
-        if (on) setenv("POSECAST_GPU_POSE_SEGMENTS", "0", 1);
-      }
-      ~EnvOff() {
-        if (on) unsetenv("POSECAST_GPU_POSE_SEGMENTS");
-      }
-      bool on;
-    } env(!segments);
+    test::ScopedEnv env("POSECAST_GPU_POSE_SEGMENTS", "0", !segments);
     std::mt19937 rng(31);
     for (bool fox : {true, false}) {
       SCOPED_TRACE(fox ? "Fox" : "authored");

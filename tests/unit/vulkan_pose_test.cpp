@@ -421,16 +421,12 @@ TEST_F(VulkanTest, GpuPoseMatchesReferenceOnSyntheticRig) {
 TEST_F(VulkanTest, K2_SegmentsPassGivesTheBitsOfLocatingPerJoint) {
   const Synthetic syn = make_synthetic(24, 5, 9);
   constexpr std::uint32_t kUnits = 700, kSlots = 4;
-  struct EnvOff {
-    EnvOff() { setenv("POSECAST_GPU_POSE_SEGMENTS", "0", 1); }
-    ~EnvOff() { unsetenv("POSECAST_GPU_POSE_SEGMENTS"); }
-  };
   auto with = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kFused);
   ASSERT_TRUE(with.ok()) << with.status().message;
   EXPECT_EQ(with.value()->segment_groups(), 3u);
   std::vector<std::unique_ptr<vk::GpuPoseEvaluator>> others;
   {
-    EnvOff off;
+    test::ScopedEnv off("POSECAST_GPU_POSE_SEGMENTS", "0");
     auto per_joint = vk::GpuPoseEvaluator::create(*ctx_, syn.rig, kUnits, vk::PosePasses::kFused);
     ASSERT_TRUE(per_joint.ok()) << per_joint.status().message;
     EXPECT_EQ(per_joint.value()->segment_groups(), 0u);

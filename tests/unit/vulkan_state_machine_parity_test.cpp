@@ -77,6 +77,25 @@ TEST_F(VulkanTest, StateMachineParityInterruptionsTriggersEvents) {
   expect_parity(*ctx_, test::data_path("controllers/interrupts/rig.json"), 200, 300, 34, true, true);
 }
 
+// The rigs above are specialized on the features they use (SM_FEATURE_*: the Fox on none, the
+// interruption rig without 2D trees, ...); the general shader gives the same results. The Fox with
+// every feature compiled in, and the interruption rig with its own set, against the CPU.
+TEST_F(VulkanTest, StateMachineParityWithEveryFeatureCompiledIn) {
+  const std::string fox = test::source_path("assets/fox/rig.json");
+  const std::string interrupts = test::data_path("controllers/interrupts/rig.json");
+  {
+    test::ScopedEnv all("POSECAST_GPU_SM_ALL_FEATURES", "1");
+    auto rig = load_baked(fox);
+    ASSERT_TRUE(rig);
+    EXPECT_EQ(vk::state_machine_shape(*rig).features, baked::SM_FEATURE_ALL);
+    expect_parity(*ctx_, fox, 300, 90, 36, false, false);
+    expect_parity(*ctx_, interrupts, 101, 120, 37, true, true);
+  }
+  auto rig = load_baked(interrupts);
+  ASSERT_TRUE(rig);
+  EXPECT_NE(vk::state_machine_shape(*rig).features, baked::SM_FEATURE_ALL);
+}
+
 // Units are independent invocations, so the workgroup size changes nothing but the packing: a
 // size that divides neither the unit count nor a subgroup (7: a partial last workgroup), the
 // earlier default (64) and one larger than the unit count (256, the default) give the same
@@ -162,6 +181,53 @@ TEST(GpuStateMachineShape, CoversTheLargestNodeDeepestTreeAndMostLeaves) {
   EXPECT_EQ(none.max_leaves, 1u);
   EXPECT_EQ(none.max_frames, 1u);
   EXPECT_EQ(none.max_layers, 1u);
+  EXPECT_EQ(none.features, 0u);
+}
+
+// Each controller feature the shader can leave out is detected from the baked rig, one at a time.
+TEST(GpuStateMachineShape, FeaturesAreTheOnesTheRigUses) {
+  auto features_with = [](auto&& edit) {
+    BakedRig rig;
+    rig.layers.resize(1);
+    rig.layers[0].synced_layer = baked::PC_NONE;
+    rig.transitions.resize(1);  // target_kind TARGET_STATE, interruption_source INTERRUPT_NONE
+    rig.blend_nodes.resize(1);  // BLEND_1D
+    rig.clips.resize(1);        // no events
+    edit(rig);
+    return vk::rig_features(rig);
+  };
+  EXPECT_EQ(features_with([](BakedRig&) {}), 0u);
+  for (std::uint32_t source = baked::INTERRUPT_SOURCE; source <= baked::INTERRUPT_DESTINATION_THEN_SOURCE; ++source)
+    EXPECT_EQ(features_with([&](BakedRig& r) { r.transitions[0].interruption_source = source; }),
+              baked::SM_FEATURE_INTERRUPTIONS);
+  EXPECT_EQ(features_with([](BakedRig& r) { r.layers[0].flags = baked::LAYER_FLAG_ANY_STATE_IGNORES_INTERRUPTION_SOURCE; }),
+            baked::SM_FEATURE_INTERRUPTIONS);
+  for (std::uint32_t kind : {baked::TARGET_MACHINE, baked::TARGET_EXIT})
+    EXPECT_EQ(features_with([&](BakedRig& r) { r.transitions[0].target_kind = kind; }), baked::SM_FEATURE_SUB_MACHINES);
+  EXPECT_EQ(features_with([](BakedRig& r) { r.layers.resize(2); r.layers[1].synced_layer = 0; }),
+            baked::SM_FEATURE_SYNCED_LAYERS);
+  for (std::uint32_t type : {baked::BLEND_SIMPLE_DIRECTIONAL_2D, baked::BLEND_FREEFORM_DIRECTIONAL_2D,
+                             baked::BLEND_FREEFORM_CARTESIAN_2D})
+    EXPECT_EQ(features_with([&](BakedRig& r) { r.blend_nodes[0].type = type; }), baked::SM_FEATURE_BLEND_2D);
+  for (std::uint32_t type : {baked::BLEND_DIRECT, 99u})  // a type of no other case takes the direct one's path
+    EXPECT_EQ(features_with([&](BakedRig& r) { r.blend_nodes[0].type = type; }), baked::SM_FEATURE_BLEND_DIRECT);
+  EXPECT_EQ(features_with([](BakedRig& r) { r.clips[0].event_count = 1; }), baked::SM_FEATURE_CLIP_EVENTS);
+  EXPECT_EQ(features_with([](BakedRig& r) {
+              r.transitions[0].interruption_source = baked::INTERRUPT_SOURCE;
+              r.clips[0].event_count = 2;
+            }),
+            baked::SM_FEATURE_INTERRUPTIONS | baked::SM_FEATURE_CLIP_EVENTS);
+
+  // The parity rigs: what each exercises of the specialized shader.
+  auto of = [](const std::string& manifest) {
+    auto rig = load_baked(manifest);
+    return rig ? vk::rig_features(*rig) : baked::SM_FEATURE_ALL + 1;
+  };
+  EXPECT_EQ(of(test::source_path("assets/fox/rig.json")), 0u);
+  EXPECT_EQ(of(test::source_path("assets/fox/rig-layers.json")), baked::SM_FEATURE_ALL & ~baked::SM_FEATURE_CLIP_EVENTS);
+  EXPECT_EQ(of(test::data_path("controllers/complete/rig.json")), baked::SM_FEATURE_ALL & ~baked::SM_FEATURE_CLIP_EVENTS);
+  EXPECT_EQ(of(test::data_path("controllers/interrupts/rig.json")),
+            baked::SM_FEATURE_INTERRUPTIONS | baked::SM_FEATURE_SUB_MACHINES | baked::SM_FEATURE_CLIP_EVENTS);
 }
 
 }  // namespace

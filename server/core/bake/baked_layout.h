@@ -267,6 +267,19 @@ PC_CONST BLEND_FREEFORM_CARTESIAN_2D = 3u;
 PC_CONST BLEND_DIRECT = 4u;
 PC_CONST BLEND_FLAG_NORMALIZED = 1u;
 
+// Controller features a rig uses: GpuStateMachine specializes state_machine.comp on them
+// (gpu::state_machine_shape), so the code of a feature the rig never uses is left out. For such a
+// rig that code could only ever find nothing (no transition can be interrupted, every target is
+// a state, ...): the results are the same; what changes is the registers the compiler needs.
+PC_CONST SM_FEATURE_INTERRUPTIONS = 1u;   // a transition with an interruption_source, or a layer
+                                          // flagged LAYER_FLAG_ANY_STATE_IGNORES_INTERRUPTION_SOURCE
+PC_CONST SM_FEATURE_SUB_MACHINES = 2u;    // a transition whose target is not a state (SM1-SM4)
+PC_CONST SM_FEATURE_SYNCED_LAYERS = 4u;   // L8
+PC_CONST SM_FEATURE_BLEND_2D = 8u;        // a 2D blend node (B20-B40)
+PC_CONST SM_FEATURE_BLEND_DIRECT = 16u;   // a direct blend node (B50), or a node of no 1D/2D type
+PC_CONST SM_FEATURE_CLIP_EVENTS = 32u;    // a clip with animation events (E2-E6)
+PC_CONST SM_FEATURE_ALL = 63u;
+
 struct BakedBlendNode {
   uint type;            // BLEND_*
   uint parameter_x;     // PC_NONE if unused
