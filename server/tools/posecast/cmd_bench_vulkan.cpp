@@ -27,6 +27,7 @@
 #include "core/runtime/cpu/cpu_backend.h"
 #include "core/runtime/world.h"
 #include "core/workloads/pose_workloads.h"
+#include "vulkan/gpu_state_machine.h"
 #include "vulkan/parity.h"
 #include "vulkan/vulkan_backend.h"
 #endif
@@ -312,6 +313,8 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   const HostTimes measured_host = host;  // before --compare-cpu ticks the CPU world
   const std::uint32_t fused_workgroups = vb->fused_workgroup_cap(0);  // 0: separate passes or one per group
   const std::uint32_t sm_local_size = vb->state_machine_local_size();  // 0: state machines on the CPU
+  // The SM_FEATURE_* the state-machine shader was specialized on (the backend's own call).
+  const std::uint32_t sm_features = vk::state_machine_shape(*rig).features;
   double cpu_ms = 0.0;
   unsigned cpu_threads = 0;
   if (o.compare_cpu) {
@@ -353,6 +356,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     std::printf("}, \"host_ms\": {\"script\": %.4f, \"begin_tick\": %.4f, \"finish_tick\": %.4f}", measured_host.script / n,
                 measured_host.begin / n, measured_host.finish / n);
     std::printf(", \"fused_workgroups\": %u, \"state_machine_local_size\": %u", fused_workgroups, sm_local_size);
+    if (sm_local_size > 0) std::printf(", \"state_machine_features\": %u", sm_features);
     std::printf(", \"roofline\": {\"bandwidth_gbs\": %.0f, \"link_gbs\": %.0f", o.bandwidth_gbs, o.link_gbs);
     for (const std::string& name : order) {
       const auto it = bytes.find(name);
