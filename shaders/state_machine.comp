@@ -23,7 +23,7 @@ layout(constant_id = 0) const uint kMaxChildren = BLEND_MAX_CHILDREN;
 layout(constant_id = 1) const uint kMaxLeaves = STATE_MAX_LEAVES;
 layout(constant_id = 2) const uint kMaxFrames = BLEND_MAX_DEPTH;
 layout(constant_id = 3) const uint kMaxLayers = LAYER_MAX;
-// The controller features the rig uses (SM_FEATURE_*, gpu::state_machine_shape): code for the
+// The controller features the rig uses (SM_FEATURE_*, vk::rig_features): code for the
 // others is left out where it could only find nothing, to save registers (the same results).
 layout(constant_id = 5) const uint kFeatures = SM_FEATURE_ALL;
 bool uses(uint feature) { return (kFeatures & feature) != 0u; }

@@ -268,7 +268,7 @@ PC_CONST BLEND_DIRECT = 4u;
 PC_CONST BLEND_FLAG_NORMALIZED = 1u;
 
 // Controller features a rig uses: GpuStateMachine specializes state_machine.comp on them
-// (gpu::state_machine_shape), so the code of a feature the rig never uses is left out. For such a
+// (vk::rig_features), so the code of a feature the rig never uses is left out. For such a
 // rig that code could only ever find nothing (no transition can be interrupted, every target is
 // a state, ...): the results are the same; what changes is the registers the compiler needs.
 PC_CONST SM_FEATURE_INTERRUPTIONS = 1u;   // a transition with an interruption_source, or a layer
