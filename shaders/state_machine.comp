@@ -24,7 +24,7 @@ layout(constant_id = 1) const uint kMaxLeaves = STATE_MAX_LEAVES;
 layout(constant_id = 2) const uint kMaxFrames = BLEND_MAX_DEPTH;
 layout(constant_id = 3) const uint kMaxLayers = LAYER_MAX;
 // The controller features the rig uses (SM_FEATURE_*, vk::rig_features): code for the
-// others is left out where it could only find nothing, to save registers (the same results).
+// others is left out where it could only find nothing, to cut code and spills (the same results).
 layout(constant_id = 5) const uint kFeatures = SM_FEATURE_ALL;
 bool uses(uint feature) { return (kFeatures & feature) != 0u; }
 

@@ -78,8 +78,8 @@ TEST_F(VulkanTest, StateMachineParityInterruptionsTriggersEvents) {
 }
 
 // The rigs above are specialized on the features they use (SM_FEATURE_*: the Fox on none, the
-// interruption rig without 2D trees, ...); the general shader gives the same results. The Fox with
-// every feature compiled in, and the interruption rig with its own set, against the CPU.
+// interruption rig without synced layers or 2D/direct trees, ...); the general shader gives the
+// same results. The Fox and the interruption rig with every feature compiled in, against the CPU.
 TEST_F(VulkanTest, StateMachineParityWithEveryFeatureCompiledIn) {
   const std::string fox = test::source_path("assets/fox/rig.json");
   const std::string interrupts = test::data_path("controllers/interrupts/rig.json");

@@ -270,7 +270,8 @@ PC_CONST BLEND_FLAG_NORMALIZED = 1u;
 // Controller features a rig uses: GpuStateMachine specializes state_machine.comp on them
 // (vk::rig_features), so the code of a feature the rig never uses is left out. For such a
 // rig that code could only ever find nothing (no transition can be interrupted, every target is
-// a state, ...): the results are the same; what changes is the registers the compiler needs.
+// a state, ...): the results are the same; what changes is how much code the compiler must fit
+// into its registers (spills).
 PC_CONST SM_FEATURE_INTERRUPTIONS = 1u;   // a transition with an interruption_source, or a layer
                                           // flagged LAYER_FLAG_ANY_STATE_IGNORES_INTERRUPTION_SOURCE
 PC_CONST SM_FEATURE_SUB_MACHINES = 2u;    // a transition whose target is not a state (SM1-SM4)
