@@ -7,6 +7,7 @@
 
 #include <cstdlib>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "core/bake/baked_rig.h"
@@ -29,14 +30,22 @@ inline std::shared_ptr<const BakedRig> load_baked(const std::string& manifest) {
 }
 
 // Sets an environment variable for one scope (the backends read their POSECAST_GPU_* knobs when
-// they create their pipelines); `active` false leaves the environment alone.
+// they create their pipelines) and restores what it was before, set or not (a knob exported for
+// the whole test run survives); `active` false leaves the environment alone.
 class ScopedEnv {
  public:
   ScopedEnv(const char* name, const char* value, bool active = true) : name_(name), active_(active) {
-    if (active_) setenv(name_, value, 1);
+    if (!active_) return;
+    if (const char* prior = std::getenv(name_); prior != nullptr) prior_ = std::string(prior);
+    setenv(name_, value, 1);
   }
   ~ScopedEnv() {
-    if (active_) unsetenv(name_);
+    if (!active_) return;
+    if (prior_) {
+      setenv(name_, prior_->c_str(), 1);
+    } else {
+      unsetenv(name_);
+    }
   }
   ScopedEnv(const ScopedEnv&) = delete;
   ScopedEnv& operator=(const ScopedEnv&) = delete;
@@ -44,6 +53,7 @@ class ScopedEnv {
  private:
   const char* name_;
   bool active_;
+  std::optional<std::string> prior_;
 };
 
 inline bool any_vulkan_device() {

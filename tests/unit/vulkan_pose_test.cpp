@@ -456,6 +456,29 @@ TEST_F(VulkanTest, K2_SegmentsPassGivesTheBitsOfLocatingPerJoint) {
   }
 }
 
+// The tests' knob setter restores what the environment held: a knob exported for the whole run
+// (POSECAST_GPU_SM_ALL_FEATURES=1 ctest ...) is still set after a test that sets it for a scope.
+TEST(ScopedEnvTest, RestoresThePriorValueOrItsAbsence) {
+  const char* name = "POSECAST_TEST_SCOPED_ENV_KNOB";
+  unsetenv(name);
+  {
+    test::ScopedEnv e(name, "7");
+    ASSERT_NE(std::getenv(name), nullptr);
+    EXPECT_STREQ(std::getenv(name), "7");
+  }
+  EXPECT_EQ(std::getenv(name), nullptr);
+  setenv(name, "outer", 1);
+  {
+    test::ScopedEnv e(name, "inner");
+    EXPECT_STREQ(std::getenv(name), "inner");
+    test::ScopedEnv off(name, "ignored", false);
+    EXPECT_STREQ(std::getenv(name), "inner");
+  }
+  ASSERT_NE(std::getenv(name), nullptr);
+  EXPECT_STREQ(std::getenv(name), "outer");
+  unsetenv(name);
+}
+
 // Whole units per workgroup with the fewest idle subgroup lanes, for the widths devices report.
 TEST(GpuPoseEvaluatorLocalSize, FollowsTheSubgroupSize) {
   using vk::GpuPoseEvaluator;
