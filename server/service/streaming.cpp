@@ -98,6 +98,10 @@ Status Engine::Impl::configure(std::uint64_t id, const v1::SubscribeRequest& req
     st.format = static_cast<v1::PoseFormat>(f);
     if (!std::isfinite(req.rate_hz()) || req.rate_hz() < 0.0f) return fail(kInvalidArgument, "rate_hz: must be finite and >= 0");
     const double hz = engine.options_.tick_hz;
+    // A frame at least every kMaxDivisor ticks: a tinier rate (1e-45 Hz) would overflow the divisor.
+    constexpr double kMaxDivisor = 1e6;
+    if (req.rate_hz() > 0.0f && hz / req.rate_hz() > kMaxDivisor)
+      return fail(kInvalidArgument, "rate_hz: must be 0 or at least the tick rate / 1e6 (" + std::to_string(hz / kMaxDivisor) + " Hz)");
     st.divisor = req.rate_hz() <= 0.0f || req.rate_hz() >= hz ? 1u : static_cast<std::uint32_t>(std::max(1.0, std::round(hz / req.rate_hz())));
     if (!std::isfinite(req.max_error_mm()) || req.max_error_mm() < 0.0f || req.max_error_mm() > 1000.0f)
       return fail(kInvalidArgument, "max_error_mm: must be in [0, 1000]");

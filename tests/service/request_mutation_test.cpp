@@ -5,8 +5,10 @@
 // state; and the server keeps ticking with finite poses. The defects: unknown or destroyed unit
 // ids, unknown rigs, parameter names, indices, types and values (NaN, infinities, extremes),
 // layer weights, roots (zero quaternions, NaN, huge scales), pose queries of ticks not held,
-// and requests over the size limit, over the Fox and the interruption rig (float, int, bool and
-// trigger parameters). POSECAST_MUTATION_CASES=N and POSECAST_MUTATION_SEED=S run N requests
+// subscription settings (formats, rates, error budgets, interest ids, spheres and boxes) and
+// event-stream filters, and requests over the size limit, over the Fox and the interruption rig
+// (float, int, bool and trigger parameters). A rejected Subscribe keeps the stream's previous
+// settings (its ack says so); a rejected StreamEvents keeps nothing of the request. POSECAST_MUTATION_CASES=N and POSECAST_MUTATION_SEED=S run N requests
 // from seed S; the requests build on each other's units, so a failure replays with the same S
 // and N (docs/testing.md).
 #include <gtest/gtest.h>
@@ -15,6 +17,8 @@
 #include <cmath>
 #include <iostream>
 #include <limits>
+#include <memory>
+#include <optional>
 #include <vector>
 
 #include "core/runtime/world.h"
@@ -146,6 +150,53 @@ void random_transform(Rng& rng, v1::Transform& t) {
   }
 }
 
+// A subscriber's sink that keeps the acks the engine sends (frames are taken and dropped).
+class AckSink : public service::FrameSink {
+ public:
+  bool try_offer(service::OutFrame) override { return true; }
+  bool take_pending(std::uint64_t) override { return false; }
+  void replace(service::OutFrame) override {}
+  bool send_control(std::string bytes) override {
+    v1::SubscribeResponse m;
+    if (m.ParseFromString(bytes) && m.has_ack()) acks.push_back(m.ack());
+    return true;
+  }
+  bool idle() const override { return true; }
+  service::SinkCounters counters() const override { return {}; }
+  std::string peer() const override { return "mutation-test"; }
+  void finish(service::Status) override { finished = true; }
+  std::vector<v1::SubscribeAck> acks;  // tick thread only
+  bool finished = false;
+};
+
+class NullEventSink : public service::EventSink {
+ public:
+  void offer(std::shared_ptr<v1::EventBatch>) override {}
+  void finish(service::Status) override {}
+};
+
+// Subscription settings the server accepts: a format, a rate, an error budget, an interest of
+// live units, spheres and boxes.
+void valid_subscription(Rng& rng, const std::vector<std::pair<UnitId, std::size_t>>& live, v1::SubscribeRequest& r) {
+  r.set_format(static_cast<v1::PoseFormat>(v1::POSE_FORMAT_MODEL + static_cast<int>(pick(rng, 3))));
+  const float rates[] = {0.0f, 10.0f, 30.0f, 60.0f, 240.0f, 1000.0f};
+  r.set_rate_hz(rates[pick(rng, std::size(rates))]);
+  r.set_max_error_mm(pick(rng, 2) ? 0.0f : static_cast<float>(uniform(rng) * 5.0));
+  v1::Interest* in = r.mutable_interest();
+  in->set_all_units(pick(rng, 3) == 0);
+  for (std::size_t k = 0, m = pick(rng, 4); k < m && !live.empty(); ++k) in->add_unit_ids(live[pick(rng, live.size())].first);
+  if (pick(rng, 2)) {
+    v1::Sphere* sp = in->add_spheres();
+    sp->mutable_center()->set_x(static_cast<float>(uniform(rng) * 10.0 - 5.0));
+    sp->set_radius(static_cast<float>(0.5 + uniform(rng) * 20.0));
+  }
+  if (pick(rng, 3) == 0) {
+    v1::Box* b = in->add_boxes();
+    b->mutable_min()->set_x(-3.0f);
+    b->mutable_max()->set_x(static_cast<float>(uniform(rng) * 3.0));
+  }
+}
+
 class RequestMutationTest : public ::testing::Test {
  protected:
   void TearDown() override {
@@ -187,6 +238,22 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
       EXPECT_EQ(rigs.rigs(static_cast<int>(i)).name(), kRigs[i].name);
     }
   }
+  // One subscriber, configured once with valid settings; each Subscribe case reconfigures it.
+  constexpr std::uint64_t kSubscriber = 1u << 20;
+  auto sub_sink = std::make_shared<AckSink>();
+  std::uint32_t sub_divisor = 1;
+  v1::PoseFormat sub_format = v1::POSE_FORMAT_MODEL;
+  {
+    v1::SubscribeRequest first;
+    first.set_format(sub_format);
+    first.mutable_interest()->set_all_units(true);
+    const service::Status st = on_tick_thread([&](Engine& e) {
+      if (!e.add_subscriber(kSubscriber, sub_sink)) return service::Status{1, "add_subscriber refused"};
+      return e.configure_subscriber(kSubscriber, first);
+    });
+    ASSERT_TRUE(st.ok()) << st.message;
+  }
+  std::uint64_t next_stream = 1;
   // Live units and their rig (0 = fox, 1 = interrupts, the rig ids in load order).
   std::vector<std::pair<UnitId, std::size_t>> live;
   UnitId next_id = 0;  // ids are dense and never reused: every id below it was created once
@@ -197,8 +264,8 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
     SCOPED_TRACE("seed " + std::to_string(seed));
     Rng rng(seed);
     // A valid request, then (half the time) one defect in one of its items.
-    // params, roots, batch, create, destroy, query pose, debug view
-    std::size_t kind = live.size() > 24 ? 4 : pick(rng, 7);
+    // params, roots, batch, create, destroy, query pose, debug view, subscribe, stream events
+    std::size_t kind = live.size() > 24 ? 4 : pick(rng, 9);
     if (live.size() < 3 && kind != 3) kind = 3;
     const bool corrupt = pick(rng, 2) == 0;
     const std::size_t defect = pick(rng, 5);
@@ -238,13 +305,55 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
     v1::DestroyUnitsRequest destroy;
     v1::QueryPoseRequest query;
     v1::GetDebugViewRequest view;
+    v1::SubscribeRequest subscribe;
+    v1::StreamEventsRequest events;
     std::vector<std::size_t> create_rigs;
+    if (kind == 7) {
+      valid_subscription(rng, live, subscribe);
+      subscribe.set_sequence(seed);
+      if (corrupt) {
+        v1::Interest* in = subscribe.mutable_interest();
+        switch (defect) {
+          case 0: in->add_unit_ids(pick(rng, 2) && next_id > 0 ? static_cast<UnitId>(pick(rng, next_id)) : next_id + 3); break;
+          case 1: subscribe.set_format(static_cast<v1::PoseFormat>(pick(rng, 2) ? 0 : 7)); break;
+          case 2:
+            if (pick(rng, 2)) subscribe.set_rate_hz(pick(rng, 2) ? -1.0f : weird_float(rng));
+            else subscribe.set_max_error_mm(pick(rng, 2) ? 1e6f : weird_float(rng));
+            break;
+          case 3:
+            if (pick(rng, 2)) {
+              v1::Sphere* sp = in->add_spheres();
+              sp->set_radius(pick(rng, 2) ? 0.0f : weird_float(rng));
+              sp->mutable_center()->set_y(pick(rng, 2) ? 1.0f : weird_float(rng));
+            } else {
+              v1::Box* b = in->add_boxes();
+              b->mutable_min()->set_z(pick(rng, 2) ? 2.0f : weird_float(rng));
+              b->mutable_max()->set_z(1.0f);
+            }
+            break;
+          default:
+            for (std::size_t k = 0; k < 7 && !live.empty(); ++k) in->add_unit_ids(live[pick(rng, live.size())].first);
+        }
+      }
+    }
+    if (kind == 8) {
+      for (std::size_t k = 0, m = pick(rng, 4); k < m; ++k) events.add_unit_ids(live[pick(rng, live.size())].first);
+      for (std::size_t k = 0, m = pick(rng, 3); k < m; ++k) events.add_kinds(static_cast<v1::EventKind>(1 + pick(rng, 3)));
+      if (corrupt) {
+        switch (defect) {
+          case 0: events.add_unit_ids(pick(rng, 2) && next_id > 0 ? static_cast<UnitId>(pick(rng, next_id)) : next_id + 3); break;
+          case 1: events.add_kinds(static_cast<v1::EventKind>(pick(rng, 2) ? 0 : 9)); break;
+          default:
+            for (std::size_t k = 0; k < 7; ++k) events.add_unit_ids(live[pick(rng, live.size())].first);
+        }
+      }
+    }
     if (kind == 5) {
       query.set_skinning(pick(rng, 2) == 0);
       // 0: the last tick; a defect asks for one in the future, one long gone or an arbitrary one.
       if (corrupt && defect == 2) query.set_tick(pick(rng, 2) ? 1u << 30 : 1u + pick(rng, 1000));
     }
-    for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t i = 0; i < n && kind < 7; ++i) {
       switch (kind) {
         case 0: fill_params(i, *params.add_units()); break;
         case 1: fill_root(i, *roots.add_roots()); break;
@@ -294,6 +403,10 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
       std::vector<UnitId> created;
       bool destroyed_gone = true;
       bool answered = true;  // queries: one answer per unit asked, finite
+      // Subscribe: the ack for this request, and the subscriber's format after it.
+      std::optional<v1::SubscribeAck> ack;
+      int format_after = -1;
+      bool stream_kept = false;  // StreamEvents: the engine holds the sink
     };
     const Outcome out = on_tick_thread([&](Engine& e) {
       const Snapshot before = snapshot(e, next_id + 4);
@@ -322,6 +435,24 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
           r.answered = !r.status.ok() || resp.units_size() == view.unit_ids_size();
           break;
         }
+        case 7: {
+          const std::size_t acks = sub_sink->acks.size();
+          r.status = e.configure_subscriber(kSubscriber, subscribe);
+          if (sub_sink->acks.size() == acks + 1) r.ack = sub_sink->acks.back();
+          v1::GetStatsResponse stats;
+          e.stats(stats);
+          for (const v1::SubscriberStats& st : stats.subscribers())
+            if (st.subscriber_id() == kSubscriber) r.format_after = st.format();
+          break;
+        }
+        case 8: {
+          auto sink = std::make_shared<NullEventSink>();
+          r.status = e.add_event_stream(next_stream, events, sink);
+          r.stream_kept = sink.use_count() > 1;
+          if (r.status.ok()) e.remove_event_stream(next_stream);
+          r.answered = sink.use_count() == 1;  // removed again (or never kept)
+          break;
+        }
         case 4: {
           v1::DestroyUnitsResponse resp;
           r.status = e.destroy_units(destroy, resp);
@@ -337,6 +468,28 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
       r.unchanged = snapshot(e, next_id + 4) == before;
       return r;
     });
+    if (kind == 7) {
+      // Every Subscribe is acknowledged with its sequence; a rejected one keeps the stream open
+      // with its previous settings (the ack gives their divisor).
+      ASSERT_TRUE(out.ack.has_value()) << "no ack";
+      EXPECT_EQ(out.ack->sequence(), seed);
+      EXPECT_EQ(out.ack->code(), out.status.code);
+      EXPECT_FALSE(sub_sink->finished) << "a Subscribe request ended the stream";
+      if (out.status.ok()) {
+        const float rate = subscribe.rate_hz();
+        sub_divisor = rate <= 0.0f || rate >= 240.0f ? 1u : static_cast<std::uint32_t>(std::lround(240.0 / rate));
+        sub_format = subscribe.format();
+      } else {
+        EXPECT_FALSE(out.ack->message().empty());
+      }
+      EXPECT_EQ(out.ack->tick_divisor(), sub_divisor);
+      EXPECT_EQ(out.format_after, sub_format) << "the subscriber's settings after: " << out.status.message;
+    }
+    if (kind == 8) {
+      EXPECT_EQ(out.stream_kept, out.status.ok()) << out.status.message;
+      EXPECT_TRUE(out.answered) << "the event stream was not removed";
+      ++next_stream;
+    }
     if (!out.status.ok()) {
       EXPECT_TRUE(corrupt) << "a valid request was rejected: " << out.status.message;
       ++rejected;
@@ -347,7 +500,7 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
     }
     ++applied;
     if (kind >= 5) {
-      EXPECT_TRUE(out.unchanged) << "a query changed state";
+      EXPECT_TRUE(out.unchanged) << "a query or a subscription changed the World or the units";
       EXPECT_TRUE(out.answered);
     } else if (kind == 4) {
       EXPECT_TRUE(out.destroyed_gone);

@@ -696,6 +696,19 @@ TEST_F(ServiceTest, BadInputIsRejectedWholeAndNamesTheCulprit) {
     expect(c.final_status, grpc::StatusCode::INVALID_ARGUMENT, "format");
   }
   {
+    // A rate so small that tick_hz / rate overflows the frame divisor (1e-45 Hz: a frame every
+    // 1e47 ticks) is refused, not wrapped to a divisor of 0.
+    v1::SubscribeRequest req;
+    req.set_sequence(1);
+    req.set_format(v1::POSE_FORMAT_MODEL);
+    req.set_rate_hz(1e-45f);
+    req.mutable_interest()->set_all_units(true);
+    StreamClient c(channel);
+    c.start(req);
+    ASSERT_TRUE(c.wait_for([&] { return c.done; }));
+    expect(c.final_status, grpc::StatusCode::INVALID_ARGUMENT, "rate_hz");
+  }
+  {
     StreamClient& c = subscribe(v1::POSE_FORMAT_LOCAL, {units[0]});
     ASSERT_TRUE(c.wait_for([&] { return c.frames.size() >= 2; }));
     v1::SubscribeRequest upd;
