@@ -168,6 +168,10 @@ bool validate_options(const ServiceOptions& o, std::string& error) {
     error = "--gpu-readback: must be streamed or all, not \"" + o.gpu_readback + "\"";
     return false;
   }
+  if (o.threads > 1024) {
+    error = "--threads: must be in [0, 1024] (0: all cores)";
+    return false;
+  }
   if (o.max_units_per_request == 0) {
     error = "--max-units-per-request: must be at least 1";
     return false;
@@ -176,8 +180,9 @@ bool validate_options(const ServiceOptions& o, std::string& error) {
     error = "--max-message-bytes: must be at least 1024";
     return false;
   }
-  if (!std::isfinite(o.history_seconds) || o.history_seconds < 0.0) {
-    error = "--history-seconds: must be >= 0";
+  // The config file's range too: 1e30 s from the command line sized the history past memory.
+  if (!std::isfinite(o.history_seconds) || o.history_seconds < 0.0 || o.history_seconds > 3600.0) {
+    error = "--history-seconds: must be in [0, 3600]";
     return false;
   }
   if (o.listen.empty()) {

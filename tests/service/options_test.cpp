@@ -52,6 +52,16 @@ TEST(ServiceOptions, BadConfigsNameTheKeyAndChangeNothing) {
   ASSERT_TRUE(service::load_config(write_temp("g.yaml", "gpu_readback: all\n"), g, error)) << error;
   EXPECT_EQ(g.gpu_readback, "all");
   EXPECT_TRUE(service::validate_options(g, error)) << error;
+  // The command line gets the config file's ranges (a history of 1e30 s would not fit memory).
+  service::ServiceOptions h;
+  h.history_seconds = 1e30;
+  EXPECT_FALSE(service::validate_options(h, error));
+  EXPECT_NE(error.find("--history-seconds: must be in [0, 3600]"), std::string::npos) << error;
+  h.history_seconds = 3600.0;
+  EXPECT_TRUE(service::validate_options(h, error)) << error;
+  h.threads = 100000;
+  EXPECT_FALSE(service::validate_options(h, error));
+  EXPECT_NE(error.find("--threads: must be in [0, 1024]"), std::string::npos) << error;
 }
 
 TEST(ServiceRigs, FolderLoadsEveryManifestAllOrNothing) {
