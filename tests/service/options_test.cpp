@@ -29,6 +29,44 @@ TEST(ServiceOptions, YamlAndJsonConfigsSetTheSameKeys) {
   }
 }
 
+// deploy/posecastd.yaml documents every key at its default: loaded over options that differ in
+// every field, it must give back exactly the built-in defaults.
+TEST(ServiceOptions, DeployExampleConfigHoldsTheDefaults) {
+  service::ServiceOptions o;
+  o.listen = "x:1";
+  o.rigs = "r";
+  o.tick_hz = 7;
+  o.backend = "vulkan";
+  o.device = "d";
+  o.threads = 3;
+  o.demo_units = 5;
+  o.demo_rig = "f";
+  o.max_message_bytes = 2048;
+  o.max_units_per_request = 9;
+  o.max_subscribers = 9;
+  o.max_event_streams = 9;
+  o.history_seconds = 9;
+  o.gpu_readback = "all";
+  std::string error;
+  ASSERT_TRUE(service::load_config(std::string(POSECAST_SOURCE_DIR) + "/deploy/posecastd.yaml", o, error)) << error;
+  const service::ServiceOptions d;
+  EXPECT_EQ(o.listen, d.listen);
+  EXPECT_EQ(o.rigs, d.rigs);
+  EXPECT_EQ(o.tick_hz, d.tick_hz);
+  EXPECT_EQ(o.backend, d.backend);
+  EXPECT_EQ(o.device, d.device);
+  EXPECT_EQ(o.threads, d.threads);
+  EXPECT_EQ(o.demo_units, d.demo_units);
+  EXPECT_EQ(o.demo_rig, d.demo_rig);
+  EXPECT_EQ(o.max_message_bytes, d.max_message_bytes);
+  EXPECT_EQ(o.max_units_per_request, d.max_units_per_request);
+  EXPECT_EQ(o.max_subscribers, d.max_subscribers);
+  EXPECT_EQ(o.max_event_streams, d.max_event_streams);
+  EXPECT_EQ(o.history_seconds, d.history_seconds);
+  EXPECT_EQ(o.gpu_readback, d.gpu_readback);
+  EXPECT_TRUE(service::validate_options(o, error)) << error;
+}
+
 TEST(ServiceOptions, BadConfigsNameTheKeyAndChangeNothing) {
   service::ServiceOptions o;
   o.tick_hz = 42;
