@@ -54,6 +54,14 @@ if(TARGET posecast_service)
   target_compile_definitions(posecast_service_tests PRIVATE POSECAST_SOURCE_DIR="${CMAKE_SOURCE_DIR}" POSECAST_SHARED_DIR="${POSECAST_SHARED_DIR}")
   gtest_discover_tests(posecast_service_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS service TIMEOUT 120)
 endif()
+# The server component installs and runs from its prefix (label "install": the release stage
+# only, where posecastd is built).
+if(TARGET posecastd)
+  add_test(NAME server_installed_runs_demo
+    COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/install/server_install_runs_demo.sh ${CMAKE_COMMAND} ${CMAKE_BINARY_DIR}
+      ${CMAKE_CURRENT_BINARY_DIR}/installed_server)
+  set_tests_properties(server_installed_runs_demo PROPERTIES LABELS install TIMEOUT 120)
+endif()
 if(TARGET posecast_client)
   add_subdirectory(sdk)  # the client SDK (needs the gRPC build)
 endif()

@@ -65,8 +65,11 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "posecastd: %s\n", error.c_str());
     return 1;
   }
+  const std::string demo = o.demo_units == 0 ? std::string()
+                                             : ", demo: " + std::to_string(o.demo_units) + " units of " +
+                                                   (o.demo_rig.empty() ? posecast::service::default_demo_rig() : o.demo_rig);
   std::printf("posecastd: listening on %s (port %d), %.4g Hz, backend %s%s\n", o.listen.c_str(), server->port(), o.tick_hz,
-              o.backend.c_str(), o.demo_units ? (", demo: " + std::to_string(o.demo_units) + " Fox units").c_str() : "");
+              o.backend.c_str(), demo.c_str());
   std::fflush(stdout);
   int sig = 0;
   sigwait(&signals, &sig);

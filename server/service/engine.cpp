@@ -663,7 +663,7 @@ void Engine::remove_event_stream(std::uint64_t id) { impl_->remove_event_stream(
 
 Status Engine::add_demo_units() {
   std::string rig_path = options_.demo_rig;
-  if (rig_path.empty()) rig_path = std::string(POSECAST_SOURCE_DIR) + "/assets/fox/rig.json";
+  if (rig_path.empty()) rig_path = default_demo_rig();
   std::uint32_t rid = 0;
   bool found = false;
   for (const RigEntry& r : rigs_)

@@ -3,6 +3,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <nlohmann/json.hpp>
@@ -153,6 +154,16 @@ bool load_config(const std::string& path, ServiceOptions& out, std::string& erro
   }
   out = o;
   return true;
+}
+
+std::string default_demo_rig() {
+  std::error_code ec;
+  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    const std::filesystem::path installed = exe.parent_path().parent_path() / "share/posecast/assets/fox/rig.json";
+    if (std::filesystem::is_regular_file(installed, ec)) return installed.string();
+  }
+  return std::string(POSECAST_SOURCE_DIR) + "/assets/fox/rig.json";
 }
 
 bool validate_options(const ServiceOptions& o, std::string& error) {

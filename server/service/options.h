@@ -32,6 +32,10 @@ struct ServiceOptions {
 // On error returns false with a message naming the file and key; `out` is then unchanged.
 bool load_config(const std::string& path, ServiceOptions& out, std::string& error);
 
+// The rig --demo uses when demo_rig is empty: the Fox installed beside the executable
+// (<prefix>/share/posecast/assets/fox/rig.json, from `cmake --install`), else the source tree's.
+std::string default_demo_rig();
+
 // Checks ranges (tick rate, limits, backend name); names the option at fault.
 bool validate_options(const ServiceOptions& options, std::string& error);
 
