@@ -191,7 +191,8 @@ bool validate_options(const ServiceOptions& o, std::string& error) {
     error = "--max-message-bytes: must be at least 1024";
     return false;
   }
-  // The config file's range too: 1e30 s from the command line sized the history past memory.
+  // The config file's range too: 1e30 s from the command line cast out of range to a history of
+  // 0 slots (undefined behaviour), and the first tick divided by that size.
   if (!std::isfinite(o.history_seconds) || o.history_seconds < 0.0 || o.history_seconds > 3600.0) {
     error = "--history-seconds: must be in [0, 3600]";
     return false;
