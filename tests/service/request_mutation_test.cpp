@@ -8,9 +8,10 @@
 // subscription settings (formats, rates, error budgets, interest ids, spheres and boxes) and
 // event-stream filters, and requests over the size limit, over the Fox and the interruption rig
 // (float, int, bool and trigger parameters). A rejected Subscribe keeps the stream's previous
-// settings (its ack says so); a rejected StreamEvents keeps nothing of the request. POSECAST_MUTATION_CASES=N and POSECAST_MUTATION_SEED=S run N requests
-// from seed S; the requests build on each other's units, so a failure replays with the same S
-// and N (docs/testing.md).
+// settings (its ack says so); a rejected StreamEvents keeps nothing of the request.
+// POSECAST_MUTATION_CASES=N and POSECAST_MUTATION_SEED=S run N requests from seed S; the
+// requests build on each other's units, so a failure replays with the same S and N
+// (docs/testing.md).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -406,7 +407,8 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
       // Subscribe: the ack for this request, and the subscriber's format after it.
       std::optional<v1::SubscribeAck> ack;
       int format_after = -1;
-      bool stream_kept = false;  // StreamEvents: the engine holds the sink
+      bool stream_kept = false;      // StreamEvents: the engine holds the sink after the call
+      bool stream_released = true;   // ... and no longer after remove_event_stream
     };
     const Outcome out = on_tick_thread([&](Engine& e) {
       const Snapshot before = snapshot(e, next_id + 4);
@@ -450,7 +452,7 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
           r.status = e.add_event_stream(next_stream, events, sink);
           r.stream_kept = sink.use_count() > 1;
           if (r.status.ok()) e.remove_event_stream(next_stream);
-          r.answered = sink.use_count() == 1;  // removed again (or never kept)
+          r.stream_released = sink.use_count() == 1;
           break;
         }
         case 4: {
@@ -477,7 +479,7 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
       EXPECT_FALSE(sub_sink->finished) << "a Subscribe request ended the stream";
       if (out.status.ok()) {
         const float rate = subscribe.rate_hz();
-        sub_divisor = rate <= 0.0f || rate >= 240.0f ? 1u : static_cast<std::uint32_t>(std::lround(240.0 / rate));
+        sub_divisor = rate <= 0.0f || rate >= o.tick_hz ? 1u : static_cast<std::uint32_t>(std::lround(o.tick_hz / rate));
         sub_format = subscribe.format();
       } else {
         EXPECT_FALSE(out.ack->message().empty());
@@ -487,7 +489,7 @@ TEST_F(RequestMutationTest, EveryRequestIsAppliedWholeOrRejectedWithoutChange) {
     }
     if (kind == 8) {
       EXPECT_EQ(out.stream_kept, out.status.ok()) << out.status.message;
-      EXPECT_TRUE(out.answered) << "the event stream was not removed";
+      EXPECT_TRUE(out.stream_released) << "the event stream was not removed";
       ++next_stream;
     }
     if (!out.status.ok()) {
