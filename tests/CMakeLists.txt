@@ -33,11 +33,11 @@ if(TARGET posecast)
      echo \"$out\" | grep -qF 'bad.controller.json: /layers/0/stateMachine/states/0/transitions/1: warning:' && \
      echo \"$out\" | grep -qF 'FAILED: 2 error(s)'")
   set_tests_properties(tool_validate_bad_rig PROPERTIES LABELS tool)
-  # A rig that loads but does not bake (K5 weights): validate reports what LoadRig would reject.
+  # A rig that loads but does not bake (a K5 weight beyond 1): validate reports what LoadRig would reject.
   add_test(NAME tool_validate_bake_error COMMAND sh -c
     "out=$($<TARGET_FILE:posecast> validate '${CMAKE_CURRENT_SOURCE_DIR}/data/controllers/bake-error/rig.json' 2>&1); rc=$?; echo \"$out\"; \
      [ $rc -eq 1 ] && \
-     echo \"$out\" | grep -qF \"clip 'Lean': joint 'b_Root_00' translation key 0: weighted tangents (K5\" && \
+     echo \"$out\" | grep -qF \"clip 'Lean': joint 'b_Root_00' translation key 0: out weight 1.5 is outside [0, 1] (K5)\" && \
      echo \"$out\" | grep -qF 'FAILED: 1 error(s)'")
   set_tests_properties(tool_validate_bake_error PROPERTIES LABELS tool)
 endif()

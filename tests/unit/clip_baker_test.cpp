@@ -265,15 +265,22 @@ TEST(ClipBaker, RejectsNaNValueAndTangent) {
   expect_rejected(rig, "tangent is NaN");
 }
 
-TEST(ClipBaker, K5_RejectsWeightedTangents) {
+TEST(ClipBaker, K5_RejectsActiveWeightsOutsideZeroToOne) {
   Rig rig = chain_rig(2);
   Clip c = simple_clip("walk");
   c.tracks[0].rotation.keys[0].weighted_mode = 2;
+  c.tracks[0].rotation.keys[0].out_weight = glm::vec4(0.5f, 1.5f, 0.5f, 0.5f);
+  rig.clips = {c};
+  expect_rejected(rig, "clip 'walk': joint 'j1' rotation key 0: out weight 1.5 is outside [0, 1] (K5)");
+  c.tracks[0].rotation.keys[1].weighted_mode = 1;
+  c.tracks[0].rotation.keys[1].in_weight = glm::vec4(-0.25f);
   c.tracks[0].rotation.keys[0].out_weight = glm::vec4(0.5f);
   rig.clips = {c};
-  expect_rejected(rig, "clip 'walk': joint 'j1' rotation key 0: weighted tangents");
-  // Weights of exactly 1/3 are K4 and accepted.
-  c.tracks[0].rotation.keys[0].out_weight = glm::vec4(1.0f / 3.0f);
+  expect_rejected(rig, "joint 'j1' rotation key 1: in weight -0.25 is outside [0, 1] (K5)");
+  // A weight whose bit is not set (In on key 1 only), or that faces no segment (Out on the last
+  // key), is not used: it may hold anything finite.
+  c.tracks[0].rotation.keys[1].weighted_mode = 2;
+  c.tracks[0].rotation.keys[1].out_weight = glm::vec4(7.0f);
   rig.clips = {c};
   bake_or_fail(rig);
 }

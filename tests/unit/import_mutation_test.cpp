@@ -232,20 +232,8 @@ Rig unity_rig(const UnityImport& u, const std::vector<std::string>& joint_paths,
     stand_in.duration = 1.0f;
     rig.clips.push_back(stand_in);
   }
-  // The project's Idle clip has K5 weighted tangents, which bake_rig rejects: cleared, so that
-  // mutants get past the bake into the World.
-  const auto unweight = [](Channel& ch) {
-    for (Key& k : ch.keys) k.weighted_mode = 0;
-  };
-  for (Clip c : u.clips) {
-    for (JointTrack& t : c.tracks) {
-      unweight(t.translation);
-      unweight(t.rotation);
-      unweight(t.scale);
-    }
-    for (FloatCurve& f : c.float_curves) unweight(f.curve);
-    rig.clips.push_back(std::move(c));
-  }
+  // The project's Idle clip has K5 weighted tangents: the bake resamples them.
+  for (const Clip& c : u.clips) rig.clips.push_back(c);
   rig.controller = u.controller;
   rig.manifest_path = manifest;
   return rig;

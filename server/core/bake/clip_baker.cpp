@@ -4,10 +4,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <deque>
 #include <map>
 #include <numeric>
 #include <sstream>
 
+#include "core/bake/weighted_resample.h"
 #include "core/base/transform.h"
 #include "core/import/binding.h"
 #include "core/runtime/cpu/sampling.h"
@@ -19,9 +21,11 @@ using namespace baked;
 
 namespace {
 
-constexpr float kOneThird = 1.0f / 3.0f;
 constexpr float kMinClipDuration = 1e-6f;     // seconds
 constexpr float kMaxZeroLengthSampleRate = 1e6f;  // 1 / kMinClipDuration
+// Keys that K5 resampling may add to one clip (a bound on bake time and memory for hostile input;
+// 16 MB of coefficients for a translation channel).
+constexpr std::size_t kMaxResampledKeysPerClip = std::size_t{1} << 18;
 
 std::uint32_t u32(std::size_t v) { return static_cast<std::uint32_t>(v); }
 
@@ -118,14 +122,19 @@ bool ClipBaker::validate_channel(const Clip& clip, const ChannelDesc& d) {
           ok = false;
           continue;
         }
-        // K5 weighted tangents are not supported: reject unless every active weight is 1/3 (then
-        // K4 applies exactly).
+        // K5 weights outside [0, 1] make x(u) non-monotone: the segment has no single value at
+        // some times (resample_weighted handles [0, 1]).
+        const auto in_range = [](float w) { return w >= 0.0f && w <= 1.0f; };
         for (int c = 0; c < d.components; ++c) {
           const bool in_active = (key.weighted_mode & 1u) && k > 0;
           const bool out_active = (key.weighted_mode & 2u) && k + 1 < keys.size();
-          if ((in_active && std::fabs(key.in_weight[c] - kOneThird) > 1e-6f) ||
-              (out_active && std::fabs(key.out_weight[c] - kOneThird) > 1e-6f)) {
-            error(clip, where + ": weighted tangents (K5, weights other than 1/3) are not supported");
+          const char* side = in_active && !in_range(key.in_weight[c])     ? "in"
+                             : out_active && !in_range(key.out_weight[c]) ? "out"
+                                                                          : nullptr;
+          if (side) {
+            std::ostringstream w;
+            w << (side[0] == 'i' ? key.in_weight[c] : key.out_weight[c]);
+            error(clip, where + ": " + side + " weight " + w.str() + " is outside [0, 1] (K5)");
             ok = false;
             break;
           }
@@ -347,6 +356,37 @@ bool ClipBaker::bake_clip(std::uint32_t ci) {
 
   for (const ChannelDesc& d : descs) ok = validate_channel(clip, d) && ok;
   if (!ok) return false;
+
+  // K5 segments become K4 pieces here (weighted_resample.h); the descs point at the copies.
+  std::deque<Channel> resampled;
+  std::size_t resampled_keys = 0;
+  for (ChannelDesc& d : descs) {
+    if (!d.channel || !has_weighted_segments(*d.channel, d.components)) continue;
+    WeightedResampleOptions options;
+    options.max_added_keys = kMaxResampledKeysPerClip - resampled_keys;
+    WeightedResampleResult r = resample_weighted(*d.channel, d.components, options);
+    if (r.over_budget) {
+      error(clip, d.what + ": resampling the K5 weighted segments needs more than " +
+                      std::to_string(kMaxResampledKeysPerClip) + " keys in this clip");
+      return false;
+    }
+    if (!r.unmet_segments.empty()) {  // one warning per channel
+      const std::size_t k = r.unmet_segments.front();
+      std::ostringstream e;
+      e << "clip '" << clip.name << "': " << d.what << " key " << k << ": the K5 weighted segment to key " << k + 1;
+      if (r.unmet_segments.size() > 1) e << " (and " << r.unmet_segments.size() - 1 << " more in this channel)";
+      e << " is resampled to within " << r.max_error << " of its curve (relative), not " << options.tolerance
+        << " (a vertical tangent: weights near 1 at both ends?)";
+      diag_.warning(rig_.manifest_path, clip.source, e.str());
+    }
+    for (std::size_t k = 0; k < r.channel.keys.size(); ++k)
+      if (!finite_n(r.channel.keys[k].value, d.components)) {
+        error(clip, d.what + ": a K5 weighted segment's curve leaves the float range (slopes too large)");
+        return false;
+      }
+    resampled_keys += r.added_keys;
+    d.channel = &resampled.emplace_back(std::move(r.channel));
+  }
 
   BakedClip bc{};
   bc.first_time_group = u32(b_.time_groups.size());

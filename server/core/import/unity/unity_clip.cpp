@@ -5,6 +5,7 @@
 #include <limits>
 #include <map>
 
+#include "core/asset/curve_segment.h"
 #include "core/import/unity/unity_fields.h"
 
 namespace posecast::unity {
@@ -13,7 +14,6 @@ namespace {
 
 using Q = std::array<double, 4>;  // x, y, z, w
 constexpr double kPi = 3.14159265358979323846;
-constexpr double kThird = 1.0 / 3.0;
 
 Q mul(const Q& a, const Q& b) {
   return {a[3] * b[0] + a[0] * b[3] + a[1] * b[2] - a[2] * b[1],
@@ -59,43 +59,25 @@ struct ValDer {
   double v = 0.0, d = 0.0;
 };
 
-bool stepped(const EulerKey& a, const EulerKey& b, int c) {
+CurveSegment segment(const EulerKey& a, const EulerKey& b, int c) {
   const auto i = static_cast<std::size_t>(c);
-  return std::isinf(a.out_slope[i]) || std::isinf(b.in_slope[i]);
+  return {a.time,
+          b.time,
+          a.value[i],
+          b.value[i],
+          a.out_slope[i],
+          b.in_slope[i],
+          (a.weighted_mode & 2) ? a.out_weight[i] : kDefaultTangentWeight,
+          (b.weighted_mode & 1) ? b.in_weight[i] : kDefaultTangentWeight};
 }
 
-// Component c of the segment (a, b) at t in [a.time, b.time] (K3-K5), with its time derivative.
+bool stepped(const EulerKey& a, const EulerKey& b, int c) { return is_stepped(segment(a, b, c)); }
+
+// Component c of the segment (a, b) at t in [a.time, b.time] (K3-K5), with its time derivative
+// (0 at a vertical tangent: the resampling then adds pieces until the error bound holds).
 ValDer eval_segment(const EulerKey& a, const EulerKey& b, int c, double t) {
-  const auto i = static_cast<std::size_t>(c);
-  const double dt = b.time - a.time;
-  if (dt <= 0.0 || stepped(a, b, c)) return {a.value[i], 0.0};
-  const double s = (t - a.time) / dt;
-  const double v0 = a.value[i], v1 = b.value[i];
-  const double m0 = a.out_slope[i] * dt, m1 = b.in_slope[i] * dt;
-  const double w0 = (a.weighted_mode & 2) ? a.out_weight[i] : kThird;
-  const double w1 = (b.weighted_mode & 1) ? b.in_weight[i] : kThird;
-  if (std::abs(w0 - kThird) < 1e-6 && std::abs(w1 - kThird) < 1e-6) {
-    const double ca = 2 * v0 + m0 - 2 * v1 + m1;
-    const double cb = -3 * v0 - 2 * m0 + 3 * v1 - m1;
-    return {((ca * s + cb) * s + m0) * s + v0, ((3 * ca * s + 2 * cb) * s + m0) / dt};
-  }
-  // K5: solve x(u) = s by bisection (x is monotone for weights in [0, 1]), then y(u).
-  auto x_of = [&](double u) {
-    return 3 * (1 - u) * (1 - u) * u * w0 + 3 * (1 - u) * u * u * (1 - w1) + u * u * u;
-  };
-  double lo = 0.0, hi = 1.0;
-  for (int it = 0; it < 80; ++it) {
-    const double mid = 0.5 * (lo + hi);
-    (x_of(mid) < s ? lo : hi) = mid;
-  }
-  const double u = 0.5 * (lo + hi);
-  const double p1 = v0 + w0 * m0, p2 = v1 - w1 * m1;
-  const double y = (1 - u) * (1 - u) * (1 - u) * v0 + 3 * (1 - u) * (1 - u) * u * p1 + 3 * (1 - u) * u * u * p2 +
-                   u * u * u * v1;
-  const double dy = 3 * (1 - u) * (1 - u) * (p1 - v0) + 6 * (1 - u) * u * (p2 - p1) + 3 * u * u * (v1 - p2);
-  const double dx = 3 * w0 * ((1 - u) * (1 - u) - 2 * u * (1 - u)) + 3 * (1 - w1) * (2 * u * (1 - u) - u * u) +
-                    3 * u * u;
-  return {y, std::abs(dx) > 1e-12 ? dy / dx / dt : 0.0};
+  const CurveSample r = evaluate(segment(a, b, c), t);
+  return {r.value, std::isfinite(r.slope) ? r.slope : 0.0};
 }
 
 void eval_segment_q(const EulerKey& a, const EulerKey& b, const std::array<int, 3>& axes, double t, Q& q, Q& dq) {
@@ -299,8 +281,8 @@ bool read_keys(FieldReader& r, const YAML::Node& curve, int n, const std::string
     rk.out = read_vec(r, k, "outSlope", n, 0.0f, false, kf);
     rk.weighted = r.i32(k, "weightedMode", 0, kf + ".weightedMode");
     if (rk.weighted < 0 || rk.weighted > 3) r.error(kf + ".weightedMode", "must be 0..3");
-    rk.in_w = read_vec(r, k, "inWeight", n, static_cast<float>(kThird), false, kf);
-    rk.out_w = read_vec(r, k, "outWeight", n, static_cast<float>(kThird), false, kf);
+    rk.in_w = read_vec(r, k, "inWeight", n, static_cast<float>(kDefaultTangentWeight), false, kf);
+    rk.out_w = read_vec(r, k, "outWeight", n, static_cast<float>(kDefaultTangentWeight), false, kf);
     if (!std::isfinite(rk.time)) r.error(kf + ".time", "not finite");
     for (int c = 0; c < n; ++c) {
       if (!std::isfinite(rk.value[c])) r.error(kf + ".value", "not finite");
