@@ -258,31 +258,38 @@ TEST(WeightedResample, K5_AVerticalTangentIsRefinedWhereItStandsUp) {
   ch.keys[1].weighted_mode = 1;
   ch.keys[1].in_weight = {1.0f, 1.0f / 3.0f, 1.0f / 3.0f, 0.0f};
   const WeightedResampleResult r = resample_weighted(ch, 3);
-  // x(u) stands still at s = 1/2 while y climbs: y ~ (t - 1/2)^(1/3) there, which no piece
-  // short enough for float time follows to 1e-5.
+  // x(u) stands still at s = 1/2 while y climbs: y ~ (t - 1/2)^(1/3) there, which no piece of
+  // 1/1024 of the segment (max_depth) follows to 1e-5.
   EXPECT_EQ(r.unmet_segments, std::vector<std::size_t>{0});
   EXPECT_GT(r.max_error, 1e-5);
-  EXPECT_LT(r.max_error, 0.01) << r.max_error;
-  // The keys crowd around t = 1/2: most of them within 1/16 s of it.
+  EXPECT_LT(r.max_error, 0.05) << r.max_error;
+  // The keys crowd around t = 1/2, more than half of them within 1/16 s of it, and none closer
+  // than 1/1024 s to the next.
   std::size_t near = 0;
-  for (const Key& k : r.channel.keys) near += std::abs(k.time - 0.5f) < 1.0f / 16.0f ? 1u : 0u;
-  EXPECT_GT(near, r.channel.keys.size() * 3 / 4) << r.channel.keys.size();
+  for (std::size_t k = 0; k < r.channel.keys.size(); ++k) {
+    const float t = r.channel.keys[k].time;
+    near += std::abs(t - 0.5f) < 1.0f / 16.0f ? 1u : 0u;
+    if (k > 0) {
+      EXPECT_GE(t - r.channel.keys[k - 1].time, 1.0f / 1024.0f) << k;
+    }
+  }
+  EXPECT_GT(near, r.channel.keys.size() / 2) << r.channel.keys.size();
   WeightedResampleOptions few;
   few.max_added_keys = 3;
   EXPECT_TRUE(resample_weighted(ch, 3, few).over_budget);
 }
 
 TEST(ClipBaker, K5_ResamplingHasAKeyBudgetPerClip) {
-  // 100 joints x 40 segments with a vertical tangent each, ~90 keys apiece: over the 2^18 budget.
+  // 100 joints x 60 segments with a vertical tangent each, ~50 keys apiece: over the 2^18 budget.
   Rig rig = chain_rig(100);
   Clip c;
   c.name = "hostile";
-  c.duration = 40.0f;
+  c.duration = 60.0f;
   for (int j = 0; j < 100; ++j) {
     JointTrack tr;
     tr.joint_name = "j" + std::to_string(j);
     tr.translation.interpolation = Interpolation::kHermite;
-    for (int k = 0; k <= 40; ++k) {
+    for (int k = 0; k <= 60; ++k) {
       Key key_k = key(static_cast<float>(k), glm::vec4(static_cast<float>(k % 2), 0, 0, 0));
       key_k.weighted_mode = 3;
       key_k.in_weight = key_k.out_weight = {1.0f, 1.0f / 3.0f, 1.0f / 3.0f, 0.0f};
@@ -305,7 +312,7 @@ TEST(ClipBaker, K5_ResamplingHasAKeyBudgetPerClip) {
   Diagnostics one;
   bake_or_fail(rig, &one);
   EXPECT_EQ(one.warning_count(), 1u);
-  EXPECT_NE(one.to_string().find("joint 'j0' translation key 0: the K5 weighted segment to key 1 (and 39 more in this "
+  EXPECT_NE(one.to_string().find("joint 'j0' translation key 0: the K5 weighted segment to key 1 (and 59 more in this "
                                  "channel) is resampled to within"),
             std::string::npos)
       << one.to_string();

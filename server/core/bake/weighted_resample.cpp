@@ -101,12 +101,13 @@ double piece_error(const Key& a, const Key& b, int components, const Key& k0, co
 }
 
 // Segment a -> b as Hermite pieces: every piece over the tolerance is halved (in time), round
-// after round, until all hold it, none can be halved in float time, or max_pieces is reached.
+// after round, until all hold it or none can be halved (max_depth, float time, max_pieces).
 // Halving only where the error is puts the keys where the curve bends (a weight near 0) or
 // stands up (a vertical tangent), instead of everywhere.
 double resample_segment(const Key& a, const Key& b, int components, const WeightedResampleOptions& options,
                         std::vector<Key>& keys) {
   std::vector<float> times = {a.time, b.time}, next;
+  const double min_piece = (static_cast<double>(b.time) - a.time) / static_cast<double>(std::size_t{1} << options.max_depth);
   std::vector<double> errors, last_errors;
   std::vector<Key> last;
   const auto same = [](const Key& x, const Key& y) {
@@ -129,7 +130,8 @@ double resample_segment(const Key& a, const Key& b, int components, const Weight
     std::size_t pieces = errors.size();
     for (std::size_t j = 0; j < errors.size(); ++j) {
       next.push_back(times[j]);
-      if (errors[j] <= options.tolerance || pieces >= options.max_pieces) continue;
+      const double h = static_cast<double>(times[j + 1]) - times[j];
+      if (errors[j] <= options.tolerance || pieces >= options.max_pieces || h < 1.5 * min_piece) continue;
       const float mid = static_cast<float>(0.5 * (static_cast<double>(times[j]) + times[j + 1]));
       if (mid > times[j] && mid < times[j + 1]) {
         next.push_back(mid);

@@ -15,6 +15,9 @@ struct WeightedResampleOptions {
   // Largest |exact - resampled| of a component, relative to max(1, |v0|, |v1|) of its segment.
   double tolerance = 1e-5;
   std::size_t max_pieces = 256;  // per source segment
+  // No piece is shorter than the segment / 2^max_depth: keys crowd around a vertical tangent at
+  // most ~2 per halving, so the K2 lookup's walk within one time bucket stays short.
+  unsigned max_depth = 10;
   // Stop once this many keys were added (a bound on time and memory for hostile input).
   std::size_t max_added_keys = std::size_t{1} << 18;
 };
@@ -24,7 +27,7 @@ struct WeightedResampleResult {
   std::size_t added_keys = 0;
   double max_error = 0.0;        // the worst relative error measured (7 points per piece)
   // Source key indices k of the segments k -> k+1 left above the tolerance: a vertical tangent
-  // inside (both weights near 1), whose error float time resolution or max_pieces bounds.
+  // inside (both weights near 1: y ~ (t - t*)^(1/3)), which no piece of max_depth follows.
   std::vector<std::size_t> unmet_segments;
   bool over_budget = false;      // max_added_keys reached: `channel` is incomplete
 };
@@ -34,7 +37,7 @@ struct WeightedResampleResult {
 bool has_weighted_segments(const Channel& channel, int components);
 
 // Every weighted segment as Hermite pieces, halving those over the tolerance until all hold it
-// (or float time or max_pieces stops it); other segments and all key values and slopes outside
+// (or max_depth, float time or max_pieces stops it); other segments and all key values and slopes outside
 // the weighted ones are kept as they are.
 WeightedResampleResult resample_weighted(const Channel& channel, int components,
                                          const WeightedResampleOptions& options = {});
