@@ -1,9 +1,11 @@
 // bake_skeleton_and_clips: layout, sharing, defaults, reference poses and every rejected input.
+#include <algorithm>
 #include <cmath>
 
 #include <gtest/gtest.h>
 
 #include "core/runtime/cpu/sampling.h"
+#include "core/runtime/math/pose_math.h"
 #include "pose_test_util.h"
 
 namespace posecast {
@@ -69,6 +71,41 @@ TEST(ClipBaker, ChannelsWithSameKeyTimesShareOneTimeGroup) {
   EXPECT_NE(ch[0].time_group, ch[2].time_group);
   EXPECT_EQ(b.clips[0].time_group_count, 2u);
   EXPECT_EQ(b.time_groups.size(), 2u);
+}
+
+// K2: keys that crowd (here 20 over 10 s, then 20 within 10 ms) get a finer time index, so no
+// bucket holds more than 4 keys (the lookup's forward walk), and the lookup still finds the
+// last key with time <= t; even keys keep one bucket per key.
+TEST(ClipBaker, K2_CrowdedKeysGetAFinerTimeIndex) {
+  Rig rig = chain_rig(2);
+  Clip c = simple_clip("a");
+  std::vector<Key> keys;
+  for (int k = 0; k < 20; ++k) keys.push_back(key(0.5f * static_cast<float>(k), glm::vec4(static_cast<float>(k))));
+  for (int k = 0; k < 20; ++k) keys.push_back(key(10.0f + 0.0005f * static_cast<float>(k), glm::vec4(1.0f)));
+  c.duration = keys.back().time;
+  c.tracks[0].translation = channel(Interpolation::kLinear, keys);
+  rig.clips = {c};
+  const BakedRig b = bake_or_fail(rig);
+  const BakedChannel& t1 = b.channels[b.clips[0].first_channel + 3];
+  const BakedTimeGroup& g = b.time_groups[t1.time_group];
+  ASSERT_EQ(g.key_count, 40u);
+  EXPECT_GT(g.bucket_count, g.key_count);
+  EXPECT_LE(g.bucket_count, 16384u);
+  std::vector<std::uint32_t> per_bucket(g.bucket_count, 0);
+  for (const Key& k : keys) ++per_bucket[pmath::bucket_index(k.time, g.t0, g.bucket_scale, g.bucket_count)];
+  EXPECT_LE(*std::max_element(per_bucket.begin(), per_bucket.end()), 4u);
+  std::vector<float> times;
+  for (int i = 0; i <= 4000; ++i) times.push_back(-0.5f + 11.0f * static_cast<float>(i) / 4000.0f);
+  for (const Key& k : keys) times.push_back(k.time);
+  for (float t : times) {
+    std::uint32_t expect = 0;
+    for (std::uint32_t k = 0; k < keys.size(); ++k)
+      if (keys[k].time <= t) expect = k;
+    EXPECT_EQ(cpu::locate_segment(b, g, t).key, expect) << t;
+  }
+  // The rotation's two even keys: one bucket each.
+  const BakedTimeGroup& even = b.time_groups[b.channels[b.clips[0].first_channel + 4].time_group];
+  EXPECT_EQ(even.bucket_count, even.key_count);
 }
 
 TEST(ClipBaker, LinearAndStepBakeIntoPolynomialForm) {

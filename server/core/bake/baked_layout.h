@@ -87,7 +87,7 @@ struct BakedTimeGroup {
   uint first_time;    // into key_times and key_inv_dt (key_count entries each)
   uint key_count;     // >= 1
   uint first_bucket;  // into buckets (bucket_count entries)
-  uint bucket_count;  // >= 1
+  uint bucket_count;  // >= 1: one per key, or up to 8 per key (or 16384) where keys crowd
   float t0;           // time of the first key
   float bucket_scale; // buckets per second
   uint coeff_stride;  // Hermite channels of this group interleaved in its coefficient block (>= 1;

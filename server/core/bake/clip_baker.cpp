@@ -26,6 +26,11 @@ constexpr float kMaxZeroLengthSampleRate = 1e6f;  // 1 / kMinClipDuration
 // Keys that K5 resampling may add to one clip (a bound on bake time and memory for hostile input;
 // 16 MB of coefficients for a translation channel).
 constexpr std::size_t kMaxResampledKeysPerClip = std::size_t{1} << 18;
+// The K2 time index (time_group): at most this many keys per bucket where a finer index can
+// reach it with up to kMaxBucketsPerKey buckets per key or kBucketsAlwaysAllowed (4 bytes each).
+constexpr std::uint32_t kMaxKeysPerBucket = 4;
+constexpr std::uint64_t kMaxBucketsPerKey = 8;
+constexpr std::uint64_t kBucketsAlwaysAllowed = 16384;
 
 std::uint32_t u32(std::size_t v) { return static_cast<std::uint32_t>(v); }
 
@@ -167,8 +172,6 @@ std::uint32_t ClipBaker::time_group(const std::vector<Key>& keys, std::map<std::
   g.key_count = n;
   g.t0 = keys.front().time;
   const float span = keys.back().time - g.t0;
-  g.bucket_count = span > 0.0f ? n : 1u;
-  g.bucket_scale = span > 0.0f ? static_cast<float>(g.bucket_count) / span : 0.0f;
   g.coeff_stride = 1;  // lay_out_hermite sets it for groups with Hermite channels
   g.first_bucket = u32(b_.buckets.size());
   for (std::uint32_t k = 0; k < n; ++k) {
@@ -176,10 +179,25 @@ std::uint32_t ClipBaker::time_group(const std::vector<Key>& keys, std::map<std::
     const float dt = k + 1 < n ? keys[k + 1].time - keys[k].time : 0.0f;
     b_.key_inv_dt.push_back(dt > 0.0f ? 1.0f / dt : 0.0f);
   }
+  // One bucket per key while the keys are about even; where they crowd (K5 resampling, a clip
+  // that holds still and then moves fast) twice, four times ... as many, the fewest that keep
+  // every bucket to kMaxKeysPerBucket keys (the lookup's forward walk is that long at most), up
+  // to kMaxBucketsPerKey per key or kBucketsAlwaysAllowed.
+  std::vector<std::uint32_t> key_bucket(n);
+  const std::uint64_t most_buckets = std::max<std::uint64_t>(std::uint64_t{n} * kMaxBucketsPerKey, kBucketsAlwaysAllowed);
+  for (std::uint64_t count = n;; count *= 2) {
+    g.bucket_count = span > 0.0f ? static_cast<std::uint32_t>(count) : 1u;
+    g.bucket_scale = span > 0.0f ? static_cast<float>(g.bucket_count) / span : 0.0f;
+    std::uint32_t crowd = 0, run = 0;
+    for (std::uint32_t k = 0; k < n; ++k) {
+      key_bucket[k] = pmath::bucket_index(keys[k].time, g.t0, g.bucket_scale, g.bucket_count);
+      run = k > 0 && key_bucket[k] == key_bucket[k - 1] ? run + 1 : 1;
+      crowd = std::max(crowd, run);
+    }
+    if (crowd <= kMaxKeysPerBucket || 2 * count > most_buckets || span <= 0.0f) break;
+  }
   // buckets[b] = the last key whose own bucket is < b (0 if none): since bucket_index is
   // monotonic in t, that key's time is <= every t of bucket b, so the forward walk ends right.
-  std::vector<std::uint32_t> key_bucket(n);
-  for (std::uint32_t k = 0; k < n; ++k) key_bucket[k] = pmath::bucket_index(keys[k].time, g.t0, g.bucket_scale, g.bucket_count);
   std::uint32_t k = 0;
   for (std::uint32_t bk = 0; bk < g.bucket_count; ++bk) {
     while (k + 1 < n && key_bucket[k + 1] < bk) ++k;
