@@ -106,6 +106,19 @@ TEST(ClipBaker, K2_CrowdedKeysGetAFinerTimeIndex) {
   // The rotation's two even keys: one bucket each.
   const BakedTimeGroup& even = b.time_groups[b.channels[b.clips[0].first_channel + 4].time_group];
   EXPECT_EQ(even.bucket_count, even.key_count);
+  // Keys at one time (a jump) share a bucket at any size: they ask for no finer index.
+  std::vector<Key> jumps(8, key(0.5f, glm::vec4(1)));
+  jumps.push_back(key(0.0f, glm::vec4(0)));
+  std::rotate(jumps.rbegin(), jumps.rbegin() + 1, jumps.rend());  // 0, then eight at 0.5
+  jumps.push_back(key(1.0f, glm::vec4(2)));
+  c.tracks[0].scale = channel(Interpolation::kStep, jumps);
+  rig.clips = {c};
+  const BakedRig j = bake_or_fail(rig);
+  const BakedTimeGroup& jg = j.time_groups[j.channels[j.clips[0].first_channel + 5].time_group];
+  ASSERT_EQ(jg.key_count, 10u);
+  EXPECT_EQ(jg.bucket_count, 10u);
+  EXPECT_EQ(cpu::locate_segment(j, jg, 0.5f).key, 8u);  // K2: the later key of the jump
+  EXPECT_EQ(cpu::locate_segment(j, jg, 0.49f).key, 0u);
 }
 
 TEST(ClipBaker, LinearAndStepBakeIntoPolynomialForm) {

@@ -85,8 +85,12 @@ std::shared_ptr<BakedRig> fox_rig(std::mt19937& rng) {
 }
 
 // A branching skeleton with clips using every interpolation, jumps and partial tracks.
-std::shared_ptr<BakedRig> authored_rig(std::mt19937& rng) {
+// weighted: K5 weights on about half of the Hermite keys, drawn from a generator of their own
+// (the rig is otherwise the same); the bake resamples those segments into crowded Hermite keys.
+std::shared_ptr<BakedRig> authored_rig(std::mt19937& rng, bool weighted = false) {
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  std::mt19937 weight_rng(77);  // not drawn from rng: the rig's other draws stay as they were
+  std::uniform_real_distribution<float> weight(0.02f, 0.98f);
   auto quat = [&]() {
     glm::vec4 q(u(rng), u(rng), u(rng), u(rng));
     return q / std::sqrt(glm::dot(q, q));
@@ -129,6 +133,13 @@ std::shared_ptr<BakedRig> authored_rig(std::mt19937& rng) {
           key.value = v;
           key.in_tangent = glm::vec4(u(rng), u(rng), u(rng), rotation ? u(rng) : 0.0f);
           key.out_tangent = glm::vec4(u(rng), u(rng), u(rng), rotation ? u(rng) : 0.0f);
+          if (weighted && ch.interpolation == Interpolation::kHermite && weight_rng() % 2 == 0) {
+            key.weighted_mode = static_cast<std::uint8_t>(1 + weight_rng() % 3);
+            for (int i = 0; i < 4; ++i) {
+              key.in_weight[i] = weight(weight_rng);
+              key.out_weight[i] = weight(weight_rng);
+            }
+          }
           ch.keys.push_back(key);
           if (rng() % 5 != 0) t += 0.1f + 0.4f * (u(rng) + 1.0f);  // else: a jump (equal times)
           glm::vec4 next = v + 0.3f * glm::vec4(u(rng), u(rng), u(rng), rotation ? u(rng) : 0.0f);
@@ -337,6 +348,19 @@ TEST_F(VulkanTest, PoseParityWithCpuOnAuthoredRig) {
       EXPECT_FALSE(form.one_override_layer);
     }
   }
+}
+
+// K5: the same authored rig with weighted tangents, which the bake turns into more, crowded
+// Hermite keys (and finer K2 time buckets): the GPU reads the same buffers, so they agree.
+TEST_F(VulkanTest, K5_PoseParityWithCpuOnWeightedAuthoredRig) {
+  std::mt19937 rng_plain(12), rng_weighted(12);
+  auto plain = authored_rig(rng_plain);
+  auto rig = authored_rig(rng_weighted, /*weighted=*/true);
+  ASSERT_TRUE(plain && rig);
+  EXPECT_GT(rig->key_times.size(), plain->key_times.size() + 100) << "the weighted segments were resampled";
+  EXPECT_LE(plain->buckets.size(), plain->key_times.size()) << "its keys and jumps: at most one bucket per key";
+  EXPECT_GT(rig->buckets.size(), rig->key_times.size()) << "some time group got finer buckets";
+  run_parity(*ctx_, rig, 400, 5, 23, /*metres_per_unit=*/1.0f, vk::PosePasses::kFused, nullptr);
 }
 
 // Replaces a rig's layers with one override layer of 3 slots, without mask or frozen pose: the

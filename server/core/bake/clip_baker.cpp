@@ -181,8 +181,8 @@ std::uint32_t ClipBaker::time_group(const std::vector<Key>& keys, std::map<std::
   }
   // One bucket per key while the keys are about even; where they crowd (K5 resampling, a clip
   // that holds still and then moves fast) twice, four times ... as many, the fewest that keep
-  // every bucket to kMaxKeysPerBucket keys (the lookup's forward walk is that long at most), up
-  // to kMaxBucketsPerKey per key or kBucketsAlwaysAllowed.
+  // every bucket to kMaxKeysPerBucket distinct key times (the lookup's forward walk is about that
+  // long at most), up to kMaxBucketsPerKey per key or kBucketsAlwaysAllowed.
   std::vector<std::uint32_t> key_bucket(n);
   const std::uint64_t most_buckets = std::max<std::uint64_t>(std::uint64_t{n} * kMaxBucketsPerKey, kBucketsAlwaysAllowed);
   for (std::uint64_t count = n;; count *= 2) {
@@ -191,7 +191,9 @@ std::uint32_t ClipBaker::time_group(const std::vector<Key>& keys, std::map<std::
     std::uint32_t crowd = 0, run = 0;
     for (std::uint32_t k = 0; k < n; ++k) {
       key_bucket[k] = pmath::bucket_index(keys[k].time, g.t0, g.bucket_scale, g.bucket_count);
-      run = k > 0 && key_bucket[k] == key_bucket[k - 1] ? run + 1 : 1;
+      // Keys at one time (a jump, K2) share a bucket at any size: only distinct times count.
+      const bool same_bucket = k > 0 && key_bucket[k] == key_bucket[k - 1];
+      run = same_bucket ? run + (keys[k].time != keys[k - 1].time ? 1u : 0u) : 1u;
       crowd = std::max(crowd, run);
     }
     if (crowd <= kMaxKeysPerBucket || 2 * count > most_buckets || span <= 0.0f) break;
