@@ -279,6 +279,29 @@ TEST(WeightedResample, K5_AVerticalTangentIsRefinedWhereItStandsUp) {
   EXPECT_TRUE(resample_weighted(ch, 3, few).over_budget);
 }
 
+TEST(ClipBaker, K5_ACurveBeyondTheFloatRangeIsAnError) {
+  // A finite float slope of 3e38 over a 10 s segment puts the Bezier's control point at 1.5e39.
+  Rig rig = chain_rig(2);
+  Clip c;
+  c.name = "steep";
+  c.duration = 10.0f;
+  JointTrack tr;
+  tr.joint_name = "j1";
+  tr.translation = channel(Interpolation::kHermite,
+                           {key(0.0f, glm::vec4(0), glm::vec4(0), glm::vec4(3e38f, 0, 0, 0)), key(10.0f, glm::vec4(0))});
+  tr.translation.keys[0].weighted_mode = 2;
+  tr.translation.keys[0].out_weight = glm::vec4(0.5f);
+  c.tracks.push_back(tr);
+  rig.clips = {c};
+  BakedRig out;
+  Diagnostics d;
+  EXPECT_FALSE(bake_skeleton_and_clips(rig, out, d));
+  EXPECT_NE(d.to_string().find("clip 'steep': joint 'j1' translation: a K5 weighted segment's curve leaves the float range"),
+            std::string::npos)
+      << d.to_string();
+  EXPECT_TRUE(out.clips.empty());
+}
+
 TEST(ClipBaker, K5_ResamplingHasAKeyBudgetPerClip) {
   // 100 joints x 60 segments with a vertical tangent each, ~50 keys apiece: over the 2^18 budget.
   Rig rig = chain_rig(100);

@@ -32,14 +32,6 @@ bool segment_weighted(const Key& a, const Key& b, int components) {
 
 bool finite_as_float(double v) { return std::isfinite(static_cast<float>(v)); }
 
-// The K4 Hermite of one piece at s in [0, 1], in double, from the float values the bake stores.
-double hermite(double v0, double v1, double out0, double in1, double h, double s) {
-  const double m0 = out0 * h, m1 = in1 * h;
-  const double a = 2 * v0 + m0 - 2 * v1 + m1;
-  const double b = -3 * v0 - 2 * m0 + 3 * v1 - m1;
-  return ((a * s + b) * s + m0) * s + v0;
-}
-
 // Keys at `times` (times[0] = a.time, times.back() = b.time, increasing) on the exact segment
 // a -> b: the first and last are a and b with the slopes that face the segment replaced where it
 // is weighted.
@@ -93,7 +85,9 @@ double piece_error(const Key& a, const Key& b, int components, const Key& k0, co
     const double scale = std::max({1.0, std::abs(g.v0), std::abs(g.v1)});
     for (double s : {0.0, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875}) {
       const double exact = evaluate(g, k0.time + h * s).value;
-      const double approx = hermite(k0.value[c], k1.value[c], k0.out_tangent[c], k1.in_tangent[c], h, s);
+      // The piece as the runtime reads it (K4, from the float keys the bake stores).
+      const CurveSegment piece{0.0, h, k0.value[c], k1.value[c], k0.out_tangent[c], k1.in_tangent[c]};
+      const double approx = evaluate(piece, h * s).value;
       worst = std::max(worst, std::abs(exact - approx) / scale);
     }
   }

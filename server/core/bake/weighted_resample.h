@@ -25,7 +25,7 @@ struct WeightedResampleOptions {
 struct WeightedResampleResult {
   Channel channel;               // the same curve with K4 keys only (no weights)
   std::size_t added_keys = 0;
-  double max_error = 0.0;        // the worst relative error measured (7 points per piece)
+  double max_error = 0.0;        // the worst relative error measured (8 points per piece)
   // Source key indices k of the segments k -> k+1 left above the tolerance: a vertical tangent
   // inside (both weights near 1: y ~ (t - t*)^(1/3)), which no piece of max_depth follows.
   std::vector<std::size_t> unmet_segments;
