@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <string>
 
 #include "vulkan/spirv_shaders.h"
@@ -10,6 +11,12 @@
 namespace posecast::vk {
 
 namespace {
+
+std::uint64_t monotonic_ns() {  // the host clock of VK_TIME_DOMAIN_CLOCK_MONOTONIC_EXT
+  timespec t{};
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return static_cast<std::uint64_t>(t.tv_sec) * 1000000000u + static_cast<std::uint64_t>(t.tv_nsec);
+}
 
 // Mirrors `Push` in shaders/pose_common.glsl.
 struct PushConstants {
@@ -530,6 +537,7 @@ VkStatus GpuPoseEvaluator::submit(const PoseRunOptions& o) {
   if (!s.ok()) return s;
   s = ctx_.submit(slot_.cmd, slot_.fence, "pose");
   if (!s.ok()) return s;
+  submitted_host_ns_ = monotonic_ns();
   in_flight_ = true;
   submitted_readback_count_ = static_cast<std::uint32_t>(readback_units.size());
   submitted_frozen_ = o.readback_frozen;
@@ -546,6 +554,7 @@ VkStatus GpuPoseEvaluator::wait() {
   in_flight_ = false;
   VkStatus s = ctx_.wait_and_reset(slot_.fence, UINT64_MAX, "pose");
   if (!s.ok()) return s;
+  const std::uint64_t waited_host_ns = monotonic_ns();
   if (readback_.get()) {
     s = readback_.invalidate();
     if (!s.ok()) return s;
@@ -567,6 +576,17 @@ VkStatus GpuPoseEvaluator::wait() {
     for (std::uint32_t i = 0; i + 1 < stamps_written_; ++i) {
       const double dt = static_cast<double>(stamps[i + 1] - stamps[i]) * ns_per_tick;
       timings_.push_back({interval_names_[i], dt * 1e-6});
+    }
+    latency_.reset();
+    if (const std::optional<VulkanContext::ClockPair> now = ctx_.calibrate(); now && stamps_written_ >= 2) {
+      // A stamp's host time: the calibration's host time less the device ticks since the stamp.
+      auto host_ms = [&](std::uint64_t stamp) {
+        const double back_ns = static_cast<double>(static_cast<std::int64_t>(now->device_ticks - stamp)) * ns_per_tick;
+        return (static_cast<double>(now->host_ns) - back_ns) * 1e-6;
+      };
+      const double first = host_ms(stamps[0]), last = host_ms(stamps[stamps_written_ - 1]);
+      latency_ = SubmissionLatency{first - static_cast<double>(submitted_host_ns_) * 1e-6, last - first,
+                                   static_cast<double>(waited_host_ns) * 1e-6 - last};
     }
   }
   return {};

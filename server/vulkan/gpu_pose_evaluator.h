@@ -9,6 +9,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -22,6 +23,16 @@ namespace posecast::vk {
 struct PassTiming {
   const char* name;  // "upload", then "pose" (fused) or "sample_blend", "hierarchy", "skinning"; "readback"
   double ms;
+};
+
+// Where the host's wait for one submission went, on the host's clock (ms): from submit()'s
+// return to the GPU's first timestamp, the GPU's timestamped span, and from its last timestamp to
+// wait()'s return. Measured only where the device calibrates its clock against the host's
+// (VK_EXT_calibrated_timestamps) and has timestamps.
+struct SubmissionLatency {
+  double to_gpu_start = 0.0;
+  double gpu_span = 0.0;
+  double after_gpu_end = 0.0;
 };
 
 // How the pose stage is dispatched. Both give the same bits (tests/unit/vulkan_pose_test.cpp).
@@ -125,6 +136,8 @@ class GpuPoseEvaluator {
   // used), then "pose" or "sample_blend", "hierarchy", "skinning", and "readback".
   const std::vector<PassTiming>& timings() const { return timings_; }
   static constexpr const char* kBeforeInterval = "before";
+  // The last completed submission's latency; nullopt without calibration or timestamps.
+  const std::optional<SubmissionLatency>& latency() const { return latency_; }
 
   std::uint32_t unit_count() const { return unit_count_; }
   bool fused() const { return fused_; }
@@ -198,6 +211,8 @@ class GpuPoseEvaluator {
   std::uint32_t stamps_written_ = 0;
   CommandSlot slot_;
   std::vector<PassTiming> timings_;
+  std::uint64_t submitted_host_ns_ = 0;  // CLOCK_MONOTONIC at submit()'s return
+  std::optional<SubmissionLatency> latency_;
   std::vector<VkBufferCopy> copies_;  // scratch for readback regions (adjacent units merged)
   // Fused pass: the units whose model and skinning matrices it writes to device memory (the
   // readback units; flags in kMatrixUnits, mirrored in matrix_staging_ and copied on change).

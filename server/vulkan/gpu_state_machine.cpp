@@ -256,7 +256,8 @@ VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_
                       ? initial_event_capacity
                       : std::max<std::uint32_t>(1024, std::min<std::uint32_t>(unit_count_, 1u << 20)));
   if (!s.ok()) return s;
-  s = grow_readback(std::min<std::uint32_t>(event_capacity_, 4096));
+  min_copy_ = std::min<std::uint32_t>(event_capacity_, 4096);
+  s = grow_readback(min_copy_);
   if (!s.ok()) return s;
 
   auto pool = ctx_.create_descriptor_pool(2, 2 * kBindingCount, "state-machine descriptor pool");
@@ -299,7 +300,7 @@ VkStatus GpuStateMachine::grow_readback(std::uint32_t events) {
                                             "fired event readback");
   if (!b.ok()) return b.status();
   event_readback_ = b.take();
-  copy_hint_ = events;
+  readback_capacity_ = copy_hint_ = events;
   return {};
 }
 
@@ -440,6 +441,7 @@ void GpuStateMachine::record(VkCommandBuffer cb) {
   // Pass "state_machine".
   record_state_machine(cb);
   stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
+  // Pass "event_copy": the count and the first copy_hint_ entries of the list, to the host.
   // Contributors/requests feed sample_blend; the event list and state go to the host.
   memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
           VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
@@ -454,6 +456,7 @@ void GpuStateMachine::record(VkCommandBuffer cb) {
                            VkDeviceSize{n} * sizeof(std::uint32_t)};
     vkCmdCopyBuffer(cb, fired_seq_.get(), event_readback_.get(), 1, &seq);
   }
+  stamp(VK_PIPELINE_STAGE_TRANSFER_BIT);
   if (readback_state_) {
     const int out = 1 - cur_;
     VkDeviceSize at = 0;
@@ -487,6 +490,7 @@ VkStatus GpuStateMachine::finish(std::vector<baked::FiredEvent>& fired) {
     const double ns = static_cast<double>(ctx_.info().timestamp_period_ns);
     timings_.push_back({"upload", static_cast<double>(stamps[1] - stamps[0]) * ns * 1e-6});
     timings_.push_back({"state_machine", static_cast<double>(stamps[2] - stamps[1]) * ns * 1e-6});
+    timings_.push_back({"event_copy", static_cast<double>(stamps[3] - stamps[2]) * ns * 1e-6});
   }
   std::uint32_t count = 0;
   std::memcpy(&count, event_readback_.mapped(), sizeof count);
@@ -540,10 +544,23 @@ VkStatus GpuStateMachine::finish(std::vector<baked::FiredEvent>& fired) {
   std::sort(order_.begin(), order_.end());
   fired.clear();
   for (const auto& [key, i] : order_) fired.push_back(i < in_readback ? ev[i] : extra_events_[i - in_readback]);
+  // The copy in the tick's own submission follows recent counts: it grows with a burst (every
+  // unit entering a state at once) and shrinks back once the burst has passed. Copying a
+  // once-seen peak every tick cost 1.2 ms per tick of a million units on an H100 (38 MB across
+  // PCIe), more than the state machines themselves.
+  event_peak_ = std::max(count, event_peak_ - event_peak_ / 16);
   if (count > copy_hint_) {
-    // Copy more in the tick's own submission from now on.
-    s = grow_readback(std::min(event_capacity_, std::max(count + count / 2, 2 * copy_hint_)));
-    if (!s.ok()) return s;
+    ++event_downloads_;
+    const std::uint32_t want = std::min(event_capacity_, std::max(count + count / 2, 2 * copy_hint_));
+    if (want > readback_capacity_) {
+      s = grow_readback(want);
+      if (!s.ok()) return s;
+    } else {
+      copy_hint_ = want;
+    }
+  } else {
+    const std::uint32_t want = std::min(event_capacity_, std::max(min_copy_, event_peak_ + event_peak_ / 2));
+    if (want < copy_hint_ / 2) copy_hint_ = want;
   }
   cur_ = 1 - cur_;
   return {};

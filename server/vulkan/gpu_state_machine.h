@@ -93,9 +93,14 @@ class GpuStateMachine final : public PassRecorder {
   void copy_state(std::span<std::uint32_t> params, std::span<baked::LayerState> layer_states,
                   std::span<baked::Contributor> contributors, std::span<baked::LayerPoseRequest> requests) const;
 
-  // GPU times of "upload" and "state_machine" of the last tick (timestamps; empty without).
+  // GPU times of "upload", "state_machine" and "event_copy" of the last tick (timestamps; empty
+  // without).
   const std::vector<PassTiming>& timings() const { return timings_; }
   std::uint32_t event_capacity() const { return event_capacity_; }
+  // Events the next tick's own submission copies back (more are downloaded after it if fired).
+  std::uint32_t event_copy_size() const { return copy_hint_; }
+  // How many ticks fired more events than their submission copied (each one extra download).
+  std::uint32_t event_downloads() const { return event_downloads_; }
   std::uint32_t overflow_reruns() const { return overflow_reruns_; }  // how often the list was too small
 
  private:
@@ -115,7 +120,7 @@ class GpuStateMachine final : public PassRecorder {
     kSyncedMotions, kClips, kEvents, kParamsIn, kParamsOut, kStatesIn, kStatesOut, kConsumed, kContributors,
     kRequests, kFired, kFiredSeq, kCounter, kWrites, kBlendWeights, kBindingCount
   };
-  static constexpr std::uint32_t kTimestampCount = 3;
+  static constexpr std::uint32_t kTimestampCount = 4;
 
   VulkanContext& ctx_;
   std::shared_ptr<const BakedRig> rig_;
@@ -138,7 +143,11 @@ class GpuStateMachine final : public PassRecorder {
   const Buffer* requests_ = nullptr;
   VkDeviceSize contributor_bytes_ = 0, request_bytes_ = 0;
   Buffer event_readback_;               // counter, then copy_hint_ events and their ranks
-  std::uint32_t copy_hint_ = 0;         // events copied back in the tick's own submission
+  std::uint32_t readback_capacity_ = 0;  // events event_readback_ has room for
+  std::uint32_t copy_hint_ = 0;         // events copied back in the tick's own submission (<= capacity)
+  std::uint32_t min_copy_ = 0;          // copy_hint_ never shrinks below this
+  std::uint32_t event_peak_ = 0;        // recent event counts' peak, decaying by 1/16 per tick
+  std::uint32_t event_downloads_ = 0;
   bool readback_state_ = false;
   Buffer state_readback_;  // params, layer states, contributors, requests after the tick
   std::shared_ptr<const GpuStateMachinePipelines> pipelines_;

@@ -387,12 +387,27 @@ std::uint32_t VulkanBackend::event_overflow_reruns(std::uint32_t rig) const {
   return rigs_[rig]->sm->overflow_reruns();
 }
 
+std::uint32_t VulkanBackend::event_copy_size(std::uint32_t rig) const {
+  if (rig >= rigs_.size() || !rigs_[rig] || !rigs_[rig]->sm) return 0;
+  return rigs_[rig]->sm->event_copy_size();
+}
+
+std::uint32_t VulkanBackend::event_downloads(std::uint32_t rig) const {
+  if (rig >= rigs_.size() || !rigs_[rig] || !rigs_[rig]->sm) return 0;
+  return rigs_[rig]->sm->event_downloads();
+}
+
 std::uint32_t VulkanBackend::fused_workgroup_cap(std::uint32_t rig) const {
   if (rig >= rigs_.size() || !rigs_[rig] || !rigs_[rig]->pose || !rigs_[rig]->pose->fused()) return 0;
   return rigs_[rig]->pose->fused_workgroup_cap();
 }
 
 std::uint32_t VulkanBackend::state_machine_local_size() const { return sm_pipelines_ ? sm_pipelines_->local_size : 0; }
+
+std::optional<SubmissionLatency> VulkanBackend::submission_latency(std::uint32_t rig) const {
+  if (rig >= rigs_.size() || !rigs_[rig] || !rigs_[rig]->pose) return std::nullopt;
+  return rigs_[rig]->pose->latency();
+}
 
 std::vector<PassTiming> VulkanBackend::timings(std::uint32_t rig) const {
   if (rig >= rigs_.size() || !rigs_[rig]) return {};

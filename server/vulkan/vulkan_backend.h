@@ -90,6 +90,8 @@ class VulkanBackend final : public Backend {
 
   // GPU time per pass of rig `rig` in the last tick (timestamp queries; empty without them).
   std::vector<PassTiming> timings(std::uint32_t rig) const;
+  // Where the host's wait for rig `rig`'s last tick went (GpuPoseEvaluator::latency).
+  std::optional<SubmissionLatency> submission_latency(std::uint32_t rig) const;
   // Workgroups per dispatch of rig `rig`'s fused pose pass (GpuPoseEvaluator::fused_workgroup_cap;
   // 0: not fused, or one workgroup per group of units), for benchmark records.
   std::uint32_t fused_workgroup_cap(std::uint32_t rig) const;
@@ -98,6 +100,10 @@ class VulkanBackend final : public Backend {
   std::uint32_t state_machine_local_size() const;
   // How often rig `rig`'s event list overflowed and its state-machine pass was re-run.
   std::uint32_t event_overflow_reruns(std::uint32_t rig) const;
+  // Events rig `rig`'s next tick copies back in its own submission, and how many ticks fired more
+  // (each one extra download); GpuStateMachine::event_copy_size / event_downloads.
+  std::uint32_t event_copy_size(std::uint32_t rig) const;
+  std::uint32_t event_downloads(std::uint32_t rig) const;
 
   const VulkanContext& context() const { return *ctx_; }
 

@@ -21,6 +21,20 @@ bool has_device_extension(VkPhysicalDevice pd, const char* name) {
   return false;
 }
 
+// The device offers VK_EXT_calibrated_timestamps with both its own and the host's monotonic clock.
+bool calibrateable(VkInstance instance, VkPhysicalDevice pd) {
+  if (!has_device_extension(pd, VK_EXT_CALIBRATED_TIMESTAMPS_EXTENSION_NAME)) return false;
+  auto domains_of = reinterpret_cast<PFN_vkGetPhysicalDeviceCalibrateableTimeDomainsEXT>(
+      vkGetInstanceProcAddr(instance, "vkGetPhysicalDeviceCalibrateableTimeDomainsEXT"));
+  if (domains_of == nullptr) return false;
+  std::uint32_t n = 0;
+  if (domains_of(pd, &n, nullptr) != VK_SUCCESS) return false;
+  std::vector<VkTimeDomainEXT> domains(n);
+  if (domains_of(pd, &n, domains.data()) != VK_SUCCESS) return false;
+  auto has = [&](VkTimeDomainEXT d) { return std::find(domains.begin(), domains.end(), d) != domains.end(); };
+  return has(VK_TIME_DOMAIN_DEVICE_EXT) && has(VK_TIME_DOMAIN_CLOCK_MONOTONIC_EXT);
+}
+
 bool env_flag(const char* name) {
   const char* v = std::getenv(name);
   return v != nullptr && v[0] != '\0' && std::strcmp(v, "0") != 0;
@@ -379,12 +393,30 @@ VkStatus VulkanContext::init(const ContextOptions& options) {
     di.pNext = &exec_features;
     statistics_enabled_ = true;
   }
+  const bool calibrated = calibrateable(instance_, physical_);
+  if (calibrated) device_extensions.push_back(VK_EXT_CALIBRATED_TIMESTAMPS_EXTENSION_NAME);
   di.enabledExtensionCount = static_cast<std::uint32_t>(device_extensions.size());
   di.ppEnabledExtensionNames = device_extensions.data();
   VkResult r = vkCreateDevice(physical_, &di, nullptr, &device_);
   if (r != VK_SUCCESS) return VkStatus::failure(r, "vkCreateDevice (" + info_.name + ")");
   vkGetDeviceQueue(device_, queue_family_, 0, &queue_);
+  if (calibrated) {
+    get_calibrated_timestamps_ = reinterpret_cast<PFN_vkGetCalibratedTimestampsEXT>(
+        vkGetDeviceProcAddr(device_, "vkGetCalibratedTimestampsEXT"));
+  }
   return {};
+}
+
+std::optional<VulkanContext::ClockPair> VulkanContext::calibrate() const {
+  if (get_calibrated_timestamps_ == nullptr) return std::nullopt;
+  VkCalibratedTimestampInfoEXT infos[2]{};
+  infos[0].sType = infos[1].sType = VK_STRUCTURE_TYPE_CALIBRATED_TIMESTAMP_INFO_EXT;
+  infos[0].timeDomain = VK_TIME_DOMAIN_DEVICE_EXT;
+  infos[1].timeDomain = VK_TIME_DOMAIN_CLOCK_MONOTONIC_EXT;
+  std::uint64_t values[2] = {};
+  std::uint64_t deviation = 0;
+  if (get_calibrated_timestamps_(device_, 2, infos, values, &deviation) != VK_SUCCESS) return std::nullopt;
+  return ClockPair{values[0], values[1]};
 }
 
 VulkanContext::~VulkanContext() {

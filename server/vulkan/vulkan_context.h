@@ -259,6 +259,15 @@ class VulkanContext {
   // Waits for fence (timeout in ns) and resets it.
   VkStatus wait_and_reset(const Fence& fence, std::uint64_t timeout_ns, const char* what);
 
+  // One reading of the device's timestamp clock and the host's CLOCK_MONOTONIC taken together
+  // (VK_EXT_calibrated_timestamps), to place GPU timestamps on the host's time line; nullopt where
+  // the device lacks the extension or either time domain.
+  struct ClockPair {
+    std::uint64_t device_ticks = 0;
+    std::uint64_t host_ns = 0;  // CLOCK_MONOTONIC
+  };
+  std::optional<ClockPair> calibrate() const;
+
   // Records + submits + waits for a one-off copy host data -> device buffer (through staging).
   VkStatus upload(const Buffer& dst, VkDeviceSize dst_offset, const void* data, VkDeviceSize bytes,
                   const char* what);
@@ -286,6 +295,7 @@ class VulkanContext {
   bool validation_enabled_ = false;
   bool statistics_enabled_ = false;
   std::vector<PipelineStatistics> statistics_;
+  PFN_vkGetCalibratedTimestampsEXT get_calibrated_timestamps_ = nullptr;  // null: no calibration
 
   struct Messages {
     mutable std::mutex mutex;

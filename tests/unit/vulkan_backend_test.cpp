@@ -4,8 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstring>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -215,13 +217,27 @@ TEST_F(VulkanTest, BackendTimesEachPassOnceByName) {
     auto backend = vk::VulkanBackend::create(*ctx_, o);
     vk::VulkanBackend* vb = backend.get();
     gpu.world.set_backend(std::move(backend));
-    for (std::uint64_t t = 0; t < 3; ++t) gpu.tick(t, 1.0f / 30.0f);
+    for (std::uint64_t t = 0; t < 2; ++t) gpu.tick(t, 1.0f / 30.0f);
+    const auto t0 = std::chrono::steady_clock::now();
+    gpu.tick(2, 1.0f / 30.0f);
+    const double tick_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     std::vector<std::string> got;
     for (const vk::PassTiming& p : vb->timings(0)) {
       EXPECT_GE(p.ms, 0.0) << p.name;
       got.emplace_back(p.name);
     }
-    std::vector<std::string> want = {"upload", "state_machine"};
+    // Submit -> first timestamp -> last timestamp -> the host's return lie inside the tick.
+    const std::optional<vk::SubmissionLatency> l = vb->submission_latency(0);
+    EXPECT_EQ(l.has_value(), ctx_->calibrate().has_value());
+    if (l) {
+      EXPECT_GE(l->gpu_span, 0.0);
+      const double total = l->to_gpu_start + l->gpu_span + l->after_gpu_end;
+      EXPECT_GT(total, 0.0);
+      EXPECT_LE(total, tick_ms + 0.1) << "the submission's latency exceeds the tick it belongs to";
+      EXPECT_GE(l->to_gpu_start, -0.5);  // the calibration's own deviation, a few microseconds
+      EXPECT_GE(l->after_gpu_end, -0.5);
+    }
+    std::vector<std::string> want = {"upload", "state_machine", "event_copy"};
     if (poses && ctx_->info().type == VK_PHYSICAL_DEVICE_TYPE_CPU) {
       want.insert(want.end(), {"sample_blend", "hierarchy", "skinning"});
     } else if (poses) {
@@ -320,6 +336,47 @@ TEST_F(VulkanTest, BackendEventListOverflowRerunsTheTickExactly) {
   }
   EXPECT_GT(most, 4u) << "no tick fired more events than the initial list holds";
   EXPECT_GT(vb->event_overflow_reruns(0), 0u);
+  EXPECT_EQ(gpu.world.backend_name(), "vulkan");
+}
+
+// The events a tick's own submission copies back follow recent counts: the copy grows with a
+// burst and shrinks back after it (a once-seen peak copied every tick cost 1.2 ms per tick of 1M
+// units on an H100), and a tick that fires more than the copy holds downloads the rest; events
+// and state stay exactly the CPU's throughout (E6 order included).
+TEST_F(VulkanTest, BackendEventCopyFollowsRecentCountsExactly) {
+  auto rig = load_baked(test::data_path("controllers/interrupts/rig.json"));
+  ASSERT_TRUE(rig);
+  Driven ref(rig, 200, 23), gpu(rig, 200, 23);
+  vk::VulkanBackendOptions o = options(vk::StateMachineStage::kGpu);
+  o.initial_event_capacity = 4;  // also the smallest copy: the dynamics show at a few hundred units
+  auto backend = vk::VulkanBackend::create(*ctx_, o);
+  vk::VulkanBackend* vb = backend.get();
+  gpu.world.set_backend(std::move(backend));
+  parity::Tolerance tol;
+  tol.metres_per_unit = 0.01f;
+  const float dt = 1.0f / 30.0f;
+  std::uint32_t largest = 0, shrinks = 0, regrowths = 0, previous = vb->event_copy_size(0);
+  std::size_t burst = 0, last_count = 0;
+  for (std::uint64_t t = 0; t < 240; ++t) {
+    ref.tick(t, dt);
+    gpu.tick(t, dt);
+    const parity::Divergence d = parity::compare(ref.world.data().rigs[0], gpu.world.data().rigs[0], tol);
+    ASSERT_FALSE(d.found) << "tick " << t << " unit slot " << d.slot << ": " << d.what;
+    const std::uint32_t copy = vb->event_copy_size(0);
+    const std::size_t fired = ref.world.data().rigs[0].fired.size();
+    burst = std::max(burst, fired);
+    last_count = fired;
+    if (copy < previous) ++shrinks;
+    if (copy > previous && shrinks > 0) ++regrowths;
+    largest = std::max(largest, copy);
+    previous = copy;
+  }
+  EXPECT_GE(largest, burst) << "the copy never grew to the largest tick's events";
+  EXPECT_GT(shrinks, 0u) << "the copy kept its peak size (largest " << largest << ", now " << previous << ")";
+  EXPECT_LT(previous, largest);
+  EXPECT_GE(previous, std::min<std::size_t>(last_count, 4));
+  EXPECT_GT(regrowths, 0u) << "no tick fired more than a shrunk copy: the download path went untested";
+  EXPECT_GT(vb->event_downloads(0), 1u);
   EXPECT_EQ(gpu.world.backend_name(), "vulkan");
 }
 

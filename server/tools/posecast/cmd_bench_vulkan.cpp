@@ -162,6 +162,9 @@ std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, std::uint32_t u
   // model and skinning matrices of the units read back (the others' stay on the chip).
   m["pose"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + previous_pose + segments,
                u * j * pose + sub * j * 2 * mat};
+  // event_copy: the tick's events (and their ranks), device -> host-visible memory.
+  const double event_bytes = events_per_tick * (sizeof(baked::FiredEvent) + 4);
+  m["event_copy"] = {event_bytes, event_bytes, event_bytes};
   // The subscribed units' local, model and skinning poses, device -> host-visible memory.
   m["readback"] = {sub * j * (pose + 2 * mat), sub * j * (pose + 2 * mat), sub * j * (pose + 2 * mat)};
   return m;
@@ -279,6 +282,9 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   std::map<std::string, PassTotals> passes;
   std::vector<std::string> order;
   std::uint64_t ticks = 0;
+  // Submission to GPU start, the GPU's span, GPU end to the host's return (calibrated clocks).
+  vk::SubmissionLatency latency_sum;
+  std::uint64_t latency_samples = 0;
   const auto t0 = clk::now();
   double elapsed = 0.0;
   while (elapsed < o.seconds || ticks < 3) {
@@ -288,6 +294,12 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
       if (!passes.count(t.name)) order.push_back(t.name);
       passes[t.name].ms += t.ms;
       ++passes[t.name].samples;
+    }
+    if (const std::optional<vk::SubmissionLatency> l = vb->submission_latency(0)) {
+      latency_sum.to_gpu_start += l->to_gpu_start;
+      latency_sum.gpu_span += l->gpu_span;
+      latency_sum.after_gpu_end += l->after_gpu_end;
+      ++latency_samples;
     }
     elapsed = std::chrono::duration<double>(clk::now() - t0).count();
   }
@@ -355,6 +367,11 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     const double n = static_cast<double>(ticks);
     std::printf("}, \"host_ms\": {\"script\": %.4f, \"begin_tick\": %.4f, \"finish_tick\": %.4f}", measured_host.script / n,
                 measured_host.begin / n, measured_host.finish / n);
+    if (latency_samples > 0) {
+      const double ln = static_cast<double>(latency_samples);
+      std::printf(", \"latency_ms\": {\"to_gpu_start\": %.4f, \"gpu_span\": %.4f, \"after_gpu_end\": %.4f}",
+                  latency_sum.to_gpu_start / ln, latency_sum.gpu_span / ln, latency_sum.after_gpu_end / ln);
+    }
     std::printf(", \"fused_workgroups\": %u, \"state_machine_local_size\": %u", fused_workgroups, sm_local_size);
     if (sm_local_size > 0) std::printf(", \"state_machine_features\": %u", sm_features);
     std::printf(", \"roofline\": {\"bandwidth_gbs\": %.0f, \"link_gbs\": %.0f", o.bandwidth_gbs, o.link_gbs);
@@ -393,6 +410,11 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     const double n = static_cast<double>(ticks);
     std::printf("  host per tick: script %.3f ms, begin_tick %.3f ms, finish_tick (incl. waiting) %.3f ms\n",
                 measured_host.script / n, measured_host.begin / n, measured_host.finish / n);
+    if (latency_samples > 0) {
+      const double ln = static_cast<double>(latency_samples);
+      std::printf("  submission: %.3f ms to the GPU's first timestamp, %.3f ms timestamped, %.3f ms from the last to the host\n",
+                  latency_sum.to_gpu_start / ln, latency_sum.gpu_span / ln, latency_sum.after_gpu_end / ln);
+    }
     if (fused_workgroups > 0) std::printf("  fused pose pass: at most %u workgroups per dispatch\n", fused_workgroups);
     if (sm_local_size > 0) std::printf("  state machines: workgroups of %u invocations\n", sm_local_size);
     for (const std::string& name : order) {
