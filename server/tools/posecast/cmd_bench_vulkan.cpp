@@ -48,6 +48,9 @@ struct VulkanBenchOptions {
   std::string workload = "dense64";
   std::uint32_t units = 10000;
   double seconds = 3.0;
+  // Ticks before measuring: allocation, first upload, pipeline caches, and the GPU's clocks, which
+  // idle during the host's set-up (an H100 at 345 MHz) and need ~0.5 s under load to reach boost.
+  double warmup_seconds = 1.0;
   bool state_machines_only = false;
   bool json = false;
   bool compare_cpu = false;
@@ -262,8 +265,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     events += w.data().rigs[0].fired.size();
   };
   script(world, player);  // the writes of the first tick
-  // Warm-up (allocation, first upload, pipeline caches).
-  const auto warm_end = clk::now() + std::chrono::milliseconds(500);
+  const auto warm_end = clk::now() + std::chrono::duration_cast<clk::duration>(std::chrono::duration<double>(o.warmup_seconds));
   std::uint64_t warm = 0;
   while (clk::now() < warm_end || warm < 3) {
     tick(world, player);
@@ -354,11 +356,11 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
 
   if (o.json) {
     std::printf("{\"workload\": \"%s\", \"units\": %u, \"joints\": %u, \"state_machines_only\": %s, \"device\": \"%s\", "
-                "\"driver\": \"%s %s\", \"double_buffered\": %s, \"subscribed\": %u, \"ticks\": %llu, \"ms_per_tick\": %.4f, \"gpu_ms_per_tick\": %.4f, "
+                "\"driver\": \"%s %s\", \"double_buffered\": %s, \"subscribed\": %u, \"warmup_seconds\": %.2f, \"ticks\": %llu, \"ms_per_tick\": %.4f, \"gpu_ms_per_tick\": %.4f, "
                 "\"joints_per_second\": %.0f, \"events_per_tick\": %.1f, \"writes_per_tick\": %.1f, \"passes\": {",
                 o.workload.c_str(), o.units, rig->joint_count(), o.state_machines_only ? "true" : "false",
                 device.name.c_str(), device.driver_name.c_str(), device.driver_info.c_str(), o.serial ? "false" : "true",
-                subscribed, static_cast<unsigned long long>(ticks), ms_per_tick, gpu_ms, joints_per_second, events_per_tick,
+                subscribed, o.warmup_seconds, static_cast<unsigned long long>(ticks), ms_per_tick, gpu_ms, joints_per_second, events_per_tick,
                 writes_per_tick);
     for (std::size_t i = 0; i < order.size(); ++i) {
       const PassTotals& p = passes[order[i]];
@@ -446,6 +448,9 @@ void add_bench_vulkan_command(CLI::App* bench, int& exit_code) {
   cmd->add_option("--workload", o->workload, "dense64 | fox")->check(CLI::IsMember({"dense64", "fox"}));
   cmd->add_option("--units", o->units, "number of units (up to 1,000,000 where memory allows)");
   cmd->add_option("--seconds", o->seconds, "measuring time in seconds");
+  cmd->add_option("--warmup-seconds", o->warmup_seconds,
+                  "ticks before measuring, in seconds (the GPU's clocks ramp up under load)")
+      ->check(CLI::Range(0.0, 3600.0));
   cmd->add_option("--device", o->device, "Vulkan device: index or name substring");
   cmd->add_option("--bandwidth", o->bandwidth_gbs, "memory bandwidth for the roofline, GB/s (H100: 3350)");
   cmd->add_option("--link-bandwidth", o->link_gbs,
