@@ -579,14 +579,23 @@ VkStatus GpuPoseEvaluator::wait() {
     }
     latency_.reset();
     if (const std::optional<VulkanContext::ClockPair> now = ctx_.calibrate(); now && stamps_written_ >= 2) {
-      // A stamp's host time: the calibration's host time less the device ticks since the stamp.
+      // A stamp's host time (ms after the submission): the calibration's, less the device ticks
+      // since the stamp.
+      const std::uint32_t bits = ctx_.info().timestamp_valid_bits;
+      const std::uint64_t mask = bits >= 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << bits) - 1u;
       auto host_ms = [&](std::uint64_t stamp) {
-        const double back_ns = static_cast<double>(static_cast<std::int64_t>(now->device_ticks - stamp)) * ns_per_tick;
-        return (static_cast<double>(now->host_ns) - back_ns) * 1e-6;
+        // Ticks from the stamp to the calibration, modulo the counter's wrap; a stamp the clocks'
+        // deviation puts after the calibration counts negative.
+        const std::uint64_t ahead = (now->device_ticks - stamp) & mask;
+        const double ticks = ahead <= mask / 2 ? static_cast<double>(ahead)
+                                               : -static_cast<double>((stamp - now->device_ticks) & mask);
+        // Relative to the submission, so that no absolute clock value goes through a double.
+        const auto since_submit = static_cast<double>(static_cast<std::int64_t>(now->host_ns - submitted_host_ns_));
+        return (since_submit - ticks * ns_per_tick) * 1e-6;
       };
       const double first = host_ms(stamps[0]), last = host_ms(stamps[stamps_written_ - 1]);
-      latency_ = SubmissionLatency{first - static_cast<double>(submitted_host_ns_) * 1e-6, last - first,
-                                   static_cast<double>(waited_host_ns) * 1e-6 - last};
+      const double waited = static_cast<double>(static_cast<std::int64_t>(waited_host_ns - submitted_host_ns_)) * 1e-6;
+      latency_ = SubmissionLatency{first, last - first, waited - last};
     }
   }
   return {};

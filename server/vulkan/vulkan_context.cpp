@@ -79,7 +79,7 @@ VkStatus make_instance(bool validation, VkInstance* out) {
   return {};
 }
 
-std::optional<std::uint32_t> compute_family(VkPhysicalDevice pd, bool* timestamps) {
+std::optional<std::uint32_t> compute_family(VkPhysicalDevice pd, std::uint32_t* timestamp_bits) {
   std::uint32_t n = 0;
   vkGetPhysicalDeviceQueueFamilyProperties(pd, &n, nullptr);
   std::vector<VkQueueFamilyProperties> fams(n);
@@ -91,7 +91,7 @@ std::optional<std::uint32_t> compute_family(VkPhysicalDevice pd, bool* timestamp
     const bool dedicated = (fams[i].queueFlags & VK_QUEUE_GRAPHICS_BIT) == 0;
     if (!best || (dedicated && (fams[*best].queueFlags & VK_QUEUE_GRAPHICS_BIT) != 0)) best = i;
   }
-  if (best && timestamps) *timestamps = fams[*best].timestampValidBits > 0;
+  if (best && timestamp_bits) *timestamp_bits = fams[*best].timestampValidBits;
   return best;
 }
 
@@ -135,9 +135,10 @@ DeviceInfo describe(VkPhysicalDevice pd, std::uint32_t index) {
   for (std::uint32_t h = 0; h < mem.memoryHeapCount; ++h) {
     d.heaps.emplace_back(mem.memoryHeaps[h].size, (mem.memoryHeaps[h].flags & VK_MEMORY_HEAP_DEVICE_LOCAL_BIT) != 0);
   }
-  bool ts = false;
-  d.has_compute_queue = compute_family(pd, &ts).has_value();
-  d.timestamps = ts;  // the compute queue's timestampValidBits is what the passes rely on
+  std::uint32_t bits = 0;
+  d.has_compute_queue = compute_family(pd, &bits).has_value();
+  d.timestamps = bits > 0;  // the compute queue's timestampValidBits is what the passes rely on
+  d.timestamp_valid_bits = bits;
   return d;
 }
 

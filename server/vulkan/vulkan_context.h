@@ -67,6 +67,7 @@ struct DeviceInfo {
   std::uint32_t subgroup_size = 0;    // VkPhysicalDeviceSubgroupProperties (0: not reported)
   bool has_compute_queue = false;
   bool timestamps = false;            // compute queue has timestampValidBits > 0
+  std::uint32_t timestamp_valid_bits = 0;  // of the compute queue; timestamps wrap at 2^bits
   float timestamp_period_ns = 0.0f;   // ns per timestamp tick
   bool supports_vulkan_1_2 = false;
 };
