@@ -312,17 +312,24 @@ TEST_F(VulkanTest, BackendReadsBackOnlyEventsAndSubscribedUnits) {
   EXPECT_FALSE(d.found) << "after a sync, unit slot " << d.slot << ": " << d.what;
 }
 
+// Puts `gpu`'s world on a backend with the state machines on the GPU and an event list (and
+// smallest event copy) of 4 entries, so that a few hundred units overflow it and change its size.
+vk::VulkanBackend* install_small_event_list(vk::VulkanContext& ctx, Driven& gpu) {
+  vk::VulkanBackendOptions o = options(vk::StateMachineStage::kGpu);
+  o.initial_event_capacity = 4;
+  auto backend = vk::VulkanBackend::create(ctx, o);
+  vk::VulkanBackend* vb = backend.get();
+  gpu.world.set_backend(std::move(backend));
+  return vb;
+}
+
 // A tick that fires more events than the compact list holds: the list grows, the state-machine
 // pass re-runs on the same (double-buffered) inputs, and events and state stay exactly the CPU's.
 TEST_F(VulkanTest, BackendEventListOverflowRerunsTheTickExactly) {
   auto rig = load_baked(test::data_path("controllers/interrupts/rig.json"));
   ASSERT_TRUE(rig);
   Driven ref(rig, 120, 17), gpu(rig, 120, 17);
-  vk::VulkanBackendOptions o = options(vk::StateMachineStage::kGpu);
-  o.initial_event_capacity = 4;
-  auto backend = vk::VulkanBackend::create(*ctx_, o);
-  vk::VulkanBackend* vb = backend.get();
-  gpu.world.set_backend(std::move(backend));
+  vk::VulkanBackend* vb = install_small_event_list(*ctx_, gpu);
   parity::Tolerance tol;
   tol.metres_per_unit = 0.01f;
   const float dt = 1.0f / 30.0f;
@@ -347,11 +354,7 @@ TEST_F(VulkanTest, BackendEventCopyFollowsRecentCountsExactly) {
   auto rig = load_baked(test::data_path("controllers/interrupts/rig.json"));
   ASSERT_TRUE(rig);
   Driven ref(rig, 200, 23), gpu(rig, 200, 23);
-  vk::VulkanBackendOptions o = options(vk::StateMachineStage::kGpu);
-  o.initial_event_capacity = 4;  // also the smallest copy: the dynamics show at a few hundred units
-  auto backend = vk::VulkanBackend::create(*ctx_, o);
-  vk::VulkanBackend* vb = backend.get();
-  gpu.world.set_backend(std::move(backend));
+  vk::VulkanBackend* vb = install_small_event_list(*ctx_, gpu);
   parity::Tolerance tol;
   tol.metres_per_unit = 0.01f;
   const float dt = 1.0f / 30.0f;
