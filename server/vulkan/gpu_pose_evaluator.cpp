@@ -535,9 +535,11 @@ VkStatus GpuPoseEvaluator::submit(const PoseRunOptions& o) {
 
   s = record(o, contributor_bytes, request_bytes);
   if (!s.ok()) return s;
+  // Taken before the call: a CPU device (lavapipe) may start the work, and write its first
+  // timestamp, before vkQueueSubmit returns (1.3 ms before, under AddressSanitizer).
+  submitted_host_ns_ = monotonic_ns();
   s = ctx_.submit(slot_.cmd, slot_.fence, "pose");
   if (!s.ok()) return s;
-  submitted_host_ns_ = monotonic_ns();
   in_flight_ = true;
   submitted_readback_count_ = static_cast<std::uint32_t>(readback_units.size());
   submitted_frozen_ = o.readback_frozen;

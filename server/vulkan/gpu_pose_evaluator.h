@@ -25,9 +25,9 @@ struct PassTiming {
   double ms;
 };
 
-// Where the host's wait for one submission went, on the host's clock (ms): from submit()'s
-// return to the GPU's first timestamp, the GPU's timestamped span, and from its last timestamp to
-// wait()'s return. Measured only where the device calibrates its clock against the host's
+// Where the host's wait for one submission went, on the host's clock (ms): from the call to
+// vkQueueSubmit to the GPU's first timestamp, the GPU's timestamped span, and from its last
+// timestamp to wait()'s return. Measured only where the device calibrates its clock against the host's
 // (VK_EXT_calibrated_timestamps) and has timestamps.
 struct SubmissionLatency {
   double to_gpu_start = 0.0;
@@ -211,7 +211,7 @@ class GpuPoseEvaluator {
   std::uint32_t stamps_written_ = 0;
   CommandSlot slot_;
   std::vector<PassTiming> timings_;
-  std::uint64_t submitted_host_ns_ = 0;  // CLOCK_MONOTONIC at submit()'s return
+  std::uint64_t submitted_host_ns_ = 0;  // CLOCK_MONOTONIC just before vkQueueSubmit
   std::optional<SubmissionLatency> latency_;
   std::vector<VkBufferCopy> copies_;  // scratch for readback regions (adjacent units merged)
   // Fused pass: the units whose model and skinning matrices it writes to device memory (the

@@ -235,6 +235,7 @@ TEST_F(VulkanTest, BackendTimesEachPassOnceByName) {
       EXPECT_GT(total, 0.0);
       EXPECT_LE(total, tick_ms + 0.1) << "the submission's latency exceeds the tick it belongs to";
       EXPECT_GE(l->to_gpu_start, -0.5);  // the calibration's own deviation, a few microseconds
+      EXPECT_LE(l->to_gpu_start, total);
       EXPECT_GE(l->after_gpu_end, -0.5);
     }
     std::vector<std::string> want = {"upload", "state_machine", "event_copy"};
