@@ -1,9 +1,13 @@
 #include "vulkan/vulkan_backend.h"
 
+#include <algorithm>
 #include <cstring>
+#include <functional>
 #include <iostream>
+#include <thread>
 
 #include "core/runtime/cpu/state_machine_stage.h"
+#include "core/runtime/cpu/thread_pool.h"
 #include "vulkan/gpu_state_machine.h"
 
 namespace posecast::vk {
@@ -70,7 +74,14 @@ VkStatus VulkanBackend::hook(std::string_view step) const {
 
 void VulkanBackend::subscribe(std::uint32_t rig, std::span<const std::uint32_t> slots) {
   if (subscribed_.size() <= rig) subscribed_.resize(rig + 1);
-  subscribed_[rig].assign(slots.begin(), slots.end());  // keeps its capacity: no allocation per tick
+  std::vector<std::uint32_t>& kept = subscribed_[rig];
+  kept.assign(slots.begin(), slots.end());  // keeps its capacity: no allocation per tick
+  // Ascending and unique (posecastd passes them so: no work then), so that the readback copies
+  // of different threads never write the same unit.
+  if (std::adjacent_find(kept.begin(), kept.end(), std::greater_equal<>()) != kept.end()) {
+    std::sort(kept.begin(), kept.end());
+    kept.erase(std::unique(kept.begin(), kept.end()), kept.end());
+  }
 }
 
 void VulkanBackend::on_world_changed(WorldData& /*world*/) { dirty_ = true; }
@@ -264,14 +275,22 @@ VkStatus VulkanBackend::finish_rig(RigGpu& g, RigInstances& r) {
     if (!r.float_curves.empty()) std::memcpy(r.float_curves.data(), g.pose->float_curves(0).data(), r.float_curves.size() * sizeof(float));
   } else {
     const std::size_t floats = r.rig->float_curve_names.size();
-    for (std::uint32_t i = 0; i < g.subscribed.size(); ++i) {
-      const std::size_t at = std::size_t{g.subscribed[i]} * joints;
-      std::memcpy(r.local_poses.data() + at, g.pose->local(i).data(), joints * sizeof(baked::PoseTransform));
-      std::memcpy(r.model_poses.data() + at, g.pose->model(i).data(), joints * sizeof(baked::Mat3x4));
-      std::memcpy(r.skinning.data() + at, g.pose->skin(i).data(), joints * sizeof(baked::Mat3x4));
-      if (floats > 0)
-        std::memcpy(r.float_curves.data() + std::size_t{g.subscribed[i]} * floats, g.pose->float_curves(i).data(),
-                    floats * sizeof(float));
+    auto copy_units = [&](std::uint32_t begin, std::uint32_t end, unsigned /*worker*/) {
+      for (std::uint32_t i = begin; i < end; ++i) {
+        const std::size_t at = std::size_t{g.subscribed[i]} * joints;
+        std::memcpy(r.local_poses.data() + at, g.pose->local(i).data(), joints * sizeof(baked::PoseTransform));
+        std::memcpy(r.model_poses.data() + at, g.pose->model(i).data(), joints * sizeof(baked::Mat3x4));
+        std::memcpy(r.skinning.data() + at, g.pose->skin(i).data(), joints * sizeof(baked::Mat3x4));
+        if (floats > 0)
+          std::memcpy(r.float_curves.data() + std::size_t{g.subscribed[i]} * floats, g.pose->float_curves(i).data(),
+                      floats * sizeof(float));
+      }
+    };
+    const auto units = static_cast<std::uint32_t>(g.subscribed.size());
+    if (units >= kParallelReadbackUnits && readback_pool()) {
+      readback_pool_->parallel_for(units, 32, copy_units);  // distinct slots: no two chunks write the same bytes
+    } else {
+      copy_units(0, units, 0);
     }
   }
   g.timings.clear();
@@ -403,6 +422,16 @@ std::uint32_t VulkanBackend::fused_workgroup_cap(std::uint32_t rig) const {
 }
 
 std::uint32_t VulkanBackend::state_machine_local_size() const { return sm_pipelines_ ? sm_pipelines_->local_size : 0; }
+
+ThreadPool* VulkanBackend::readback_pool() {
+  if (!readback_pool_) {
+    const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+    const unsigned threads = options_.readback_threads > 0 ? options_.readback_threads : std::min(4u, cores);
+    if (threads <= 1) return nullptr;
+    readback_pool_ = std::make_unique<ThreadPool>(threads);
+  }
+  return readback_pool_.get();
+}
 
 std::optional<SubmissionLatency> VulkanBackend::submission_latency(std::uint32_t rig) const {
   if (rig >= rigs_.size() || !rigs_[rig] || !rigs_[rig]->pose) return std::nullopt;

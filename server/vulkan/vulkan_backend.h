@@ -21,6 +21,10 @@
 #include "vulkan/gpu_pose_evaluator.h"
 #include "vulkan/vulkan_context.h"
 
+namespace posecast {
+class ThreadPool;
+}
+
 namespace posecast::vk {
 
 class GpuStateMachine;
@@ -46,6 +50,10 @@ struct VulkanBackendOptions {
   // WorldData's poses keep their last values.
   bool evaluate_poses = true;
   unsigned fallback_threads = 0;  // worker threads of the CPU backend after a fallback (0 = all)
+  // Threads, the caller's included, that copy the subscribed units' poses from the readback
+  // buffer into WorldData where at least kParallelReadbackUnits are subscribed (0: up to 4, as
+  // the host has cores). One thread copies ~8 GB/s: 1,000 streamed 64-joint units cost 1.1 ms.
+  unsigned readback_threads = 0;
   // Initial size of each rig's compact event list (0: max(1024, units)); it grows, re-running the
   // tick's state-machine pass, when a tick fires more (tests use a tiny list to exercise that).
   std::uint32_t initial_event_capacity = 0;
@@ -58,6 +66,8 @@ struct VulkanBackendOptions {
 
 class VulkanBackend final : public Backend {
  public:
+  // Fewer subscribed units than this are copied on the calling thread (waking workers costs more).
+  static constexpr std::uint32_t kParallelReadbackUnits = 128;
   // Creates its own VulkanContext from options.device_selector / validation.
   static VkExpected<std::unique_ptr<VulkanBackend>> create(VulkanBackendOptions options);
   // Runs on an existing context that outlives the backend (tests share theirs).
@@ -80,7 +90,7 @@ class VulkanBackend final : public Backend {
   const std::string& fallback_reason() const { return fallback_reason_; }
 
   // Readback::kEvents: the slots of rig `rig` whose local/model/skinning poses are copied into
-  // WorldData every tick (the units a client subscribes to).
+  // WorldData every tick (the units a client subscribes to); duplicates count once.
   void subscribe(std::uint32_t rig, std::span<const std::uint32_t> slots);
 
   // Test hook: called before each GPU step with its name ("resync", "tick", "finish", "sync"); a result
@@ -116,6 +126,7 @@ class VulkanBackend final : public Backend {
   VkStatus finish_rig(RigGpu& g, RigInstances& r);
   void recover(WorldData& world, const VkStatus& why);
   void wait_idle() const;
+  ThreadPool* readback_pool();  // null where one thread copies (readback_threads 1, one core)
   VkStatus download(WorldData& world);
   void fall_back(const VkStatus& why);
   void log(const std::string& line) const;
@@ -133,6 +144,7 @@ class VulkanBackend final : public Backend {
   std::vector<unsigned char> tick_started_;  // per rig: handled by the GPU in the tick in flight
   std::string fallback_reason_;
   std::unique_ptr<CpuBackend> cpu_;  // created on fallback
+  std::unique_ptr<ThreadPool> readback_pool_;  // created when enough units are subscribed
   FailureHook failure_hook_;
   std::vector<std::vector<std::uint32_t>> subscribed_;  // per rig, Readback::kEvents
   cpu::PoseScratch scratch_;

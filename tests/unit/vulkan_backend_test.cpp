@@ -313,6 +313,45 @@ TEST_F(VulkanTest, BackendReadsBackOnlyEventsAndSubscribedUnits) {
   EXPECT_FALSE(d.found) << "after a sync, unit slot " << d.slot << ": " << d.what;
 }
 
+// Enough subscribed units that worker threads copy their poses into WorldData: the same bytes as
+// one thread, and still only the subscribed units (duplicates in the subscription count once).
+TEST_F(VulkanTest, BackendCopiesManySubscribedUnitsOnThreadsExactly) {
+  auto rig = load_baked(test::source_path("assets/fox/rig-layers.json"));
+  ASSERT_TRUE(rig);
+  const std::uint32_t units = 2 * vk::VulkanBackend::kParallelReadbackUnits + 40;
+  std::vector<std::uint32_t> subscribed;
+  for (std::uint32_t s = units; s-- > 0;)
+    if (s % 5 != 1) subscribed.push_back(s);  // descending, every fifth left out
+  subscribed.push_back(7);                    // a duplicate
+  ASSERT_GE(subscribed.size(), vk::VulkanBackend::kParallelReadbackUnits);
+  Driven one(rig, units, 31), many(rig, units, 31);
+  for (auto [d, threads] : {std::pair<Driven*, unsigned>{&one, 1u}, {&many, 3u}}) {
+    vk::VulkanBackendOptions o = options(vk::StateMachineStage::kGpu);
+    o.readback = vk::Readback::kEvents;
+    o.readback_threads = threads;
+    auto backend = vk::VulkanBackend::create(*ctx_, o);
+    backend->subscribe(0, subscribed);
+    d->world.set_backend(std::move(backend));
+  }
+  const RigInstances& a = one.world.data().rigs[0];
+  const RigInstances& b = many.world.data().rigs[0];
+  const std::size_t joints = a.joint_count();
+  const std::vector<baked::PoseTransform> left_out(b.local_poses.begin() + joints, b.local_poses.begin() + 2 * joints);
+  auto same = [](const auto& x, const auto& y) { return x.size() == y.size() && std::memcmp(x.data(), y.data(), x.size() * sizeof(x[0])) == 0; };
+  for (std::uint64_t t = 0; t < 20; ++t) {
+    one.tick(t, 1.0f / 30.0f);
+    many.tick(t, 1.0f / 30.0f);
+    ASSERT_TRUE(same(a.local_poses, b.local_poses)) << "tick " << t;
+    ASSERT_TRUE(same(a.model_poses, b.model_poses)) << "tick " << t;
+    ASSERT_TRUE(same(a.skinning, b.skinning)) << "tick " << t;
+    ASSERT_TRUE(same(a.float_curves, b.float_curves)) << "tick " << t;
+    ASSERT_EQ(std::memcmp(b.local_poses.data() + joints, left_out.data(), joints * sizeof(baked::PoseTransform)), 0)
+        << "tick " << t << ": unit slot 1 is not subscribed, yet its pose was read back";
+  }
+  EXPECT_NE(std::memcmp(b.local_poses.data(), b.local_poses.data() + 2 * joints, joints * sizeof(baked::PoseTransform)), 0)
+      << "two subscribed units hold the same pose: nothing was copied";
+}
+
 // Puts `gpu`'s world on a backend with the state machines on the GPU and an event list (and
 // smallest event copy) of 4 entries, so that a few hundred units overflow it and change its size.
 vk::VulkanBackend* install_small_event_list(vk::VulkanContext& ctx, Driven& gpu) {

@@ -57,6 +57,7 @@ struct VulkanBenchOptions {
   bool serial = false;  // no host/GPU overlap: the host writes, then the tick runs
   bool no_writes = false;  // measured ticks write no parameters (the GPU's own time per tick)
   std::uint32_t subscribed = 0;  // units 0..subscribed-1 have their poses read back every tick
+  unsigned readback_threads = 0;  // VulkanBackendOptions::readback_threads
   bool shader_stats = false;  // print the driver's statistics of each pipeline (registers, spills, ...)
   std::string device;
   double bandwidth_gbs = 3350.0;
@@ -201,6 +202,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   bo.readback = vk::Readback::kEvents;
   bo.evaluate_poses = !o.state_machines_only;
   bo.shader_statistics = o.shader_stats;
+  bo.readback_threads = o.readback_threads;
   std::string fallback_log;
   bo.log = [&fallback_log](const std::string& line) { fallback_log += line + "\n"; };
   auto created = vk::VulkanBackend::create(bo);
@@ -458,6 +460,9 @@ void add_bench_vulkan_command(CLI::App* bench, int& exit_code) {
   cmd->add_option("--fox", o->fox_manifest, "rig manifest of the fox workload");
   cmd->add_flag("--state-machines-only", o->state_machines_only, "run only the upload and state-machine passes");
   cmd->add_flag("--compare-cpu", o->compare_cpu, "also time the same world on the CPU backend (all cores)");
+  cmd->add_option("--readback-threads", o->readback_threads,
+                  "threads copying the subscribed units' poses into the World (0: up to 4)")
+      ->check(CLI::Range(0u, 256u));
   cmd->add_option("--subscribed", o->subscribed,
                   "units whose poses (local, model, skinning) are read back every tick, as a server streams them");
   cmd->add_flag("--serial", o->serial, "no double buffering: the host writes the parameters, then the tick runs");
