@@ -337,7 +337,9 @@ TEST_F(VulkanTest, BackendCopiesManySubscribedUnitsOnThreadsExactly) {
   const RigInstances& b = many.world.data().rigs[0];
   const std::size_t joints = a.joint_count();
   const std::vector<baked::PoseTransform> left_out(b.local_poses.begin() + joints, b.local_poses.begin() + 2 * joints);
-  auto same = [](const auto& x, const auto& y) { return x.size() == y.size() && std::memcmp(x.data(), y.data(), x.size() * sizeof(x[0])) == 0; };
+  auto same = [](const auto& x, const auto& y) {  // empty vectors' data() may be null: no memcmp then
+    return x.size() == y.size() && (x.empty() || std::memcmp(x.data(), y.data(), x.size() * sizeof(x[0])) == 0);
+  };
   for (std::uint64_t t = 0; t < 20; ++t) {
     one.tick(t, 1.0f / 30.0f);
     many.tick(t, 1.0f / 30.0f);
