@@ -52,7 +52,8 @@ struct VulkanBackendOptions {
   unsigned fallback_threads = 0;  // worker threads of the CPU backend after a fallback (0 = all)
   // Threads, the caller's included, that copy the subscribed units' poses from the readback
   // buffer into WorldData where at least kParallelReadbackUnits are subscribed (0: up to 4, as
-  // the host has cores). One thread copies ~8 GB/s: 1,000 streamed 64-joint units cost 1.1 ms.
+  // the host has cores). One thread copies ~6-8 GB/s: 1,000 streamed 64-joint units cost
+  // 0.75-1.1 ms per tick on the H100 hosts measured (docs/performance.md).
   unsigned readback_threads = 0;
   // Initial size of each rig's compact event list (0: max(1024, units)); it grows, re-running the
   // tick's state-machine pass, when a tick fires more (tests use a tiny list to exercise that).
