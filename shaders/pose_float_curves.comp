@@ -12,6 +12,7 @@
 layout(local_size_x = 64) in;
 
 const bool kOneOverrideLayer = false;  // see pose_fused.comp
+const bool kOneSegmentGroup = false;
 #include "pose_sample_blend.glsl"
 
 void main() {

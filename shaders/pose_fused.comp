@@ -20,6 +20,9 @@ layout(local_size_x = 64, local_size_x_id = 1) in;
 // Set by the host for rigs of one override layer without mask or frozen poses (dense64, the Fox,
 // most crowds): the compiler then drops the layer loop's other cases. Same operations either way.
 layout(constant_id = 0) const bool kOneOverrideLayer = false;
+// Set by the host where every clip has one time group (dense64, ...): each contributor's segment
+// is then loaded once, not once per channel (pose_sample_blend.glsl, eval_contributor_channel).
+layout(constant_id = 2) const bool kOneSegmentGroup = false;
 
 #include "pose_sample_blend.glsl"
 

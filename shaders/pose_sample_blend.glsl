@@ -87,9 +87,13 @@ ContribView view_contributor(uint slot) {
 // With pc.segment_groups set, the segment comes from pose_segments.comp (located once per unit,
 // contributor and time group instead of once per joint and channel: the same function on the
 // same inputs, so the same bits).
-vec4 eval_contributor_channel(uint ci, ContribView v) {
+// seg0: the contributor's segment where every clip has one time group (kOneSegmentGroup and
+// pc.segment_groups == 1: every animated channel of the clip is in its first), loaded once per
+// contributor instead of once per channel, before the channel records that it no longer waits on.
+vec4 eval_contributor_channel(uint ci, ContribView v, Segment seg0) {
   BakedChannel ch = channels[ci];
   if (ch.mode == CHANNEL_MODE_CONSTANT) return load4(ch.first_coeff);
+  if (kOneSegmentGroup && pc.segment_groups == 1u) return eval_segment(ch, seg0);
   if (pc.segment_groups != 0u) {
     uvec4 w = segments[v.slot * pc.segment_groups + (ch.time_group - v.first_time_group)];
     Segment seg;
@@ -209,6 +213,14 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
     }
     for (uint c = 0u; c < n; ++c) {
       ContribView con = view_contributor(first_contrib + c);
+      Segment seg0 = Segment(0u, 0u, 0.0, 0u);
+      if (kOneSegmentGroup && pc.segment_groups == 1u) {
+        uvec4 w = segments[con.slot];
+        seg0.k = w.x;
+        seg0.k1 = w.y;
+        seg0.s = uintBitsToFloat(w.z);
+        seg0.stride = w.w;
+      }
       uint ch = con.first_channel + j * CHANNELS_PER_JOINT;
       bool write_defaults = (con.flags & CONTRIB_WRITE_DEFAULTS) != 0u;
       PoseTransform ref;
@@ -216,7 +228,7 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
       float w = con.weight;
       // Translation
       if ((channels[ch].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
-        vec3 v = eval_contributor_channel(ch, con).xyz;
+        vec3 v = eval_contributor_channel(ch, con, seg0).xyz;
         wr_t = true;
         if (additive) {
           precise vec3 d = v - v3(ref.t);
@@ -229,7 +241,7 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
       }
       // Rotation
       if ((channels[ch + 1u].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
-        vec4 v = eval_contributor_channel(ch + 1u, con);
+        vec4 v = eval_contributor_channel(ch + 1u, con, seg0);
         wr_r = true;
         if (additive) {
           a.r = add_rotation(a.r, quat_mul(quat_conjugate(v4(ref.r)), v), w, first);
@@ -241,7 +253,7 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
       }
       // Scale
       if ((channels[ch + 2u].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
-        vec3 v = eval_contributor_channel(ch + 2u, con).xyz;
+        vec3 v = eval_contributor_channel(ch + 2u, con, seg0).xyz;
         wr_s = true;
         if (additive) {
           precise vec3 d = v - v3(ref.s);

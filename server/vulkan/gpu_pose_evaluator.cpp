@@ -269,8 +269,13 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     // pose_fused.comp's kOneOverrideLayer: the layer loop's common case, specialized.
     const bool one_layer = layer_count_ == 1 && rig_->layers[0].blending == baked::LAYER_OVERRIDE &&
                            rig_->layers[0].mask == baked::PC_NONE && !has_frozen_;
-    const std::uint32_t spec[] = {one_layer ? 1u : 0u, fused_local_size_};
+    // pose_fused.comp's kOneSegmentGroup: every clip has one time group, so a contributor's segment
+    // is loaded once per contributor. POSECAST_GPU_POSE_HOIST=0 turns it off (the same bits).
+    const char* hoist_env = std::getenv("POSECAST_GPU_POSE_HOIST");
+    const bool hoist = segment_groups_ == 1 && !(hoist_env != nullptr && std::string(hoist_env) == "0");
+    const std::uint32_t spec[] = {one_layer ? 1u : 0u, fused_local_size_, hoist ? 1u : 0u};
     one_override_layer_ = one_layer;
+    segment_per_contributor_ = hoist;
     auto p4 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_fused_code(), "pose_fused", spec);
     if (!p4.ok()) return p4.status();
     fused_pipeline_ = p4.take();

@@ -144,6 +144,9 @@ class GpuPoseEvaluator {
   // Time groups per contributor slot located by the segments pass (0: not used, every joint
   // locates its own segments; see docs/vulkan-backend.md).
   std::uint32_t segment_groups() const { return segment_groups_; }
+  // Whether the fused pass loads each contributor's segment once, not once per channel: every
+  // clip has one time group (pose_fused.comp's kOneSegmentGroup; POSECAST_GPU_POSE_HOIST=0: off).
+  bool segment_per_contributor() const { return segment_per_contributor_; }
   // Invocations per workgroup of the fused pass: whole units, few idle lanes (0 unless fused).
   std::uint32_t fused_local_size() const { return fused_ ? fused_local_size_ : 0; }
   // The fused local size for a rig of `joints` (1..64): units per workgroup such that the fewest
@@ -208,6 +211,7 @@ class GpuPoseEvaluator {
   std::uint32_t fused_workgroup_cap_ = kDefaultFusedWorkgroupCap;  // set_fused_workgroup_cap
   std::uint32_t segment_groups_ = 0;  // time groups per contributor slot in kSegments, 0 = off
   bool one_override_layer_ = false;  // the fused pipeline is specialized for one plain layer
+  bool segment_per_contributor_ = false;  // the fused pipeline is specialized for one time group
   std::uint32_t stamps_written_ = 0;
   CommandSlot slot_;
   std::vector<PassTiming> timings_;

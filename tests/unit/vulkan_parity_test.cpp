@@ -16,6 +16,7 @@
 #include "core/import/gltf_importer.h"
 #include "core/runtime/cpu/pose_stage.h"
 #include "core/runtime/world_data.h"
+#include "core/workloads/pose_workloads.h"
 #include "test_paths.h"
 #include "vulkan/gpu_pose_evaluator.h"
 #include "vulkan_test_support.h"
@@ -277,6 +278,7 @@ void expect_near_skin(const Mat3x4& g, const Mat3x4& c, const Mat3x4& model, con
 struct FusedForm {
   bool one_override_layer = false;
   std::uint32_t segment_groups = 0;
+  bool segment_per_contributor = false;
 };
 
 // Runs `ticks` ticks on both backends from the same state and compares every unit each tick.
@@ -291,7 +293,7 @@ void run_parity(vk::VulkanContext& ctx, std::shared_ptr<const BakedRig> rig, std
   auto created = vk::GpuPoseEvaluator::create(ctx, rig, units, passes);
   ASSERT_TRUE(created.ok()) << created.status().message;
   vk::GpuPoseEvaluator& gpu = *created.value();
-  if (form != nullptr) *form = {gpu.one_override_layer(), gpu.segment_groups()};
+  if (form != nullptr) *form = {gpu.one_override_layer(), gpu.segment_groups(), gpu.segment_per_contributor()};
   ASSERT_TRUE(gpu.upload_state(cpu.local_poses, cpu.frozen_poses).ok());
   std::vector<std::uint32_t> all(units);
   for (std::uint32_t u = 0; u < units; ++u) all[u] = u;
@@ -391,7 +393,29 @@ TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
       run_parity(*ctx_, rig, 400, 6, fox ? 41u : 42u, fox ? 0.01f : 1.0f, vk::PosePasses::kFused, &form);
       EXPECT_TRUE(form.one_override_layer);
       EXPECT_EQ(form.segment_groups > 0, segments);
+      // The Fox's clips have one time group each; the authored rig's several.
+      EXPECT_EQ(form.segment_per_contributor, segments && fox);
     }
+  }
+}
+
+// dense64's clips have one time group each (every joint's keys at the same times), so the fused
+// pass loads each contributor's segment once instead of once per channel (kOneSegmentGroup);
+// against the CPU with that form and without it (POSECAST_GPU_POSE_HOIST=0).
+TEST_F(VulkanTest, FusedPoseWithOneSegmentPerContributorMatchesTheCpu) {
+  Rig source = workloads::dense64_rig();
+  Diagnostics diag;
+  auto rig = std::make_shared<BakedRig>();
+  ASSERT_TRUE(bake_skeleton_and_clips(source, *rig, diag)) << diag.to_string();
+  use_one_override_layer(*rig);
+  for (bool hoist : {true, false}) {
+    SCOPED_TRACE(hoist ? "segment per contributor" : "segment per channel");
+    test::ScopedEnv env("POSECAST_GPU_POSE_HOIST", "0", !hoist);
+    FusedForm form;
+    run_parity(*ctx_, rig, 300, 6, 43u, 1.0f, vk::PosePasses::kFused, &form);
+    EXPECT_TRUE(form.one_override_layer);
+    EXPECT_EQ(form.segment_groups, 1u);
+    EXPECT_EQ(form.segment_per_contributor, hoist);
   }
 }
 

@@ -1,0 +1,476 @@
+// A CUDA transcription of shaders/pose_fused.comp on its 1M-unit dense64 path (one override layer,
+// no read-back units), for Nsight Compute: ncu does not see Vulkan compute dispatches, so the
+// pose pass's stall reasons can only be read off a CUDA kernel that makes the same loads and the
+// same operations. NOT part of the build (CI has no CUDA); bench/probes/README.md says how to run
+// it. The data imitates bench vulkan's dense64 rig (pose_workloads.cpp + dense64_with_controller):
+// 4 clips of 31/41/51/61 Hermite keys, every joint's rotation and the root's translation Hermite
+// in one time group per clip (coeff_stride 65), the other properties constant, two contributors
+// per unit in slots of 4, write defaults; segments located on the host as pose_segments.comp does.
+//
+// Variants (template V), each timed; the poses are checked equal to variant 0 where they should be:
+//   0 faithful: as pose_fused.comp
+//   1 the segment loaded once per contributor (one time group per clip), not once per channel
+//   2 no layer-0 overwrite check (the variant C of docs/performance.md, 2026-12-21)
+//   3 keys read from one fixed key per channel (no scattered key loads: wrong poses)
+//   4 stores only: every local pose written with a constant (the store pattern's own time)
+//   5 1 + 2
+//
+//   nvcc -O3 -arch=sm_90 -fmad=false -prec-div=false -prec-sqrt=false -Xptxas -v \
+//        -o pose_fused_probe pose_fused_probe.cu
+//   ./pose_fused_probe [units=1000000] [grid_cap=8192]
+#include <cuda_runtime.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <vector>
+
+typedef unsigned int uint;
+
+#define CHECK(x)                                                                 \
+  do {                                                                           \
+    cudaError_t e_ = (x);                                                        \
+    if (e_ != cudaSuccess) {                                                     \
+      std::fprintf(stderr, "%s:%d %s: %s\n", __FILE__, __LINE__, #x, cudaGetErrorString(e_)); \
+      std::exit(1);                                                              \
+    }                                                                            \
+  } while (0)
+
+constexpr uint PC_NONE = 0xffffffffu;
+constexpr uint CHANNEL_MODE_CONSTANT = 0u, CHANNEL_MODE_HERMITE = 1u;
+constexpr uint CHANNEL_FLAG_ANIMATED = 1u, CHANNEL_FLAG_ROTATION = 2u;
+constexpr uint CONTRIB_WRITE_DEFAULTS = 1u;
+constexpr uint CHANNELS_PER_JOINT = 3u;
+
+struct BakedJoint { uint parent, depth; float bind_t[3], bind_r[4], bind_s[3]; };
+struct PoseTransform { float t[3], r[4], s[3]; };
+struct BakedClip {
+  uint first_channel, first_float_curve, float_curve_count, first_event, event_count, reference_pose;
+  float start_time, duration, inv_duration, cycle_offset;
+  uint flags, name_id, first_time_group, time_group_count;
+};
+struct BakedChannel { uint mode, time_group, first_coeff, flags; };
+struct BakedLayer {
+  uint root_machine, first_any_state, any_state_count;
+  float default_weight;
+  uint blending, mask, synced_layer, first_synced_motion, flags, max_contributors, name_id;
+};
+struct Contributor { uint clip; float time; float weight; uint flags; };
+struct LayerPoseRequest { uint contributor_count; float frozen_weight; uint flags; float layer_weight; };
+
+struct Buffers {
+  const BakedJoint* __restrict__ joints;
+  const BakedClip* __restrict__ clips;
+  const BakedChannel* __restrict__ channels;
+  const float4* __restrict__ coeffs4;
+  const Contributor* __restrict__ contributors;
+  const LayerPoseRequest* __restrict__ pose_requests;
+  const BakedLayer* __restrict__ layers;
+  const uint* __restrict__ matrix_units;
+  const uint4* __restrict__ segments;
+  PoseTransform* local_poses;
+  uint unit_count, joint_count, contributors_per_unit, layer_count, segment_groups;
+};
+
+__device__ __forceinline__ float4 f4(float x, float y, float z, float w) { return make_float4(x, y, z, w); }
+__device__ __forceinline__ float getc(const float4& v, int i) { return i == 0 ? v.x : i == 1 ? v.y : i == 2 ? v.z : v.w; }
+
+__device__ __forceinline__ float hermite(float a, float b, float m0, float v0, float s) {
+  return ((a * s + b) * s + m0) * s + v0;
+}
+__device__ float4 quat_normalize(float4 q) {
+  float n2 = q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w;
+  if (n2 > 1e-24f) {
+    float n = sqrtf(n2);
+    return f4(q.x / n, q.y / n, q.z / n, q.w / n);
+  }
+  return f4(0.f, 0.f, 0.f, 1.f);
+}
+__device__ __forceinline__ float quat_dot(float4 a, float4 b) { return a.x * b.x + a.y * b.y + a.z * b.z + a.w * b.w; }
+
+constexpr int kSlerpTerms = 16;
+__constant__ float kSlerpU[kSlerpTerms], kSlerpV[kSlerpTerms];
+__device__ float slerp_factor(float u, float xm1) {
+  float acc = 1.0f;
+  for (int i = kSlerpTerms - 1; i >= 0; --i) acc = 1.0f + (kSlerpU[i] * (u * u) - kSlerpV[i]) * xm1 * acc;
+  return u * acc;
+}
+__device__ float4 quat_slerp(float4 q0, float4 q1, float s) {
+  float x = quat_dot(q0, q1), sign = 1.0f;
+  if (x < 0.0f) { x = -x; sign = -1.0f; }
+  if (x > 1.0f) x = 1.0f;
+  float xm1 = x - 1.0f;
+  float c0 = slerp_factor(1.0f - s, xm1), c1 = sign * slerp_factor(s, xm1);
+  return f4(c0 * q0.x + c1 * q1.x, c0 * q0.y + c1 * q1.y, c0 * q0.z + c1 * q1.z, c0 * q0.w + c1 * q1.w);
+}
+
+struct Segment { uint k, k1; float s; uint stride; };
+struct ContribView { uint first_channel, reference_pose; float time, weight; uint flags, slot, first_time_group; };
+
+template <int V>
+__device__ float4 eval_segment(const Buffers& B, BakedChannel ch, Segment seg) {
+  float4 y;
+  if (ch.mode == CHANNEL_MODE_HERMITE) {
+    uint base = (ch.first_coeff >> 2u) + (V == 3 ? 0u : 4u * seg.stride * seg.k);
+    float4 a = B.coeffs4[base], b = B.coeffs4[base + seg.stride], m0 = B.coeffs4[base + 2u * seg.stride],
+           v0 = B.coeffs4[base + 3u * seg.stride];
+    y = f4(hermite(a.x, b.x, m0.x, v0.x, seg.s), hermite(a.y, b.y, m0.y, v0.y, seg.s),
+           hermite(a.z, b.z, m0.z, v0.z, seg.s), hermite(a.w, b.w, m0.w, v0.w, seg.s));
+  } else {
+    y = quat_slerp(B.coeffs4[(ch.first_coeff >> 2u) + seg.k], B.coeffs4[(ch.first_coeff >> 2u) + seg.k1], seg.s);
+  }
+  if ((ch.flags & CHANNEL_FLAG_ROTATION) != 0u) y = quat_normalize(y);
+  return y;
+}
+
+__device__ ContribView view_contributor(const Buffers& B, uint slot) {
+  Contributor con = B.contributors[slot];
+  BakedClip clip = B.clips[con.clip];
+  ContribView v;
+  v.first_channel = clip.first_channel;
+  v.reference_pose = clip.reference_pose;
+  v.time = con.time;
+  v.weight = con.weight;
+  v.flags = con.flags;
+  v.slot = slot;
+  v.first_time_group = clip.first_time_group;
+  return v;
+}
+
+template <int V>
+__device__ float4 eval_contributor_channel(const Buffers& B, uint ci, const ContribView& v, const Segment& hoisted) {
+  BakedChannel ch = B.channels[ci];
+  if (ch.mode == CHANNEL_MODE_CONSTANT) return B.coeffs4[ch.first_coeff >> 2u];
+  Segment seg;
+  if (V == 1 || V == 5) {
+    seg = hoisted;
+  } else {
+    uint4 w = B.segments[v.slot * B.segment_groups + (ch.time_group - v.first_time_group)];
+    seg.k = w.x; seg.k1 = w.y; seg.s = __uint_as_float(w.z); seg.stride = w.w;
+  }
+  return eval_segment<V>(B, ch, seg);
+}
+
+__device__ bool layer0_overwrites_joint(const Buffers& B, uint unit, uint j) {
+  BakedLayer layer = B.layers[0];
+  if (layer.blending == 1u) return false;
+  uint n = min(B.pose_requests[unit * B.layer_count].contributor_count, layer.max_contributors);
+  if (n == 0u) return false;
+  uint slot = unit * B.contributors_per_unit;
+  for (uint c = 0u; c < n; ++c) {
+    ContribView con = view_contributor(B, slot + c);
+    if ((con.flags & CONTRIB_WRITE_DEFAULTS) != 0u) continue;
+    uint ch = con.first_channel + j * CHANNELS_PER_JOINT;
+    if ((B.channels[ch].flags & B.channels[ch + 1u].flags & B.channels[ch + 2u].flags & CHANNEL_FLAG_ANIMATED) == 0u)
+      return false;
+  }
+  return true;
+}
+
+__device__ __forceinline__ float3 add_linear(float3 acc, float3 v, float w, bool first) {
+  return first ? make_float3(w * v.x, w * v.y, w * v.z) : make_float3(acc.x + w * v.x, acc.y + w * v.y, acc.z + w * v.z);
+}
+__device__ __forceinline__ float4 add_rotation(float4 acc, float4 q, float w, bool first) {
+  if (first) return f4(w * q.x, w * q.y, w * q.z, w * q.w);
+  float sw = quat_dot(acc, q) < 0.0f ? -w : w;
+  return f4(acc.x + sw * q.x, acc.y + sw * q.y, acc.z + sw * q.z, acc.w + sw * q.w);
+}
+
+template <int V>
+__device__ PoseTransform sample_blend_joint(const Buffers& B, uint unit, uint j, uint idx) {
+  float3 out_t, out_s;
+  float4 out_r;
+  if (V == 2 || V == 5 || layer0_overwrites_joint(B, unit, j)) {
+    out_t = make_float3(0.f, 0.f, 0.f); out_r = f4(0.f, 0.f, 0.f, 1.f); out_s = make_float3(1.f, 1.f, 1.f);
+  } else {
+    PoseTransform lp = B.local_poses[idx];
+    out_t = make_float3(lp.t[0], lp.t[1], lp.t[2]); out_r = f4(lp.r[0], lp.r[1], lp.r[2], lp.r[3]);
+    out_s = make_float3(lp.s[0], lp.s[1], lp.s[2]);
+  }
+  uint slot = unit * B.contributors_per_unit;
+  BakedLayer layer = B.layers[0];
+  LayerPoseRequest req = B.pose_requests[unit * B.layer_count];
+  uint n = min(req.contributor_count, layer.max_contributors);
+  if (n == 0u) {
+    PoseTransform p{{out_t.x, out_t.y, out_t.z}, {out_r.x, out_r.y, out_r.z, out_r.w}, {out_s.x, out_s.y, out_s.z}};
+    return p;
+  }
+  float3 at = make_float3(0.f, 0.f, 0.f), as = at;
+  float4 ar = f4(0.f, 0.f, 0.f, 0.f);
+  float wsum = 0.0f;
+  bool first = true, wr_t = false, wr_r = false, wr_s = false;
+  for (uint c = 0u; c < n; ++c) {
+    ContribView con = view_contributor(B, slot + c);
+    Segment hoisted{};
+    if (V == 1 || V == 5) {
+      uint4 w = B.segments[con.slot * B.segment_groups];
+      hoisted.k = w.x; hoisted.k1 = w.y; hoisted.s = __uint_as_float(w.z); hoisted.stride = w.w;
+    }
+    uint ch = con.first_channel + j * CHANNELS_PER_JOINT;
+    bool wd = (con.flags & CONTRIB_WRITE_DEFAULTS) != 0u;
+    float w = con.weight;
+    if ((B.channels[ch].flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
+      float4 v = eval_contributor_channel<V>(B, ch, con, hoisted);
+      wr_t = true;
+      at = add_linear(at, make_float3(v.x, v.y, v.z), w, first);
+    } else {
+      at = add_linear(at, out_t, w, first);
+    }
+    if ((B.channels[ch + 1u].flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
+      float4 v = eval_contributor_channel<V>(B, ch + 1u, con, hoisted);
+      wr_r = true;
+      ar = add_rotation(ar, v, w, first);
+    } else {
+      ar = add_rotation(ar, out_r, w, first);
+    }
+    if ((B.channels[ch + 2u].flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
+      float4 v = eval_contributor_channel<V>(B, ch + 2u, con, hoisted);
+      wr_s = true;
+      as = add_linear(as, make_float3(v.x, v.y, v.z), w, first);
+    } else {
+      as = add_linear(as, out_s, w, first);
+    }
+    wsum = wsum + w;
+    first = false;
+  }
+  if (wsum < 1.0f) {
+    BakedJoint bj = B.joints[j];
+    float missing = 1.0f - wsum;
+    at = add_linear(at, make_float3(bj.bind_t[0], bj.bind_t[1], bj.bind_t[2]), missing, false);
+    ar = add_rotation(ar, f4(bj.bind_r[0], bj.bind_r[1], bj.bind_r[2], bj.bind_r[3]), missing, false);
+    as = add_linear(as, make_float3(bj.bind_s[0], bj.bind_s[1], bj.bind_s[2]), missing, false);
+  }
+  ar = quat_normalize(ar);
+  if (wr_t) out_t = at;
+  if (wr_r) out_r = ar;
+  if (wr_s) out_s = as;
+  PoseTransform p{{out_t.x, out_t.y, out_t.z}, {out_r.x, out_r.y, out_r.z, out_r.w}, {out_s.x, out_s.y, out_s.z}};
+  return p;
+}
+
+template <int V>
+__global__ void __launch_bounds__(64) pose_fused(Buffers B) {
+  uint t = threadIdx.x, jc = B.joint_count;
+  uint units_per_group = 64u / jc;
+  uint lu = t / jc, j = t - lu * jc;
+  uint group_count = (B.unit_count + units_per_group - 1u) / units_per_group;
+  for (uint group = blockIdx.x; group < group_count; group += gridDim.x) {
+    uint first_unit = group * units_per_group, unit = first_unit + lu;
+    bool live = lu < units_per_group && unit < B.unit_count;
+    uint idx = unit * jc + j;
+    uint group_units = min(units_per_group, B.unit_count - first_unit);
+    bool matrices = false;
+    for (uint i = 0u; i < group_units; ++i) matrices = matrices || B.matrix_units[first_unit + i] != 0u;
+    if (V == 4) {
+      if (live) {
+        PoseTransform p{{0.f, 0.f, 0.f}, {0.f, 0.f, 0.f, 1.f}, {1.f, 1.f, float(idx)}};
+        B.local_poses[idx] = p;
+      }
+      continue;
+    }
+    PoseTransform p;
+    if (live) p = sample_blend_joint<V>(B, unit, j, idx);
+    if (!matrices) {
+      if (live) B.local_poses[idx] = p;
+      continue;
+    }
+    // (The hierarchy and skinning of read-back units: none here.)
+  }
+}
+
+template <typename T>
+T* upload(const std::vector<T>& v) {
+  T* d = nullptr;
+  CHECK(cudaMalloc(&d, v.size() * sizeof(T)));
+  CHECK(cudaMemcpy(d, v.data(), v.size() * sizeof(T), cudaMemcpyHostToDevice));
+  return d;
+}
+
+template <int V>
+float time_variant(const Buffers& B, uint grid, int launches) {
+  cudaEvent_t e0, e1;
+  CHECK(cudaEventCreate(&e0));
+  CHECK(cudaEventCreate(&e1));
+  // Warm-up for clocks (the GPU idles at 345 MHz): ~1 s of launches.
+  auto start = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - start < std::chrono::milliseconds(1000)) {
+    pose_fused<V><<<grid, 64>>>(B);
+    CHECK(cudaDeviceSynchronize());
+  }
+  CHECK(cudaEventRecord(e0));
+  for (int i = 0; i < launches; ++i) pose_fused<V><<<grid, 64>>>(B);
+  CHECK(cudaEventRecord(e1));
+  CHECK(cudaEventSynchronize(e1));
+  float ms = 0.f;
+  CHECK(cudaEventElapsedTime(&ms, e0, e1));
+  cudaFuncAttributes attr{};
+  CHECK(cudaFuncGetAttributes(&attr, pose_fused<V>));
+  int blocks = 0;
+  CHECK(cudaOccupancyMaxActiveBlocksPerMultiprocessor(&blocks, pose_fused<V>, 64, 0));
+  std::printf("variant %d: %.4f ms per pass (%d launches, grid %u), %d registers, %d local B, %d blocks/SM\n", V,
+              ms / launches, launches, grid, attr.numRegs, (int)attr.localSizeBytes, blocks);
+  return ms / launches;
+}
+
+int main(int argc, char** argv) {
+  const uint units = argc > 1 ? (uint)std::strtoul(argv[1], nullptr, 10) : 1000000u;
+  const uint grid_cap = argc > 2 ? (uint)std::strtoul(argv[2], nullptr, 10) : 8192u;
+  const char* only = std::getenv("PROBE_ONLY");  // ncu: run one variant, few launches
+  const uint J = 64, clips_n = 4, cpu_slots = 4, stride = 65;
+  const int keys[4] = {31, 41, 51, 61};
+  const float dur[4] = {1.0f, 4.0f / 3.0f, 5.0f / 3.0f, 2.0f};
+  // Slerp constants as pose_math.h: u_i = 1/(i(2i+1)), v_i = i/(2i+1), the last scaled by mu.
+  float u[kSlerpTerms], v[kSlerpTerms];
+  for (int i = 1; i <= kSlerpTerms; ++i) {
+    u[i - 1] = 1.0f / (float(i) * (2.0f * i + 1.0f));
+    v[i - 1] = float(i) / (2.0f * i + 1.0f);
+  }
+  const float mu = 1.85298109240830f;
+  u[kSlerpTerms - 1] *= mu;
+  v[kSlerpTerms - 1] *= mu;
+  CHECK(cudaMemcpyToSymbol(kSlerpU, u, sizeof u));
+  CHECK(cudaMemcpyToSymbol(kSlerpV, v, sizeof v));
+
+  std::vector<BakedJoint> joints(J);
+  for (uint j = 0; j < J; ++j) joints[j] = BakedJoint{j == 0 ? PC_NONE : j - 1, j, {0.f, 0.2f, 0.f}, {0.f, 0.05f, 0.f, 0.99875f}, {1.f, 1.f, 1.f}};
+  std::vector<float> coeffs;
+  std::vector<BakedChannel> channels;
+  std::vector<BakedClip> clips(clips_n);
+  std::srand(7);
+  auto rnd = [] { return float(std::rand()) / float(RAND_MAX) - 0.5f; };
+  // Constants first: a shared block of 4 floats per (clip, joint, property) that is constant.
+  for (uint c = 0; c < clips_n; ++c) {
+    BakedClip& clip = clips[c];
+    std::memset(&clip, 0, sizeof clip);
+    clip.first_channel = c * J * 3;
+    clip.duration = dur[c];
+    clip.inv_duration = 1.0f / dur[c];
+    clip.first_time_group = c;
+    clip.time_group_count = 1;
+    const uint block = (uint)coeffs.size();
+    coeffs.resize(block + (size_t)keys[c] * 4 * stride * 4);
+    for (size_t i = block; i < coeffs.size(); ++i) coeffs[i] = 0.1f * rnd();
+    // v0 plane of rotations near a unit quaternion's w so normalization is tame.
+    for (int k = 0; k < keys[c]; ++k)
+      for (uint s = 0; s < stride; ++s) coeffs[block + ((size_t)(4 * k + 3) * stride + s) * 4 + 3] = 1.0f;
+    for (uint j = 0; j < J; ++j) {
+      BakedChannel t{}, r{}, sc{};
+      if (j == 0) {
+        t = BakedChannel{CHANNEL_MODE_HERMITE, c, block + 64u * 4u, CHANNEL_FLAG_ANIMATED};
+      } else {
+        t = BakedChannel{CHANNEL_MODE_CONSTANT, PC_NONE, (uint)coeffs.size(), 0u};
+        coeffs.insert(coeffs.end(), {0.f, 0.2f, 0.f, 0.f});
+      }
+      r = BakedChannel{CHANNEL_MODE_HERMITE, c, block + j * 4u, CHANNEL_FLAG_ANIMATED | CHANNEL_FLAG_ROTATION};
+      sc = BakedChannel{CHANNEL_MODE_CONSTANT, PC_NONE, (uint)coeffs.size(), 0u};
+      coeffs.insert(coeffs.end(), {1.f, 1.f, 1.f, 0.f});
+      channels.push_back(t);
+      channels.push_back(r);
+      channels.push_back(sc);
+    }
+  }
+  std::vector<Contributor> contributors((size_t)units * cpu_slots);
+  std::vector<LayerPoseRequest> requests(units);
+  std::vector<uint4> segments((size_t)units * cpu_slots);
+  for (uint un = 0; un < units; ++un) {
+    const uint pair = (un % 5u == 0u) ? 2u : 0u;  // some units in the other tree state
+    const float w = 0.5f + 0.5f * rnd();
+    for (uint s = 0; s < 2; ++s) {
+      const uint c = pair + s;
+      const float tm = (rnd() + 0.5f) * dur[c] * 0.999f;
+      contributors[(size_t)un * cpu_slots + s] = Contributor{c, tm, s == 0 ? w : 1.0f - w, CONTRIB_WRITE_DEFAULTS};
+      const float dt = dur[c] / float(keys[c] - 1);
+      uint k = (uint)(tm / dt);
+      if (k > (uint)keys[c] - 1) k = keys[c] - 1;
+      const uint k1 = k + 1 < (uint)keys[c] ? k + 1 : k;
+      float sp = (tm - float(k) * dt) / dt;
+      sp = sp < 0.f ? 0.f : sp > 1.f ? 1.f : sp;
+      uint sb;
+      std::memcpy(&sb, &sp, 4);
+      segments[(size_t)un * cpu_slots + s] = make_uint4(k, k1, sb, stride);
+    }
+    requests[un] = LayerPoseRequest{2u, 0.f, 0u, 1.f};
+  }
+  BakedLayer layer{};
+  layer.blending = 0u;
+  layer.mask = PC_NONE;
+  layer.synced_layer = PC_NONE;
+  layer.max_contributors = cpu_slots;
+  layer.default_weight = 1.f;
+  std::vector<BakedLayer> layers{layer};
+  std::vector<uint> matrix_units(units, 0u);
+
+  // Coefficients as vec4s (every first_coeff is a multiple of 4, as on the GPU).
+  std::vector<float4> c4(coeffs.size() / 4);
+  std::memcpy(c4.data(), coeffs.data(), c4.size() * sizeof(float4));
+
+  Buffers B{};
+  B.joints = upload(joints);
+  B.clips = upload(clips);
+  B.channels = upload(channels);
+  B.coeffs4 = upload(c4);
+  B.contributors = upload(contributors);
+  B.pose_requests = upload(requests);
+  B.layers = upload(layers);
+  B.matrix_units = upload(matrix_units);
+  B.segments = upload(segments);
+  PoseTransform* out = nullptr;
+  CHECK(cudaMalloc(&out, (size_t)units * J * sizeof(PoseTransform)));
+  CHECK(cudaMemset(out, 0, (size_t)units * J * sizeof(PoseTransform)));
+  B.local_poses = out;
+  B.unit_count = units;
+  B.joint_count = J;
+  B.contributors_per_unit = cpu_slots;
+  B.layer_count = 1;
+  B.segment_groups = 1;
+  const uint grid = units < grid_cap ? units : grid_cap;
+  cudaDeviceProp prop{};
+  CHECK(cudaGetDeviceProperties(&prop, 0));
+  std::printf("%s, %d SMs, L2 %d MB; %u units x %u joints, %.2f GB of local poses per pass, coefficients %.0f KB\n",
+              prop.name, prop.multiProcessorCount, prop.l2CacheSize >> 20, units, J,
+              units * (double)J * sizeof(PoseTransform) * 1e-9, coeffs.size() * 4.0 / 1024.0);
+
+  if (only != nullptr) {  // for ncu: a few launches of one variant
+    const int vsel = std::atoi(only);
+    for (int i = 0; i < 3; ++i) {
+      switch (vsel) {
+        case 1: pose_fused<1><<<grid, 64>>>(B); break;
+        case 2: pose_fused<2><<<grid, 64>>>(B); break;
+        case 4: pose_fused<4><<<grid, 64>>>(B); break;
+        case 5: pose_fused<5><<<grid, 64>>>(B); break;
+        default: pose_fused<0><<<grid, 64>>>(B); break;
+      }
+    }
+    CHECK(cudaDeviceSynchronize());
+    return 0;
+  }
+
+  const size_t n = (size_t)units * J;
+  std::vector<PoseTransform> ref(n), got(n);
+  auto check_same = [&](int vid) {
+    CHECK(cudaMemcpy(got.data(), out, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
+    size_t diff = 0;
+    for (size_t i = 0; i < n; ++i) diff += std::memcmp(&ref[i], &got[i], sizeof(PoseTransform)) != 0;
+    std::printf("  variant %d: %zu of %zu poses differ from variant 0\n", vid, diff, n);
+  };
+  const int launches = 50;
+  for (int round = 0; round < 2; ++round) {
+    time_variant<0>(B, grid, launches);
+    CHECK(cudaMemcpy(ref.data(), out, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
+    time_variant<1>(B, grid, launches);
+    check_same(1);
+    time_variant<2>(B, grid, launches);
+    check_same(2);
+    time_variant<5>(B, grid, launches);
+    check_same(5);
+    time_variant<3>(B, grid, launches);
+    time_variant<4>(B, grid, launches);
+  }
+  // The store-only variant at other grids (the persistent grid's cap).
+  for (uint g : {2048u, 4096u, 16384u, 65536u}) time_variant<4>(B, g < units ? g : units, launches);
+  for (uint g : {4096u, 16384u, 65536u}) time_variant<0>(B, g < units ? g : units, launches);
+  return 0;
+}
