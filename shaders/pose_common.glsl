@@ -18,6 +18,9 @@ layout(std430, set = 0, binding = 8) readonly buffer Coeffs4Buf { vec4 coeffs4[]
 layout(std430, set = 0, binding = 9) readonly buffer ContributorsBuf { Contributor contributors[]; };
 layout(std430, set = 0, binding = 10) readonly buffer RequestsBuf { LayerPoseRequest pose_requests[]; };
 layout(std430, set = 0, binding = 11) buffer LocalBuf { PoseTransform local_poses[]; };
+// The same buffer 8 bytes at a time: a PoseTransform is 40 bytes (5 pairs), so pose_fused.comp
+// stores it with 5 64-bit stores instead of 10 32-bit ones.
+layout(std430, set = 0, binding = 11) buffer LocalPairsBuf { uvec2 local_pairs[]; };
 layout(std430, set = 0, binding = 12) buffer ModelBuf { Mat3x4 model_poses[]; };
 layout(std430, set = 0, binding = 13) buffer SkinBuf { Mat3x4 skinning[]; };
 layout(std430, set = 0, binding = 14) readonly buffer LayersBuf { BakedLayer layers[]; };

@@ -24,7 +24,29 @@ layout(constant_id = 0) const bool kOneOverrideLayer = false;
 // is then loaded once, not once per channel (pose_sample_blend.glsl, eval_contributor_channel).
 layout(constant_id = 2) const bool kOneSegmentGroup = false;
 
+// The local pose is stored as 5 uvec2 (64-bit stores; POSECAST_GPU_POSE_STORE64=0: as the struct,
+// 10 32-bit stores), the same bytes. A 40-byte PoseTransform stored field by field makes every
+// 32-bit store of a subgroup touch 40 sectors: measured on an H100 (the CUDA transcription of this
+// pass, bench/probes/cuda-pose), storing 1M dense64 units' poses alone took 7.5 ms field by field,
+// 3.8 ms in pairs and 0.8 ms coalesced; the whole pass 0.82x with pairs, and pairs of joints in
+// 16-byte chunks (shuffles) or staged through shared memory did worse than pairs in the pass.
+layout(constant_id = 3) const bool kStorePairs = false;
+
 #include "pose_sample_blend.glsl"
+
+void store_local(bool live, uint idx, PoseTransform p) {
+  if (!live) return;
+  if (kStorePairs) {
+    uint b = idx * 5u;
+    local_pairs[b] = uvec2(floatBitsToUint(p.t[0]), floatBitsToUint(p.t[1]));
+    local_pairs[b + 1u] = uvec2(floatBitsToUint(p.t[2]), floatBitsToUint(p.r[0]));
+    local_pairs[b + 2u] = uvec2(floatBitsToUint(p.r[1]), floatBitsToUint(p.r[2]));
+    local_pairs[b + 3u] = uvec2(floatBitsToUint(p.r[3]), floatBitsToUint(p.s[0]));
+    local_pairs[b + 4u] = uvec2(floatBitsToUint(p.s[1]), floatBitsToUint(p.s[2]));
+  } else {
+    local_poses[idx] = p;
+  }
+}
 
 shared Mat3x4 s_model[WG];
 shared uint s_max_depth;
@@ -37,7 +59,7 @@ void main() {
   uint j = t - lu * jc;
   uint group_count = (pc.unit_count + units_per_group - 1u) / units_per_group;
   // The host dispatches at most GpuPoseEvaluator::fused_workgroup_cap() workgroups (a persistent
-  // grid, 8192 by default): each walks the groups of units dispatch-size apart. With one
+  // grid, 65535 by default): each walks the groups of units dispatch-size apart. With one
   // workgroup per group the loop runs once.
   uint dispatched = gl_NumWorkGroups.x * gl_NumWorkGroups.y;
   for (uint group = gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x; group < group_count;
@@ -59,7 +81,7 @@ void main() {
     if (!matrices) {
       // Only the units the host reads this tick need their matrices (96 of the 176 bytes per joint
       // leaving the chip); the others keep just their local pose (L6), and no barrier.
-      if (live) local_poses[idx] = p;
+      store_local(live, idx, p);
       continue;
     }
 
@@ -68,8 +90,8 @@ void main() {
     barrier();  // the previous group's readers of s_max_depth and s_model are done
     if (t == 0u) s_max_depth = 0u;
     barrier();
+    store_local(live, idx, p);
     if (live) {
-      local_poses[idx] = p;
       parent = joints[j].parent;
       depth = joints[j].depth;  // baked: parent's depth + 1, parents first
       atomicMax(s_max_depth, depth);

@@ -155,10 +155,27 @@ bool layer0_overwrites_joint(uint unit, uint j) {
 // The local pose of joint j of `unit` (idx = unit * joint_count + j) after every layer;
 // writes frozen poses when a layer captures one. The caller stores the result (L6: the next
 // tick reads it back as `local_poses[idx]`).
+// kOneOverrideLayer: last tick's pose, read where a property first passes through (L6).
+void read_pass_through(inout bool read, uint idx, inout vec3 t, inout vec4 r, inout vec3 s) {
+  if (read) return;
+  PoseTransform q = local_poses[idx];
+  t = v3(q.t);
+  r = v4(q.r);
+  s = v3(q.s);
+  read = true;
+}
+
 PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
-  // The unit's pose so far: last tick's output, composited in place layer by layer (L6).
+  // The unit's pose so far: last tick's output, composited in place layer by layer (L6). With one
+  // override layer it is read only where it is used: where a property passes through or no
+  // contributor writes (read_pass_through), which spares the chain of loads that
+  // layer0_overwrites_joint would make first (measured 0.92x on an H100, bench/probes/cuda-pose).
   PoseTransform lp;
-  if (layer0_overwrites_joint(unit, j)) {
+  bool lp_read = true;
+  if (kOneOverrideLayer) {
+    lp_read = false;
+    lp.t = float[3](0.0, 0.0, 0.0); lp.r = float[4](0.0, 0.0, 0.0, 1.0); lp.s = float[3](1.0, 1.0, 1.0);
+  } else if (layer0_overwrites_joint(unit, j)) {
     lp.t = float[3](0.0, 0.0, 0.0); lp.r = float[4](0.0, 0.0, 0.0, 1.0); lp.s = float[3](1.0, 1.0, 1.0);
   } else {
     lp = local_poses[idx];
@@ -183,6 +200,7 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
     bool wr_t = false, wr_r = false, wr_s = false;
 
     if (n == 0u && !use_frozen) {
+      if (kOneOverrideLayer) read_pass_through(lp_read, idx, out_t, out_r, out_s);
       // Nothing written: the layer leaves every property untouched (L6); a capture stores the
       // pass-through pose.
       if (capture) {
@@ -237,6 +255,7 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
           a.t = add_linear(a.t, v, w, first);
         }
       } else {
+        if (kOneOverrideLayer) read_pass_through(lp_read, idx, out_t, out_r, out_s);
         a.t = add_linear(a.t, additive ? vec3(0.0) : out_t, w, first);  // L6 pass-through
       }
       // Rotation
@@ -249,6 +268,7 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
           a.r = add_rotation(a.r, v, w, first);
         }
       } else {
+        if (kOneOverrideLayer) read_pass_through(lp_read, idx, out_t, out_r, out_s);
         a.r = add_rotation(a.r, additive ? vec4(0.0, 0.0, 0.0, 1.0) : out_r, w, first);
       }
       // Scale
@@ -262,6 +282,7 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
           a.s = add_linear(a.s, v, w, first);
         }
       } else {
+        if (kOneOverrideLayer) read_pass_through(lp_read, idx, out_t, out_r, out_s);
         a.s = add_linear(a.s, additive ? vec3(0.0) : out_s, w, first);
       }
       wsum = wsum + w;

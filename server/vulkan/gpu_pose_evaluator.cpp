@@ -123,10 +123,12 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
       segment_groups_ = groups;
   }
   if (fused_) fused_local_size_ = fused_local_size_for(joint_count_, ctx_.info().subgroup_size);
-  // A persistent grid by default: on an H100 (132 SMs, ~14 resident fused workgroups each) 1M
-  // dense64 units' pose pass measured ~1.17x faster with 3,696-14,784 workgroups walking the
-  // groups than with one workgroup per unit (docs/performance.md); 8192 lies in that range. On a
-  // smaller GPU it is several waves of workgroups, each still walking many groups (not measured).
+  // A persistent grid by default: on an H100 1M dense64 units' pose pass measured ~1.17x faster
+  // with 3,696-14,784 workgroups walking the groups than with one workgroup per unit (2026-12-14),
+  // and since the pass stores in pairs and reads fewer records (18 resident workgroups per SM),
+  // 65,536 0.94x of 8,192 (2026-12-22; docs/performance.md): the default is 65,535, the most one
+  // dispatch row holds on every device. On a smaller GPU it is more waves of workgroups, each still
+  // walking many groups (not measured).
   if (const char* env = std::getenv("POSECAST_GPU_POSE_WORKGROUPS"); env != nullptr)
     fused_workgroup_cap_ = static_cast<std::uint32_t>(std::strtoul(env, nullptr, 10));
   {
@@ -273,7 +275,10 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     // is loaded once per contributor. POSECAST_GPU_POSE_HOIST=0 turns it off (the same bits).
     const char* hoist_env = std::getenv("POSECAST_GPU_POSE_HOIST");
     const bool hoist = segment_groups_ == 1 && !(hoist_env != nullptr && std::string(hoist_env) == "0");
-    const std::uint32_t spec[] = {one_layer ? 1u : 0u, fused_local_size_, hoist ? 1u : 0u};
+    // kStorePairs: the local pose stored with 64-bit stores; POSECAST_GPU_POSE_STORE64=0: 32-bit.
+    const char* pairs_env = std::getenv("POSECAST_GPU_POSE_STORE64");
+    const bool pairs = !(pairs_env != nullptr && std::string(pairs_env) == "0");
+    const std::uint32_t spec[] = {one_layer ? 1u : 0u, fused_local_size_, hoist ? 1u : 0u, pairs ? 1u : 0u};
     one_override_layer_ = one_layer;
     segment_per_contributor_ = hoist;
     auto p4 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_fused_code(), "pose_fused", spec);

@@ -156,8 +156,8 @@ class GpuPoseEvaluator {
   // At most `groups` workgroups per fused dispatch (0: one per group of units): each walks the
   // groups dispatch-size apart (a persistent grid; the same results). Default
   // kDefaultFusedWorkgroupCap; POSECAST_GPU_POSE_WORKGROUPS sets the initial value (benchmarks
-  // compare grid sizes).
-  static constexpr std::uint32_t kDefaultFusedWorkgroupCap = 8192;
+  // compare grid sizes). 65535: one dispatch row on every device (maxComputeWorkGroupCount[0]).
+  static constexpr std::uint32_t kDefaultFusedWorkgroupCap = 65535;
   void set_fused_workgroup_cap(std::uint32_t groups) { fused_workgroup_cap_ = groups; }
   std::uint32_t fused_workgroup_cap() const { return fused_workgroup_cap_; }
   // Whether the fused pipeline is specialized for one override layer without mask or frozen pose.

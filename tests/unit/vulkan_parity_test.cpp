@@ -401,7 +401,8 @@ TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
 
 // dense64's clips have one time group each (every joint's keys at the same times), so the fused
 // pass loads each contributor's segment once instead of once per channel (kOneSegmentGroup);
-// against the CPU with that form and without it (POSECAST_GPU_POSE_HOIST=0).
+// against the CPU with that form and 64-bit stores of the local pose, and without either
+// (POSECAST_GPU_POSE_HOIST=0, POSECAST_GPU_POSE_STORE64=0).
 TEST_F(VulkanTest, FusedPoseWithOneSegmentPerContributorMatchesTheCpu) {
   Rig source = workloads::dense64_rig();
   Diagnostics diag;
@@ -411,6 +412,7 @@ TEST_F(VulkanTest, FusedPoseWithOneSegmentPerContributorMatchesTheCpu) {
   for (bool hoist : {true, false}) {
     SCOPED_TRACE(hoist ? "segment per contributor" : "segment per channel");
     test::ScopedEnv env("POSECAST_GPU_POSE_HOIST", "0", !hoist);
+    test::ScopedEnv stores("POSECAST_GPU_POSE_STORE64", "0", !hoist);
     FusedForm form;
     run_parity(*ctx_, rig, 300, 6, 43u, 1.0f, vk::PosePasses::kFused, &form);
     EXPECT_TRUE(form.one_override_layer);

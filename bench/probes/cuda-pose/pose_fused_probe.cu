@@ -14,6 +14,12 @@
 //   3 keys read from one fixed key per channel (no scattered key loads: wrong poses)
 //   4 stores only: every local pose written with a constant (the store pattern's own time)
 //   5 1 + 2
+//   6 the local pose stored as 5 x 8 bytes (STG.64) instead of 10 x 4
+//   7 the local poses of a warp staged in shared memory and stored as 10 coalesced 128-byte rows
+//   8 5 + 6
+//   9, 10 stores only (as 4), as 6 and as 7
+//   11 8 with pairs of joints stored as 5 aligned 16-byte chunks (2 shuffles, 3 STG.128 per warp)
+//   12 11 with the channel records property-major (first_channel + slot * joints + joint)
 //
 //   nvcc -O3 -arch=sm_90 -fmad=false -prec-div=false -prec-sqrt=false -Xptxas -v \
 //        -o pose_fused_probe pose_fused_probe.cu
@@ -145,7 +151,7 @@ __device__ float4 eval_contributor_channel(const Buffers& B, uint ci, const Cont
   BakedChannel ch = B.channels[ci];
   if (ch.mode == CHANNEL_MODE_CONSTANT) return B.coeffs4[ch.first_coeff >> 2u];
   Segment seg;
-  if (V == 1 || V == 5) {
+  if (V == 1 || V == 5 || V == 8 || V == 11 || V == 12) {
     seg = hoisted;
   } else {
     uint4 w = B.segments[v.slot * B.segment_groups + (ch.time_group - v.first_time_group)];
@@ -183,7 +189,7 @@ template <int V>
 __device__ PoseTransform sample_blend_joint(const Buffers& B, uint unit, uint j, uint idx) {
   float3 out_t, out_s;
   float4 out_r;
-  if (V == 2 || V == 5 || layer0_overwrites_joint(B, unit, j)) {
+  if (V == 2 || V == 5 || V == 8 || V == 11 || V == 12 || layer0_overwrites_joint(B, unit, j)) {
     out_t = make_float3(0.f, 0.f, 0.f); out_r = f4(0.f, 0.f, 0.f, 1.f); out_s = make_float3(1.f, 1.f, 1.f);
   } else {
     PoseTransform lp = B.local_poses[idx];
@@ -205,11 +211,13 @@ __device__ PoseTransform sample_blend_joint(const Buffers& B, uint unit, uint j,
   for (uint c = 0u; c < n; ++c) {
     ContribView con = view_contributor(B, slot + c);
     Segment hoisted{};
-    if (V == 1 || V == 5) {
+    if (V == 1 || V == 5 || V == 8 || V == 11 || V == 12) {
       uint4 w = B.segments[con.slot * B.segment_groups];
       hoisted.k = w.x; hoisted.k1 = w.y; hoisted.s = __uint_as_float(w.z); hoisted.stride = w.w;
     }
-    uint ch = con.first_channel + j * CHANNELS_PER_JOINT;
+    // V12: records property-major (the host lays them out so when PM is set): ch + k * J.
+    const uint ch = V == 12 ? con.first_channel + j : con.first_channel + j * CHANNELS_PER_JOINT;
+    const uint step = V == 12 ? B.joint_count : 1u;
     bool wd = (con.flags & CONTRIB_WRITE_DEFAULTS) != 0u;
     float w = con.weight;
     if ((B.channels[ch].flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
@@ -219,15 +227,15 @@ __device__ PoseTransform sample_blend_joint(const Buffers& B, uint unit, uint j,
     } else {
       at = add_linear(at, out_t, w, first);
     }
-    if ((B.channels[ch + 1u].flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
-      float4 v = eval_contributor_channel<V>(B, ch + 1u, con, hoisted);
+    if ((B.channels[ch + step].flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
+      float4 v = eval_contributor_channel<V>(B, ch + step, con, hoisted);
       wr_r = true;
       ar = add_rotation(ar, v, w, first);
     } else {
       ar = add_rotation(ar, out_r, w, first);
     }
-    if ((B.channels[ch + 2u].flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
-      float4 v = eval_contributor_channel<V>(B, ch + 2u, con, hoisted);
+    if ((B.channels[ch + 2u * step].flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
+      float4 v = eval_contributor_channel<V>(B, ch + 2u * step, con, hoisted);
       wr_s = true;
       as = add_linear(as, make_float3(v.x, v.y, v.z), w, first);
     } else {
@@ -264,15 +272,58 @@ __global__ void __launch_bounds__(64) pose_fused(Buffers B) {
     uint group_units = min(units_per_group, B.unit_count - first_unit);
     bool matrices = false;
     for (uint i = 0u; i < group_units; ++i) matrices = matrices || B.matrix_units[first_unit + i] != 0u;
-    if (V == 4) {
+    constexpr bool kStoreOnly = V == 4 || V == 9 || V == 10;
+    constexpr bool kStaged = V == 7 || V == 10;
+    constexpr bool kStore64 = V == 6 || V == 8 || V == 9;
+    PoseTransform p;
+    if (kStoreOnly) {
+      p = PoseTransform{{0.f, 0.f, 0.f}, {0.f, 0.f, 0.f, 1.f}, {1.f, 1.f, float(idx)}};
+    } else if (live) {
+      p = sample_blend_joint<V>(B, unit, j, idx);
+    }
+    if (V == 11 || V == 12) {
+      // Joints idx and idx^1 (jc even: partners are in the same warp, both live or both not) own
+      // 80 bytes at a 16-byte boundary: 5 chunks, the even lane's 0-2, the odd lane's 3-4.
+      const float* f = reinterpret_cast<const float*>(&p);
+      const float o0 = __shfl_xor_sync(0xffffffffu, f[0], 1), o1 = __shfl_xor_sync(0xffffffffu, f[1], 1);
       if (live) {
-        PoseTransform p{{0.f, 0.f, 0.f}, {0.f, 0.f, 0.f, 1.f}, {1.f, 1.f, float(idx)}};
-        B.local_poses[idx] = p;
+        const bool even = (idx & 1u) == 0u;
+        float4* pair = reinterpret_cast<float4*>(B.local_poses + (idx & ~1u));
+        const float4 a = even ? make_float4(f[0], f[1], f[2], f[3]) : make_float4(f[2], f[3], f[4], f[5]);
+        const float4 b = even ? make_float4(f[4], f[5], f[6], f[7]) : make_float4(f[6], f[7], f[8], f[9]);
+        pair[even ? 0 : 3] = a;
+        pair[even ? 1 : 4] = b;
+        if (even) pair[2] = make_float4(f[8], f[9], o0, o1);
       }
       continue;
     }
-    PoseTransform p;
-    if (live) p = sample_blend_joint<V>(B, unit, j, idx);
+    if (kStaged) {
+      // Whole warps of live lanes write one contiguous range (jc = 64 here): stage and transpose.
+      __shared__ float s_pose[64 * 10];
+      const uint lane = t & 31u, wbase = t & ~31u;
+      const float* f = reinterpret_cast<const float*>(&p);
+      for (int i = 0; i < 10; ++i) s_pose[(wbase + lane) * 10 + i] = f[i];
+      __syncwarp();
+      float* dst = reinterpret_cast<float*>(B.local_poses + (idx - lane));
+      for (int i = 0; i < 10; ++i) dst[lane + 32 * i] = s_pose[wbase * 10 + lane + 32 * i];
+      __syncwarp();
+      continue;
+    }
+    if (kStore64 || kStoreOnly) {
+      if (live) {
+        if (kStore64) {
+          float2* dst = reinterpret_cast<float2*>(B.local_poses + idx);
+          dst[0] = make_float2(p.t[0], p.t[1]);
+          dst[1] = make_float2(p.t[2], p.r[0]);
+          dst[2] = make_float2(p.r[1], p.r[2]);
+          dst[3] = make_float2(p.r[3], p.s[0]);
+          dst[4] = make_float2(p.s[1], p.s[2]);
+        } else {
+          B.local_poses[idx] = p;
+        }
+      }
+      continue;
+    }
     if (!matrices) {
       if (live) B.local_poses[idx] = p;
       continue;
@@ -407,6 +458,11 @@ int main(int argc, char** argv) {
   std::vector<float4> c4(coeffs.size() / 4);
   std::memcpy(c4.data(), coeffs.data(), c4.size() * sizeof(float4));
 
+  // Property-major records for variant 12: clip c's record (slot k, joint j) at c*3J + k*J + j.
+  std::vector<BakedChannel> channels_pm(channels.size());
+  for (uint c = 0; c < clips_n; ++c)
+    for (uint j = 0; j < J; ++j)
+      for (uint k = 0; k < 3; ++k) channels_pm[c * 3 * J + k * J + j] = channels[c * 3 * J + j * 3 + k];
   Buffers B{};
   B.joints = upload(joints);
   B.clips = upload(clips);
@@ -427,6 +483,8 @@ int main(int argc, char** argv) {
   B.layer_count = 1;
   B.segment_groups = 1;
   const uint grid = units < grid_cap ? units : grid_cap;
+  Buffers B12 = B;
+  B12.channels = upload(channels_pm);
   cudaDeviceProp prop{};
   CHECK(cudaGetDeviceProperties(&prop, 0));
   std::printf("%s, %d SMs, L2 %d MB; %u units x %u joints, %.2f GB of local poses per pass, coefficients %.0f KB\n",
@@ -441,6 +499,13 @@ int main(int argc, char** argv) {
         case 2: pose_fused<2><<<grid, 64>>>(B); break;
         case 4: pose_fused<4><<<grid, 64>>>(B); break;
         case 5: pose_fused<5><<<grid, 64>>>(B); break;
+        case 6: pose_fused<6><<<grid, 64>>>(B); break;
+        case 7: pose_fused<7><<<grid, 64>>>(B); break;
+        case 8: pose_fused<8><<<grid, 64>>>(B); break;
+        case 9: pose_fused<9><<<grid, 64>>>(B); break;
+        case 10: pose_fused<10><<<grid, 64>>>(B); break;
+        case 11: pose_fused<11><<<grid, 64>>>(B); break;
+        case 12: pose_fused<12><<<grid, 64>>>(B12); break;
         default: pose_fused<0><<<grid, 64>>>(B); break;
       }
     }
@@ -466,11 +531,22 @@ int main(int argc, char** argv) {
     check_same(2);
     time_variant<5>(B, grid, launches);
     check_same(5);
+    time_variant<6>(B, grid, launches);
+    check_same(6);
+    time_variant<7>(B, grid, launches);
+    check_same(7);
+    time_variant<8>(B, grid, launches);
+    check_same(8);
+    time_variant<11>(B, grid, launches);
+    check_same(11);
+    time_variant<12>(B12, grid, launches);
+    check_same(12);
     time_variant<3>(B, grid, launches);
     time_variant<4>(B, grid, launches);
+    time_variant<9>(B, grid, launches);
+    time_variant<10>(B, grid, launches);
   }
-  // The store-only variant at other grids (the persistent grid's cap).
-  for (uint g : {2048u, 4096u, 16384u, 65536u}) time_variant<4>(B, g < units ? g : units, launches);
-  for (uint g : {4096u, 16384u, 65536u}) time_variant<0>(B, g < units ? g : units, launches);
+  for (uint g : {16384u, 65536u}) time_variant<8>(B, g < units ? g : units, launches);
+  for (uint g : {16384u, 65536u}) time_variant<11>(B, g < units ? g : units, launches);
   return 0;
 }
