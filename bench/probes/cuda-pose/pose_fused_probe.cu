@@ -20,6 +20,9 @@
 //   9, 10 stores only (as 4), as 6 and as 7
 //   11 8 with pairs of joints stored as 5 aligned 16-byte chunks (2 shuffles, 3 STG.128 per warp)
 //   12 11 with the channel records property-major (first_channel + slot * joints + joint)
+//   13 8 with the local poses of a unit stored component-major (unit * 640 + component * 64 +
+//      joint: every 32-bit store of a warp one 128-byte line; another layout, so not compared)
+//   14 stores only, as 13
 //
 //   nvcc -O3 -arch=sm_90 -fmad=false -prec-div=false -prec-sqrt=false -Xptxas -v \
 //        -o pose_fused_probe pose_fused_probe.cu
@@ -151,7 +154,7 @@ __device__ float4 eval_contributor_channel(const Buffers& B, uint ci, const Cont
   BakedChannel ch = B.channels[ci];
   if (ch.mode == CHANNEL_MODE_CONSTANT) return B.coeffs4[ch.first_coeff >> 2u];
   Segment seg;
-  if (V == 1 || V == 5 || V == 8 || V == 11 || V == 12) {
+  if (V == 1 || V == 5 || V == 8 || V == 11 || V == 12 || V == 13) {
     seg = hoisted;
   } else {
     uint4 w = B.segments[v.slot * B.segment_groups + (ch.time_group - v.first_time_group)];
@@ -189,7 +192,7 @@ template <int V>
 __device__ PoseTransform sample_blend_joint(const Buffers& B, uint unit, uint j, uint idx) {
   float3 out_t, out_s;
   float4 out_r;
-  if (V == 2 || V == 5 || V == 8 || V == 11 || V == 12 || layer0_overwrites_joint(B, unit, j)) {
+  if (V == 2 || V == 5 || V == 8 || V == 11 || V == 12 || V == 13 || layer0_overwrites_joint(B, unit, j)) {
     out_t = make_float3(0.f, 0.f, 0.f); out_r = f4(0.f, 0.f, 0.f, 1.f); out_s = make_float3(1.f, 1.f, 1.f);
   } else {
     PoseTransform lp = B.local_poses[idx];
@@ -211,7 +214,7 @@ __device__ PoseTransform sample_blend_joint(const Buffers& B, uint unit, uint j,
   for (uint c = 0u; c < n; ++c) {
     ContribView con = view_contributor(B, slot + c);
     Segment hoisted{};
-    if (V == 1 || V == 5 || V == 8 || V == 11 || V == 12) {
+    if (V == 1 || V == 5 || V == 8 || V == 11 || V == 12 || V == 13) {
       uint4 w = B.segments[con.slot * B.segment_groups];
       hoisted.k = w.x; hoisted.k1 = w.y; hoisted.s = __uint_as_float(w.z); hoisted.stride = w.w;
     }
@@ -272,7 +275,7 @@ __global__ void __launch_bounds__(64) pose_fused(Buffers B) {
     uint group_units = min(units_per_group, B.unit_count - first_unit);
     bool matrices = false;
     for (uint i = 0u; i < group_units; ++i) matrices = matrices || B.matrix_units[first_unit + i] != 0u;
-    constexpr bool kStoreOnly = V == 4 || V == 9 || V == 10;
+    constexpr bool kStoreOnly = V == 4 || V == 9 || V == 10 || V == 14;
     constexpr bool kStaged = V == 7 || V == 10;
     constexpr bool kStore64 = V == 6 || V == 8 || V == 9;
     PoseTransform p;
@@ -280,6 +283,14 @@ __global__ void __launch_bounds__(64) pose_fused(Buffers B) {
       p = PoseTransform{{0.f, 0.f, 0.f}, {0.f, 0.f, 0.f, 1.f}, {1.f, 1.f, float(idx)}};
     } else if (live) {
       p = sample_blend_joint<V>(B, unit, j, idx);
+    }
+    if (V == 13 || V == 14) {
+      if (live) {
+        const float* f = reinterpret_cast<const float*>(&p);
+        float* base = reinterpret_cast<float*>(B.local_poses) + (size_t)unit * jc * 10u + j;
+        for (int c = 0; c < 10; ++c) base[c * jc] = f[c];
+      }
+      continue;
     }
     if (V == 11 || V == 12) {
       // Joints idx and idx^1 (jc even: partners are in the same warp, both live or both not) own
@@ -506,6 +517,7 @@ int main(int argc, char** argv) {
         case 10: pose_fused<10><<<grid, 64>>>(B); break;
         case 11: pose_fused<11><<<grid, 64>>>(B); break;
         case 12: pose_fused<12><<<grid, 64>>>(B12); break;
+        case 13: pose_fused<13><<<grid, 64>>>(B); break;
         default: pose_fused<0><<<grid, 64>>>(B); break;
       }
     }
@@ -513,6 +525,17 @@ int main(int argc, char** argv) {
     return 0;
   }
 
+  if (argc > 3 && std::strcmp(argv[3], "short") == 0) {  // the layout variants only
+    for (int round = 0; round < 2; ++round) {
+      time_variant<8>(B, grid, 50);
+      time_variant<13>(B, grid, 50);
+      time_variant<10>(B, grid, 50);
+      time_variant<14>(B, grid, 50);
+      time_variant<8>(B, 65535, 50);
+      time_variant<13>(B, 65535, 50);
+    }
+    return 0;
+  }
   const size_t n = (size_t)units * J;
   std::vector<PoseTransform> ref(n), got(n);
   auto check_same = [&](int vid) {
