@@ -152,9 +152,6 @@ bool layer0_overwrites_joint(uint unit, uint j) {
   return true;
 }
 
-// The local pose of joint j of `unit` (idx = unit * joint_count + j) after every layer;
-// writes frozen poses when a layer captures one. The caller stores the result (L6: the next
-// tick reads it back as `local_poses[idx]`).
 // kOneOverrideLayer: last tick's pose, read where a property first passes through (L6).
 void read_pass_through(inout bool read, uint idx, inout vec3 t, inout vec4 r, inout vec3 s) {
   if (read) return;
@@ -165,6 +162,9 @@ void read_pass_through(inout bool read, uint idx, inout vec3 t, inout vec4 r, in
   read = true;
 }
 
+// The local pose of joint j of `unit` (idx = unit * joint_count + j) after every layer;
+// writes frozen poses when a layer captures one. The caller stores the result (L6: the next
+// tick reads it back as `local_poses[idx]`).
 PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
   // The unit's pose so far: last tick's output, composited in place layer by layer (L6). With one
   // override layer it is read only where it is used: where a property passes through or no
