@@ -37,6 +37,13 @@ VkDeviceSize bytes_of(const std::vector<T>& v) {
   return static_cast<VkDeviceSize>(v.size() * sizeof(T));
 }
 
+// Whether environment variable `name` is "0": how benchmarks turn off one form of the pose passes
+// (POSECAST_GPU_POSE_SEGMENTS, _HOIST, _STORE64) to compare it with the default in one binary.
+bool env_off(const char* name) {
+  const char* env = std::getenv(name);
+  return env != nullptr && std::string(env) == "0";
+}
+
 
 }  // namespace
 
@@ -115,8 +122,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
           contained = false;
       }
     }
-    const char* env = std::getenv("POSECAST_GPU_POSE_SEGMENTS");
-    const bool off = env != nullptr && std::string(env) == "0";
+    const bool off = env_off("POSECAST_GPU_POSE_SEGMENTS");
     // (16 bytes per entry, bound whole: where that exceeds one descriptor range, joints locate.)
     const std::uint64_t bytes = std::uint64_t{unit_count_} * contributors_per_unit_ * groups * 16u;
     if (contained && contributors_per_unit_ > 0 && !off && bytes <= ctx_.limits().maxStorageBufferRange)
@@ -125,8 +131,8 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   if (fused_) fused_local_size_ = fused_local_size_for(joint_count_, ctx_.info().subgroup_size);
   // A persistent grid by default: on an H100 1M dense64 units' pose pass measured ~1.17x faster
   // with 3,696-14,784 workgroups walking the groups than with one workgroup per unit (2026-12-14),
-  // and since the pass stores in pairs and reads fewer records (18 resident workgroups per SM),
-  // 65,536 0.94x of 8,192 (2026-12-22; docs/performance.md): the default is 65,535, the most one
+  // and since the pass stores in pairs and loads fewer segments (fewer registers: 18 resident
+  // workgroups per SM in its CUDA transcription), 65,536 0.94x of 8,192 (2026-12-22; docs/performance.md): the default is 65,535, the most one
   // dispatch row holds on every device. On a smaller GPU it is more waves of workgroups, each still
   // walking many groups (not measured).
   if (const char* env = std::getenv("POSECAST_GPU_POSE_WORKGROUPS"); env != nullptr)
@@ -273,11 +279,9 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
                            rig_->layers[0].mask == baked::PC_NONE && !has_frozen_;
     // pose_fused.comp's kOneSegmentGroup: every clip has one time group, so a contributor's segment
     // is loaded once per contributor. POSECAST_GPU_POSE_HOIST=0 turns it off (the same bits).
-    const char* hoist_env = std::getenv("POSECAST_GPU_POSE_HOIST");
-    const bool hoist = segment_groups_ == 1 && !(hoist_env != nullptr && std::string(hoist_env) == "0");
+    const bool hoist = segment_groups_ == 1 && !env_off("POSECAST_GPU_POSE_HOIST");
     // kStorePairs: the local pose stored with 64-bit stores; POSECAST_GPU_POSE_STORE64=0: 32-bit.
-    const char* pairs_env = std::getenv("POSECAST_GPU_POSE_STORE64");
-    const bool pairs = !(pairs_env != nullptr && std::string(pairs_env) == "0");
+    const bool pairs = !env_off("POSECAST_GPU_POSE_STORE64");
     const std::uint32_t spec[] = {one_layer ? 1u : 0u, fused_local_size_, hoist ? 1u : 0u, pairs ? 1u : 0u};
     one_override_layer_ = one_layer;
     segment_per_contributor_ = hoist;
