@@ -23,10 +23,19 @@
 //   13 8 with the local poses of a unit stored component-major (unit * 640 + component * 64 +
 //      joint: every 32-bit store of a warp one 128-byte line; another layout, so not compared)
 //   14 stores only, as 13
+//   15 8 with each channel record read by one 16-byte load (3 x 4 bytes at a 48-byte lane stride
+//      before: 96 sectors per warp and record, 48 now)
+//   16 8 with the channel records property-major (12's records without 11's shuffles)
+//   17 16 with 15's 16-byte loads (16 sectors per warp and record)
+//   18 15 with the first two contributors' records and segments loaded before any arithmetic
+//   19 18 with their channel records too (all but the coefficients)
+//   (mode `latency` also runs 15 and 19 at 48 resident warps per SM, and at 28 as 72 registers allow;
+//   mode `smem` 15 and 18 (71 registers, as the Vulkan pipeline's 72) with 3,076 bytes of shared
+//   memory per workgroup, as pose_fused.comp declares)
 //
 //   nvcc -O3 -arch=sm_90 -fmad=false -prec-div=false -prec-sqrt=false -Xptxas -v \
 //        -o pose_fused_probe pose_fused_probe.cu
-//   ./pose_fused_probe [units=1000000] [grid_cap=8192]
+//   ./pose_fused_probe [units=1000000] [grid_cap=8192] [short|records]
 #include <cuda_runtime.h>
 
 #include <chrono>
@@ -117,6 +126,22 @@ __device__ float4 quat_slerp(float4 q0, float4 q1, float s) {
 }
 
 struct Segment { uint k, k1; float s; uint stride; };
+
+__host__ __device__ constexpr bool hoisted_segment(int V) { return V == 1 || V == 5 || V == 8 || (V >= 11 && V <= 13) || V >= 15; }
+__host__ __device__ constexpr bool no_overwrite_check(int V) { return V == 2 || V == 5 || V == 8 || (V >= 11 && V <= 13) || V >= 15; }
+__host__ __device__ constexpr bool property_major(int V) { return V == 12 || V == 16 || V == 17; }
+__host__ __device__ constexpr bool channel_as_vector(int V) { return V == 15 || V == 17 || V >= 18; }
+__host__ __device__ constexpr bool preloaded(int V) { return V >= 18; }           // 18, 19
+__host__ __device__ constexpr bool preloaded_records(int V) { return V == 19; }
+
+template <int V>
+__device__ __forceinline__ BakedChannel load_channel(const Buffers& B, uint ci) {
+  if (channel_as_vector(V)) {  // one 16-byte load (the record is 16 bytes at a 16-byte stride)
+    uint4 w = reinterpret_cast<const uint4*>(B.channels)[ci];
+    return BakedChannel{w.x, w.y, w.z, w.w};
+  }
+  return B.channels[ci];
+}
 struct ContribView { uint first_channel, reference_pose; float time, weight; uint flags, slot, first_time_group; };
 
 template <int V>
@@ -151,16 +176,38 @@ __device__ ContribView view_contributor(const Buffers& B, uint slot) {
 
 template <int V>
 __device__ float4 eval_contributor_channel(const Buffers& B, uint ci, const ContribView& v, const Segment& hoisted) {
-  BakedChannel ch = B.channels[ci];
+  BakedChannel ch = load_channel<V>(B, ci);
   if (ch.mode == CHANNEL_MODE_CONSTANT) return B.coeffs4[ch.first_coeff >> 2u];
   Segment seg;
-  if (V == 1 || V == 5 || V == 8 || V == 11 || V == 12 || V == 13) {
+  if (hoisted_segment(V)) {
     seg = hoisted;
   } else {
     uint4 w = B.segments[v.slot * B.segment_groups + (ch.time_group - v.first_time_group)];
     seg.k = w.x; seg.k1 = w.y; seg.s = __uint_as_float(w.z); seg.stride = w.w;
   }
   return eval_segment<V>(B, ch, seg);
+}
+
+// What a contributor's evaluation of one joint loads before its coefficients (variants 18, 19).
+struct Fetched { ContribView con; Segment seg; BakedChannel rec[3]; };
+
+template <int V>
+__device__ __forceinline__ Fetched fetch_contributor(const Buffers& B, uint slot, uint j, bool records) {
+  Fetched f;
+  f.con = view_contributor(B, slot);
+  uint4 w = B.segments[f.con.slot * B.segment_groups];
+  f.seg.k = w.x; f.seg.k1 = w.y; f.seg.s = __uint_as_float(w.z); f.seg.stride = w.w;
+  if (records) {
+    const uint ch = f.con.first_channel + j * CHANNELS_PER_JOINT;
+    for (uint k = 0; k < 3u; ++k) f.rec[k] = load_channel<V>(B, ch + k);
+  }
+  return f;
+}
+
+template <int V>
+__device__ __forceinline__ float4 eval_record(const Buffers& B, const BakedChannel& rec, const Segment& seg) {
+  if (rec.mode == CHANNEL_MODE_CONSTANT) return B.coeffs4[rec.first_coeff >> 2u];
+  return eval_segment<V>(B, rec, seg);
 }
 
 __device__ bool layer0_overwrites_joint(const Buffers& B, uint unit, uint j) {
@@ -192,7 +239,7 @@ template <int V>
 __device__ PoseTransform sample_blend_joint(const Buffers& B, uint unit, uint j, uint idx) {
   float3 out_t, out_s;
   float4 out_r;
-  if (V == 2 || V == 5 || V == 8 || V == 11 || V == 12 || V == 13 || layer0_overwrites_joint(B, unit, j)) {
+  if (no_overwrite_check(V) || layer0_overwrites_joint(B, unit, j)) {
     out_t = make_float3(0.f, 0.f, 0.f); out_r = f4(0.f, 0.f, 0.f, 1.f); out_s = make_float3(1.f, 1.f, 1.f);
   } else {
     PoseTransform lp = B.local_poses[idx];
@@ -211,33 +258,71 @@ __device__ PoseTransform sample_blend_joint(const Buffers& B, uint unit, uint j,
   float4 ar = f4(0.f, 0.f, 0.f, 0.f);
   float wsum = 0.0f;
   bool first = true, wr_t = false, wr_r = false, wr_s = false;
-  for (uint c = 0u; c < n; ++c) {
+  if (preloaded(V)) {
+    // Issue the dependent record loads of the first two contributors before any arithmetic, so
+    // that their latency chains (contributor -> clip -> segment [-> channel records]) overlap.
+    Fetched pre0 = fetch_contributor<V>(B, slot, j, preloaded_records(V)), pre1{};
+    if (n > 1u) pre1 = fetch_contributor<V>(B, slot + 1u, j, preloaded_records(V));
+    for (uint c = 0u; c < n; ++c) {
+      Fetched f = c == 0u ? pre0 : c == 1u ? pre1 : fetch_contributor<V>(B, slot + c, j, preloaded_records(V));
+      if (!preloaded_records(V)) {
+        const uint ch = f.con.first_channel + j * CHANNELS_PER_JOINT;
+        for (uint k = 0; k < 3u; ++k) f.rec[k] = load_channel<V>(B, ch + k);
+      }
+      const bool wd = (f.con.flags & CONTRIB_WRITE_DEFAULTS) != 0u;
+      const float w = f.con.weight;
+      if ((f.rec[0].flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
+        float4 v = eval_record<V>(B, f.rec[0], f.seg);
+        wr_t = true;
+        at = add_linear(at, make_float3(v.x, v.y, v.z), w, first);
+      } else {
+        at = add_linear(at, out_t, w, first);
+      }
+      if ((f.rec[1].flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
+        float4 v = eval_record<V>(B, f.rec[1], f.seg);
+        wr_r = true;
+        ar = add_rotation(ar, v, w, first);
+      } else {
+        ar = add_rotation(ar, out_r, w, first);
+      }
+      if ((f.rec[2].flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
+        float4 v = eval_record<V>(B, f.rec[2], f.seg);
+        wr_s = true;
+        as = add_linear(as, make_float3(v.x, v.y, v.z), w, first);
+      } else {
+        as = add_linear(as, out_s, w, first);
+      }
+      wsum = wsum + w;
+      first = false;
+    }
+  }
+  for (uint c = 0u; !preloaded(V) && c < n; ++c) {
     ContribView con = view_contributor(B, slot + c);
     Segment hoisted{};
-    if (V == 1 || V == 5 || V == 8 || V == 11 || V == 12 || V == 13) {
+    if (hoisted_segment(V)) {
       uint4 w = B.segments[con.slot * B.segment_groups];
       hoisted.k = w.x; hoisted.k1 = w.y; hoisted.s = __uint_as_float(w.z); hoisted.stride = w.w;
     }
     // V12: records property-major (the host lays them out so when PM is set): ch + k * J.
-    const uint ch = V == 12 ? con.first_channel + j : con.first_channel + j * CHANNELS_PER_JOINT;
-    const uint step = V == 12 ? B.joint_count : 1u;
+    const uint ch = property_major(V) ? con.first_channel + j : con.first_channel + j * CHANNELS_PER_JOINT;
+    const uint step = property_major(V) ? B.joint_count : 1u;
     bool wd = (con.flags & CONTRIB_WRITE_DEFAULTS) != 0u;
     float w = con.weight;
-    if ((B.channels[ch].flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
+    if ((load_channel<V>(B, ch).flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
       float4 v = eval_contributor_channel<V>(B, ch, con, hoisted);
       wr_t = true;
       at = add_linear(at, make_float3(v.x, v.y, v.z), w, first);
     } else {
       at = add_linear(at, out_t, w, first);
     }
-    if ((B.channels[ch + step].flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
+    if ((load_channel<V>(B, ch + step).flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
       float4 v = eval_contributor_channel<V>(B, ch + step, con, hoisted);
       wr_r = true;
       ar = add_rotation(ar, v, w, first);
     } else {
       ar = add_rotation(ar, out_r, w, first);
     }
-    if ((B.channels[ch + 2u * step].flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
+    if ((load_channel<V>(B, ch + 2u * step).flags & CHANNEL_FLAG_ANIMATED) != 0u || wd) {
       float4 v = eval_contributor_channel<V>(B, ch + 2u * step, con, hoisted);
       wr_s = true;
       as = add_linear(as, make_float3(v.x, v.y, v.z), w, first);
@@ -263,7 +348,7 @@ __device__ PoseTransform sample_blend_joint(const Buffers& B, uint unit, uint j,
 }
 
 template <int V>
-__global__ void __launch_bounds__(64) pose_fused(Buffers B) {
+__device__ __forceinline__ void pose_fused_body(const Buffers& B) {
   uint t = threadIdx.x, jc = B.joint_count;
   uint units_per_group = 64u / jc;
   uint lu = t / jc, j = t - lu * jc;
@@ -277,7 +362,7 @@ __global__ void __launch_bounds__(64) pose_fused(Buffers B) {
     for (uint i = 0u; i < group_units; ++i) matrices = matrices || B.matrix_units[first_unit + i] != 0u;
     constexpr bool kStoreOnly = V == 4 || V == 9 || V == 10 || V == 14;
     constexpr bool kStaged = V == 7 || V == 10;
-    constexpr bool kStore64 = V == 6 || V == 8 || V == 9;
+    constexpr bool kStore64 = V == 6 || V == 8 || V == 9 || V >= 15;
     PoseTransform p;
     if (kStoreOnly) {
       p = PoseTransform{{0.f, 0.f, 0.f}, {0.f, 0.f, 0.f, 1.f}, {1.f, 1.f, float(idx)}};
@@ -343,12 +428,44 @@ __global__ void __launch_bounds__(64) pose_fused(Buffers B) {
   }
 }
 
+template <int V>
+__global__ void __launch_bounds__(64) pose_fused(Buffers B) { pose_fused_body<V>(B); }
+// The same at a register cap that lets 24 workgroups (48 warps) reside per SM.
+template <int V>
+__global__ void __launch_bounds__(64, 24) pose_fused_occ24(Buffers B) { pose_fused_body<V>(B); }
+
 template <typename T>
 T* upload(const std::vector<T>& v) {
   T* d = nullptr;
   CHECK(cudaMalloc(&d, v.size() * sizeof(T)));
   CHECK(cudaMemcpy(d, v.data(), v.size() * sizeof(T), cudaMemcpyHostToDevice));
   return d;
+}
+
+// Times any kernel of the probe's signature; `smem` bytes of dynamic shared memory per workgroup
+// (unused by the kernel) limit how many workgroups reside per SM.
+float time_kernel(const char* label, void (*kernel)(Buffers), const Buffers& B, uint grid, int launches, size_t smem) {
+  cudaEvent_t e0, e1;
+  CHECK(cudaEventCreate(&e0));
+  CHECK(cudaEventCreate(&e1));
+  auto start = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - start < std::chrono::milliseconds(1000)) {
+    kernel<<<grid, 64, smem>>>(B);
+    CHECK(cudaDeviceSynchronize());
+  }
+  CHECK(cudaEventRecord(e0));
+  for (int i = 0; i < launches; ++i) kernel<<<grid, 64, smem>>>(B);
+  CHECK(cudaEventRecord(e1));
+  CHECK(cudaEventSynchronize(e1));
+  float ms = 0.f;
+  CHECK(cudaEventElapsedTime(&ms, e0, e1));
+  cudaFuncAttributes attr{};
+  CHECK(cudaFuncGetAttributes(&attr, kernel));
+  int blocks = 0;
+  CHECK(cudaOccupancyMaxActiveBlocksPerMultiprocessor(&blocks, kernel, 64, smem));
+  std::printf("%s: %.4f ms per pass (%d launches, grid %u, %zu B shared), %d registers, %d local B, %d blocks/SM\n",
+              label, ms / launches, launches, grid, smem, attr.numRegs, (int)attr.localSizeBytes, blocks);
+  return ms / launches;
 }
 
 template <int V>
@@ -518,6 +635,12 @@ int main(int argc, char** argv) {
         case 11: pose_fused<11><<<grid, 64>>>(B); break;
         case 12: pose_fused<12><<<grid, 64>>>(B12); break;
         case 13: pose_fused<13><<<grid, 64>>>(B); break;
+        case 14: pose_fused<14><<<grid, 64>>>(B); break;
+        case 15: pose_fused<15><<<grid, 64>>>(B); break;
+        case 16: pose_fused<16><<<grid, 64>>>(B12); break;
+        case 17: pose_fused<17><<<grid, 64>>>(B12); break;
+        case 18: pose_fused<18><<<grid, 64>>>(B); break;
+        case 19: pose_fused<19><<<grid, 64>>>(B); break;
         default: pose_fused<0><<<grid, 64>>>(B); break;
       }
     }
@@ -525,7 +648,90 @@ int main(int argc, char** argv) {
     return 0;
   }
 
+  if (argc > 3 && std::strcmp(argv[3], "smem") == 0) {  // shared memory declared but unused
+    // pose_fused.comp declares 3,076 bytes (its matrices path's s_model and s_max_depth) that the
+    // local-only path never touches: what does their allocation cost (occupancy, L1 carve-out)?
+    for (int round = 0; round < 2; ++round) {
+      time_kernel("15", pose_fused<15>, B, grid, 50, 0);
+      time_kernel("15 with 3076 B shared", pose_fused<15>, B, grid, 50, 3076);
+      time_kernel("18", pose_fused<18>, B, grid, 50, 0);
+      time_kernel("18 with 3076 B shared", pose_fused<18>, B, grid, 50, 3076);
+    }
+    return 0;
+  }
+  if (argc > 3 && std::strcmp(argv[3], "latency") == 0) {  // preloading and occupancy
+    const size_t n = (size_t)units * J;
+    std::vector<PoseTransform> ref(n), got(n);
+    pose_fused<8><<<grid, 64>>>(B);
+    CHECK(cudaMemcpy(ref.data(), out, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
+    auto check = [&](const char* label) {
+      CHECK(cudaMemcpy(got.data(), out, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
+      size_t diff = 0;
+      for (size_t i = 0; i < n; ++i) diff += std::memcmp(&ref[i], &got[i], sizeof(PoseTransform)) != 0;
+      std::printf("  %s: %zu of %zu poses differ from variant 8\n", label, diff, n);
+    };
+    pose_fused<18><<<grid, 64>>>(B);
+    check("18");
+    pose_fused<19><<<grid, 64>>>(B);
+    check("19");
+    pose_fused_occ24<15><<<grid, 64>>>(B);
+    check("15 occ24");
+    pose_fused_occ24<19><<<grid, 64>>>(B);
+    check("19 occ24");
+    // 14 workgroups per SM (28 warps): the occupancy that 72 registers allow, as in Vulkan.
+    const size_t smem14 = 228 * 1024 / 14 - 1024;
+    for (int round = 0; round < 2; ++round) {
+      time_kernel("15", pose_fused<15>, B, grid, 50, 0);
+      time_kernel("15 at 14 blocks", pose_fused<15>, B, grid, 50, smem14);
+      time_kernel("18", pose_fused<18>, B, grid, 50, 0);
+      time_kernel("19", pose_fused<19>, B, grid, 50, 0);
+      time_kernel("15 occ24", pose_fused_occ24<15>, B, grid, 50, 0);
+      time_kernel("19 occ24", pose_fused_occ24<19>, B, grid, 50, 0);
+      time_kernel("19 at 14 blocks", pose_fused<19>, B, grid, 50, smem14);
+    }
+    return 0;
+  }
+  if (argc > 3 && std::strcmp(argv[3], "records") == 0) {  // the channel-record variants
+    const size_t n = (size_t)units * J;
+    std::vector<PoseTransform> ref(n), got(n);
+    pose_fused<8><<<grid, 64>>>(B);
+    CHECK(cudaMemcpy(ref.data(), out, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
+    auto check = [&](int vid) {
+      CHECK(cudaMemcpy(got.data(), out, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
+      size_t diff = 0;
+      for (size_t i = 0; i < n; ++i) diff += std::memcmp(&ref[i], &got[i], sizeof(PoseTransform)) != 0;
+      std::printf("  variant %d: %zu of %zu poses differ from variant 8\n", vid, diff, n);
+    };
+    pose_fused<15><<<grid, 64>>>(B);
+    check(15);
+    pose_fused<16><<<grid, 64>>>(B12);
+    check(16);
+    pose_fused<17><<<grid, 64>>>(B12);
+    check(17);
+    for (int round = 0; round < 2; ++round) {
+      time_variant<8>(B, grid, 50);
+      time_variant<15>(B, grid, 50);
+      time_variant<16>(B12, grid, 50);
+      time_variant<17>(B12, grid, 50);
+    }
+    return 0;
+  }
   if (argc > 3 && std::strcmp(argv[3], "short") == 0) {  // the layout variants only
+    // 13's poses are 8's, transposed within each unit: check that before timing.
+    const size_t n = (size_t)units * J;
+    std::vector<PoseTransform> aos(n), soa(n);
+    pose_fused<8><<<grid, 64>>>(B);
+    CHECK(cudaMemcpy(aos.data(), out, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
+    pose_fused<13><<<grid, 64>>>(B);
+    CHECK(cudaMemcpy(soa.data(), out, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
+    size_t diff = 0;
+    for (size_t un = 0; un < units; ++un)
+      for (uint j = 0; j < J; ++j) {
+        const float* a = reinterpret_cast<const float*>(&aos[un * J + j]);
+        const float* b = reinterpret_cast<const float*>(&soa[un * J]);
+        for (uint c = 0; c < 10; ++c) diff += std::memcmp(&a[c], &b[c * J + j], 4) != 0;
+      }
+    std::printf("  variant 13: %zu of %zu floats differ from variant 8 transposed\n", diff, n * 10);
     for (int round = 0; round < 2; ++round) {
       time_variant<8>(B, grid, 50);
       time_variant<13>(B, grid, 50);
