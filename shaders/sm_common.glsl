@@ -27,6 +27,12 @@ layout(std430, set = 0, binding = 20) buffer FiredSeqBuf { uint fired_seq[]; }; 
 layout(std430, set = 0, binding = 21) buffer CounterBuf { uint fired_count; };      // may exceed the capacity
 layout(std430, set = 0, binding = 22) readonly buffer WritesBuf { uint writes[]; }; // (word index, bits) pairs
 layout(std430, set = 0, binding = 23) buffer BlendWeightsBuf { float blend_weights[]; };  // unit * child_count + child
+// The same records 16 bytes at a time (a LayerState is 48 bytes, a Contributor and a
+// LayerPoseRequest 16), for state_machine.comp's kVectorRecords.
+layout(std430, set = 0, binding = 14) buffer StatesInWords { uvec4 states_in4[]; };
+layout(std430, set = 0, binding = 15) buffer StatesOutWords { uvec4 states_out4[]; };
+layout(std430, set = 0, binding = 17) buffer ContributorWords { uvec4 contributors4[]; };
+layout(std430, set = 0, binding = 18) buffer RequestWords { uvec4 pose_requests4[]; };
 
 layout(push_constant) uniform Push {
   uint unit_count;

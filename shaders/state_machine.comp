@@ -27,6 +27,44 @@ layout(constant_id = 3) const uint kMaxLayers = LAYER_MAX;
 // others is left out where it could only find nothing, to cut code and spills (the same results).
 layout(constant_id = 5) const uint kFeatures = SM_FEATURE_ALL;
 bool uses(uint feature) { return (kFeatures & feature) != 0u; }
+// Each invocation's layer states, contributors and pose requests loaded and stored as 16-byte
+// words (POSECAST_GPU_SM_VECTOR=0: as structs, field by field), the same bits. A record stored
+// field by field makes every 32-bit store of a subgroup touch one sector per invocation: on the
+// H100 the pose pass's local poses took 7.5 ms that way against 3.8 in 8-byte pairs
+// (docs/performance.md, the CUDA transcription of the pose pass).
+layout(constant_id = 6) const bool kVectorRecords = false;
+
+LayerState load_layer_state(uint i) {
+  if (!kVectorRecords) return states_in[i];
+  uvec4 a = states_in4[3u * i], b = states_in4[3u * i + 1u], c = states_in4[3u * i + 2u];
+  return LayerState(a.x, uintBitsToFloat(a.y), uintBitsToFloat(a.z), a.w, b.x, b.y, uintBitsToFloat(b.z),
+                    uintBitsToFloat(b.w), uintBitsToFloat(c.x), uintBitsToFloat(c.y), uintBitsToFloat(c.z), c.w);
+}
+
+void store_layer_state(uint i, LayerState s) {
+  if (!kVectorRecords) {
+    states_out[i] = s;
+    return;
+  }
+  states_out4[3u * i] = uvec4(s.current_state, floatBitsToUint(s.tau), floatBitsToUint(s.tau_prev), s.flags);
+  states_out4[3u * i + 1u] = uvec4(s.transition, s.dst_state, floatBitsToUint(s.dst_tau), floatBitsToUint(s.dst_tau_prev));
+  states_out4[3u * i + 2u] = uvec4(floatBitsToUint(s.progress), floatBitsToUint(s.frozen_duration),
+                                   floatBitsToUint(s.weight), s.source_list_owner);
+}
+
+void store_contributor(uint i, Contributor c) {
+  if (kVectorRecords)
+    contributors4[i] = uvec4(c.clip, floatBitsToUint(c.time), floatBitsToUint(c.weight), c.flags);
+  else
+    contributors[i] = c;
+}
+
+void store_pose_request(uint i, LayerPoseRequest r) {
+  if (kVectorRecords)
+    pose_requests4[i] = uvec4(r.contributor_count, floatBitsToUint(r.frozen_weight), r.flags, floatBitsToUint(r.layer_weight));
+  else
+    pose_requests[i] = r;
+}
 
 // ---- scalar_math.h ----------------------------------------------------------------------------
 // The float values of the C++ constants, written with 9 significant digits (round-trip exact);
@@ -723,8 +761,8 @@ void emit_contributors(uint state, uint m, float tau, float instance_weight, uin
     precise float w = instance_weight * leaf.weight;
     if (w == 0.0 || count >= capacity) continue;
     BakedClip clip = clips[leaf.clip];
-    contributors[out_base + count++] = Contributor(leaf.clip, clip_time(clip, leaf_phase(clip, leaf, tau, state_offset)),
-                                                   w, flags);
+    store_contributor(out_base + count++,
+                      Contributor(leaf.clip, clip_time(clip, leaf_phase(clip, leaf, tau, state_offset)), w, flags));
   }
 }
 
@@ -767,7 +805,7 @@ void write_pose(LayerState ls, uint synced_base, bool capture, uint out_base, ui
     }
   }
   req.contributor_count = count;
-  pose_requests[req_index] = req;
+  store_pose_request(req_index, req);
 }
 
 // Choosing (T1-T8, I2-I5)
@@ -1043,7 +1081,7 @@ void main() {
   uint lc = pc.layer_count;
   uint pcount = pc.param_count;
   for (uint p = 0u; p < pcount; ++p) consumed[g_pbase + p] = 0u;
-  for (uint l = 0u; l < lc && l < kMaxLayers; ++l) g_ls[l] = states_in[g_sbase + l];
+  for (uint l = 0u; l < lc && l < kMaxLayers; ++l) g_ls[l] = load_layer_state(g_sbase + l);
 
   uint layer_offset[kMaxLayers];
   uint acc = 0u;
@@ -1097,5 +1135,5 @@ void main() {
   }
   for (uint p = 0u; p < pcount; ++p)
     params_out[g_pbase + p] = consumed[g_pbase + p] != 0u ? 0u : params_in[g_pbase + p];
-  for (uint l = 0u; l < lc && l < kMaxLayers; ++l) states_out[g_sbase + l] = g_ls[l];
+  for (uint l = 0u; l < lc && l < kMaxLayers; ++l) store_layer_state(g_sbase + l, g_ls[l]);
 }

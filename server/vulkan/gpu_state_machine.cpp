@@ -75,6 +75,8 @@ VkExpected<std::shared_ptr<GpuStateMachinePipelines>> GpuStateMachinePipelines::
   const VkPhysicalDeviceLimits& lim = ctx.limits();
   p->local_size = std::clamp<std::uint32_t>(local_size, 1u,
                                             std::max(1u, std::min(lim.maxComputeWorkGroupSize[0], lim.maxComputeWorkGroupInvocations)));
+  if (const char* env = std::getenv("POSECAST_GPU_SM_VECTOR"); env != nullptr && std::strcmp(env, "0") == 0)
+    p->vector_records = false;
   auto layout = ctx.create_storage_set_layout(GpuStateMachine::kBindingCount, "state-machine set layout");
   if (!layout.ok()) return layout.status();
   p->set_layout = layout.take();
@@ -91,7 +93,7 @@ VkExpected<VkPipeline> GpuStateMachinePipelines::state_machine(VulkanContext& ct
   auto it = state_machines_.find(shape);
   if (it == state_machines_.end()) {
     const std::uint32_t spec[] = {shape.max_children, shape.max_leaves, shape.max_frames, shape.max_layers, local_size,
-                                  shape.features};
+                                  shape.features, vector_records ? 1u : 0u};
     auto made = ctx.create_compute_pipeline(pipeline_layout, spirv::state_machine_code(), "state_machine", spec);
     if (!made.ok()) return made.status();
     it = state_machines_.emplace(shape, made.take()).first;

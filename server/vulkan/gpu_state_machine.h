@@ -53,6 +53,10 @@ struct GpuStateMachinePipelines {
   // where the compiler takes 168 registers (128 at 256); 768 and 1,024 spill and are slower.
   static constexpr std::uint32_t kDefaultLocalSize = 256;
   std::uint32_t local_size = kDefaultLocalSize;
+  // state_machine.comp's kVectorRecords (specialization constant 6): layer states, contributors and
+  // pose requests loaded and stored as 16-byte words. POSECAST_GPU_SM_VECTOR=0: field by field
+  // (the same bits; benchmarks compare the two).
+  bool vector_records = true;
   static VkExpected<std::shared_ptr<GpuStateMachinePipelines>> create(VulkanContext& ctx, std::uint32_t local_size = 0);
   // The state_machine pipeline specialized for `shape`, compiled on first use and kept.
   VkExpected<VkPipeline> state_machine(VulkanContext& ctx, const StateMachineShape& shape) const;

@@ -67,6 +67,7 @@ struct RunResult {
   std::uint64_t events = 0, state_enters = 0, animation_events = 0, interruptions = 0;
   std::string device;         // the Vulkan device used
   std::uint32_t state_machine_local_size = 0;  // the state-machine shader's workgroup size used
+  bool state_machine_vector_records = false;  // its records moved as 16-byte words
   bool fell_back = false;     // the Vulkan world fell back to the CPU (counts as a failure)
 };
 

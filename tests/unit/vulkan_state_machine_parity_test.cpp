@@ -27,7 +27,7 @@ using test::VulkanTest;
 
 void expect_parity(vk::VulkanContext& ctx, const std::string& manifest, std::uint32_t units, std::uint64_t ticks,
                    std::uint64_t seed, bool expect_animation_events, bool expect_interruptions,
-                   std::uint32_t sm_local_size = 0) {
+                   std::uint32_t sm_local_size = 0, bool vector_records = true) {
   auto rig = load_baked(manifest);
   ASSERT_TRUE(rig);
   parity::RunOptions o;
@@ -45,6 +45,7 @@ void expect_parity(vk::VulkanContext& ctx, const std::string& manifest, std::uin
   if (sm_local_size != 0) {
     EXPECT_EQ(r.state_machine_local_size, sm_local_size);
   }
+  EXPECT_EQ(r.state_machine_vector_records, vector_records) << "the state-machine shader's record form";
   // The comparison must have covered something: transitions, events, interruptions.
   EXPECT_GT(r.state_enters, units) << "no transitions happened";
   if (expect_animation_events) {
@@ -105,6 +106,15 @@ TEST_F(VulkanTest, StateMachineParityAtAnyWorkgroupSize) {
     SCOPED_TRACE("state-machine workgroup size " + std::to_string(size));
     expect_parity(*ctx_, test::data_path("controllers/interrupts/rig.json"), 101, 120, 35, true, true, size);
   }
+}
+
+// Layer states, contributors and pose requests are moved as 16-byte words by default
+// (kVectorRecords); POSECAST_GPU_SM_VECTOR=0 moves them field by field, as the structs. Both against
+// the CPU, on rigs of one layer (the interruption rig) and of several (the layered Fox).
+TEST_F(VulkanTest, StateMachineParityWithRecordsFieldByField) {
+  test::ScopedEnv off("POSECAST_GPU_SM_VECTOR", "0");
+  expect_parity(*ctx_, test::data_path("controllers/interrupts/rig.json"), 101, 120, 38, true, true, 0, false);
+  expect_parity(*ctx_, test::source_path("assets/fox/rig-layers.json"), 101, 120, 39, false, true, 0, false);
 }
 
 // The full size for every parity rig: 1000 units x 1000 ticks. Minutes on lavapipe, so CI

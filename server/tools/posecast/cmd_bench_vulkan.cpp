@@ -377,7 +377,9 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
                   latency_sum.to_gpu_start / ln, latency_sum.gpu_span / ln, latency_sum.after_gpu_end / ln);
     }
     std::printf(", \"fused_workgroups\": %u, \"state_machine_local_size\": %u", fused_workgroups, sm_local_size);
-    if (sm_local_size > 0) std::printf(", \"state_machine_features\": %u", sm_features);
+    if (sm_local_size > 0)
+      std::printf(", \"state_machine_features\": %u, \"state_machine_vector_records\": %s", sm_features,
+                  vb->state_machine_vector_records() ? "true" : "false");
     std::printf(", \"roofline\": {\"bandwidth_gbs\": %.0f, \"link_gbs\": %.0f", o.bandwidth_gbs, o.link_gbs);
     for (const std::string& name : order) {
       const auto it = bytes.find(name);
