@@ -261,6 +261,8 @@ __device__ PoseTransform sample_blend_joint(const Buffers& B, uint unit, uint j,
   if (preloaded(V)) {
     // Issue the dependent record loads of the first two contributors before any arithmetic, so
     // that their latency chains (contributor -> clip -> segment [-> channel records]) overlap.
+    // The accumulation below repeats the loop after this block on purpose: factoring both into
+    // one helper changes the PTX of the variants measured with the loop as it is (0-17).
     Fetched pre0 = fetch_contributor<V>(B, slot, j, preloaded_records(V)), pre1{};
     if (n > 1u) pre1 = fetch_contributor<V>(B, slot + 1u, j, preloaded_records(V));
     for (uint c = 0u; c < n; ++c) {
