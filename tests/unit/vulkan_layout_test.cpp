@@ -202,5 +202,33 @@ TEST(VulkanLayout, ProbeCoversEveryStructOfTheHeader) {
   EXPECT_EQ(header, tested);
 }
 
+// Some shaders move records as whole words through vector aliases of their bindings, unpacking
+// the fields in declaration order: pose_fused.comp stores a PoseTransform as 5 uvec2 (kStorePairs),
+// state_machine.comp a LayerState as 3 uvec4 and a Contributor and a LayerPoseRequest as one
+// (kVectorRecords). Those word counts hold only for these sizes and orders.
+TEST(VulkanLayout, RecordsMovedAsWordsHaveTheSizesAndOrderTheShadersAssume) {
+  EXPECT_EQ(sizeof(PoseTransform), 5 * 8u);
+  EXPECT_EQ(sizeof(LayerState), 3 * 16u);
+  EXPECT_EQ(sizeof(Contributor), 16u);
+  EXPECT_EQ(sizeof(LayerPoseRequest), 16u);
+  EXPECT_EQ(offsetof(PoseTransform, t), 0u);
+  EXPECT_EQ(offsetof(PoseTransform, r), 12u);
+  EXPECT_EQ(offsetof(PoseTransform, s), 28u);
+  const std::size_t state_words[] = {
+      offsetof(LayerState, current_state), offsetof(LayerState, tau),           offsetof(LayerState, tau_prev),
+      offsetof(LayerState, flags),         offsetof(LayerState, transition),    offsetof(LayerState, dst_state),
+      offsetof(LayerState, dst_tau),       offsetof(LayerState, dst_tau_prev),  offsetof(LayerState, progress),
+      offsetof(LayerState, frozen_duration), offsetof(LayerState, weight),      offsetof(LayerState, source_list_owner)};
+  for (std::size_t i = 0; i < std::size(state_words); ++i) EXPECT_EQ(state_words[i], 4 * i) << "LayerState word " << i;
+  EXPECT_EQ(offsetof(Contributor, clip), 0u);
+  EXPECT_EQ(offsetof(Contributor, time), 4u);
+  EXPECT_EQ(offsetof(Contributor, weight), 8u);
+  EXPECT_EQ(offsetof(Contributor, flags), 12u);
+  EXPECT_EQ(offsetof(LayerPoseRequest, contributor_count), 0u);
+  EXPECT_EQ(offsetof(LayerPoseRequest, frozen_weight), 4u);
+  EXPECT_EQ(offsetof(LayerPoseRequest, flags), 8u);
+  EXPECT_EQ(offsetof(LayerPoseRequest, layer_weight), 12u);
+}
+
 }  // namespace
 }  // namespace posecast

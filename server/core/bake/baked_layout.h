@@ -4,8 +4,12 @@
 // Rules that keep std430 and C++ identical:
 //   * struct members are only 4-byte scalars (uint, int, float) or fixed arrays of them;
 //   * no vec3/vec4/bool members (their std430 alignment differs from C++);
-//   * every struct's size is a multiple of 4 bytes and listed in static_asserts below
-//     (tests/unit/baked_layout_test.cpp checks them too).
+//   * every struct's size is a multiple of 4 bytes (tests/unit/vulkan_layout_test.cpp compares
+//     every struct's std430 offsets and size with C++'s).
+//   * PoseTransform, LayerState, Contributor and LayerPoseRequest are also moved as whole words by
+//     shaders that unpack them in declaration order (pose_fused.comp's store_local,
+//     state_machine.comp's load_layer_state / store_layer_state / store_contributor /
+//     store_pose_request): a field added or moved there must be added or moved there too.
 // All indices are rig-local (into the rig's own arrays) unless stated otherwise.
 // PC_NONE marks an absent index.
 #ifndef POSECAST_BAKED_LAYOUT_H
