@@ -44,6 +44,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <string>
 #include <vector>
 
 typedef unsigned int uint;
@@ -496,6 +497,22 @@ float time_variant(const Buffers& B, uint grid, int launches) {
   return ms / launches;
 }
 
+// The device's local poses, copied to the host.
+std::vector<PoseTransform> download_poses(const PoseTransform* device, size_t n) {
+  std::vector<PoseTransform> host(n);
+  CHECK(cudaMemcpy(host.data(), device, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
+  return host;
+}
+
+// Prints how many of the device's local poses differ, bit for bit, from `ref`.
+void report_differing(const char* label, const PoseTransform* device, const std::vector<PoseTransform>& ref,
+                      const char* against) {
+  const std::vector<PoseTransform> got = download_poses(device, ref.size());
+  size_t diff = 0;
+  for (size_t i = 0; i < ref.size(); ++i) diff += std::memcmp(&ref[i], &got[i], sizeof(PoseTransform)) != 0;
+  std::printf("  variant %s: %zu of %zu poses differ from variant %s\n", label, diff, ref.size(), against);
+}
+
 int main(int argc, char** argv) {
   const uint units = argc > 1 ? (uint)std::strtoul(argv[1], nullptr, 10) : 1000000u;
   const uint grid_cap = argc > 2 ? (uint)std::strtoul(argv[2], nullptr, 10) : 8192u;
@@ -661,17 +678,11 @@ int main(int argc, char** argv) {
     }
     return 0;
   }
+  const size_t n = (size_t)units * J;
   if (argc > 3 && std::strcmp(argv[3], "latency") == 0) {  // preloading and occupancy
-    const size_t n = (size_t)units * J;
-    std::vector<PoseTransform> ref(n), got(n);
     pose_fused<8><<<grid, 64>>>(B);
-    CHECK(cudaMemcpy(ref.data(), out, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
-    auto check = [&](const char* label) {
-      CHECK(cudaMemcpy(got.data(), out, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
-      size_t diff = 0;
-      for (size_t i = 0; i < n; ++i) diff += std::memcmp(&ref[i], &got[i], sizeof(PoseTransform)) != 0;
-      std::printf("  %s: %zu of %zu poses differ from variant 8\n", label, diff, n);
-    };
+    const std::vector<PoseTransform> ref = download_poses(out, n);
+    auto check = [&](const char* label) { report_differing(label, out, ref, "8"); };
     pose_fused<18><<<grid, 64>>>(B);
     check("18");
     pose_fused<19><<<grid, 64>>>(B);
@@ -694,16 +705,9 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (argc > 3 && std::strcmp(argv[3], "records") == 0) {  // the channel-record variants
-    const size_t n = (size_t)units * J;
-    std::vector<PoseTransform> ref(n), got(n);
     pose_fused<8><<<grid, 64>>>(B);
-    CHECK(cudaMemcpy(ref.data(), out, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
-    auto check = [&](int vid) {
-      CHECK(cudaMemcpy(got.data(), out, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
-      size_t diff = 0;
-      for (size_t i = 0; i < n; ++i) diff += std::memcmp(&ref[i], &got[i], sizeof(PoseTransform)) != 0;
-      std::printf("  variant %d: %zu of %zu poses differ from variant 8\n", vid, diff, n);
-    };
+    const std::vector<PoseTransform> ref = download_poses(out, n);
+    auto check = [&](int vid) { report_differing(std::to_string(vid).c_str(), out, ref, "8"); };
     pose_fused<15><<<grid, 64>>>(B);
     check(15);
     pose_fused<16><<<grid, 64>>>(B12);
@@ -720,12 +724,10 @@ int main(int argc, char** argv) {
   }
   if (argc > 3 && std::strcmp(argv[3], "short") == 0) {  // the layout variants only
     // 13's poses are 8's, transposed within each unit: check that before timing.
-    const size_t n = (size_t)units * J;
-    std::vector<PoseTransform> aos(n), soa(n);
     pose_fused<8><<<grid, 64>>>(B);
-    CHECK(cudaMemcpy(aos.data(), out, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
+    const std::vector<PoseTransform> aos = download_poses(out, n);
     pose_fused<13><<<grid, 64>>>(B);
-    CHECK(cudaMemcpy(soa.data(), out, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
+    const std::vector<PoseTransform> soa = download_poses(out, n);
     size_t diff = 0;
     for (size_t un = 0; un < units; ++un)
       for (uint j = 0; j < J; ++j) {
@@ -744,18 +746,12 @@ int main(int argc, char** argv) {
     }
     return 0;
   }
-  const size_t n = (size_t)units * J;
-  std::vector<PoseTransform> ref(n), got(n);
-  auto check_same = [&](int vid) {
-    CHECK(cudaMemcpy(got.data(), out, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
-    size_t diff = 0;
-    for (size_t i = 0; i < n; ++i) diff += std::memcmp(&ref[i], &got[i], sizeof(PoseTransform)) != 0;
-    std::printf("  variant %d: %zu of %zu poses differ from variant 0\n", vid, diff, n);
-  };
+  std::vector<PoseTransform> ref;
+  auto check_same = [&](int vid) { report_differing(std::to_string(vid).c_str(), out, ref, "0"); };
   const int launches = 50;
   for (int round = 0; round < 2; ++round) {
     time_variant<0>(B, grid, launches);
-    CHECK(cudaMemcpy(ref.data(), out, n * sizeof(PoseTransform), cudaMemcpyDeviceToHost));
+    ref = download_poses(out, n);
     time_variant<1>(B, grid, launches);
     check_same(1);
     time_variant<2>(B, grid, launches);
