@@ -44,7 +44,6 @@ bool env_off(const char* name) {
   return env != nullptr && std::string(env) == "0";
 }
 
-
 }  // namespace
 
 std::uint32_t GpuPoseEvaluator::fused_local_size_for(std::uint32_t joints, std::uint32_t subgroup_size) {
@@ -132,9 +131,9 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   // A persistent grid by default: on an H100 1M dense64 units' pose pass measured ~1.17x faster
   // with 3,696-14,784 workgroups walking the groups than with one workgroup per unit (2026-12-14),
   // and since the pass stores in pairs and loads fewer segments (fewer registers: 18 resident
-  // workgroups per SM in its CUDA transcription), 65,536 0.94x of 8,192 (2026-12-22; docs/performance.md): the default is 65,535, the most one
-  // dispatch row holds on every device. On a smaller GPU it is more waves of workgroups, each still
-  // walking many groups (not measured).
+  // workgroups per SM in its CUDA transcription), 65,536 0.94x of 8,192 (2026-12-22;
+  // docs/performance.md): the default is 65,535, the most one dispatch row holds on every device.
+  // On a smaller GPU it is more waves of workgroups, each still walking many groups (not measured).
   if (const char* env = std::getenv("POSECAST_GPU_POSE_WORKGROUPS"); env != nullptr)
     fused_workgroup_cap_ = static_cast<std::uint32_t>(std::strtoul(env, nullptr, 10));
   {
