@@ -33,6 +33,15 @@ bool uses(uint feature) { return (kFeatures & feature) != 0u; }
 // H100 the pose pass's local poses took 7.5 ms that way against 3.8 in 8-byte pairs
 // (docs/performance.md, the CUDA transcription of the pose pass).
 layout(constant_id = 6) const bool kVectorRecords = false;
+// The update's per-unit scratch, the blend weights of every node (compute_blend_weights) and the
+// consumed triggers (P7), kept in the invocation's private memory when the host sizes it for the
+// rig (GpuStateMachine: the rig's blend children, and its parameters in 32-bit words), instead of
+// a device-memory round trip; 0 (the default, or a rig too large): the blend_weights and consumed
+// buffers. The same values either way.
+layout(constant_id = 7) const uint kPrivateWeights = 0u;
+layout(constant_id = 8) const uint kPrivateConsumedWords = 0u;
+float g_bw[kPrivateWeights > 0u ? kPrivateWeights : 1u];
+uint g_consumed[kPrivateConsumedWords > 0u ? kPrivateConsumedWords : 1u];
 
 LayerState load_layer_state(uint i) {
   if (!kVectorRecords) return states_in[i];
@@ -409,14 +418,22 @@ void node_weights(uint node_index, inout float w[kMaxChildren]) {
 // parameters do not change during the update, so each node's weights are the same wherever
 // evaluate_motion meets it). Computed once per unit, at one place, then read by the walk.
 uint g_wbase;  // unit * blend_child_count
-float child_weight(uint node_first_child, uint i) { return blend_weights[g_wbase + node_first_child + i]; }
+float child_weight(uint node_first_child, uint i) {
+  if (kPrivateWeights > 0u) return g_bw[node_first_child + i];
+  return blend_weights[g_wbase + node_first_child + i];
+}
 
 void compute_blend_weights() {
   for (uint nd = 0u; nd < pc.blend_node_count; ++nd) {
     float w[kMaxChildren];
     node_weights(nd, w);
     uint first = blend_nodes[nd].first_child;
-    for (uint i = 0u; i < blend_nodes[nd].child_count; ++i) blend_weights[g_wbase + first + i] = w[i];
+    for (uint i = 0u; i < blend_nodes[nd].child_count; ++i) {
+      if (kPrivateWeights > 0u)
+        g_bw[first + i] = w[i];
+      else
+        blend_weights[g_wbase + first + i] = w[i];
+    }
   }
 }
 
@@ -556,8 +573,17 @@ bool conditions_pass(uint first, uint count) {
 void consume_triggers(uint first, uint count) {
   for (uint i = 0u; i < count; ++i) {
     BakedCondition c = conditions[first + i];
-    if (c.param_type == PARAM_TRIGGER && c.mode != COND_IF_NOT) consumed[g_pbase + c.parameter] = 1u;
+    if (c.param_type != PARAM_TRIGGER || c.mode == COND_IF_NOT) continue;
+    if (kPrivateConsumedWords > 0u)
+      g_consumed[c.parameter >> 5u] |= 1u << (c.parameter & 31u);
+    else
+      consumed[g_pbase + c.parameter] = 1u;
   }
+}
+
+bool was_consumed(uint p) {
+  if (kPrivateConsumedWords > 0u) return (g_consumed[p >> 5u] & (1u << (p & 31u))) != 0u;
+  return consumed[g_pbase + p] != 0u;
 }
 
 // Routing (SM1-SM4)
@@ -1029,7 +1055,9 @@ void update_layer(uint l) {
     consume_triggers(r.first_condition, r.condition_count);
   }
   uint dest = choice.route.state;
-  if (in_tr) {
+  // Only an interruption chooses while in a transition (U2.3): without the feature the compiler
+  // can then drop the frozen-pose capture and the pass record it keeps alive (g_passes[l].pre).
+  if (uses(SM_FEATURE_INTERRUPTIONS) && in_tr) {
     float len_src = 0.0;
     if ((nt.flags & TRANS_FIXED_DURATION) == 0u) {
       uint owner = nt.list_owner != PC_NONE ? nt.list_owner : ls.dst_state;
@@ -1080,7 +1108,11 @@ void main() {
   compute_blend_weights();
   uint lc = pc.layer_count;
   uint pcount = pc.param_count;
-  for (uint p = 0u; p < pcount; ++p) consumed[g_pbase + p] = 0u;
+  if (kPrivateConsumedWords > 0u) {
+    for (uint w = 0u; w < kPrivateConsumedWords; ++w) g_consumed[w] = 0u;
+  } else {
+    for (uint p = 0u; p < pcount; ++p) consumed[g_pbase + p] = 0u;
+  }
   for (uint l = 0u; l < lc && l < kMaxLayers; ++l) g_ls[l] = load_layer_state(g_sbase + l);
 
   uint layer_offset[kMaxLayers];
@@ -1134,6 +1166,6 @@ void main() {
     }
   }
   for (uint p = 0u; p < pcount; ++p)
-    params_out[g_pbase + p] = consumed[g_pbase + p] != 0u ? 0u : params_in[g_pbase + p];
+    params_out[g_pbase + p] = was_consumed(p) ? 0u : params_in[g_pbase + p];
   for (uint l = 0u; l < lc && l < kMaxLayers; ++l) store_layer_state(g_sbase + l, g_ls[l]);
 }

@@ -93,7 +93,8 @@ VkExpected<VkPipeline> GpuStateMachinePipelines::state_machine(VulkanContext& ct
   auto it = state_machines_.find(shape);
   if (it == state_machines_.end()) {
     const std::uint32_t spec[] = {shape.max_children, shape.max_leaves, shape.max_frames, shape.max_layers, local_size,
-                                  shape.features, vector_records ? 1u : 0u};
+                                  shape.features, vector_records ? 1u : 0u, shape.private_weights,
+                                  shape.private_consumed_words};
     auto made = ctx.create_compute_pipeline(pipeline_layout, spirv::state_machine_code(), "state_machine", spec);
     if (!made.ok()) return made.status();
     it = state_machines_.emplace(shape, made.take()).first;
@@ -135,6 +136,12 @@ StateMachineShape state_machine_shape(const BakedRig& rig) {
   s.features = rig_features(rig);
   if (const char* env = std::getenv("POSECAST_GPU_SM_ALL_FEATURES"); env != nullptr && std::strcmp(env, "1") == 0)
     s.features = baked::SM_FEATURE_ALL;
+  const std::size_t children = rig.blend_children.size();
+  const std::size_t words = (rig.parameters.size() + 31) / 32;
+  if (children <= StateMachineShape::kPrivateWeightsMax) s.private_weights = static_cast<std::uint32_t>(children);
+  if (words <= StateMachineShape::kPrivateConsumedWordsMax) s.private_consumed_words = static_cast<std::uint32_t>(words);
+  if (const char* env = std::getenv("POSECAST_GPU_SM_PRIVATE_SCRATCH"); env != nullptr && std::strcmp(env, "0") == 0)
+    s.private_weights = s.private_consumed_words = 0;
   return s;
 }
 
@@ -185,7 +192,8 @@ VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_
   }
   rig_ = std::move(rig);
   const BakedRig& r = *rig_;
-  auto sm = pipelines_->state_machine(ctx_, state_machine_shape(r));
+  shape_ = state_machine_shape(r);
+  auto sm = pipelines_->state_machine(ctx_, shape_);
   if (!sm.ok()) return sm.status();
   state_machine_ = sm.value();
   unit_count_ = unit_count;
@@ -245,10 +253,13 @@ VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_
     if (s.ok()) s = make(states_[i], state_bytes, MemoryKind::kDevice, "layer states");
     if (!s.ok()) return s;
   }
-  VkStatus s = make(consumed_, param_bytes, MemoryKind::kDevice, "consumed triggers");
+  // Scratch the shader keeps in private memory needs no buffer (make binds 16 bytes).
+  VkStatus s = make(consumed_, shape_.private_consumed_words > 0 ? 0 : param_bytes, MemoryKind::kDevice,
+                    "consumed triggers");
   if (s.ok())
-    s = make(blend_weights_, VkDeviceSize{unit_count_} * r.blend_children.size() * sizeof(float), MemoryKind::kDevice,
-             "blend weights");
+    s = make(blend_weights_,
+             shape_.private_weights > 0 ? 0 : VkDeviceSize{unit_count_} * r.blend_children.size() * sizeof(float),
+             MemoryKind::kDevice, "blend weights");
   if (s.ok()) s = make(counter_, sizeof(std::uint32_t), MemoryKind::kDevice, "fired event counter");
   if (s.ok()) s = make(writes_, 16, MemoryKind::kUpload, "parameter writes");
   if (!s.ok()) return s;

@@ -35,6 +35,12 @@ struct StateMachineShape {
   // baked::SM_FEATURE_* the rig uses (state_machine.comp's kFeatures). POSECAST_GPU_SM_ALL_FEATURES=1
   // compiles every feature in (the general shader: benchmarks compare the two; results are the same).
   std::uint32_t features = baked::SM_FEATURE_ALL;
+  // The per-unit scratch in private memory (constants 7, 8): the rig's blend children
+  // (kPrivateWeightsMax at most) and its parameters' consumed bits in 32-bit words
+  // (kPrivateConsumedWordsMax at most); 0: in the blend_weights / consumed buffers, as for larger
+  // rigs. POSECAST_GPU_SM_PRIVATE_SCRATCH=0 keeps both in the buffers (the same results).
+  std::uint32_t private_weights = 0, private_consumed_words = 0;
+  static constexpr std::uint32_t kPrivateWeightsMax = 64, kPrivateConsumedWordsMax = 4;
   auto operator<=>(const StateMachineShape&) const = default;
 };
 StateMachineShape state_machine_shape(const BakedRig& rig);
@@ -106,6 +112,8 @@ class GpuStateMachine final : public PassRecorder {
   // How many ticks fired more events than their submission copied (each one extra download).
   std::uint32_t event_downloads() const { return event_downloads_; }
   std::uint32_t overflow_reruns() const { return overflow_reruns_; }  // how often the list was too small
+  // The shader's specialization for this rig (sizes, features, where the scratch lives).
+  const StateMachineShape& shape() const { return shape_; }
 
  private:
   explicit GpuStateMachine(VulkanContext& ctx) : ctx_(ctx) {}
@@ -128,6 +136,7 @@ class GpuStateMachine final : public PassRecorder {
 
   VulkanContext& ctx_;
   std::shared_ptr<const BakedRig> rig_;
+  StateMachineShape shape_;
   std::uint32_t unit_count_ = 0;
   std::uint32_t param_count_ = 0;
   std::uint32_t layer_count_ = 0;

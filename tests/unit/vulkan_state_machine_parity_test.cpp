@@ -117,6 +117,32 @@ TEST_F(VulkanTest, StateMachineParityWithRecordsFieldByField) {
   expect_parity(*ctx_, test::source_path("assets/fox/rig-layers.json"), 101, 120, 39, false, true, 0, false);
 }
 
+// The update's scratch (every blend node's weights, the consumed triggers) lives in private memory
+// for rigs that fit (StateMachineShape::private_weights / private_consumed_words);
+// POSECAST_GPU_SM_PRIVATE_SCRATCH=0 keeps it in device memory, as for larger rigs. Both against the
+// CPU, on the rigs with triggers (the interruption rig) and with the most blend trees (2D and
+// direct: the complete example).
+TEST_F(VulkanTest, StateMachineParityWithScratchInDeviceMemory) {
+  const std::string interrupts = test::data_path("controllers/interrupts/rig.json");
+  const std::string complete = test::data_path("controllers/complete/rig.json");
+  for (const std::string& manifest : {interrupts, complete}) {
+    auto rig = load_baked(manifest);
+    ASSERT_TRUE(rig);
+    const vk::StateMachineShape shape = vk::state_machine_shape(*rig);
+    EXPECT_EQ(shape.private_weights, rig->blend_children.size()) << manifest;
+    EXPECT_EQ(shape.private_consumed_words, 1u) << manifest;
+  }
+  test::ScopedEnv off("POSECAST_GPU_SM_PRIVATE_SCRATCH", "0");
+  for (const std::string& manifest : {interrupts, complete}) {
+    auto rig = load_baked(manifest);
+    ASSERT_TRUE(rig);
+    EXPECT_EQ(vk::state_machine_shape(*rig).private_weights, 0u);
+    EXPECT_EQ(vk::state_machine_shape(*rig).private_consumed_words, 0u);
+  }
+  expect_parity(*ctx_, interrupts, 101, 120, 40, true, true);
+  expect_parity(*ctx_, complete, 101, 120, 41, false, true);
+}
+
 // The full size for every parity rig: 1000 units x 1000 ticks. Minutes on lavapipe, so CI
 // runs these in the release build only (scripts/test); the runs above also run under the
 // sanitizers.
@@ -195,6 +221,29 @@ TEST(GpuStateMachineShape, CoversTheLargestNodeDeepestTreeAndMostLeaves) {
 }
 
 // Each controller feature the shader can leave out is detected from the baked rig, one at a time.
+// Private scratch up to its limits, one 32-bit word per 32 parameters; device memory beyond them.
+TEST(GpuStateMachineShape, ScratchIsPrivateWhereTheRigFits) {
+  BakedRig rig;
+  rig.layers.resize(1);
+  rig.blend_children.resize(vk::StateMachineShape::kPrivateWeightsMax);
+  rig.parameters.resize(33);
+  vk::StateMachineShape s = vk::state_machine_shape(rig);
+  EXPECT_EQ(s.private_weights, vk::StateMachineShape::kPrivateWeightsMax);
+  EXPECT_EQ(s.private_consumed_words, 2u);
+  rig.parameters.resize(32 * vk::StateMachineShape::kPrivateConsumedWordsMax);
+  EXPECT_EQ(vk::state_machine_shape(rig).private_consumed_words, vk::StateMachineShape::kPrivateConsumedWordsMax);
+  rig.blend_children.resize(vk::StateMachineShape::kPrivateWeightsMax + 1);
+  rig.parameters.resize(32 * vk::StateMachineShape::kPrivateConsumedWordsMax + 1);
+  s = vk::state_machine_shape(rig);
+  EXPECT_EQ(s.private_weights, 0u);
+  EXPECT_EQ(s.private_consumed_words, 0u);
+  rig.blend_children.clear();
+  rig.parameters.clear();
+  s = vk::state_machine_shape(rig);  // nothing to hold: 0, the buffer form (with empty buffers)
+  EXPECT_EQ(s.private_weights, 0u);
+  EXPECT_EQ(s.private_consumed_words, 0u);
+}
+
 TEST(GpuStateMachineShape, FeaturesAreTheOnesTheRigUses) {
   auto features_with = [](auto&& edit) {
     BakedRig rig;

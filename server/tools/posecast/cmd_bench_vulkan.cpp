@@ -136,8 +136,9 @@ bool layer0_overwrites_every_joint(const BakedRig& rig) {
   return true;
 }
 
-std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, std::uint32_t units, std::uint32_t subscribed,
-                                            double writes_per_tick, double events_per_tick, bool segments_pass) {
+std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, const vk::StateMachineShape& sm_shape,
+                                            std::uint32_t units, std::uint32_t subscribed, double writes_per_tick,
+                                            double events_per_tick, bool segments_pass) {
   const double u = units, j = rig.joint_count(), l = static_cast<double>(rig.layers.size());
   const double sub = subscribed;
   const double p = static_cast<double>(rig.parameters.size());
@@ -146,11 +147,14 @@ std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, std::uint32_t u
   std::map<std::string, PassBytes> m;
   // upload: apply_writes reads the (index, bits) pairs from host-visible memory, over the link.
   m["upload"] = {writes_per_tick * 8.0, writes_per_tick * 4.0, writes_per_tick * 8.0};
-  // state_machine: parameters in/out, layer states in/out, consumed triggers, blend weights,
-  // contributors (all slots, upper bound) and pose requests, plus the compact event list.
-  m["state_machine"] = {u * (p * 4 + l * sizeof(baked::LayerState) + p * 4 + children * 4),
-                        u * (p * 4 + l * sizeof(baked::LayerState) + p * 4 + children * 4 +
-                             slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) +
+  // state_machine: parameters in/out, layer states in/out, consumed triggers and blend weights
+  // (scratch, where the shader keeps them in device memory: StateMachineShape), contributors (all
+  // slots, upper bound) and pose requests, plus the compact event list.
+  const double scratch = (sm_shape.private_consumed_words > 0 ? 0.0 : p * 4) +
+                         (sm_shape.private_weights > 0 ? 0.0 : children * 4);
+  m["state_machine"] = {u * (p * 4 + l * sizeof(baked::LayerState) + scratch),
+                        u * (p * 4 + l * sizeof(baked::LayerState) + scratch + slots * sizeof(baked::Contributor) +
+                             l * sizeof(baked::LayerPoseRequest)) +
                             events_per_tick * (sizeof(baked::FiredEvent) + 4)};
   const double previous_pose = layer0_overwrites_every_joint(rig) ? 0.0 : u * j * pose;  // L6 pass-through
   m["sample_blend"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + previous_pose,
@@ -318,7 +322,10 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   for (const auto& [name, p] : passes) gpu_ms += p.ms / static_cast<double>(std::max<std::uint64_t>(p.samples, 1));
   const double writes_per_tick = static_cast<double>(writes) / static_cast<double>(ticks);
   const double events_per_tick = static_cast<double>(events) / static_cast<double>(ticks);
-  const auto bytes = pass_bytes(*rig, o.units, subscribed, writes_per_tick, events_per_tick, passes.count("segments") > 0);
+  // The state-machine shader's specialization (the backend's own call: features, scratch).
+  const vk::StateMachineShape sm_shape = vk::state_machine_shape(*rig);
+  const auto bytes =
+      pass_bytes(*rig, sm_shape, o.units, subscribed, writes_per_tick, events_per_tick, passes.count("segments") > 0);
   // One entry per pipeline name (a rig's pipelines may be created more than once).
   std::vector<vk::PipelineStatistics> stats;
   for (const vk::PipelineStatistics& ps : vb->context().shader_statistics()) {
@@ -329,8 +336,6 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   const HostTimes measured_host = host;  // before --compare-cpu ticks the CPU world
   const std::uint32_t fused_workgroups = vb->fused_workgroup_cap(0);  // 0: separate passes or one per group
   const std::uint32_t sm_local_size = vb->state_machine_local_size();  // 0: state machines on the CPU
-  // The SM_FEATURE_* the state-machine shader was specialized on (the backend's own call).
-  const std::uint32_t sm_features = vk::state_machine_shape(*rig).features;
   double cpu_ms = 0.0;
   unsigned cpu_threads = 0;
   if (o.compare_cpu) {
@@ -378,8 +383,10 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     }
     std::printf(", \"fused_workgroups\": %u, \"state_machine_local_size\": %u", fused_workgroups, sm_local_size);
     if (sm_local_size > 0)
-      std::printf(", \"state_machine_features\": %u, \"state_machine_vector_records\": %s", sm_features,
-                  vb->state_machine_vector_records() ? "true" : "false");
+      std::printf(", \"state_machine_features\": %u, \"state_machine_vector_records\": %s, "
+                  "\"state_machine_private_scratch\": {\"weights\": %u, \"consumed_words\": %u}",
+                  sm_shape.features, vb->state_machine_vector_records() ? "true" : "false", sm_shape.private_weights,
+                  sm_shape.private_consumed_words);
     std::printf(", \"roofline\": {\"bandwidth_gbs\": %.0f, \"link_gbs\": %.0f", o.bandwidth_gbs, o.link_gbs);
     for (const std::string& name : order) {
       const auto it = bytes.find(name);
