@@ -160,7 +160,7 @@ void blend_weights_1d(uint cb, uint n, float x_in, inout float w[kMaxChildren]) 
     float t0 = blend_children[cb + i].threshold;
     float t1 = blend_children[cb + i + 1u].threshold;
     if (t0 < x && x < t1) {
-      precise float inv = div_rn(1.0, t1 - t0);
+      float inv = blend_children[cb + i].inv_gap;  // 1 / (t1 - t0), baked (D2: as div_rn)
       precise float a = (t1 - x) * inv;
       precise float b = (x - t0) * inv;
       w[i] = a;
@@ -480,10 +480,13 @@ void evaluate_motion(uint kind, uint index, uint m) {
     BakedBlendNode node = blend_nodes[g_stack[fi].node];
     if (g_stack[fi].next == node.child_count) {
       precise float len = g_stack[fi].acc;
-      if (node.type == BLEND_DIRECT) len = g_stack[fi].wsum > 0.0 ? div_rn(g_stack[fi].acc, g_stack[fi].wsum) : node.fallback_duration;
+      if (uses(SM_FEATURE_BLEND_DIRECT) && node.type == BLEND_DIRECT)
+        len = g_stack[fi].wsum > 0.0 ? div_rn(g_stack[fi].acc, g_stack[fi].wsum) : node.fallback_duration;
       float ts = g_stack[fi].time_scale;
       --depth;
-      if (depth == 0u) {
+      // Trees of one frame (no child trees: kMaxFrames 1) always end at the root, so the compiler
+      // drops the parent's update and its division.
+      if (depth == 0u || kMaxFrames == 1u) {
         duration = len;
         break;
       }
@@ -504,8 +507,7 @@ void evaluate_motion(uint kind, uint index, uint m) {
     float sign = c.time_scale < 0.0 ? -g_stack[fi].sign : g_stack[fi].sign;
     precise float offset = g_stack[fi].offset + c.cycle_offset;
     if (c.motion_kind == MOTION_CLIP) {
-      precise float q = div_rn(clips[c.motion_index].duration, c.time_scale);
-      precise float acc = g_stack[fi].acc + wi * abs_f(q);
+      precise float acc = g_stack[fi].acc + wi * c.fixed_length;  // |duration / time_scale|, baked
       g_stack[fi].acc = acc;
       uint n = g_me_count[m];
       if (n < STATE_MAX_LEAVES && n < kMaxLeaves) {
@@ -520,8 +522,7 @@ void evaluate_motion(uint kind, uint index, uint m) {
       p_offset = offset;
       p_ts = c.time_scale;
     } else {
-      precise float q = div_rn(1.0, c.time_scale);
-      precise float acc = g_stack[fi].acc + wi * abs_f(q);
+      precise float acc = g_stack[fi].acc + wi * c.fixed_length;  // |1 / time_scale|, baked
       g_stack[fi].acc = acc;
     }
   }

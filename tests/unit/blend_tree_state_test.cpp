@@ -72,6 +72,33 @@ TEST(BlendTreeState, B2_TimeScaleDividesDurationAndZeroBecomesHundredth) {
   EXPECT_FLOAT_EQ(me.duration, 50.0f);  // run 0.5 s / 0.01
 }
 
+// The baker leaves each child's length (B2) and a 1D node's inverse threshold gaps (B12) in the
+// child, computed with the divisions the update made per unit before; an empty child counts 1 s.
+TEST(BlendTreeState, B2_B12_ChildLengthsAndGapsAreBakedAsTheUpdatesDivisions) {
+  ChildMotion empty;
+  empty.threshold = 3.0f;
+  empty.time_scale = -4.0f;
+  Sim sim(tree_state(tree1d("speed", {child("walk", 0.0f, 2.0f), child("run", 1.0f, 0.0f), empty}),
+                     {param("speed", ParameterType::kFloat, 0.0f)}),
+          kWalkRun);
+  ASSERT_TRUE(sim.ok()) << sim.diag().to_string();
+  const auto& ch = sim.rig().blend_children;
+  ASSERT_EQ(ch.size(), 3u);
+  const float walk = sim.rig().clips[sim.clip_index("walk")].duration;
+  const float run = sim.rig().clips[sim.clip_index("run")].duration;
+  EXPECT_EQ(ch[0].fixed_length, walk / 2.0f);
+  EXPECT_EQ(ch[1].fixed_length, run / 0.01f);
+  EXPECT_EQ(ch[2].fixed_length, 1.0f / 4.0f);
+  EXPECT_EQ(ch[0].inv_gap, 1.0f / (1.0f - 0.0f));
+  EXPECT_EQ(ch[1].inv_gap, 1.0f / (3.0f - 1.0f));
+  EXPECT_EQ(ch[2].inv_gap, 0.0f);  // the last child has no gap above it
+  // Between thresholds 1 and 3: run 1/2, empty 1/2, so the tree lasts 0.5 * 50 s + 0.5 * 0.25 s.
+  cpu::MotionEval me;
+  const std::uint32_t params[1] = {std::bit_cast<std::uint32_t>(2.0f)};
+  cpu::evaluate_motion(sim.rig(), params, baked::MOTION_BLEND_TREE, 0, me);
+  EXPECT_FLOAT_EQ(me.duration, 0.5f * 50.0f + 0.5f * 0.25f);
+}
+
 TEST(BlendTreeState, B3_NegativeTimeScalePlaysBackwardAndChildOffset) {
   ChildMotion back = child("walk", 0.0f, -1.0f);
   back.cycle_offset = 0.1f;

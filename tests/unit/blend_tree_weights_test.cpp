@@ -3,6 +3,7 @@
 
 #include <vector>
 
+#include "core/bake/controller_baker.h"
 #include "core/runtime/cpu/blend_tree_weights.h"
 #include "core/runtime/math/scalar_math.h"
 
@@ -11,6 +12,7 @@ namespace {
 
 using baked::BakedBlendChild;
 
+// A 1D node's children as the baker leaves them (sorted thresholds, inv_gap baked).
 std::vector<BakedBlendChild> thresholds(std::vector<float> t) {
   std::vector<BakedBlendChild> c(t.size());
   for (std::size_t i = 0; i < t.size(); ++i) {
@@ -18,6 +20,7 @@ std::vector<BakedBlendChild> thresholds(std::vector<float> t) {
     c[i].threshold = t[i];
     c[i].time_scale = 1.0f;
   }
+  bake_child_constants(c, true, {});
   return c;
 }
 

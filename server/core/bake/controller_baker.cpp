@@ -360,6 +360,8 @@ class Baker {
     }
     if (!any_leaf) r.all_loop = false;
     t_.blend_nodes[node_index].fallback_duration = r.first_duration;
+    bake_child_constants(std::span<BakedBlendChild>(t_.blend_children).subspan(node.first_child, node.child_count),
+                         node.type == BLEND_1D, in_.clips);
     return r;
   }
 
@@ -652,6 +654,16 @@ class Baker {
 bool bake_controller(const Rig& rig, BakedRig& out, Diagnostics& diag) {
   Baker baker(rig, out, diag);
   return baker.run(out);
+}
+
+void bake_child_constants(std::span<BakedBlendChild> children, bool one_d, std::span<const BakedClip> clips) {
+  auto abs_f = [](float x) { return x < 0.0f ? -x : x; };
+  for (std::size_t i = 0; i < children.size(); ++i) {
+    BakedBlendChild& c = children[i];
+    const bool clip = c.motion_kind == MOTION_CLIP && c.motion_index < clips.size();
+    c.fixed_length = abs_f((clip ? clips[c.motion_index].duration : 1.0f) / c.time_scale);
+    c.inv_gap = one_d && i + 1 < children.size() ? 1.0f / (children[i + 1].threshold - c.threshold) : 0.0f;
+  }
 }
 
 }  // namespace posecast

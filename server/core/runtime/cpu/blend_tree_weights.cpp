@@ -29,7 +29,7 @@ void blend_weights_1d(const BakedBlendChild* c, std::uint32_t n, float x, float*
     const float t0 = c[i].threshold;
     const float t1 = c[i + 1].threshold;
     if (t0 < x && x < t1) {
-      const float inv = 1.0f / (t1 - t0);
+      const float inv = c[i].inv_gap;  // 1 / (t1 - t0), baked
       w[i] = (t1 - x) * inv;
       w[i + 1] = (x - t0) * inv;
       return;

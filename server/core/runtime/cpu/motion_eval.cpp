@@ -107,12 +107,12 @@ void evaluate_motion(const BakedRig& rig, const uint* params, uint kind, uint in
     const float sign = c.time_scale < 0.0f ? -f.sign : f.sign;
     const float offset = f.offset + c.cycle_offset;
     if (c.motion_kind == MOTION_CLIP) {
-      f.acc += wi * pcmath::abs_f(rig.clips[c.motion_index].duration / c.time_scale);
+      f.acc += wi * c.fixed_length;  // |clip duration / time_scale|, baked
       if (out.count < STATE_MAX_LEAVES) out.leaves[out.count++] = {c.motion_index, eff, sign, offset};
     } else if (c.motion_kind == MOTION_BLEND_TREE && depth < BLEND_MAX_DEPTH) {
       push_frame(rig, params, stack, depth, c.motion_index, eff, sign, offset, c.time_scale);
     } else {
-      f.acc += wi * pcmath::abs_f(1.0f / c.time_scale);  // empty child: 1 s like an empty state (S2)
+      f.acc += wi * c.fixed_length;  // empty child: |1 / time_scale|, 1 s like an empty state (S2), baked
     }
   }
   // Guard: a zero or negative length (e.g. all-negative Direct weights) would stall or reverse time.
