@@ -306,10 +306,11 @@ struct BakedBlendChild {
   float cycle_offset;
   uint direct_parameter;// PC_NONE if unused
   // Constants of the update baked once (bake_child_constants), so that neither backend divides
-  // per unit and tick (on GPUs the correctly rounded division, D2, is the state machines' largest
-  // cost): the length the child adds to its node's (B2) where it is not walked, |clip duration /
-  // time_scale| for a clip and |1 / time_scale| otherwise (empty, or a tree at BLEND_MAX_DEPTH);
-  // and for a 1D node's child i below the last, 1 / (threshold[i+1] - threshold[i]) (B12).
+  // per unit and tick (on NVIDIA the correctly rounded division, D2, took a fifth of the state
+  // machines' time: docs/performance.md): the length the child adds to its node's (B2) where it
+  // is not walked, |clip duration / time_scale| for a clip and |1 / time_scale| otherwise (empty,
+  // or a tree at BLEND_MAX_DEPTH); and for a 1D node's child i below the last,
+  // 1 / (threshold[i+1] - threshold[i]) (B12).
   float fixed_length;
   float inv_gap;
 };
