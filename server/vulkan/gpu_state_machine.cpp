@@ -192,8 +192,8 @@ VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_
   }
   rig_ = std::move(rig);
   const BakedRig& r = *rig_;
-  shape_ = state_machine_shape(r);
-  auto sm = pipelines_->state_machine(ctx_, shape_);
+  const StateMachineShape shape = state_machine_shape(r);
+  auto sm = pipelines_->state_machine(ctx_, shape);
   if (!sm.ok()) return sm.status();
   state_machine_ = sm.value();
   unit_count_ = unit_count;
@@ -254,11 +254,11 @@ VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_
     if (!s.ok()) return s;
   }
   // Scratch the shader keeps in private memory needs no buffer (make binds 16 bytes).
-  VkStatus s = make(consumed_, shape_.private_consumed_words > 0 ? 0 : param_bytes, MemoryKind::kDevice,
+  VkStatus s = make(consumed_, shape.private_consumed_words > 0 ? 0 : param_bytes, MemoryKind::kDevice,
                     "consumed triggers");
   if (s.ok())
     s = make(blend_weights_,
-             shape_.private_weights > 0 ? 0 : VkDeviceSize{unit_count_} * r.blend_children.size() * sizeof(float),
+             shape.private_weights > 0 ? 0 : VkDeviceSize{unit_count_} * r.blend_children.size() * sizeof(float),
              MemoryKind::kDevice, "blend weights");
   if (s.ok()) s = make(counter_, sizeof(std::uint32_t), MemoryKind::kDevice, "fired event counter");
   if (s.ok()) s = make(writes_, 16, MemoryKind::kUpload, "parameter writes");

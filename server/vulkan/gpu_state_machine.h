@@ -112,8 +112,6 @@ class GpuStateMachine final : public PassRecorder {
   // How many ticks fired more events than their submission copied (each one extra download).
   std::uint32_t event_downloads() const { return event_downloads_; }
   std::uint32_t overflow_reruns() const { return overflow_reruns_; }  // how often the list was too small
-  // The shader's specialization for this rig (sizes, features, where the scratch lives).
-  const StateMachineShape& shape() const { return shape_; }
 
  private:
   explicit GpuStateMachine(VulkanContext& ctx) : ctx_(ctx) {}
@@ -136,7 +134,6 @@ class GpuStateMachine final : public PassRecorder {
 
   VulkanContext& ctx_;
   std::shared_ptr<const BakedRig> rig_;
-  StateMachineShape shape_;
   std::uint32_t unit_count_ = 0;
   std::uint32_t param_count_ = 0;
   std::uint32_t layer_count_ = 0;

@@ -220,7 +220,6 @@ TEST(GpuStateMachineShape, CoversTheLargestNodeDeepestTreeAndMostLeaves) {
   EXPECT_EQ(none.features, 0u);
 }
 
-// Each controller feature the shader can leave out is detected from the baked rig, one at a time.
 // Private scratch up to its limits, one 32-bit word per 32 parameters; device memory beyond them.
 TEST(GpuStateMachineShape, ScratchIsPrivateWhereTheRigFits) {
   BakedRig rig;
@@ -244,6 +243,7 @@ TEST(GpuStateMachineShape, ScratchIsPrivateWhereTheRigFits) {
   EXPECT_EQ(s.private_consumed_words, 0u);
 }
 
+// Each controller feature the shader can leave out is detected from the baked rig, one at a time.
 TEST(GpuStateMachineShape, FeaturesAreTheOnesTheRigUses) {
   auto features_with = [](auto&& edit) {
     BakedRig rig;

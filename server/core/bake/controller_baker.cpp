@@ -11,6 +11,8 @@
 #include <unordered_map>
 #include <vector>
 
+#include "core/runtime/math/scalar_math.h"
+
 namespace posecast {
 
 namespace {
@@ -657,7 +659,7 @@ bool bake_controller(const Rig& rig, BakedRig& out, Diagnostics& diag) {
 }
 
 void bake_child_constants(std::span<BakedBlendChild> children, bool one_d, std::span<const BakedClip> clips) {
-  auto abs_f = [](float x) { return x < 0.0f ? -x : x; };
+  using pcmath::abs_f;  // the runtime's, as motion_eval used it
   for (std::size_t i = 0; i < children.size(); ++i) {
     BakedBlendChild& c = children[i];
     const bool clip = c.motion_kind == MOTION_CLIP && c.motion_index < clips.size();
