@@ -43,6 +43,31 @@ layout(constant_id = 8) const uint kPrivateConsumedWords = 0u;
 float g_bw[kPrivateWeights > 0u ? kPrivateWeights : 1u];
 uint g_consumed[kPrivateConsumedWords > 0u ? kPrivateConsumedWords : 1u];
 
+// A private array indexed by a run-time value goes to local memory on NVIDIA (448 bytes per
+// invocation for dense64 on the H100, 2026-12-23), one indexed by constants stays in registers.
+// So the arrays are indexed through these: where the rig sizes an array to one element the
+// index is 0; where it has at most kSelectMax elements (StateMachineShape::select_max), an access
+// is a select over every element, unrolled. The values are the same either way.
+layout(constant_id = 9) const uint kSelectMax = 0u;
+uint layer_slot(uint l) { return kMaxLayers == 1u ? 0u : l; }
+uint frame_slot(uint d) { return kMaxFrames == 1u ? 0u : d; }
+uint consumed_word(uint p) { return kPrivateConsumedWords == 1u ? 0u : p >> 5u; }
+float bw_at(uint k) {
+  if (kPrivateWeights > kSelectMax) return g_bw[k];
+  float r = g_bw[0];
+  [[unroll]] for (uint j = 1u; j < kPrivateWeights; ++j)
+    if (j == k) r = g_bw[j];
+  return r;
+}
+void set_bw(uint k, float v) {
+  if (kPrivateWeights > kSelectMax) {
+    g_bw[k] = v;
+    return;
+  }
+  [[unroll]] for (uint j = 0u; j < kPrivateWeights; ++j)
+    if (j == k) g_bw[j] = v;
+}
+
 LayerState load_layer_state(uint i) {
   if (!kVectorRecords) return states_in[i];
   uvec4 a = states_in4[3u * i], b = states_in4[3u * i + 1u], c = states_in4[3u * i + 2u];
@@ -138,9 +163,19 @@ float parameter_value(uint p) {
 }
 
 // ---- blend_tree_weights.cpp ------------------------------------------------------------------------
+// w[i] = v for a run-time i (see kSelectMax).
+void set_w(inout float w[kMaxChildren], uint i, float v) {
+  if (kMaxChildren > kSelectMax) {
+    w[i] = v;
+    return;
+  }
+  [[unroll]] for (uint j = 0u; j < kMaxChildren; ++j)
+    if (j == i) w[j] = v;
+}
+
 // `cb` = index of the node's first child in blend_children.
 void blend_weights_1d(uint cb, uint n, float x_in, inout float w[kMaxChildren]) {
-  for (uint i = 0u; i < n; ++i) w[i] = 0.0;
+  [[unroll]] for (uint i = 0u; i < kMaxChildren; ++i) w[i] = 0.0;  // (all: constant indices)
   if (n == 0u) return;
   if (n == 1u) {
     w[0] = 1.0;
@@ -153,7 +188,7 @@ void blend_weights_1d(uint cb, uint n, float x_in, inout float w[kMaxChildren]) 
   if (on > 0.0) {
     precise float share = div_rn(1.0, on);
     for (uint i = 0u; i < n; ++i)
-      if (blend_children[cb + i].threshold == x) w[i] = share;
+      if (blend_children[cb + i].threshold == x) set_w(w, i, share);
     return;
   }
   for (uint i = 0u; i + 1u < n; ++i) {
@@ -163,8 +198,8 @@ void blend_weights_1d(uint cb, uint n, float x_in, inout float w[kMaxChildren]) 
       float inv = blend_children[cb + i].inv_gap;  // 1 / (t1 - t0), baked (D2: as div_rn)
       precise float a = (t1 - x) * inv;
       precise float b = (x - t0) * inv;
-      w[i] = a;
-      w[i + 1u] = b;
+      set_w(w, i, a);
+      set_w(w, i + 1u, b);
       return;
     }
   }
@@ -372,14 +407,45 @@ struct MotionLeaf {
 const uint ME_CUR = 0u;
 const uint ME_DST = 1u;
 const uint ME_TMP = 2u;
-MotionLeaf g_leaves[3][kMaxLeaves];
-uint g_me_count[3];
-float g_me_duration[3];
 // Which motion (kind, index) each slot holds, PC_NONE for none: an evaluation is a pure function
 // of the motion and the update's parameter snapshot (P7), so write_pose and the synced layers reuse
 // the slot update_layer filled instead of walking the same tree again (as cpu::MotionSlots).
-uint g_me_kind[3];
-uint g_me_index[3];
+struct MotionSlot {
+  uint kind;
+  uint index;
+  uint count;  // leaves
+  float duration;
+};
+MotionSlot g_me[3];
+MotionLeaf g_leaves[3u * kMaxLeaves];  // slot m's at m * kMaxLeaves
+// Through constant indices only (see kSelectMax): the slots always, the leaves where few.
+MotionSlot slot_at(uint m) {
+  MotionSlot r = g_me[0];
+  [[unroll]] for (uint a = 1u; a < 3u; ++a)
+    if (a == m) r = g_me[a];
+  return r;
+}
+void set_slot(uint m, MotionSlot s) {
+  [[unroll]] for (uint a = 0u; a < 3u; ++a)
+    if (a == m) g_me[a] = s;
+}
+MotionLeaf leaf_at(uint m, uint i) {
+  uint k = m * kMaxLeaves + i;
+  if (3u * kMaxLeaves > kSelectMax) return g_leaves[k];
+  MotionLeaf r = g_leaves[0];
+  [[unroll]] for (uint j = 1u; j < 3u * kMaxLeaves; ++j)
+    if (j == k) r = g_leaves[j];
+  return r;
+}
+void set_leaf(uint m, uint i, MotionLeaf v) {
+  uint k = m * kMaxLeaves + i;
+  if (3u * kMaxLeaves > kSelectMax) {
+    g_leaves[k] = v;
+    return;
+  }
+  [[unroll]] for (uint j = 0u; j < 3u * kMaxLeaves; ++j)
+    if (j == k) g_leaves[j] = v;
+}
 
 struct Frame {
   uint node;
@@ -419,7 +485,7 @@ void node_weights(uint node_index, inout float w[kMaxChildren]) {
 // evaluate_motion meets it). Computed once per unit, at one place, then read by the walk.
 uint g_wbase;  // unit * blend_child_count
 float child_weight(uint node_first_child, uint i) {
-  if (kPrivateWeights > 0u) return g_bw[node_first_child + i];
+  if (kPrivateWeights > 0u) return bw_at(node_first_child + i);
   return blend_weights[g_wbase + node_first_child + i];
 }
 
@@ -428,11 +494,15 @@ void compute_blend_weights() {
     float w[kMaxChildren];
     node_weights(nd, w);
     uint first = blend_nodes[nd].first_child;
-    for (uint i = 0u; i < blend_nodes[nd].child_count; ++i) {
-      if (kPrivateWeights > 0u)
-        g_bw[first + i] = w[i];
-      else
-        blend_weights[g_wbase + first + i] = w[i];
+    uint count = blend_nodes[nd].child_count;
+    uint bound = kMaxChildren <= kSelectMax ? kMaxChildren : count;  // constant where small
+    [[unroll]] for (uint i = 0u; i < bound; ++i) {
+      if (i < count) {
+        if (kPrivateWeights > 0u)
+          set_bw(first + i, w[i]);
+        else
+          blend_weights[g_wbase + first + i] = w[i];
+      }
     }
   }
 }
@@ -440,7 +510,7 @@ void compute_blend_weights() {
 Frame g_stack[kMaxFrames];
 
 void push_frame(inout uint depth, uint node, float weight, float sign, float offset, float time_scale) {
-  uint d = depth++;
+  uint d = frame_slot(depth++);
   g_stack[d].node = node;
   g_stack[d].next = 0u;
   g_stack[d].weight = weight;
@@ -454,17 +524,18 @@ void push_frame(inout uint depth, uint node, float weight, float sign, float off
 // Writes slot `m`. The frame push is deferred to the top of the loop so that the node weights
 // are computed at one place (same operations, same order as the C++ recursion-free walk).
 void evaluate_motion(uint kind, uint index, uint m) {
-  g_me_kind[m] = kind;
-  g_me_index[m] = index;
-  g_me_count[m] = 0u;
-  g_me_duration[m] = 1.0;
+  MotionSlot ms = MotionSlot(kind, index, 0u, 1.0);
   if (kind == MOTION_CLIP) {
-    g_leaves[m][0] = MotionLeaf(index, 1.0, 1.0, 0.0);
-    g_me_count[m] = 1u;
-    g_me_duration[m] = clips[index].duration;
+    set_leaf(m, 0u, MotionLeaf(index, 1.0, 1.0, 0.0));
+    ms.count = 1u;
+    ms.duration = clips[index].duration;
+    set_slot(m, ms);
     return;
   }
-  if (kind != MOTION_BLEND_TREE) return;
+  if (kind != MOTION_BLEND_TREE) {
+    set_slot(m, ms);
+    return;
+  }
 
   uint depth = 0u;
   bool push = true;
@@ -476,7 +547,7 @@ void evaluate_motion(uint kind, uint index, uint m) {
       push_frame(depth, p_node, p_weight, p_sign, p_offset, p_ts);
       push = false;
     }
-    uint fi = depth - 1u;
+    uint fi = frame_slot(depth - 1u);
     BakedBlendNode node = blend_nodes[g_stack[fi].node];
     if (g_stack[fi].next == node.child_count) {
       precise float len = g_stack[fi].acc;
@@ -490,7 +561,7 @@ void evaluate_motion(uint kind, uint index, uint m) {
         duration = len;
         break;
       }
-      uint pi = depth - 1u;
+      uint pi = frame_slot(depth - 1u);
       precise float q = div_rn(len, ts);
       uint parent_first = blend_nodes[g_stack[pi].node].first_child;
       precise float acc = g_stack[pi].acc + child_weight(parent_first, g_stack[pi].next - 1u) * abs_f(q);
@@ -509,10 +580,10 @@ void evaluate_motion(uint kind, uint index, uint m) {
     if (c.motion_kind == MOTION_CLIP) {
       precise float acc = g_stack[fi].acc + wi * c.fixed_length;  // |duration / time_scale|, baked
       g_stack[fi].acc = acc;
-      uint n = g_me_count[m];
+      uint n = ms.count;
       if (n < STATE_MAX_LEAVES && n < kMaxLeaves) {
-        g_leaves[m][n] = MotionLeaf(c.motion_index, eff, sign, offset);
-        g_me_count[m] = n + 1u;
+        set_leaf(m, n, MotionLeaf(c.motion_index, eff, sign, offset));
+        ms.count = n + 1u;
       }
     } else if (c.motion_kind == MOTION_BLEND_TREE && depth < BLEND_MAX_DEPTH && depth < kMaxFrames) {
       push = true;
@@ -526,23 +597,23 @@ void evaluate_motion(uint kind, uint index, uint m) {
       g_stack[fi].acc = acc;
     }
   }
-  g_me_duration[m] = duration > 0.0 ? duration : 1.0;
+  ms.duration = duration > 0.0 ? duration : 1.0;
+  set_slot(m, ms);
 }
 
 // The slot holding motion (kind, index): one that already does, else ME_TMP evaluated now. The
 // slot is valid until the next evaluation into it.
 uint motion_slot(uint kind, uint index) {
-  for (uint m = 0u; m < 3u; ++m)
-    if (g_me_kind[m] == kind && g_me_index[m] == index) return m;
+  uint found = PC_NONE;
+  [[unroll]] for (uint m = 0u; m < 3u; ++m)
+    if (found == PC_NONE && g_me[m].kind == kind && g_me[m].index == index) found = m;
+  if (found != PC_NONE) return found;
   evaluate_motion(kind, index, ME_TMP);
   return ME_TMP;
 }
 
 void clear_motion_slot(uint m) {
-  g_me_kind[m] = PC_NONE;
-  g_me_index[m] = PC_NONE;
-  g_me_count[m] = 0u;
-  g_me_duration[m] = 1.0;
+  set_slot(m, MotionSlot(PC_NONE, PC_NONE, 0u, 1.0));
 }
 
 // ---- state_machine_stage.cpp ----------------------------------------------------------------------
@@ -576,14 +647,14 @@ void consume_triggers(uint first, uint count) {
     BakedCondition c = conditions[first + i];
     if (c.param_type != PARAM_TRIGGER || c.mode == COND_IF_NOT) continue;
     if (kPrivateConsumedWords > 0u)
-      g_consumed[c.parameter >> 5u] |= 1u << (c.parameter & 31u);
+      g_consumed[consumed_word(c.parameter)] |= 1u << (c.parameter & 31u);
     else
       consumed[g_pbase + c.parameter] = 1u;
   }
 }
 
 bool was_consumed(uint p) {
-  if (kPrivateConsumedWords > 0u) return (g_consumed[p >> 5u] & (1u << (p & 31u))) != 0u;
+  if (kPrivateConsumedWords > 0u) return (g_consumed[consumed_word(p)] & (1u << (p & 31u))) != 0u;
   return consumed[g_pbase + p] != 0u;
 }
 
@@ -684,15 +755,15 @@ float state_length(uint layer, uint state, float own_length) {
     if (L.synced_layer != layer || (L.flags & LAYER_FLAG_SYNC_AFFECTS_TIMING) == 0u) continue;
     uint base = L.first_synced_motion + 2u * state;
     uint m = motion_slot(synced_motions[base], synced_motions[base + 1u]);
-    float w = g_ls[k].weight;
-    len = (1.0 - w) * len + w * g_me_duration[m];
+    float w = g_ls[layer_slot(k)].weight;
+    len = (1.0 - w) * len + w * slot_at(m).duration;
   }
   return len;
 }
 
 float state_length_now(uint layer, uint state) {
   BakedState s = states[state];
-  float own = g_me_duration[motion_slot(s.motion_kind, s.motion_index)];
+  float own = slot_at(motion_slot(s.motion_kind, s.motion_index)).duration;
   return state_length(layer, state, own);
 }
 
@@ -767,8 +838,10 @@ void instance_events(uint layer, uint state, uint m, float tau_prev, float tau, 
                      float instance_weight, float layer_weight) {
   if (!uses(SM_FEATURE_CLIP_EVENTS)) return;
   float state_offset = state_cycle_offset(states[state]);
-  for (uint i = 0u; i < g_me_count[m]; ++i) {
-    MotionLeaf leaf = g_leaves[m][i];
+  uint count = slot_at(m).count;
+  for (uint i = 0u; i < kMaxLeaves; ++i) {  // (count <= kMaxLeaves; a constant bound unrolls)
+    if (i >= count) break;
+    MotionLeaf leaf = leaf_at(m, i);
     precise float w = instance_weight * leaf.weight;
     if (w <= 0.0) continue;
     BakedClip clip = clips[leaf.clip];
@@ -783,8 +856,10 @@ void emit_contributors(uint state, uint m, float tau, float instance_weight, uin
   BakedState s = states[state];
   float state_offset = state_cycle_offset(s);
   uint flags = (s.flags & STATE_WRITE_DEFAULTS) != 0u ? CONTRIB_WRITE_DEFAULTS : 0u;
-  for (uint i = 0u; i < g_me_count[m]; ++i) {
-    MotionLeaf leaf = g_leaves[m][i];
+  uint leaves = slot_at(m).count;
+  for (uint i = 0u; i < kMaxLeaves; ++i) {
+    if (i >= leaves) break;
+    MotionLeaf leaf = leaf_at(m, i);
     precise float w = instance_weight * leaf.weight;
     if (w == 0.0 || count >= capacity) continue;
     BakedClip clip = clips[leaf.clip];
@@ -895,9 +970,10 @@ void exit_instance_events(uint layer, uint state, float layer_weight) {
 // U2 for layer l on g_ls[l]; the pass record goes to g_passes[l].
 void update_layer(uint l) {
   BakedLayer layer = layers[l];
-  LayerState ls = g_ls[l];
-  g_passes[l].advanced = false;
-  g_passes[l].captured = false;
+  uint li = layer_slot(l);
+  LayerState ls = g_ls[li];
+  g_passes[li].advanced = false;
+  g_passes[li].captured = false;
 
   if ((ls.flags & LAYER_STATE_STARTED) == 0u) {
     Route route;
@@ -915,8 +991,8 @@ void update_layer(uint l) {
       ls.progress = 0.0;
       enter_instance_events(l, route.state, ls.weight);
     }
-    g_passes[l].pre = ls;
-    g_ls[l] = ls;
+    g_passes[li].pre = ls;
+    g_ls[li] = ls;
     return;
   }
 
@@ -930,14 +1006,14 @@ void update_layer(uint l) {
     uint st = inst == 0u ? ls.current_state : ls.dst_state;
     BakedState s = states[st];
     evaluate_motion(s.motion_kind, s.motion_index, inst);
-    float len = state_length(l, st, g_me_duration[inst]);
+    float len = state_length(l, st, slot_at(inst).duration);
     if (inst == 0u) {
       advance_instance(s, len, ls.tau, ls.tau_prev, ls.flags, LAYER_STATE_CUR_NEW, LAYER_STATE_CUR_HAS_PREV);
     } else {
       advance_instance(s, len, ls.dst_tau, ls.dst_tau_prev, ls.flags, LAYER_STATE_DST_NEW, LAYER_STATE_DST_HAS_PREV);
     }
   }
-  g_passes[l].advanced = true;
+  g_passes[li].advanced = true;
 
   // U2.2
   bool cur_is_dst_eval = false;
@@ -986,7 +1062,7 @@ void update_layer(uint l) {
                       ls.progress, ls.weight);
     }
   }
-  g_passes[l].pre = ls;
+  g_passes[li].pre = ls;
 
   // U2.3
   Choice choice;
@@ -1044,7 +1120,7 @@ void update_layer(uint l) {
     }
   }
   if (choice.transition == PC_NONE) {
-    g_ls[l] = ls;
+    g_ls[li] = ls;
     return;
   }
 
@@ -1057,7 +1133,7 @@ void update_layer(uint l) {
   }
   uint dest = choice.route.state;
   // Only an interruption chooses while in a transition (U2.3): without the feature the compiler
-  // can then drop the frozen-pose capture and the pass record it keeps alive (g_passes[l].pre).
+  // can then drop the frozen-pose capture and the pass record it keeps alive (g_passes[li].pre).
   if (uses(SM_FEATURE_INTERRUPTIONS) && in_tr) {
     float len_src = 0.0;
     if ((nt.flags & TRANS_FIXED_DURATION) == 0u) {
@@ -1070,7 +1146,7 @@ void update_layer(uint l) {
     ls.frozen_duration = (nt.flags & TRANS_FIXED_DURATION) != 0u ? nt.duration : fd;
     ls.flags |= LAYER_STATE_FROM_FROZEN;
     ls.flags &= ~(LAYER_STATE_CUR_NEW | LAYER_STATE_CUR_HAS_PREV);
-    g_passes[l].captured = true;
+    g_passes[li].captured = true;
   }
   ls.flags |= LAYER_STATE_IN_TRANSITION | LAYER_STATE_DST_NEW;
   ls.flags &= ~LAYER_STATE_DST_HAS_PREV;
@@ -1092,9 +1168,9 @@ void update_layer(uint l) {
                LAYER_STATE_CUR_NEW;
     ls.transition = PC_NONE;
     ls.dst_state = PC_NONE;
-    g_passes[l].captured = false;
+    g_passes[li].captured = false;
   }
-  g_ls[l] = ls;
+  g_ls[li] = ls;
 }
 
 void main() {
@@ -1110,17 +1186,20 @@ void main() {
   uint lc = pc.layer_count;
   uint pcount = pc.param_count;
   if (kPrivateConsumedWords > 0u) {
-    for (uint w = 0u; w < kPrivateConsumedWords; ++w) g_consumed[w] = 0u;
+    [[unroll]] for (uint w = 0u; w < kPrivateConsumedWords; ++w) g_consumed[w] = 0u;
   } else {
     for (uint p = 0u; p < pcount; ++p) consumed[g_pbase + p] = 0u;
   }
-  for (uint l = 0u; l < lc && l < kMaxLayers; ++l) g_ls[l] = load_layer_state(g_sbase + l);
+  [[unroll]] for (uint l = 0u; l < kMaxLayers; ++l)
+    if (l < lc) g_ls[l] = load_layer_state(g_sbase + l);
 
   uint layer_offset[kMaxLayers];
   uint acc = 0u;
-  for (uint l = 0u; l < lc && l < kMaxLayers; ++l) {
-    layer_offset[l] = acc;
-    acc += layers[l].max_contributors;
+  [[unroll]] for (uint l = 0u; l < kMaxLayers; ++l) {
+    if (l < lc) {
+      layer_offset[l] = acc;
+      acc += layers[l].max_contributors;
+    }
   }
   uint contrib_base = slot * pc.contributors_per_unit;
 
@@ -1133,12 +1212,13 @@ void main() {
       bool synced = layer.synced_layer != PC_NONE;
       if (synced != (round == 1u)) continue;
       uint src = synced ? layer.synced_layer : l;
-      float weight = g_ls[l].weight;
+      uint li = layer_slot(l), si = layer_slot(src);
+      float weight = g_ls[li].weight;
       uint synced_base = synced ? layer.first_synced_motion : PC_NONE;
       if (!synced) {
         update_layer(l);
-      } else if (g_passes[src].advanced) {  // events of the mirrored instances with this layer's leaves
-        LayerState pre = g_passes[src].pre;
+      } else if (g_passes[si].advanced) {  // events of the mirrored instances with this layer's leaves
+        LayerState pre = g_passes[si].pre;
         bool in_tr = (pre.flags & LAYER_STATE_IN_TRANSITION) != 0u;
         [[dont_unroll]] for (uint inst = 0u; inst < 2u; ++inst) {
           if (inst == 0u ? (pre.flags & LAYER_STATE_FROM_FROZEN) != 0u : !in_tr) continue;
@@ -1151,22 +1231,23 @@ void main() {
         }
       }
       if (synced) {
-        LayerState mirrored = g_ls[src];
+        LayerState mirrored = g_ls[si];
         mirrored.weight = weight;
-        g_ls[l] = mirrored;
+        g_ls[li] = mirrored;
       }
       LayerState basis;  // (no ?: between a block struct and a local one: glslang emits invalid SPIR-V)
-      if (g_passes[src].captured) {
-        basis = g_passes[src].pre;
+      if (g_passes[si].captured) {
+        basis = g_passes[si].pre;
       } else {
-        basis = g_ls[src];
+        basis = g_ls[si];
       }
       if (synced) basis.weight = weight;
-      write_pose(basis, synced_base, g_passes[src].captured, contrib_base + layer_offset[l], layer.max_contributors,
+      write_pose(basis, synced_base, g_passes[si].captured, contrib_base + layer_offset[li], layer.max_contributors,
                  g_sbase + l);
     }
   }
   for (uint p = 0u; p < pcount; ++p)
     params_out[g_pbase + p] = was_consumed(p) ? 0u : params_in[g_pbase + p];
-  for (uint l = 0u; l < lc && l < kMaxLayers; ++l) store_layer_state(g_sbase + l, g_ls[l]);
+  [[unroll]] for (uint l = 0u; l < kMaxLayers; ++l)
+    if (l < lc) store_layer_state(g_sbase + l, g_ls[l]);
 }

@@ -94,7 +94,7 @@ VkExpected<VkPipeline> GpuStateMachinePipelines::state_machine(VulkanContext& ct
   if (it == state_machines_.end()) {
     const std::uint32_t spec[] = {shape.max_children, shape.max_leaves, shape.max_frames, shape.max_layers, local_size,
                                   shape.features, vector_records ? 1u : 0u, shape.private_weights,
-                                  shape.private_consumed_words};
+                                  shape.private_consumed_words, shape.select_max};
     auto made = ctx.create_compute_pipeline(pipeline_layout, spirv::state_machine_code(), "state_machine", spec);
     if (!made.ok()) return made.status();
     it = state_machines_.emplace(shape, made.take()).first;
@@ -142,6 +142,8 @@ StateMachineShape state_machine_shape(const BakedRig& rig) {
   if (words <= StateMachineShape::kPrivateConsumedWordsMax) s.private_consumed_words = static_cast<std::uint32_t>(words);
   if (const char* env = std::getenv("POSECAST_GPU_SM_PRIVATE_SCRATCH"); env != nullptr && std::strcmp(env, "0") == 0)
     s.private_weights = s.private_consumed_words = 0;
+  if (const char* env = std::getenv("POSECAST_GPU_SM_SELECT"); env != nullptr && std::strcmp(env, "0") == 0)
+    s.select_max = 0;
   return s;
 }
 

@@ -11,7 +11,9 @@
 // `posecast parity` runs the same comparison at any size on any device.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <string>
+#include <vector>
 
 #include "core/import/rig_loader.h"
 #include "test_paths.h"
@@ -143,6 +145,24 @@ TEST_F(VulkanTest, StateMachineParityWithScratchInDeviceMemory) {
   expect_parity(*ctx_, complete, 101, 120, 41, false, true);
 }
 
+// Small private arrays (motion slots and leaves, blend weights, a node's child weights) are
+// reached through constant indices (StateMachineShape::select_max); POSECAST_GPU_SM_SELECT=0
+// indexes every one at run time. Both against the CPU, on the rigs whose arrays are all small by
+// default: the Fox (blend trees) and the interruption rig (triggers, events, interruptions).
+// GpuStateMachineShape.ParityRigsCoverBothIndexingForms says which rig takes which form.
+TEST_F(VulkanTest, StateMachineParityWithPrivateArraysIndexedAtRunTime) {
+  const std::string fox = test::source_path("assets/fox/rig.json");
+  const std::string interrupts = test::data_path("controllers/interrupts/rig.json");
+  test::ScopedEnv off("POSECAST_GPU_SM_SELECT", "0");
+  for (const std::string& manifest : {fox, interrupts}) {
+    auto rig = load_baked(manifest);
+    ASSERT_TRUE(rig);
+    EXPECT_EQ(vk::state_machine_shape(*rig).select_max, 0u) << manifest;
+  }
+  expect_parity(*ctx_, fox, 300, 90, 42, false, false);
+  expect_parity(*ctx_, interrupts, 101, 120, 43, true, true);
+}
+
 // The full size for every parity rig: 1000 units x 1000 ticks. Minutes on lavapipe, so CI
 // runs these in the release build only (scripts/test); the runs above also run under the
 // sanitizers.
@@ -241,6 +261,47 @@ TEST(GpuStateMachineShape, ScratchIsPrivateWhereTheRigFits) {
   s = vk::state_machine_shape(rig);  // nothing to hold: 0, the buffer form (with empty buffers)
   EXPECT_EQ(s.private_weights, 0u);
   EXPECT_EQ(s.private_consumed_words, 0u);
+}
+
+// Which indexing form (state_machine.comp, kSelectMax) each array of the parity rigs takes by
+// default, so that their parity tests run both: an array of one element is indexed by 0; one of
+// at most select_max elements by selects; a larger one at run time. (A node's child weights are
+// small in every rig; their run-time form runs with POSECAST_GPU_SM_SELECT=0.)
+TEST(GpuStateMachineShape, ParityRigsCoverBothIndexingForms) {
+  struct Shape {
+    std::string manifest;
+    vk::StateMachineShape s;
+  };
+  std::vector<Shape> rigs;
+  for (const std::string& manifest :
+       {test::source_path("assets/fox/rig.json"), test::source_path("assets/fox/rig-layers.json"),
+        test::data_path("controllers/complete/rig.json"), test::data_path("controllers/interrupts/rig.json")}) {
+    auto rig = load_baked(manifest);
+    ASSERT_TRUE(rig) << manifest;
+    rigs.push_back({manifest, vk::state_machine_shape(*rig)});
+    EXPECT_EQ(rigs.back().s.select_max, vk::StateMachineShape::kDefaultSelectMax) << manifest;
+  }
+  auto count = [&](auto&& pred) {
+    return std::count_if(rigs.begin(), rigs.end(), [&](const Shape& r) { return pred(r.s); });
+  };
+  const std::uint32_t sel = vk::StateMachineShape::kDefaultSelectMax;
+  // The motion slots' leaves (3 slots of max_leaves each).
+  EXPECT_GT(count([&](const vk::StateMachineShape& s) { return 3 * s.max_leaves <= sel; }), 0);
+  EXPECT_GT(count([&](const vk::StateMachineShape& s) { return 3 * s.max_leaves > sel; }), 0);
+  // The blend weights held privately.
+  EXPECT_GT(count([&](const vk::StateMachineShape& s) { return s.private_weights > 0 && s.private_weights <= sel; }), 0);
+  EXPECT_GT(count([&](const vk::StateMachineShape& s) { return s.private_weights > sel; }), 0);
+  // Layer states and tree frames: one (index 0) or several (run time).
+  EXPECT_GT(count([](const vk::StateMachineShape& s) { return s.max_layers == 1; }), 0);
+  EXPECT_GT(count([](const vk::StateMachineShape& s) { return s.max_layers > 1; }), 0);
+  EXPECT_GT(count([](const vk::StateMachineShape& s) { return s.max_frames == 1; }), 0);
+  EXPECT_GT(count([](const vk::StateMachineShape& s) { return s.max_frames > 1; }), 0);
+  EXPECT_EQ(count([&](const vk::StateMachineShape& s) { return s.max_children <= sel; }), 4);
+
+  test::ScopedEnv off("POSECAST_GPU_SM_SELECT", "0");
+  auto rig = load_baked(rigs[0].manifest);
+  ASSERT_TRUE(rig);
+  EXPECT_EQ(vk::state_machine_shape(*rig).select_max, 0u);
 }
 
 // Each controller feature the shader can leave out is detected from the baked rig, one at a time.
