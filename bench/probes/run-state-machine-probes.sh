@@ -8,8 +8,8 @@
 #
 # Prints one line per run (state_machine ms, its roofline fraction, registers and local memory)
 # and appends each run's JSON to OUTDIR/runs.jsonl: main's state machines alone with shader
-# statistics, then alternating with the probe's variant 0, then every ablation (1-9), then
-# `posecast parity` on the interruption and complete rigs. About 20 s per run on an H100.
+# statistics, then alternating with the probe's variant 0, then every ablation (1-9), main at
+# workgroups of 512, 768 and 1,024, then `posecast parity` on the interruption and complete rigs. About 20 s per run on an H100.
 # POSECAST_PROBE_DEVICE / _UNITS / _WARMUP override the device (NVIDIA), the units (1M) and the
 # warm-up (2 s), e.g. for a dry run on lavapipe.
 set -uo pipefail
@@ -46,6 +46,10 @@ for i in 1 2 3; do
 done
 for a in 1 2 3 4 5 6 7 8 9; do run "probe-$a" env POSECAST_GPU_SM_ABLATION=$a "$probe" "${bench[@]}"; done
 run "probe-0 last" env POSECAST_GPU_SM_ABLATION=0 "$probe" "${bench[@]}"
+# Larger workgroups make the driver fit fewer registers per invocation (65,536 per SM / size):
+# more warps resident, or spills.
+for size in 512 768 1024; do run "main ls$size" env POSECAST_GPU_SM_LOCAL_SIZE=$size "$main" "${bench[@]}"; done
+run "main last" "$main" "${bench[@]}"
 for rig in tests/data/controllers/interrupts/rig.json tests/data/controllers/complete/rig.json; do
   echo "parity $rig: $(timeout 120 "$main" parity --device "$device" --rig "$rig" --units 1000 --ticks 300 2>&1 | tail -1)"
 done

@@ -43,9 +43,9 @@ struct StateMachineShape {
   static constexpr std::uint32_t kPrivateWeightsMax = 64, kPrivateConsumedWordsMax = 4;
   // Private arrays of at most this many elements are reached through constant indices only (a
   // select per element: constant 9), larger ones by run-time index. NVIDIA's compiler keeps the
-  // first in registers and puts the second in local memory: on an H200, 0.92x the state-machine
-  // time of 1M dense64 units (docs/performance.md). POSECAST_GPU_SM_SELECT=0: every array by
-  // run-time index (the same results).
+  // first in registers and puts the second in local memory: 0.96x the state-machine time of 1M
+  // dense64 units on an H100, 0.92x on an H200 (docs/performance.md). POSECAST_GPU_SM_SELECT=0:
+  // every array by run-time index (the same results).
   static constexpr std::uint32_t kDefaultSelectMax = 8;
   std::uint32_t select_max = kDefaultSelectMax;
   auto operator<=>(const StateMachineShape&) const = default;
