@@ -531,6 +531,9 @@ Status Engine::create_units(const v1::CreateUnitsRequest& req, v1::CreateUnitsRe
       if (Status s = check_layer_weight(rigs_[rid], u.layer_weights(k), f + ".layer_weights[" + std::to_string(k) + "]", "the new unit"); !s.ok())
         return s;
   }
+  std::map<std::uint32_t, std::uint32_t> new_per_rig;
+  for (std::uint32_t rid : rig_ids) ++new_per_rig[rid];
+  for (auto [rid, n] : new_per_rig) world_.reserve_units(rid, rigs_[rid].unit_count + n);
   for (int i = 0; i < req.units_size(); ++i) {
     const v1::UnitSpec& u = req.units(i);
     const std::uint32_t rid = rig_ids[static_cast<std::size_t>(i)];
@@ -691,6 +694,7 @@ Status Engine::add_demo_units() {
   const float spacing = 1.5f / rig.metres_per_unit;  // 1.5 m apart on a grid
   const auto side = static_cast<std::uint32_t>(std::ceil(std::sqrt(double(options_.demo_units))));
   std::vector<UnitId> ids;
+  world_.reserve_units(rid, rig.unit_count + options_.demo_units);
   for (std::uint32_t i = 0; i < options_.demo_units; ++i) {
     const UnitId id = world_.create_unit(rid);
     baked::Mat3x4 root = identity_matrix();

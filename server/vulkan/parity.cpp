@@ -243,6 +243,8 @@ RunResult run(std::shared_ptr<const BakedRig> rig, const RunOptions& o) {
   World cpu_world(WorldOptions{1}), gpu_world(WorldOptions{1});
   const RigId a = cpu_world.add_rig(rig), b = gpu_world.add_rig(rig);
   std::vector<UnitId> ua, ub;
+  cpu_world.reserve_units(a, o.units);
+  gpu_world.reserve_units(b, o.units);
   for (std::uint32_t i = 0; i < o.units; ++i) {
     ua.push_back(cpu_world.create_unit(a));
     ub.push_back(gpu_world.create_unit(b));

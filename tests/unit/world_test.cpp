@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <vector>
 
 #include "core/bake/baked_rig.h"
 #include "core/runtime/cpu/cpu_backend.h"
@@ -39,6 +40,41 @@ TEST(World, CreateStartsAtBindPoseAndEntersDefaultStateOnFirstTick) {
   world.tick(0.1f);
   EXPECT_EQ(current_state(world, u), "Base Layer.A");  // SM7
   EXPECT_EQ(world.tick_count(), 1u);
+}
+
+// reserve_units makes room once: the units created up to that count move no per-unit array (the
+// poses' storage stays where it was), start as any unit does, and tick as units created without it.
+TEST(World, ReservedUnitsAllocateNothingMoreAndTickAsOthers) {
+  auto rig = baked_chain();
+  World world, reference;
+  const RigId wr = world.add_rig(rig), rr = reference.add_rig(rig);
+  std::vector<UnitId> units, refs;
+  units.push_back(world.create_unit(wr));
+  world.reserve_units(wr, 50);  // 1 live + 49 more
+  world.reserve_units(wr, 10);  // smaller than reserved: changes nothing
+  world.reserve_units(7, 10);   // no such rig: changes nothing
+  const baked::PoseTransform* local = world.local_pose(units[0]).data();
+  const baked::Mat3x4* model = world.model_pose(units[0]).data();
+  for (int i = 1; i < 50; ++i) units.push_back(world.create_unit(wr));
+  for (int i = 0; i < 50; ++i) refs.push_back(reference.create_unit(rr));
+  EXPECT_EQ(world.local_pose(units[0]).data(), local);
+  EXPECT_EQ(world.model_pose(units[0]).data(), model);
+  EXPECT_EQ(world.unit_count(), 50u);
+  units.push_back(world.create_unit(wr));  // beyond the reservation: grows as usual
+  EXPECT_EQ(world.unit_count(), 51u);
+  for (int t = 0; t < 30; ++t) {
+    for (int i = 0; i < 50; ++i) {
+      const float speed = 0.2f + 0.02f * static_cast<float>(i) + 0.1f * std::sin(0.3f * static_cast<float>(t));
+      world.set_parameter(units[static_cast<std::size_t>(i)], "speed", ParameterValue::from_float(speed));
+      reference.set_parameter(refs[static_cast<std::size_t>(i)], "speed", ParameterValue::from_float(speed));
+    }
+    world.tick(1.0f / 30.0f);
+    reference.tick(1.0f / 30.0f);
+  }
+  for (int i = 0; i < 50; ++i)
+    ASSERT_TRUE(same_bits(world.model_pose(units[static_cast<std::size_t>(i)]),
+                          reference.model_pose(refs[static_cast<std::size_t>(i)])))
+        << "unit " << i;
 }
 
 TEST(World, P8_WritesApplyAtTheNextTickAndLastWriteWins) {

@@ -32,26 +32,27 @@ void move_block(std::vector<T>& v, std::size_t count, std::uint32_t from, std::u
               v.begin() + static_cast<std::ptrdiff_t>(to * count));
 }
 
-template <class T>
-void resize_units(std::vector<T>& v, std::size_t units, std::size_t per_unit) {
-  v.resize(units * per_unit);
-}
-
-void resize_all(RigInstances& r, std::uint32_t units) {
+// Calls f(array, elements per unit) for every per-unit array of `r`: the one list of them.
+template <class F>
+void for_each_unit_array(RigInstances& r, F&& f) {
   const BakedRig& rig = *r.rig;
   const std::size_t layers = rig.layers.size();
   const std::size_t joints = rig.joint_count();
-  resize_units(r.params, units, rig.parameters.size());
-  resize_units(r.root_transforms, units, 1);
-  resize_units(r.layer_states, units, layers);
-  resize_units(r.frozen_poses, units, rig.needs_frozen_pose ? layers * joints : 0);
-  resize_units(r.contributors, units, rig.contributors_per_unit);
-  resize_units(r.pose_requests, units, layers);
-  resize_units(r.consumed_triggers, units, rig.parameters.size());
-  resize_units(r.local_poses, units, joints);
-  resize_units(r.model_poses, units, joints);
-  resize_units(r.skinning, units, joints);
-  resize_units(r.float_curves, units, rig.float_curve_names.size());
+  f(r.params, rig.parameters.size());
+  f(r.root_transforms, 1);
+  f(r.layer_states, layers);
+  f(r.frozen_poses, rig.needs_frozen_pose ? layers * joints : 0);
+  f(r.contributors, rig.contributors_per_unit);
+  f(r.pose_requests, layers);
+  f(r.consumed_triggers, rig.parameters.size());
+  f(r.local_poses, joints);
+  f(r.model_poses, joints);
+  f(r.skinning, joints);
+  f(r.float_curves, rig.float_curve_names.size());
+}
+
+void resize_all(RigInstances& r, std::uint32_t units) {
+  for_each_unit_array(r, [&](auto& v, std::size_t per_unit) { v.resize(units * per_unit); });
 }
 
 }  // namespace
@@ -102,6 +103,14 @@ UnitId World::create_unit(RigId rig_id) {
   return id;
 }
 
+void World::reserve_units(RigId rig_id, std::uint32_t units) {
+  if (rig_id >= data_.rigs.size()) return;
+  RigInstances& r = data_.rigs[rig_id];
+  for_each_unit_array(r, [&](auto& v, std::size_t per_unit) { v.reserve(std::size_t{units} * per_unit); });
+  slot_to_unit_[rig_id].reserve(units);
+  units_.reserve(units_.size() + (units > r.unit_count ? units - r.unit_count : 0));
+}
+
 bool World::destroy_unit(UnitId unit) {
   const UnitLocation* loc = locate(unit);
   if (!loc) return false;
@@ -109,7 +118,6 @@ bool World::destroy_unit(UnitId unit) {
   const std::uint32_t slot = loc->slot;
   backend_->sync_to_world(data_);
   RigInstances& r = data_.rigs[rig_id];
-  const BakedRig& rig = *r.rig;
   const std::uint32_t last = r.unit_count - 1;
 
   // Queued writes of the destroyed unit are dropped; those of the moved unit follow it.
@@ -120,18 +128,7 @@ bool World::destroy_unit(UnitId unit) {
   for (auto& w : r.pending_layer_weights)
     if (w.slot == last) w.slot = slot;
 
-  const std::size_t layers = rig.layers.size(), joints = rig.joint_count();
-  move_block(r.params, rig.parameters.size(), last, slot);
-  move_block(r.root_transforms, 1, last, slot);
-  move_block(r.layer_states, layers, last, slot);
-  move_block(r.frozen_poses, rig.needs_frozen_pose ? layers * joints : 0, last, slot);
-  move_block(r.contributors, rig.contributors_per_unit, last, slot);
-  move_block(r.pose_requests, layers, last, slot);
-  move_block(r.consumed_triggers, rig.parameters.size(), last, slot);
-  move_block(r.local_poses, joints, last, slot);
-  move_block(r.model_poses, joints, last, slot);
-  move_block(r.skinning, joints, last, slot);
-  move_block(r.float_curves, rig.float_curve_names.size(), last, slot);
+  for_each_unit_array(r, [&](auto& v, std::size_t per_unit) { move_block(v, per_unit, last, slot); });
   // Events of the last tick refer to slots; drop the destroyed unit's and re-point the moved one's.
   std::erase_if(r.fired, [&](const baked::FiredEvent& e) { return e.unit == slot; });
   for (auto& e : r.fired)

@@ -224,6 +224,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   const RigId id = world.add_rig(rig);
   std::vector<UnitId> units;
   units.reserve(o.units);
+  world.reserve_units(id, o.units);
   for (std::uint32_t i = 0; i < o.units; ++i) units.push_back(world.create_unit(id));
   const float script_seconds = static_cast<float>(o.seconds) * 4.0f + 600.0f;  // covers warm-up and slow devices
   ScriptPlayer player(parity::randomized_script(*rig, o.units, script_seconds, 7), units);
@@ -342,6 +343,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     World cw(WorldOptions{0});
     const RigId cid = cw.add_rig(rig);
     std::vector<UnitId> cu;
+    cw.reserve_units(cid, o.units);
     for (std::uint32_t i = 0; i < o.units; ++i) cu.push_back(cw.create_unit(cid));
     ScriptPlayer cp(parity::randomized_script(*rig, o.units, script_seconds, 7), cu);
     cpu_threads = std::thread::hardware_concurrency();

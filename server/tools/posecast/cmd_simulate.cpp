@@ -61,6 +61,7 @@ int run_simulate(const SimulateOptions& o) {
   const RigId rig_id = world.add_rig(baked);
   std::vector<UnitId> units;
   units.reserve(o.units);
+  world.reserve_units(rig_id, o.units);
   for (std::uint32_t i = 0; i < o.units; ++i) units.push_back(world.create_unit(rig_id));
   ScriptPlayer player(std::move(script), units);
 

@@ -72,6 +72,7 @@ int run_stream_stats(const StreamStatsOptions& o) {
   World world(WorldOptions{o.threads});
   const RigId rig_id = world.add_rig(baked);
   std::vector<UnitId> units;
+  world.reserve_units(rig_id, o.units);
   for (std::uint32_t i = 0; i < o.units; ++i) units.push_back(world.create_unit(rig_id));
   ScriptPlayer player(std::move(script), units);
 
