@@ -62,6 +62,20 @@ TEST(World, ReservedUnitsAllocateNothingMoreAndTickAsOthers) {
   EXPECT_EQ(world.unit_count(), 50u);
   units.push_back(world.create_unit(wr));  // beyond the reservation: grows as usual
   EXPECT_EQ(world.unit_count(), 51u);
+  // Reserving one more unit before each creation (posecastd's CreateUnits of one unit) grows
+  // geometrically, as create_unit alone does: a few moves for 1,000 units, not one each.
+  World one_by_one;
+  const RigId orr = one_by_one.add_rig(rig);
+  const baked::PoseTransform* at = nullptr;
+  int moves = 0;
+  for (std::uint32_t i = 0; i < 1000; ++i) {
+    one_by_one.reserve_units(orr, i + 1);
+    const UnitId u = one_by_one.create_unit(orr);
+    const baked::PoseTransform* first = one_by_one.local_pose(u).data() - std::size_t{i} * 3;  // 3 joints
+    if (first != at) ++moves;
+    at = first;
+  }
+  EXPECT_LE(moves, 12);
   for (int t = 0; t < 30; ++t) {
     for (int i = 0; i < 50; ++i) {
       const float speed = 0.2f + 0.02f * static_cast<float>(i) + 0.1f * std::sin(0.3f * static_cast<float>(t));

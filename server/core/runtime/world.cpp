@@ -106,9 +106,14 @@ UnitId World::create_unit(RigId rig_id) {
 void World::reserve_units(RigId rig_id, std::uint32_t units) {
   if (rig_id >= data_.rigs.size()) return;
   RigInstances& r = data_.rigs[rig_id];
-  for_each_unit_array(r, [&](auto& v, std::size_t per_unit) { v.reserve(std::size_t{units} * per_unit); });
-  slot_to_unit_[rig_id].reserve(units);
-  units_.reserve(units_.size() + (units > r.unit_count ? units - r.unit_count : 0));
+  // At least doubling where it grows, so that reserving a little more request after request
+  // (CreateUnits of one unit) stays amortized as create_unit's own growth is.
+  auto room = [](auto& v, std::size_t need) {
+    if (need > v.capacity()) v.reserve(std::max(need, 2 * v.capacity()));
+  };
+  for_each_unit_array(r, [&](auto& v, std::size_t per_unit) { room(v, std::size_t{units} * per_unit); });
+  room(slot_to_unit_[rig_id], units);
+  room(units_, units_.size() + (units > r.unit_count ? units - r.unit_count : 0));
 }
 
 bool World::destroy_unit(UnitId unit) {

@@ -82,8 +82,8 @@ class World {
   const BakedRig& rig(RigId id) const { return *data_.rigs.at(id).rig; }
 
   UnitId create_unit(RigId rig);
-  // Room for `units` units of `rig` in all (the live ones included), so that creating up to that
-  // many allocates nothing more: each create_unit otherwise grows every per-unit array by one
+  // Room for at least `units` units of `rig` in all (the live ones included), so that creating up
+  // to that many allocates nothing more: each create_unit otherwise grows every per-unit array by one
   // unit, and at a million units the host spent most of the setup reallocating (docs/performance.md).
   void reserve_units(RigId rig, std::uint32_t units);
   bool destroy_unit(UnitId unit);
