@@ -68,20 +68,22 @@ std::uint32_t GpuPoseEvaluator::fused_local_size_for(std::uint32_t joints, std::
 VkExpected<std::unique_ptr<GpuPoseEvaluator>> GpuPoseEvaluator::create(VulkanContext& ctx,
                                                                        std::shared_ptr<const BakedRig> rig,
                                                                        std::uint32_t unit_count,
-                                                                       PosePasses passes, PoseStorage storage) {
+                                                                       PosePasses passes, PoseStorage storage,
+                                                                       std::uint32_t capacity) {
   std::unique_ptr<GpuPoseEvaluator> e(new GpuPoseEvaluator(ctx));
-  VkStatus s = e->init(std::move(rig), unit_count, passes, storage);
+  VkStatus s = e->init(std::move(rig), unit_count, passes, storage, std::max(capacity, unit_count));
   if (!s.ok()) return s;
   return e;
 }
 
 VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, PosePasses passes,
-                                PoseStorage pose_storage) {
-  if (!rig || rig->joint_count() == 0 || unit_count == 0) {
+                                PoseStorage pose_storage, std::uint32_t capacity) {
+  if (!rig || rig->joint_count() == 0 || capacity == 0) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator: empty rig or zero units");
   }
   rig_ = std::move(rig);
   unit_count_ = unit_count;
+  capacity_ = capacity;
   joint_count_ = rig_->joint_count();
   contributors_per_unit_ = rig_->contributors_per_unit;
   layer_count_ = static_cast<std::uint32_t>(rig_->layers.size());
@@ -123,7 +125,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     }
     const bool off = env_off("POSECAST_GPU_POSE_SEGMENTS");
     // (16 bytes per entry, bound whole: where that exceeds one descriptor range, joints locate.)
-    const std::uint64_t bytes = std::uint64_t{unit_count_} * contributors_per_unit_ * groups * 16u;
+    const std::uint64_t bytes = std::uint64_t{capacity_} * contributors_per_unit_ * groups * 16u;
     if (contained && contributors_per_unit_ > 0 && !off && bytes <= ctx_.limits().maxStorageBufferRange)
       segment_groups_ = groups;
   }
@@ -158,7 +160,8 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     VkDeviceSize bytes;
     const char* what;
   };
-  const VkDeviceSize units = unit_count_;
+  // Every per-unit buffer has room for capacity_ units (unit_count_ of them in use).
+  const VkDeviceSize units = capacity_;
   // kInputsOnly: the per-unit pose buffers shrink to the 16 bytes a binding needs.
   const VkDeviceSize pose_units = poses_ ? units : 0;
   const VkDeviceSize per_unit_joints = pose_units * joint_count_;
@@ -217,7 +220,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     }
     std::vector<baked::PoseTransform> all;
     all.reserve(static_cast<std::size_t>(per_unit_joints));
-    for (std::uint32_t u = 0; u < unit_count_; ++u) all.insert(all.end(), bind.begin(), bind.end());
+    for (std::uint32_t u = 0; u < capacity_; ++u) all.insert(all.end(), bind.begin(), bind.end());
     VkStatus s = ctx_.upload(buffers_[kLocal], 0, all.data(), sources[kLocal].bytes, "initial local poses");
     if (!s.ok()) return s;
     if (float_count_ > 0) {  // float curves start at 0 (as RigInstances::float_curves)
@@ -667,6 +670,69 @@ VkStatus GpuPoseEvaluator::download_state(std::span<baked::PoseTransform> local,
   if (s.ok()) s = ctx_.download(buffers_[kFrozen], 0, frozen.data(), frozen.size_bytes(), "frozen poses");
   if (s.ok()) s = ctx_.download(buffers_[kFloatCurves], 0, floats.data(), floats.size_bytes(), "float curves");
   return s;
+}
+
+std::vector<UnitArray> GpuPoseEvaluator::unit_arrays(const PoseUnitRows& rows) const {
+  auto array = [&](Binding b, VkDeviceSize unit_bytes, const void* host, VkDeviceSize host_bytes) {
+    return UnitArray{&buffers_[b], unit_bytes, host, host_bytes};
+  };
+  const VkDeviceSize j = joint_count_;
+  std::vector<UnitArray> a = {
+      array(kContributors, VkDeviceSize{contributors_per_unit_} * sizeof(baked::Contributor), rows.contributors.data(),
+            rows.contributors.size_bytes()),
+      array(kRequests, VkDeviceSize{layer_count_} * sizeof(baked::LayerPoseRequest), rows.requests.data(),
+            rows.requests.size_bytes()),
+  };
+  if (!poses_) return a;  // kInputsOnly: no pose buffers
+  a.push_back(array(kLocal, j * sizeof(baked::PoseTransform), rows.local.data(), rows.local.size_bytes()));
+  a.push_back(array(kModel, j * sizeof(baked::Mat3x4), rows.model.data(), rows.model.size_bytes()));
+  a.push_back(array(kSkin, j * sizeof(baked::Mat3x4), rows.skin.data(), rows.skin.size_bytes()));
+  if (has_frozen_)
+    a.push_back(array(kFrozen, j * layer_count_ * sizeof(baked::PoseTransform), rows.frozen.data(),
+                      rows.frozen.size_bytes()));
+  if (float_count_ > 0)
+    a.push_back(array(kFloatCurves, VkDeviceSize{float_count_} * sizeof(float), rows.float_curves.data(),
+                      rows.float_curves.size_bytes()));
+  return a;
+}
+
+VkStatus GpuPoseEvaluator::edit_units(const UnitEdits& edits, const PoseUnitRows& rows) {
+  if (edits.unit_count > capacity_) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator::edit_units: " +
+                                                                 std::to_string(edits.unit_count) + " units, room for " +
+                                                                 std::to_string(capacity_));
+  }
+  for (std::uint32_t s : edits.host_slots) {
+    if (s >= edits.unit_count)
+      return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator::edit_units: unit " +
+                                                                   std::to_string(s) + " out of range");
+  }
+  if (VkStatus w = wait(); !w.ok()) return w;
+  const std::vector<UnitArray> arrays = unit_arrays(rows);
+  VkStatus s = apply_unit_edits(ctx_, slot_, arrays, edits, "unit edits (poses)");
+  if (!s.ok()) return s;
+  unit_count_ = edits.unit_count;
+  // The last run's read-back rows and matrices no longer match the slots.
+  readback_count_ = 0;
+  frozen_valid_ = false;
+  matrices_complete_ = false;
+  return {};
+}
+
+VkStatus GpuPoseEvaluator::copy_units_from(GpuPoseEvaluator& old) {
+  if (old.rig_ != rig_ || old.poses_ != poses_ || old.unit_count_ > capacity_) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
+                             "GpuPoseEvaluator::copy_units_from: another rig, storage or too many units");
+  }
+  if (VkStatus w = old.wait(); !w.ok()) return w;
+  if (VkStatus w = wait(); !w.ok()) return w;
+  const PoseUnitRows none;
+  VkStatus s = copy_unit_rows(ctx_, slot_, old.unit_arrays(none), unit_arrays(none), old.unit_count_,
+                              "unit rows into larger buffers (poses)");
+  if (!s.ok()) return s;
+  unit_count_ = old.unit_count_;
+  matrices_complete_ = false;
+  return {};
 }
 
 // After fused runs that wrote only the read-back units' matrices: the hierarchy and skinning

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "core/bake/baked_rig.h"
+#include "vulkan/unit_edits.h"
 #include "vulkan/vulkan_context.h"
 
 namespace posecast::vk {
@@ -73,16 +74,30 @@ struct PoseRunOptions {
   bool pose_passes = true;  // false: only upload and `before` (state machines alone, benchmarks)
 };
 
+// The host's per-unit arrays (RigInstances', slot-indexed) that GpuPoseEvaluator::edit_units
+// copies the rows of created units from. Arrays the evaluator has no buffer for are ignored.
+struct PoseUnitRows {
+  std::span<const baked::Contributor> contributors;
+  std::span<const baked::LayerPoseRequest> requests;
+  std::span<const baked::PoseTransform> local;
+  std::span<const baked::Mat3x4> model;
+  std::span<const baked::Mat3x4> skin;
+  std::span<const baked::PoseTransform> frozen;  // where the rig has frozen poses
+  std::span<const float> float_curves;
+};
+
 class GpuPoseEvaluator {
  public:
   // unit_count units of rig (layouts as RigInstances: rig.contributors_per_unit contributor
   // slots and rig.layers.size() pose requests per unit). Local poses start at the bind pose,
-  // frozen poses (allocated when rig.needs_frozen_pose) at zero.
+  // frozen poses (allocated when rig.needs_frozen_pose) at zero. capacity: units the buffers
+  // have room for (at least unit_count), so that units can be added without new buffers.
   static VkExpected<std::unique_ptr<GpuPoseEvaluator>> create(VulkanContext& ctx,
                                                               std::shared_ptr<const BakedRig> rig,
                                                               std::uint32_t unit_count,
                                                               PosePasses passes = PosePasses::kAuto,
-                                                              PoseStorage storage = PoseStorage::kPoses);
+                                                              PoseStorage storage = PoseStorage::kPoses,
+                                                              std::uint32_t capacity = 0);
 
   ~GpuPoseEvaluator();  // waits for a submission still in flight (its buffers are in use)
   GpuPoseEvaluator(const GpuPoseEvaluator&) = delete;
@@ -119,6 +134,14 @@ class GpuPoseEvaluator {
                           std::span<baked::Mat3x4> skin, std::span<baked::PoseTransform> frozen,
                           std::span<float> float_curves = {});
 
+  // Units created or destroyed since: the moves replayed on every per-unit buffer (poses,
+  // contributors, requests), then the rows of edits.host_slots copied from `rows`; the unit
+  // count becomes edits.unit_count (at most capacity()). Waits for a run in flight first.
+  VkStatus edit_units(const UnitEdits& edits, const PoseUnitRows& rows);
+  // The state of `old`'s units (an evaluator of the same rig and storage, with fewer units than
+  // this one has room for) copied into this one, on the device: how a rig moves to larger buffers.
+  VkStatus copy_units_from(GpuPoseEvaluator& old);
+
   // The per-tick input buffers of sample_blend (for passes that write them on the GPU).
   const Buffer& contributor_buffer() const { return buffers_[kContributors]; }
   const Buffer& request_buffer() const { return buffers_[kRequests]; }
@@ -140,6 +163,7 @@ class GpuPoseEvaluator {
   const std::optional<SubmissionLatency>& latency() const { return latency_; }
 
   std::uint32_t unit_count() const { return unit_count_; }
+  std::uint32_t capacity() const { return capacity_; }
   bool fused() const { return fused_; }
   // Time groups per contributor slot located by the segments pass (0: not used, every joint
   // locates its own segments; see docs/vulkan-backend.md).
@@ -166,7 +190,10 @@ class GpuPoseEvaluator {
 
  private:
   explicit GpuPoseEvaluator(VulkanContext& ctx) : ctx_(ctx) {}
-  VkStatus init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, PosePasses passes, PoseStorage storage);
+  VkStatus init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, PosePasses passes, PoseStorage storage,
+                std::uint32_t capacity);
+  // The per-unit buffers with their bytes per unit, and where `rows` holds each one's host rows.
+  std::vector<UnitArray> unit_arrays(const PoseUnitRows& rows) const;
   VkStatus record(const PoseRunOptions& o, VkDeviceSize contributor_bytes, VkDeviceSize request_bytes);
   void record_dispatch(VkCommandBuffer cb, const Pipeline& pipeline, std::uint64_t invocations);
   VkStatus ensure_readback(std::uint32_t units, bool frozen);
@@ -185,6 +212,7 @@ class GpuPoseEvaluator {
   VulkanContext& ctx_;
   std::shared_ptr<const BakedRig> rig_;
   std::uint32_t unit_count_ = 0;
+  std::uint32_t capacity_ = 0;  // units the per-unit buffers have room for
   std::uint32_t joint_count_ = 0;
   std::uint32_t contributors_per_unit_ = 0;
   std::uint32_t layer_count_ = 0;

@@ -171,7 +171,8 @@ std::uint32_t rig_features(const BakedRig& rig) {
 
 VkExpected<std::unique_ptr<GpuStateMachine>> GpuStateMachine::create(
     VulkanContext& ctx, std::shared_ptr<const GpuStateMachinePipelines> pipelines, std::shared_ptr<const BakedRig> rig,
-    std::uint32_t unit_count, const Buffer& contributors, const Buffer& requests, std::uint32_t initial_event_capacity) {
+    std::uint32_t unit_count, const Buffer& contributors, const Buffer& requests, std::uint32_t initial_event_capacity,
+    std::uint32_t capacity) {
   std::unique_ptr<GpuStateMachine> sm(new GpuStateMachine(ctx));
   if (!pipelines) {
     auto p = GpuStateMachinePipelines::create(ctx);
@@ -179,17 +180,18 @@ VkExpected<std::unique_ptr<GpuStateMachine>> GpuStateMachine::create(
     pipelines = p.take();
   }
   sm->pipelines_ = std::move(pipelines);
-  VkStatus s = sm->init(std::move(rig), unit_count, contributors, requests, initial_event_capacity);
+  VkStatus s = sm->init(std::move(rig), unit_count, std::max(capacity, unit_count), contributors, requests,
+                        initial_event_capacity);
   if (!s.ok()) return s;
   return sm;
 }
 
 GpuStateMachine::~GpuStateMachine() = default;
 
-VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count,
+VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, std::uint32_t capacity,
                                const Buffer& contributors, const Buffer& requests,
                                std::uint32_t initial_event_capacity) {
-  if (!rig || unit_count == 0 || rig->layers.empty()) {
+  if (!rig || capacity == 0 || rig->layers.empty()) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuStateMachine: no layers or zero units");
   }
   rig_ = std::move(rig);
@@ -199,12 +201,12 @@ VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_
   if (!sm.ok()) return sm.status();
   state_machine_ = sm.value();
   unit_count_ = unit_count;
+  capacity_ = capacity;
   param_count_ = static_cast<std::uint32_t>(r.parameters.size());
   layer_count_ = static_cast<std::uint32_t>(r.layers.size());
   contributors_ = &contributors;
   requests_ = &requests;
-  contributor_bytes_ = VkDeviceSize{unit_count_} * r.contributors_per_unit * sizeof(baked::Contributor);
-  request_bytes_ = VkDeviceSize{unit_count_} * layer_count_ * sizeof(baked::LayerPoseRequest);
+  set_unit_count(unit_count);
   const VkDeviceSize range = ctx_.limits().maxStorageBufferRange;
   auto make = [&](Buffer& out, VkDeviceSize bytes, MemoryKind kind, const char* what) -> VkStatus {
     const VkDeviceSize size = std::max<VkDeviceSize>(bytes, 16);  // empty arrays still bind a buffer
@@ -246,10 +248,11 @@ VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_
       if (!s.ok()) return s;
     }
   }
-  last_param_write_.assign(std::size_t{unit_count_} * param_count_, 0);
-  last_weight_write_.assign(std::size_t{unit_count_} * layer_count_, 0);
-  const VkDeviceSize param_bytes = VkDeviceSize{unit_count_} * param_count_ * sizeof(std::uint32_t);
-  const VkDeviceSize state_bytes = VkDeviceSize{unit_count_} * layer_count_ * sizeof(baked::LayerState);
+  // Every per-unit buffer and table has room for capacity_ units (unit_count_ of them in use).
+  last_param_write_.assign(std::size_t{capacity_} * param_count_, 0);
+  last_weight_write_.assign(std::size_t{capacity_} * layer_count_, 0);
+  const VkDeviceSize param_bytes = VkDeviceSize{capacity_} * param_count_ * sizeof(std::uint32_t);
+  const VkDeviceSize state_bytes = VkDeviceSize{capacity_} * layer_count_ * sizeof(baked::LayerState);
   for (int i = 0; i < 2; ++i) {
     VkStatus s = make(params_[i], param_bytes, MemoryKind::kDevice, "parameters (per unit)");
     if (s.ok()) s = make(states_[i], state_bytes, MemoryKind::kDevice, "layer states");
@@ -260,7 +263,7 @@ VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_
                     "consumed triggers");
   if (s.ok())
     s = make(blend_weights_,
-             shape.private_weights > 0 ? 0 : VkDeviceSize{unit_count_} * r.blend_children.size() * sizeof(float),
+             shape.private_weights > 0 ? 0 : VkDeviceSize{capacity_} * r.blend_children.size() * sizeof(float),
              MemoryKind::kDevice, "blend weights");
   if (s.ok()) s = make(counter_, sizeof(std::uint32_t), MemoryKind::kDevice, "fired event counter");
   if (s.ok()) s = make(writes_, 16, MemoryKind::kUpload, "parameter writes");
@@ -269,7 +272,7 @@ VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_
   // Most ticks fire far fewer events than units; the list grows (and the pass re-runs) if not.
   s = grow_events(initial_event_capacity > 0
                       ? initial_event_capacity
-                      : std::max<std::uint32_t>(1024, std::min<std::uint32_t>(unit_count_, 1u << 20)));
+                      : std::max<std::uint32_t>(1024, std::min<std::uint32_t>(capacity_, 1u << 20)));
   if (!s.ok()) return s;
   min_copy_ = std::min<std::uint32_t>(event_capacity_, 4096);
   s = grow_readback(min_copy_);
@@ -398,7 +401,10 @@ VkStatus GpuStateMachine::prepare(std::span<const ParameterWrite> writes, std::s
   recorded_writes_[0] = pw;
   recorded_writes_[1] = ww;
   if (readback_state_ && !state_readback_.get()) {
-    const VkDeviceSize bytes = params_[0].size() + states_[0].size() + contributor_bytes_ + request_bytes_;
+    // Room for capacity_ units' contributors and requests: the unit count may grow into it.
+    const VkDeviceSize bytes = params_[0].size() + states_[0].size() +
+                               VkDeviceSize{capacity_} * rig_->contributors_per_unit * sizeof(baked::Contributor) +
+                               VkDeviceSize{capacity_} * layer_count_ * sizeof(baked::LayerPoseRequest);
     VkExpected<Buffer> b = ctx_.create_buffer(bytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryKind::kReadback,
                                               "state readback");
     if (!b.ok()) return b.status();
@@ -578,6 +584,45 @@ VkStatus GpuStateMachine::finish(std::vector<baked::FiredEvent>& fired) {
     if (want < copy_hint_ / 2) copy_hint_ = want;
   }
   cur_ = 1 - cur_;
+  return {};
+}
+
+void GpuStateMachine::set_unit_count(std::uint32_t units) {
+  unit_count_ = units;
+  contributor_bytes_ = VkDeviceSize{unit_count_} * rig_->contributors_per_unit * sizeof(baked::Contributor);
+  request_bytes_ = VkDeviceSize{unit_count_} * layer_count_ * sizeof(baked::LayerPoseRequest);
+}
+
+std::array<UnitArray, 2> GpuStateMachine::unit_arrays(std::span<const std::uint32_t> params,
+                                                      std::span<const baked::LayerState> layer_states) const {
+  // This tick's inputs: the pass rewrites every unit's outputs from them.
+  return {UnitArray{&params_[cur_], VkDeviceSize{param_count_} * sizeof(std::uint32_t), params.data(), params.size_bytes()},
+          UnitArray{&states_[cur_], VkDeviceSize{layer_count_} * sizeof(baked::LayerState), layer_states.data(),
+                    layer_states.size_bytes()}};
+}
+
+VkStatus GpuStateMachine::edit_units(const UnitEdits& edits, std::span<const std::uint32_t> params,
+                                     std::span<const baked::LayerState> layer_states) {
+  if (edits.unit_count > capacity_) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuStateMachine::edit_units: " +
+                                                                 std::to_string(edits.unit_count) + " units, room for " +
+                                                                 std::to_string(capacity_));
+  }
+  const std::array<UnitArray, 2> arrays = unit_arrays(params, layer_states);
+  VkStatus s = apply_unit_edits(ctx_, slot_, arrays, edits, "unit edits (state machines)");
+  if (!s.ok()) return s;
+  set_unit_count(edits.unit_count);
+  return {};
+}
+
+VkStatus GpuStateMachine::copy_units_from(const GpuStateMachine& old) {
+  if (old.rig_ != rig_ || old.unit_count_ > capacity_) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuStateMachine::copy_units_from: another rig or too many units");
+  }
+  const std::array<UnitArray, 2> from = old.unit_arrays({}, {}), to = unit_arrays({}, {});
+  VkStatus s = copy_unit_rows(ctx_, slot_, from, to, old.unit_count_, "unit rows into larger buffers (state machines)");
+  if (!s.ok()) return s;
+  set_unit_count(old.unit_count_);
   return {};
 }
 

@@ -11,6 +11,7 @@
 // same inputs with a larger list.
 #pragma once
 
+#include <array>
 #include <compare>
 #include <cstdint>
 #include <map>
@@ -87,11 +88,23 @@ class GpuStateMachine final : public PassRecorder {
                                                              std::shared_ptr<const BakedRig> rig,
                                                              std::uint32_t unit_count, const Buffer& contributors,
                                                              const Buffer& requests,
-                                                             std::uint32_t initial_event_capacity = 0);
+                                                             std::uint32_t initial_event_capacity = 0,
+                                                             std::uint32_t capacity = 0);
   ~GpuStateMachine();
 
   // Replaces the units' parameters (unit_count * parameter_count) and layer states.
   VkStatus upload_state(std::span<const std::uint32_t> params, std::span<const baked::LayerState> layer_states);
+  // Units created or destroyed since (as GpuPoseEvaluator::edit_units): the moves replayed on the
+  // parameters and layer states, then edits.host_slots' rows copied from the host's arrays
+  // (slot-indexed, as RigInstances). Call between ticks.
+  VkStatus edit_units(const UnitEdits& edits, std::span<const std::uint32_t> params,
+                      std::span<const baked::LayerState> layer_states);
+  // `old`'s units' parameters and layer states copied into this one on the device (same rig, at
+  // most capacity() units), the tick's inputs to the tick's inputs.
+  VkStatus copy_units_from(const GpuStateMachine& old);
+  std::uint32_t unit_count() const { return unit_count_; }
+  std::uint32_t capacity() const { return capacity_; }
+
   // Reads them back, with the last tick's contributors and pose requests (empty spans skipped).
   VkStatus download_state(std::span<std::uint32_t> params, std::span<baked::LayerState> layer_states,
                           std::span<baked::Contributor> contributors, std::span<baked::LayerPoseRequest> requests);
@@ -122,8 +135,11 @@ class GpuStateMachine final : public PassRecorder {
 
  private:
   explicit GpuStateMachine(VulkanContext& ctx) : ctx_(ctx) {}
-  VkStatus init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, const Buffer& contributors,
-                const Buffer& requests, std::uint32_t initial_event_capacity);
+  VkStatus init(std::shared_ptr<const BakedRig> rig, std::uint32_t unit_count, std::uint32_t capacity,
+                const Buffer& contributors, const Buffer& requests, std::uint32_t initial_event_capacity);
+  void set_unit_count(std::uint32_t units);
+  std::array<UnitArray, 2> unit_arrays(std::span<const std::uint32_t> params,
+                                       std::span<const baked::LayerState> layer_states) const;
   friend struct GpuStateMachinePipelines;
   VkStatus grow_events(std::uint32_t capacity);
   VkStatus grow_readback(std::uint32_t events);
@@ -142,6 +158,7 @@ class GpuStateMachine final : public PassRecorder {
   VulkanContext& ctx_;
   std::shared_ptr<const BakedRig> rig_;
   std::uint32_t unit_count_ = 0;
+  std::uint32_t capacity_ = 0;  // units the per-unit buffers have room for
   std::uint32_t param_count_ = 0;
   std::uint32_t layer_count_ = 0;
   float dt_ = 0.0f;

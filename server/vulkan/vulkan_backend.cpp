@@ -1,6 +1,7 @@
 #include "vulkan/vulkan_backend.h"
 
 #include <algorithm>
+#include <cstdlib>
 #include <cstring>
 #include <functional>
 #include <iostream>
@@ -18,6 +19,12 @@ struct VulkanBackend::RigGpu {
   std::unique_ptr<GpuStateMachine> sm;  // StateMachineStage::kGpu
   std::unique_ptr<GpuPoseEvaluator> pose;  // after sm: destroyed first, it waits for the GPU
   std::vector<std::uint32_t> all;       // 0..units-1: the readback list of Readback::kEverything
+  // Units created or destroyed since the copies were last brought up to date (apply_unit_edits),
+  // recorded by on_units_created / on_unit_destroyed: the moves of units whose state is on the
+  // GPU, in order, and per current slot whether its state is WorldData's (created since).
+  bool edits = false;
+  std::vector<UnitMove> moves;
+  std::vector<unsigned char> from_host;
   std::vector<std::uint32_t> subscribed;  // this tick's valid subscribed slots (Readback::kEvents)
   std::vector<PassTiming> timings;      // last tick
   // The tick in flight (begin_tick .. finish_tick).
@@ -31,7 +38,10 @@ struct VulkanBackend::RigGpu {
 };
 
 VulkanBackend::VulkanBackend(std::unique_ptr<VulkanContext> owned, VulkanContext& ctx, VulkanBackendOptions options)
-    : owned_ctx_(std::move(owned)), ctx_(&ctx), options_(std::move(options)) {}
+    : owned_ctx_(std::move(owned)), ctx_(&ctx), options_(std::move(options)) {
+  if (const char* env = std::getenv("POSECAST_GPU_UNIT_EDITS"); env != nullptr && std::string(env) == "0")
+    options_.units_in_place = false;
+}
 
 VulkanBackend::~VulkanBackend() {
   wait_idle();
@@ -108,31 +118,16 @@ VkStatus VulkanBackend::resync(WorldData& world) {
   for (std::size_t i = 0; i < world.rigs.size(); ++i) {
     RigInstances& r = world.rigs[i];
     std::unique_ptr<RigGpu>& g = rigs_[i];
+    if (g) g->edits = false;  // WorldData is complete here: everything is uploaded from it
     if (!g || g->rig != r.rig || g->units != r.unit_count) {
       g = std::make_unique<RigGpu>();
       g->rig = r.rig;
       g->units = r.unit_count;
       if (r.unit_count == 0) continue;
-      // State machines alone: no pose buffers, so they do not cap the units that fit.
-      const PoseStorage storage = options_.evaluate_poses ? PoseStorage::kPoses : PoseStorage::kInputsOnly;
-      auto pose = GpuPoseEvaluator::create(*ctx_, r.rig, r.unit_count, PosePasses::kAuto, storage);
-      if (!pose.ok()) return pose.status();
-      g->pose = pose.take();
-      // A rig without layers has no state machines to run (its units hold the bind pose): the
-      // host's empty pass stands in for them, as with StateMachineStage::kCpu.
-      if (options_.state_machines == StateMachineStage::kGpu && !r.rig->layers.empty()) {
-        if (!sm_pipelines_) {
-          auto p = GpuStateMachinePipelines::create(*ctx_, options_.state_machine_local_size);
-          if (!p.ok()) return p.status();
-          sm_pipelines_ = p.take();
-        }
-        auto sm = GpuStateMachine::create(*ctx_, sm_pipelines_, r.rig, r.unit_count, g->pose->contributor_buffer(),
-                                          g->pose->request_buffer(), options_.initial_event_capacity);
-        if (!sm.ok()) return sm.status();
-        g->sm = sm.take();
-      }
-      g->all.resize(r.unit_count);
-      for (std::uint32_t u = 0; u < r.unit_count; ++u) g->all[u] = u;
+      s = build_rig(*g, r.unit_count, std::max(r.unit_count, r.reserved_units));
+      if (!s.ok()) return s;
+      ++stats_.rebuilds;
+      set_units(*g, r.unit_count);
     }
     if (r.unit_count == 0) continue;
     if (options_.evaluate_poses) {
@@ -151,9 +146,168 @@ VkStatus VulkanBackend::resync(WorldData& world) {
   return {};
 }
 
+// New GPU copies of rig `g` for `units` units (their state not yet uploaded) with room for
+// `capacity`; where that much does not fit (device memory, a descriptor's range), room for `units`.
+VkStatus VulkanBackend::build_rig(RigGpu& g, std::uint32_t units, std::uint32_t capacity) {
+  // State machines alone: no pose buffers, so they do not cap the units that fit.
+  const PoseStorage storage = options_.evaluate_poses ? PoseStorage::kPoses : PoseStorage::kInputsOnly;
+  const bool gpu_sm = options_.state_machines == StateMachineStage::kGpu && !g.rig->layers.empty();
+  if (gpu_sm && !sm_pipelines_) {
+    auto p = GpuStateMachinePipelines::create(*ctx_, options_.state_machine_local_size);
+    if (!p.ok()) return p.status();
+    sm_pipelines_ = p.take();
+  }
+  auto build = [&](std::uint32_t room) -> VkStatus {
+    auto pose = GpuPoseEvaluator::create(*ctx_, g.rig, units, PosePasses::kAuto, storage, room);
+    if (!pose.ok()) return pose.status();
+    std::unique_ptr<GpuStateMachine> sm;
+    // A rig without layers has no state machines to run (its units hold the bind pose): the
+    // host's empty pass stands in for them, as with StateMachineStage::kCpu.
+    if (gpu_sm) {
+      auto m = GpuStateMachine::create(*ctx_, sm_pipelines_, g.rig, units, pose.value()->contributor_buffer(),
+                                       pose.value()->request_buffer(), options_.initial_event_capacity, room);
+      if (!m.ok()) return m.status();
+      sm = m.take();
+    }
+    g.sm.reset();  // it refers to the old evaluator's buffers
+    g.pose = pose.take();
+    g.sm = std::move(sm);
+    return {};
+  };
+  const std::uint32_t exact = std::max(units, 1u);
+  const std::uint32_t room = std::max(capacity, exact);
+  VkStatus s = build(room);
+  if (!s.ok() && room > exact) s = build(exact);
+  return s;
+}
+
+void VulkanBackend::set_units(RigGpu& g, std::uint32_t units) {
+  g.units = units;
+  g.all.resize(units);
+  for (std::uint32_t u = 0; u < units; ++u) g.all[u] = u;
+}
+
+VulkanBackend::RigGpu* VulkanBackend::edit_target(std::uint32_t rig) {
+  // A pending resync uploads every unit from WorldData; after a fallback nothing is on the GPU.
+  if (fell_back_ || dirty_ || rig >= rigs_.size() || !rigs_[rig]) return nullptr;
+  RigGpu& g = *rigs_[rig];
+  if (!g.edits) {
+    g.edits = true;
+    g.moves.clear();
+    g.from_host.assign(g.units, 0);
+  }
+  return &g;
+}
+
+void VulkanBackend::before_units_change(WorldData& world) {
+  if (options_.units_in_place) {
+    finish_tick(world);
+  } else {
+    sync_to_world(world);
+  }
+}
+
+void VulkanBackend::on_units_created(WorldData& world, std::uint32_t rig, std::uint32_t first,
+                                     std::uint32_t count) {
+  if (!options_.units_in_place) {
+    on_world_changed(world);
+    return;
+  }
+  RigGpu* g = edit_target(rig);
+  if (!g) {
+    dirty_ = true;
+    return;
+  }
+  g->from_host.resize(std::size_t{first} + count, 1);
+}
+
+void VulkanBackend::on_unit_destroyed(WorldData& world, std::uint32_t rig, std::uint32_t slot,
+                                      std::uint32_t last) {
+  if (!options_.units_in_place) {
+    on_world_changed(world);
+    return;
+  }
+  RigGpu* g = edit_target(rig);
+  if (!g) {
+    dirty_ = true;
+    return;
+  }
+  if (last >= g->from_host.size() || slot > last) {  // not the World's swap-remove: rebuild from WorldData
+    g->edits = false;
+    dirty_ = true;
+    return;
+  }
+  if (slot != last) {
+    if (!g->from_host[last]) g->moves.push_back({last, slot});
+    g->from_host[slot] = g->from_host[last];
+  }
+  g->from_host.pop_back();
+}
+
+// The unit edits recorded since the last tick, applied to the GPU's copies: moves on the device,
+// created units' rows from WorldData, and larger buffers (copied on the device) where the units
+// outgrew them. No unit's state goes through the host.
+VkStatus VulkanBackend::apply_unit_edits(WorldData& world) {
+  for (std::size_t i = 0; i < rigs_.size() && i < world.rigs.size(); ++i) {
+    RigGpu* g = rigs_[i].get();
+    if (!g || !g->edits) continue;
+    RigInstances& r = world.rigs[i];
+    VkStatus s = hook("resync");
+    if (!s.ok()) return s;
+    const std::uint32_t n = r.unit_count;
+    if (g->from_host.size() != n) {
+      return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
+                               "unit edits of rig " + std::to_string(i) + " do not match its unit count");
+    }
+    if (n > 0 && (!g->pose || n > g->pose->capacity())) {
+      // Twice the room (or what World::reserve_units asked for), so that growing unit by unit
+      // moves the rig's state O(log n) times.
+      std::unique_ptr<GpuPoseEvaluator> old_pose = std::move(g->pose);
+      std::unique_ptr<GpuStateMachine> old_sm = std::move(g->sm);
+      const std::uint32_t old_room = old_pose ? old_pose->capacity() : 0;
+      s = build_rig(*g, old_pose ? g->units : 0, std::max({n, 2 * old_room, r.reserved_units}));
+      if (!s.ok()) return s;
+      if (old_pose && g->units > 0) {
+        s = g->pose->copy_units_from(*old_pose);
+        if (s.ok() && g->sm && old_sm) s = g->sm->copy_units_from(*old_sm);
+        if (!s.ok()) return s;
+      }
+      ++stats_.regrows;
+    }
+    if (g->pose) {
+      host_slots_.clear();
+      for (std::uint32_t u = 0; u < n; ++u)
+        if (g->from_host[u]) host_slots_.push_back(u);
+      UnitEdits e;
+      e.moves = g->moves;
+      e.host_slots = host_slots_;
+      e.unit_count = n;
+      PoseUnitRows rows;
+      rows.contributors = r.contributors;
+      rows.requests = r.pose_requests;
+      rows.local = r.local_poses;
+      rows.model = r.model_poses;
+      rows.skin = r.skinning;
+      rows.frozen = r.frozen_poses;
+      rows.float_curves = r.float_curves;
+      s = g->pose->edit_units(e, rows);
+      if (s.ok() && g->sm) s = g->sm->edit_units(e, r.params, r.layer_states);
+      if (!s.ok()) return s;
+    }
+    set_units(*g, n);
+    g->edits = false;
+    g->moves.clear();
+    ++stats_.unit_edits;
+  }
+  return {};
+}
+
 VkStatus VulkanBackend::download(WorldData& world) {
   VkStatus s = hook("sync");
   if (!s.ok()) return s;
+  s = apply_unit_edits(world);  // the GPU's copies in WorldData's slots first
+  if (!s.ok()) return s;
+  ++stats_.downloads;
   for (std::size_t i = 0; i < world.rigs.size() && i < rigs_.size(); ++i) {
     RigInstances& r = world.rigs[i];
     RigGpu* g = rigs_[i].get();
@@ -358,7 +512,13 @@ void VulkanBackend::begin_tick(WorldData& world, float dt) {
   finish_tick(world);  // one tick in flight at a time
   if (!fell_back_ && dirty_) {
     const VkStatus s = resync(world);
-    if (!s.ok()) fall_back(s);  // WorldData is complete here (synced before every change)
+    if (!s.ok()) fall_back(s);  // WorldData is complete here (synced before every change but unit edits)
+  } else if (!fell_back_) {
+    const VkStatus s = apply_unit_edits(world);
+    if (!s.ok()) {
+      fall_back(s);
+      if (host_stale_) log("unit state since the last readback was lost; units continue from it");
+    }
   }
   if (fell_back_) {
     cpu_->tick(world, dt);

@@ -19,6 +19,7 @@
 #include "core/runtime/cpu/cpu_backend.h"
 #include "core/runtime/cpu/pose_stage.h"
 #include "vulkan/gpu_pose_evaluator.h"
+#include "vulkan/unit_edits.h"
 #include "vulkan/vulkan_context.h"
 
 namespace posecast {
@@ -61,6 +62,11 @@ struct VulkanBackendOptions {
   // The state-machine shader's workgroup size (GpuStateMachinePipelines::create; 0: the
   // POSECAST_GPU_SM_LOCAL_SIZE environment variable or the default). The same results at any size.
   std::uint32_t state_machine_local_size = 0;
+  // Units created or destroyed on a live world are applied to the GPU's copies in place
+  // (on_units_created); false, or POSECAST_GPU_UNIT_EDITS=0: every such edit syncs every unit
+  // back and the next tick rebuilds the rig's GPU state, as before (benchmarks compare the two;
+  // the same results).
+  bool units_in_place = true;
   // Where fallback reasons go; default: one line on stderr.
   std::function<void(const std::string&)> log;
 };
@@ -86,6 +92,23 @@ class VulkanBackend final : public Backend {
   void finish_tick(WorldData& world) override;
   void on_world_changed(WorldData& world) override;
   void sync_to_world(WorldData& world) override;
+  // Units created or destroyed on a live world: recorded, and applied to the GPU's copies at the
+  // next tick or sync (moves on the device, the new units' rows from WorldData, larger buffers
+  // where the units outgrow them: twice the room, or RigInstances::reserved_units), without a
+  // sync of the other units or a rebuild.
+  void before_units_change(WorldData& world) override;
+  void on_units_created(WorldData& world, std::uint32_t rig, std::uint32_t first, std::uint32_t count) override;
+  void on_unit_destroyed(WorldData& world, std::uint32_t rig, std::uint32_t slot, std::uint32_t last) override;
+
+  // What the backend did to keep its GPU copies in step with WorldData, since creation.
+  struct Stats {
+    std::uint64_t rebuilds = 0;    // a rig's GPU copies created from WorldData (first tick, new rig, switch)
+    std::uint64_t regrows = 0;     // a rig's GPU copies moved into larger buffers on the device
+    std::uint64_t unit_edits = 0;  // a rig's unit edits applied in place
+    std::uint64_t downloads = 0;   // every unit's state copied back into WorldData (sync_to_world)
+  };
+  const Stats& stats() const { return stats_; }
+  bool units_in_place() const { return options_.units_in_place; }
 
   bool fell_back() const { return fell_back_; }
   const std::string& fallback_reason() const { return fallback_reason_; }
@@ -126,6 +149,10 @@ class VulkanBackend final : public Backend {
   VulkanBackend(std::unique_ptr<VulkanContext> owned, VulkanContext& ctx, VulkanBackendOptions options);
   VkStatus hook(std::string_view step) const;
   VkStatus resync(WorldData& world);
+  VkStatus build_rig(RigGpu& g, std::uint32_t units, std::uint32_t capacity);
+  static void set_units(RigGpu& g, std::uint32_t units);
+  RigGpu* edit_target(std::uint32_t rig);
+  VkStatus apply_unit_edits(WorldData& world);
   VkStatus begin_rig(std::size_t index, RigGpu& g, RigInstances& r, float dt);
   VkStatus finish_rig(RigGpu& g, RigInstances& r);
   void recover(WorldData& world, const VkStatus& why);
@@ -152,6 +179,8 @@ class VulkanBackend final : public Backend {
   FailureHook failure_hook_;
   std::vector<std::vector<std::uint32_t>> subscribed_;  // per rig, Readback::kEvents
   cpu::PoseScratch scratch_;
+  Stats stats_;
+  std::vector<std::uint32_t> host_slots_;  // apply_unit_edits' scratch
 };
 
 }  // namespace posecast::vk

@@ -172,7 +172,10 @@ void run_state_machines_only(vk::VulkanContext& ctx, vk::Readback readback) {
     ref.tick(t, dt);
     gpu.tick(t, dt);
     ASSERT_EQ(gpu.world.backend_name(), "vulkan");
-    if (readback == vk::Readback::kEvents) gpu.world.create_unit(0);  // a sync: the GPU's state comes back
+    if (readback == vk::Readback::kEvents) {
+      gpu.world.create_unit(0);  // applied on the GPU in place: WorldData stays as it was
+      gpu.world.sync();          // the GPU's state comes back
+    }
     RigInstances b = gpu.world.data().rigs[0];
     ASSERT_EQ(std::memcmp(b.local_poses.data(), initial.data(), std::min(initial.size(), b.local_poses.size()) *
                                                                     sizeof(baked::PoseTransform)),
@@ -301,14 +304,13 @@ TEST_F(VulkanTest, BackendReadsBackOnlyEventsAndSubscribedUnits) {
         << "tick " << t << ": an unsubscribed unit's pose was read back";
   }
   EXPECT_GT(events, 30u);
-  ref.world.create_unit(0);  // syncs the GPU's state into WorldData first
+  ref.world.create_unit(0);  // added on the GPU in place: no sync
   gpu.world.create_unit(0);
   parity::Tolerance tol;
   tol.metres_per_unit = 0.01f;
   ref.tick(60, dt);
   gpu.tick(60, dt);
-  gpu.world.create_unit(0);
-  ref.world.create_unit(0);
+  gpu.world.sync();  // the GPU's state into WorldData
   const parity::Divergence d = parity::compare(ref.world.data().rigs[0], gpu.world.data().rigs[0], tol);
   EXPECT_FALSE(d.found) << "after a sync, unit slot " << d.slot << ": " << d.what;
 }
@@ -425,6 +427,140 @@ TEST_F(VulkanTest, BackendEventCopyFollowsRecentCountsExactly) {
   EXPECT_EQ(gpu.world.backend_name(), "vulkan");
 }
 
+// Units created and destroyed on a live world go to the GPU's copies in place: no unit's state
+// is synced back (VulkanBackend::Stats::downloads) and nothing is rebuilt from WorldData; the rig
+// moves into larger buffers on the device when its units outgrow the room, and the world ticks
+// exactly as the CPU reference making the same edits (states, events, poses).
+// in_place false: the form before (VulkanBackendOptions::units_in_place): every edit syncs every
+// unit back and the next tick re-uploads or rebuilds; the same results.
+void run_unit_churn(vk::VulkanContext& ctx, const std::string& manifest, vk::StateMachineStage stage,
+                    vk::Readback readback, bool in_place = true) {
+  auto rig = load_baked(manifest);
+  ASSERT_TRUE(rig);
+  World ref{WorldOptions{1}}, gpu{WorldOptions{1}};
+  vk::VulkanBackendOptions o = options(stage);
+  o.readback = readback;
+  o.units_in_place = in_place;
+  auto owned = vk::VulkanBackend::create(ctx, o);
+  vk::VulkanBackend* vb = owned.get();
+  ASSERT_EQ(vb->units_in_place(), in_place);
+  gpu.set_backend(std::move(owned));
+  for (World* w : {&ref, &gpu}) {
+    w->add_rig(rig);
+    w->reserve_units(0, 32);  // the GPU's first buffers: room for 32
+  }
+  // Unit ids are handed out in creation order, so both worlds give the same ids to the same
+  // creations and the script can name every unit that will ever exist (writes to dead or
+  // not-yet-created ones are refused alike).
+  std::vector<UnitId> ids(200);
+  for (std::uint32_t i = 0; i < ids.size(); ++i) ids[i] = i;
+  ParameterScript script = ParameterScript::default_for(*rig, 23);
+  if (script.wander) script.wander->interval = 0.4f;
+  ScriptPlayer ref_player(script, ids), gpu_player(script, ids);
+  std::vector<UnitId> live;
+  auto create = [&](std::uint32_t n) {
+    for (std::uint32_t i = 0; i < n; ++i) {
+      const UnitId a = ref.create_unit(0), b = gpu.create_unit(0);
+      ASSERT_EQ(a, b);
+      live.push_back(a);
+    }
+  };
+  auto destroy = [&](std::size_t index) {  // by position in `live`
+    const UnitId u = live[index];
+    ASSERT_TRUE(ref.destroy_unit(u));
+    ASSERT_TRUE(gpu.destroy_unit(u));
+    live.erase(live.begin() + static_cast<std::ptrdiff_t>(index));
+  };
+  create(24);
+  parity::Tolerance tol;
+  tol.metres_per_unit = 0.01f;
+  const float dt = 1.0f / 30.0f;
+  std::uint64_t syncs = 0, events = 0;
+  for (std::uint64_t t = 0; t < 70; ++t) {
+    switch (t) {
+      case 5: create(4); break;  // 28 of room for 32
+      case 10:                   // moves of units on the GPU, and the last unit destroyed
+        destroy(3);
+        destroy(live.size() - 1);
+        destroy(0);
+        break;
+      case 12:  // new units moved before they ever ticked, old ones into their slots
+        create(3);
+        destroy(live.size() - 2);
+        destroy(1);
+        destroy(live.size() - 1);
+        break;
+      case 20: create(20); break;  // beyond the room: larger buffers, copied on the device
+      case 30:
+        for (std::size_t k : {7u, 0u, 30u, 12u, 2u}) destroy(std::min(k, live.size() - 1));
+        break;
+      case 40:
+        while (live.size() > 2) destroy(live.size() % 3);
+        create(5);
+        break;
+      case 50:
+        while (!live.empty()) destroy(0);
+        break;
+      case 52: create(6); break;  // a rig of no units gets units again
+      default: break;
+    }
+    ref_player.apply(ref, static_cast<float>(t) * dt);
+    gpu_player.apply(gpu, static_cast<float>(t) * dt);
+    ref.tick(dt);
+    gpu.tick(dt);
+    ASSERT_EQ(gpu.backend_name(), "vulkan") << "tick " << t;
+    const RigInstances& a = ref.data().rigs[0];
+    ASSERT_EQ(gpu.data().rigs[0].unit_count, a.unit_count) << "tick " << t;
+    if (readback == vk::Readback::kEvents && t % 7 != 6) {
+      RigInstances b = a;  // the events come back every tick; the rest only at a sync
+      b.fired = gpu.data().rigs[0].fired;
+      const parity::Divergence d = parity::compare(a, b, tol);
+      ASSERT_FALSE(d.found) << "tick " << t << " unit slot " << d.slot << ": " << d.what;
+    } else {
+      if (readback == vk::Readback::kEvents) {
+        gpu.sync();
+        ++syncs;
+      }
+      const parity::Divergence d = parity::compare(a, gpu.data().rigs[0], tol);
+      ASSERT_FALSE(d.found) << "tick " << t << " unit slot " << d.slot << ": " << d.what;
+    }
+    events += a.fired.size();
+  }
+  EXPECT_GT(events, 100u) << "the script fired little: the comparison covered little";
+  const vk::VulkanBackend::Stats& st = vb->stats();
+  if (!in_place) {
+    EXPECT_EQ(st.unit_edits, 0u);
+    EXPECT_EQ(st.regrows, 0u);
+    EXPECT_GT(st.downloads, syncs) << "the edits synced the world";
+    EXPECT_GT(st.rebuilds, 1u) << "new unit counts rebuilt the rig's GPU copies";
+    return;
+  }
+  EXPECT_EQ(st.rebuilds, 1u) << "the rig's GPU copies were rebuilt from WorldData after the first tick";
+  EXPECT_EQ(st.regrows, 1u) << "44 units outgrew room for 32 once (twice the room: 64)";
+  EXPECT_GE(st.unit_edits, 7u);
+  EXPECT_EQ(st.downloads, readback == vk::Readback::kEvents ? syncs : 0u) << "a unit edit synced the world";
+}
+
+TEST_F(VulkanTest, BackendCreatesAndDestroysUnitsInPlaceExactlyEventsReadback) {
+  run_unit_churn(*ctx_, test::source_path("assets/fox/rig-layers.json"), vk::StateMachineStage::kGpu,
+                 vk::Readback::kEvents);
+}
+
+TEST_F(VulkanTest, BackendCreatesAndDestroysUnitsInPlaceExactlyFullReadback) {
+  run_unit_churn(*ctx_, test::source_path("assets/fox/rig-layers.json"), vk::StateMachineStage::kGpu,
+                 vk::Readback::kEverything);
+}
+
+TEST_F(VulkanTest, BackendCreatesAndDestroysUnitsBySyncAndRebuildExactly) {
+  run_unit_churn(*ctx_, test::source_path("assets/fox/rig-layers.json"), vk::StateMachineStage::kGpu,
+                 vk::Readback::kEvents, false);
+}
+
+TEST_F(VulkanTest, BackendCreatesAndDestroysUnitsInPlaceExactlyCpuStateMachines) {
+  run_unit_churn(*ctx_, test::source_path("assets/fox/rig-layers.json"), vk::StateMachineStage::kCpu,
+                 vk::Readback::kEvents);
+}
+
 // Device loss / allocation failure (through the injection hook): the world logs why, switches
 // to the CPU backend and continues as if nothing happened. `pipelined`: the world is driven
 // double buffered, so a failure in finish_tick() happens with the next tick's writes queued.
@@ -448,7 +584,7 @@ void run_fallback(vk::VulkanContext& ctx, vk::StateMachineStage stage, const cha
   const float dt = 1.0f / 30.0f;
   for (now = 0; now < 60; ++now) {
     if (std::string(failing_step) == "resync" && now == fail_tick) {
-      sw.world.create_unit(0);  // a new unit makes the backend reallocate
+      sw.world.create_unit(0);  // a new unit: the backend brings its GPU copies up to date
       ref.world.create_unit(0);
     }
     ref.tick(now, dt);

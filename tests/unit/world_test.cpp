@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <string>
 #include <vector>
 
 #include "core/bake/baked_rig.h"
@@ -221,6 +222,74 @@ TEST(World, SwitchingBackendKeepsTheSimulationOnTrack) {
     reference.tick(1.0f / 30.0f);
     ASSERT_TRUE(same_bits(switched.model_pose(s), reference.model_pose(r))) << "tick " << t;
   }
+}
+
+// What the World tells its backend about unit edits (Backend::before_units_change,
+// on_units_created, on_unit_destroyed): a backend holding copies of the units' state replays
+// them from these calls alone, so the slots must be the ones the World used.
+class RecordingBackend final : public Backend {
+ public:
+  std::vector<std::string> calls;
+  std::string_view name() const override { return "recording"; }
+  void tick(WorldData& world, float dt) override { cpu_.tick(world, dt); }
+  void before_units_change(WorldData& /*world*/) override { calls.push_back("before"); }
+  void on_units_created(WorldData& world, std::uint32_t rig, std::uint32_t first, std::uint32_t count) override {
+    calls.push_back("created " + std::to_string(rig) + " " + std::to_string(first) + " " + std::to_string(count) +
+                    " of " + std::to_string(world.rigs[rig].unit_count));
+  }
+  void on_unit_destroyed(WorldData& world, std::uint32_t rig, std::uint32_t slot, std::uint32_t last) override {
+    calls.push_back("destroyed " + std::to_string(rig) + " " + std::to_string(slot) + " " + std::to_string(last) +
+                    " of " + std::to_string(world.rigs[rig].unit_count));
+  }
+  void sync_to_world(WorldData& /*world*/) override { calls.push_back("sync"); }
+  void on_world_changed(WorldData& /*world*/) override { calls.push_back("changed"); }
+
+ private:
+  CpuBackend cpu_{1};
+};
+
+class SyncingBackend final : public Backend {
+ public:
+  std::vector<std::string> calls;
+  std::string_view name() const override { return "syncing"; }
+  void tick(WorldData& world, float dt) override { cpu_.tick(world, dt); }
+  void sync_to_world(WorldData& /*world*/) override { calls.push_back("sync"); }
+  void on_world_changed(WorldData& /*world*/) override { calls.push_back("changed"); }
+
+ private:
+  CpuBackend cpu_{1};
+};
+
+TEST(World, TellsItsBackendWhichSlotsUnitEditsChanged) {
+  auto rig = baked_chain();
+  World world;
+  auto owned = std::make_unique<RecordingBackend>();
+  RecordingBackend* b = owned.get();
+  world.set_backend(std::move(owned));
+  const RigId other = world.add_rig(rig);
+  const RigId id = world.add_rig(rig);
+  world.create_unit(other);
+  const UnitId u0 = world.create_unit(id), u1 = world.create_unit(id), u2 = world.create_unit(id);
+  world.tick(1.0f / 30.0f);
+  b->calls.clear();
+  ASSERT_TRUE(world.destroy_unit(u0));  // the last unit (u2, slot 2) moves into slot 0
+  EXPECT_EQ(world.slot_of(u2)->slot, 0u);
+  ASSERT_TRUE(world.destroy_unit(u1));  // the last unit itself: nothing moves
+  const UnitId u3 = world.create_unit(id);
+  EXPECT_EQ(world.slot_of(u3)->slot, 1u);
+  const std::vector<std::string> want = {"before", "destroyed 1 0 2 of 2", "before", "destroyed 1 1 1 of 1",
+                                         "before", "created 1 1 1 of 2"};
+  EXPECT_EQ(b->calls, want);
+  // A backend that does not override them gets the sync before and the rebuild after.
+  World plain;
+  auto owned_plain = std::make_unique<SyncingBackend>();
+  SyncingBackend* p = owned_plain.get();
+  plain.set_backend(std::move(owned_plain));
+  const UnitId a = plain.create_unit(plain.add_rig(rig));
+  p->calls.clear();
+  plain.create_unit(0);
+  ASSERT_TRUE(plain.destroy_unit(a));
+  EXPECT_EQ(p->calls, (std::vector<std::string>{"sync", "changed", "sync", "changed"}));
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 // must agree exactly on discrete results (spec §17).
 #pragma once
 
+#include <cstdint>
 #include <string_view>
 
 #include "core/runtime/world_data.h"
@@ -27,14 +28,32 @@ class Backend {
   virtual void begin_tick(WorldData& world, float dt) { tick(world, dt); }
   virtual void finish_tick(WorldData& /*world*/) {}
 
-  // Called after units were added, removed or moved between slots, and before the first tick
-  // after a switch to this backend, so a backend holding copies (the GPU) can resynchronise.
+  // Called after a rig was added (and, by default, after units were created or destroyed), and
+  // before the first tick after a switch to this backend, so a backend holding copies (the GPU)
+  // can resynchronise.
   virtual void on_world_changed(WorldData& /*world*/) {}
+
+  // Units created or destroyed on a live world (World::create_unit / destroy_unit). By default
+  // the world is synced before (before_units_change) and rebuilt after (on_world_changed); a
+  // backend holding copies may instead apply the edit to them itself: before_units_change then
+  // only finishes a tick in flight, and the two calls after the edit say what changed.
+  virtual void before_units_change(WorldData& world) { sync_to_world(world); }
+  // Slots [first, first + count) of rig `rig` are new units; WorldData holds their initial state.
+  virtual void on_units_created(WorldData& world, std::uint32_t /*rig*/, std::uint32_t /*first*/,
+                                std::uint32_t /*count*/) {
+    on_world_changed(world);
+  }
+  // The unit at `slot` of rig `rig` was destroyed and the rig's last unit (at `last`, now its unit
+  // count) moved into its slot; slot == last: the last unit was destroyed, nothing moved.
+  virtual void on_unit_destroyed(WorldData& world, std::uint32_t /*rig*/, std::uint32_t /*slot*/,
+                                 std::uint32_t /*last*/) {
+    on_world_changed(world);
+  }
 
   // Writes back into `world` every piece of unit state the backend keeps only in its own copies
   // (the GPU's layer states, parameters, poses), so WorldData is complete; a tick in flight is
-  // finished first. Called before units are added, removed or moved, and before the world
-  // switches to another backend.
+  // finished first. Called before a rig is added, before the world switches to another backend,
+  // on World::sync(), and by the default before_units_change.
   virtual void sync_to_world(WorldData& /*world*/) {}
 };
 

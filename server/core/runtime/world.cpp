@@ -76,7 +76,7 @@ UnitId World::create_unit(RigId rig_id) {
   if (rig_id >= data_.rigs.size()) return kInvalidUnit;
   RigInstances& r = data_.rigs[rig_id];
   const BakedRig& rig = *r.rig;
-  backend_->sync_to_world(data_);
+  backend_->before_units_change(data_);
   const std::uint32_t slot = r.unit_count;
   resize_all(r, slot + 1);
   r.unit_count = slot + 1;
@@ -99,13 +99,14 @@ UnitId World::create_unit(RigId rig_id) {
   const UnitId id = static_cast<UnitId>(units_.size());
   units_.push_back({rig_id, slot, true});
   slot_to_unit_[rig_id].push_back(id);
-  backend_->on_world_changed(data_);
+  backend_->on_units_created(data_, rig_id, slot, 1);
   return id;
 }
 
 void World::reserve_units(RigId rig_id, std::uint32_t units) {
   if (rig_id >= data_.rigs.size()) return;
   RigInstances& r = data_.rigs[rig_id];
+  r.reserved_units = std::max(r.reserved_units, units);
   // At least doubling where it grows, so that reserving a little more request after request
   // (CreateUnits of one unit) stays amortized as create_unit's own growth is.
   auto room = [](auto& v, std::size_t need) {
@@ -121,7 +122,7 @@ bool World::destroy_unit(UnitId unit) {
   if (!loc) return false;
   const RigId rig_id = loc->rig;
   const std::uint32_t slot = loc->slot;
-  backend_->sync_to_world(data_);
+  backend_->before_units_change(data_);
   RigInstances& r = data_.rigs[rig_id];
   const std::uint32_t last = r.unit_count - 1;
 
@@ -147,7 +148,7 @@ bool World::destroy_unit(UnitId unit) {
   units_[unit].alive = false;
   r.unit_count = last;
   resize_all(r, last);
-  backend_->on_world_changed(data_);
+  backend_->on_unit_destroyed(data_, rig_id, slot, last);
   return true;
 }
 

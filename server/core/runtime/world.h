@@ -85,6 +85,7 @@ class World {
   // Room for at least `units` units of `rig` in all (the live ones included), so that creating up
   // to that many allocates nothing more: each create_unit otherwise grows every per-unit array by one
   // unit, and at a million units the host spent most of the setup reallocating (docs/performance.md).
+  // The Vulkan backend sizes the rig's GPU buffers for as many, too.
   void reserve_units(RigId rig, std::uint32_t units);
   bool destroy_unit(UnitId unit);
   bool alive(UnitId unit) const;

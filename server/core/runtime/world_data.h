@@ -31,6 +31,8 @@ struct LayerWeightWrite {
 struct RigInstances {
   std::shared_ptr<const BakedRig> rig;
   std::uint32_t unit_count = 0;
+  // Units World::reserve_units made room for: a backend's copies may size for as many.
+  std::uint32_t reserved_units = 0;
 
   // Inputs
   std::vector<std::uint32_t> params;             // unit_count * parameter_count words

@@ -1,0 +1,50 @@
+// Units created or destroyed on a live world, applied to a rig's GPU copies in place: the
+// World's swap-removes replayed as device-side copies, then the new units' rows copied from the
+// host. VulkanBackend uses this instead of downloading every unit and rebuilding the rig's GPU
+// state, which at a million units took seconds per create_unit (docs/vulkan-backend.md).
+#pragma once
+
+#include <cstdint>
+#include <span>
+
+#include "vulkan/vulkan_context.h"
+
+namespace posecast::vk {
+
+// World::destroy_unit moves the rig's last unit into the destroyed unit's slot: unit `from`'s
+// rows are copied over unit `to`'s.
+struct UnitMove {
+  std::uint32_t from = 0;
+  std::uint32_t to = 0;
+};
+
+// One rig's edits since its GPU copies were last brought up to date, in the order to apply them:
+// the moves of units whose state is on the GPU, then the rows of `host_slots` (ascending: units
+// created since, whose state is the host's) copied from the host arrays.
+struct UnitEdits {
+  std::span<const UnitMove> moves;
+  std::span<const std::uint32_t> host_slots;
+  std::uint32_t unit_count = 0;  // after the edits
+};
+
+// One per-unit device buffer: `unit_bytes` per unit, slot-indexed; `host` (slot-indexed as
+// well, as RigInstances' arrays) is where host_slots' rows come from.
+struct UnitArray {
+  const Buffer* buffer = nullptr;
+  VkDeviceSize unit_bytes = 0;
+  const void* host = nullptr;
+  VkDeviceSize host_bytes = 0;  // the host array's size, checked against host_slots
+};
+
+// Records the edits into `slot`'s command buffer (each move is ordered after the previous one:
+// a later move may read what an earlier one wrote), submits and waits. Fails without touching
+// the buffers when a slot lies outside a buffer or a host array.
+VkStatus apply_unit_edits(VulkanContext& ctx, const CommandSlot& slot, std::span<const UnitArray> arrays,
+                          const UnitEdits& edits, const char* what);
+
+// Copies the first `units` units' rows of every buffer of `from` into the buffer of `to` at the
+// same position (a rig's GPU state moved into larger buffers), then submits and waits.
+VkStatus copy_unit_rows(VulkanContext& ctx, const CommandSlot& slot, std::span<const UnitArray> from,
+                        std::span<const UnitArray> to, std::uint32_t units, const char* what);
+
+}  // namespace posecast::vk
