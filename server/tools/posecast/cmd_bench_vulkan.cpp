@@ -16,6 +16,7 @@
 #include <iostream>
 #include <map>
 #include <memory>
+#include <random>
 #include <string>
 #include <thread>
 #include <vector>
@@ -59,6 +60,7 @@ struct VulkanBenchOptions {
   std::uint32_t subscribed = 0;  // units 0..subscribed-1 have their poses read back every tick
   unsigned readback_threads = 0;  // VulkanBackendOptions::readback_threads
   bool shader_stats = false;  // print the driver's statistics of each pipeline (registers, spills, ...)
+  std::uint32_t churn = 0;  // after the measurement: ticks that each create and destroy this many units
   std::string device;
   double bandwidth_gbs = 3350.0;
   double link_gbs = 64.0;  // PCIe 5.0 x16, one direction
@@ -224,7 +226,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   const RigId id = world.add_rig(rig);
   std::vector<UnitId> units;
   units.reserve(o.units);
-  world.reserve_units(id, o.units);
+  world.reserve_units(id, o.units + o.churn);  // --churn creates before it destroys
   for (std::uint32_t i = 0; i < o.units; ++i) units.push_back(world.create_unit(id));
   const float script_seconds = static_cast<float>(o.seconds) * 4.0f + 600.0f;  // covers warm-up and slow devices
   ScriptPlayer player(parity::randomized_script(*rig, o.units, script_seconds, 7), units);
@@ -334,7 +336,44 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     if (std::find_if(stats.begin(), stats.end(), same) == stats.end()) stats.push_back(ps);
   }
 
-  const HostTimes measured_host = host;  // before --compare-cpu ticks the CPU world
+  const HostTimes measured_host = host;  // before --churn and --compare-cpu tick more
+
+  // --churn K: a server spawning and despawning: before each tick the host creates K units and
+  // destroys K others at random (World::create_unit / destroy_unit), for --seconds.
+  struct Churn {
+    std::uint64_t ticks = 0;
+    double edit_ms = 0.0, tick_ms = 0.0;
+    vk::VulkanBackend::Stats before, after;
+  } churn;
+  if (o.churn > 0) {
+    std::mt19937_64 rng(11);
+    std::vector<UnitId> alive = units;
+    churn.before = vb->stats();
+    const auto c0 = clk::now();
+    double ce = 0.0;
+    while (ce < o.seconds || churn.ticks < 3) {
+      auto t = clk::now();
+      for (std::uint32_t k = 0; k < o.churn; ++k) alive.push_back(world.create_unit(id));
+      for (std::uint32_t k = 0; k < o.churn; ++k) {
+        const std::size_t i = rng() % alive.size();
+        world.destroy_unit(alive[i]);
+        alive[i] = alive.back();
+        alive.pop_back();
+      }
+      churn.edit_ms += since(t);
+      t = clk::now();
+      tick(world, player);
+      churn.tick_ms += since(t);
+      ++churn.ticks;
+      ce = std::chrono::duration<double>(clk::now() - c0).count();
+    }
+    churn.after = vb->stats();
+    if (vb->fell_back()) {
+      std::cerr << "posecast bench vulkan: the backend fell back to the CPU during --churn: " << vb->fallback_reason()
+                << "\n";
+      return 1;
+    }
+  }
   const std::uint32_t fused_workgroups = vb->fused_workgroup_cap(0);  // 0: separate passes or one per group
   const std::uint32_t sm_local_size = vb->state_machine_local_size();  // 0: state machines on the CPU
   double cpu_ms = 0.0;
@@ -416,6 +455,16 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     if (o.compare_cpu)
       std::printf(", \"cpu_ms_per_tick\": %.4f, \"cpu_threads\": %u, \"vulkan_vs_cpu_speedup\": %.3f", cpu_ms,
                   cpu_threads, cpu_ms / ms_per_tick);
+    if (o.churn > 0) {
+      const double cn = static_cast<double>(churn.ticks);
+      std::printf(", \"churn\": {\"units_per_tick\": %u, \"in_place\": %s, \"ticks\": %llu, \"edit_ms\": %.4f, "
+                  "\"tick_ms\": %.4f, \"ms_per_tick\": %.4f, \"rebuilds\": %llu, \"regrows\": %llu, \"downloads\": %llu}",
+                  o.churn, vb->units_in_place() ? "true" : "false", static_cast<unsigned long long>(churn.ticks),
+                  churn.edit_ms / cn, churn.tick_ms / cn, (churn.edit_ms + churn.tick_ms) / cn,
+                  static_cast<unsigned long long>(churn.after.rebuilds - churn.before.rebuilds),
+                  static_cast<unsigned long long>(churn.after.regrows - churn.before.regrows),
+                  static_cast<unsigned long long>(churn.after.downloads - churn.before.downloads));
+    }
     std::printf("}\n");
   } else {
     std::printf("bench vulkan: %s, %u units x %u joints%s on %s (%s %s)\n", o.workload.c_str(), o.units,
@@ -450,6 +499,16 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     if (o.compare_cpu)
       std::printf("  CPU backend (%u threads): %.3f ms/tick; Vulkan / CPU speed-up %.2fx\n", cpu_threads, cpu_ms,
                   cpu_ms / ms_per_tick);
+    if (o.churn > 0) {
+      const double cn = static_cast<double>(churn.ticks);
+      std::printf("  churn: %u units created and %u destroyed per tick (%s): %.3f ms of edits + %.3f ms tick = %.3f ms "
+                  "per tick over %llu ticks; %llu rebuilds, %llu regrows, %llu full syncs\n",
+                  o.churn, o.churn, vb->units_in_place() ? "in place" : "sync and rebuild", churn.edit_ms / cn,
+                  churn.tick_ms / cn, (churn.edit_ms + churn.tick_ms) / cn, static_cast<unsigned long long>(churn.ticks),
+                  static_cast<unsigned long long>(churn.after.rebuilds - churn.before.rebuilds),
+                  static_cast<unsigned long long>(churn.after.regrows - churn.before.regrows),
+                  static_cast<unsigned long long>(churn.after.downloads - churn.before.downloads));
+    }
   }
   return 0;
 }
@@ -482,6 +541,9 @@ void add_bench_vulkan_command(CLI::App* bench, int& exit_code) {
                 "measured ticks write no parameters: wall time is the GPU's (state machines and poses still run for every unit)");
   cmd->add_flag("--shader-stats", o->shader_stats,
                "print the driver's statistics of each compute pipeline (VK_KHR_pipeline_executable_properties)");
+  cmd->add_option("--churn", o->churn,
+                  "after the measurement, tick for --seconds more creating and destroying this many units before "
+                  "each tick (a live world's spawns; POSECAST_GPU_UNIT_EDITS=0: the sync-and-rebuild form)");
   cmd->add_flag("--json", o->json, "print one JSON object");
   cmd->callback([o, &exit_code] { exit_code = run_vulkan_bench(*o); });
 }
