@@ -27,11 +27,13 @@ float hermite(float a, float b, float m0, float v0, float s) {
   return y;
 }
 
+// K7: q · (1/|q|), as pmath::quat_normalize: one division, then four products (the CPU's order
+// since 23396ce; this port divided four times until 2026-12-23).
 vec4 quat_normalize(vec4 q) {
   precise float n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
   if (n2 > 1e-24) {
-    precise float n = pc_sqrt(n2);
-    precise vec4 o = vec4(q[0] / n, q[1] / n, q[2] / n, q[3] / n);
+    precise float inv = 1.0 / pc_sqrt(n2);
+    precise vec4 o = vec4(q[0] * inv, q[1] * inv, q[2] * inv, q[3] * inv);
     return o;
   }
   return vec4(0.0, 0.0, 0.0, 1.0);

@@ -8,8 +8,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <memory>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "core/bake/clip_baker.h"
@@ -275,6 +277,20 @@ void expect_near_skin(const Mat3x4& g, const Mat3x4& c, const Mat3x4& model, con
   }
 }
 
+// D4: where the GPU's results are not the CPU's bits (poses still within the tolerances above).
+// Local poses are compared as bytes; model and skinning matrices as values (their zeros may
+// differ in sign: the separate hierarchy pass and the CPU's wide kernel multiply a root's
+// identity parent differently).
+struct BitParity {
+  std::uint64_t local = 0, matrices = 0, compared = 0;
+};
+
+bool same_values(const Mat3x4& a, const Mat3x4& b) {
+  for (int k = 0; k < 12; ++k)
+    if (!(a.m[k] == b.m[k])) return false;
+  return true;
+}
+
 struct FusedForm {
   bool one_override_layer = false;
   std::uint32_t segment_groups = 0;
@@ -284,7 +300,8 @@ struct FusedForm {
 // Runs `ticks` ticks on both backends from the same state and compares every unit each tick.
 // `passes`: the GPU's pose pass form (kFused also on lavapipe, where kAuto picks kSeparate).
 void run_parity(vk::VulkanContext& ctx, std::shared_ptr<const BakedRig> rig, std::uint32_t units, std::uint32_t ticks,
-                std::uint32_t seed, float metres_per_unit, vk::PosePasses passes, FusedForm* form = nullptr) {
+                std::uint32_t seed, float metres_per_unit, vk::PosePasses passes, FusedForm* form = nullptr,
+                BitParity* bits = nullptr) {
   ASSERT_TRUE(rig);
   const float tol_t = kTolMetres / metres_per_unit;
   float max_time = 0.0f;
@@ -309,6 +326,11 @@ void run_parity(vk::VulkanContext& ctx, std::shared_ptr<const BakedRig> rig, std
       for (std::uint32_t j = 0; j < joints; ++j) {
         const std::size_t at = std::size_t{u} * joints + j;
         expect_near_pose(gpu.local(u)[j], cpu.local_poses[at], tol_t, tick, u, j);
+        if (bits != nullptr) {
+          ++bits->compared;
+          bits->local += std::memcmp(&gpu.local(u)[j], &cpu.local_poses[at], sizeof(PoseTransform)) != 0;
+          bits->matrices += !same_values(gpu.model(u)[j], cpu.model_poses[at]) || !same_values(gpu.skin(u)[j], cpu.skinning[at]);
+        }
         expect_near_mat(gpu.model(u)[j], cpu.model_poses[at], tol_t, "model", tick, u, j);
         expect_near_skin(gpu.skin(u)[j], cpu.skinning[at], cpu.model_poses[at], rig->inverse_bind[j], tol_t, tick, u, j);
       }
@@ -419,6 +441,43 @@ TEST_F(VulkanTest, FusedPoseWithOneSegmentPerContributorMatchesTheCpu) {
     EXPECT_EQ(form.segment_groups, 1u);
     EXPECT_EQ(form.segment_per_contributor, hoist);
   }
+}
+
+// D4 (bit-identical poses between CPU and GPU): the pose shaders make the CPU's operations in the
+// CPU's order (pose_math.glsl transcribes pose_math.h), so on a device whose division and square
+// root are correctly rounded, as lavapipe's are (the GLSL built-ins the pose shaders use; Vulkan
+// allows 2.5 and 3 ulp, and NVIDIA's differ), every local pose is the CPU's bit for bit and every
+// model and skinning matrix the CPU's value, in every pass form. The GPU's normalization divided
+// four times where the CPU multiplies by one reciprocal until 2026-12-23: 42,927 of 60,000 of the
+// Fox's local poses here then differed in their last bits, within the tolerances above.
+TEST_F(VulkanTest, D4_PosesAreTheCpusBitForBitWhereDivisionAndSqrtAreCorrectlyRounded) {
+  if (ctx_->info().driver_name != "llvmpipe" && ctx_->info().name.find("llvmpipe") == std::string::npos)
+    GTEST_SKIP() << ctx_->info().name << ": division and square root not known to be correctly rounded";
+  auto check = [&](const char* what, std::shared_ptr<const BakedRig> rig, float metres_per_unit, vk::PosePasses passes) {
+    SCOPED_TRACE(what);
+    BitParity bits;
+    run_parity(*ctx_, std::move(rig), 200, 5, 51, metres_per_unit, passes, nullptr, &bits);
+    EXPECT_GT(bits.compared, 0u);
+    EXPECT_EQ(bits.local, 0u) << "of " << bits.compared << " local poses";
+    EXPECT_EQ(bits.matrices, 0u) << "of " << bits.compared << " model / skinning matrices";
+  };
+  std::mt19937 rng(52);
+  for (vk::PosePasses passes : {vk::PosePasses::kSeparate, vk::PosePasses::kFused}) {
+    const bool fused = passes == vk::PosePasses::kFused;
+    check(fused ? "Fox, fused" : "Fox, separate", fox_rig(rng), 0.01f, passes);
+    check(fused ? "authored, fused" : "authored, separate", authored_rig(rng), 1.0f, passes);
+  }
+  check("weighted authored", authored_rig(rng, /*weighted=*/true), 1.0f, vk::PosePasses::kFused);
+  std::shared_ptr<BakedRig> one = authored_rig(rng);
+  ASSERT_TRUE(one);
+  use_one_override_layer(*one);
+  check("authored, one override layer", one, 1.0f, vk::PosePasses::kFused);
+  Rig source = workloads::dense64_rig();
+  Diagnostics diag;
+  auto dense = std::make_shared<BakedRig>();
+  ASSERT_TRUE(bake_skeleton_and_clips(source, *dense, diag)) << diag.to_string();
+  use_one_override_layer(*dense);
+  check("dense64, one override layer", dense, 1.0f, vk::PosePasses::kFused);
 }
 
 }  // namespace
