@@ -709,7 +709,7 @@ VkStatus GpuPoseEvaluator::edit_units(const UnitEdits& edits, const PoseUnitRows
   }
   if (VkStatus w = wait(); !w.ok()) return w;
   const std::vector<UnitArray> arrays = unit_arrays(rows);
-  VkStatus s = apply_unit_edits(ctx_, slot_, arrays, edits, "unit edits (poses)");
+  VkStatus s = apply_unit_edits(ctx_, slot_, edit_staging_, arrays, edits, "unit edits (poses)");
   if (!s.ok()) return s;
   unit_count_ = edits.unit_count;
   // The last run's read-back rows and matrices no longer match the slots.

@@ -220,6 +220,7 @@ class GpuPoseEvaluator {
   bool poses_ = true;  // PoseStorage::kPoses
   std::array<Buffer, kBindingCount> buffers_;
   Buffer staging_;   // contributors then requests, host-written every evaluate()
+  Buffer edit_staging_;  // created units' rows (edit_units), kept for the next edits
   Buffer readback_;  // local, model, skin of up to readback_capacity_ requested units, GPU-written
   std::uint32_t readback_capacity_ = 0;  // grows on demand (a 1M-unit world rarely reads all)
   std::uint32_t readback_count_ = 0;

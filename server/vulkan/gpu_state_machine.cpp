@@ -609,7 +609,7 @@ VkStatus GpuStateMachine::edit_units(const UnitEdits& edits, std::span<const std
                                                                  std::to_string(capacity_));
   }
   const std::array<UnitArray, 2> arrays = unit_arrays(params, layer_states);
-  VkStatus s = apply_unit_edits(ctx_, slot_, arrays, edits, "unit edits (state machines)");
+  VkStatus s = apply_unit_edits(ctx_, slot_, edit_staging_, arrays, edits, "unit edits (state machines)");
   if (!s.ok()) return s;
   set_unit_count(edits.unit_count);
   return {};

@@ -168,6 +168,7 @@ class GpuStateMachine final : public PassRecorder {
   Buffer blend_weights_;                // per unit: every blend child's weight this update
   Buffer fired_, fired_seq_, counter_;  // host-visible: the shader appends, the host reads
   Buffer writes_;                       // host-visible upload of the deduplicated writes
+  Buffer edit_staging_;                 // created units' rows (edit_units), kept for the next edits
   std::uint32_t writes_capacity_ = 0;   // (index, bits) pairs
   std::uint32_t param_write_count_ = 0, weight_write_count_ = 0;
   std::uint32_t event_capacity_ = 0;

@@ -30,8 +30,8 @@ VkStatus submit_and_wait(VulkanContext& ctx, const CommandSlot& slot, const char
 
 }  // namespace
 
-VkStatus apply_unit_edits(VulkanContext& ctx, const CommandSlot& slot, std::span<const UnitArray> arrays,
-                          const UnitEdits& edits, const char* what) {
+VkStatus apply_unit_edits(VulkanContext& ctx, const CommandSlot& slot, Buffer& staging,
+                          std::span<const UnitArray> arrays, const UnitEdits& edits, const char* what) {
   if (edits.moves.empty() && edits.host_slots.empty()) return {};
   // Every slot inside every buffer, and every host row inside its array, before anything is recorded.
   VkDeviceSize row_bytes = 0;
@@ -52,12 +52,14 @@ VkStatus apply_unit_edits(VulkanContext& ctx, const CommandSlot& slot, std::span
 
   // The host rows, array after array, so that consecutive slots copy as one region.
   const VkDeviceSize host_units = edits.host_slots.size();
-  Buffer staging;
   if (host_units > 0 && row_bytes > 0) {
-    VkExpected<Buffer> b = ctx.create_buffer(row_bytes * host_units, VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
-                                             MemoryKind::kUpload, what);
-    if (!b.ok()) return b.status();
-    staging = b.take();
+    const VkDeviceSize need = row_bytes * host_units;
+    if (staging.size() < need) {
+      VkExpected<Buffer> b = ctx.create_buffer(std::max(need, 2 * staging.size()), VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
+                                               MemoryKind::kUpload, what);
+      if (!b.ok()) return b.status();
+      staging = b.take();
+    }
     auto* out = static_cast<unsigned char*>(staging.mapped());
     for (const UnitArray& a : arrays) {
       if (a.unit_bytes == 0) continue;

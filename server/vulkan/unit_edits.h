@@ -37,10 +37,12 @@ struct UnitArray {
 };
 
 // Records the edits into `slot`'s command buffer (each move is ordered after the previous one:
-// a later move may read what an earlier one wrote), submits and waits. Fails without touching
-// the buffers when a slot lies outside a buffer or a host array.
-VkStatus apply_unit_edits(VulkanContext& ctx, const CommandSlot& slot, std::span<const UnitArray> arrays,
-                          const UnitEdits& edits, const char* what);
+// a later move may read what an earlier one wrote), submits and waits. The host rows go through
+// `staging`, the caller's, kept and grown (at least twofold) as needed: allocating host-visible
+// memory for every tick's few edits cost milliseconds on an H100. Fails without touching the
+// buffers when a slot lies outside a buffer or a host array.
+VkStatus apply_unit_edits(VulkanContext& ctx, const CommandSlot& slot, Buffer& staging,
+                          std::span<const UnitArray> arrays, const UnitEdits& edits, const char* what);
 
 // Copies the first `units` units' rows of every buffer of `from` into the buffer of `to` at the
 // same position (a rig's GPU state moved into larger buffers), then submits and waits.

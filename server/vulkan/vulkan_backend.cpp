@@ -5,6 +5,7 @@
 #include <cstring>
 #include <functional>
 #include <iostream>
+#include <set>
 #include <thread>
 
 #include "core/runtime/cpu/state_machine_stage.h"
@@ -21,10 +22,12 @@ struct VulkanBackend::RigGpu {
   std::vector<std::uint32_t> all;       // 0..units-1: the readback list of Readback::kEverything
   // Units created or destroyed since the copies were last brought up to date (apply_unit_edits),
   // recorded by on_units_created / on_unit_destroyed: the moves of units whose state is on the
-  // GPU, in order, and per current slot whether its state is WorldData's (created since).
+  // GPU, in order, the slots whose state is WorldData's (created since), and the unit count they
+  // leave. Kept per edit, not per unit: a tick's few edits cost nothing in a world of a million.
   bool edits = false;
   std::vector<UnitMove> moves;
-  std::vector<unsigned char> from_host;
+  std::set<std::uint32_t> from_host;
+  std::uint32_t edited_units = 0;
   std::vector<std::uint32_t> subscribed;  // this tick's valid subscribed slots (Readback::kEvents)
   std::vector<PassTiming> timings;      // last tick
   // The tick in flight (begin_tick .. finish_tick).
@@ -183,8 +186,8 @@ VkStatus VulkanBackend::build_rig(RigGpu& g, std::uint32_t units, std::uint32_t 
 
 void VulkanBackend::set_units(RigGpu& g, std::uint32_t units) {
   g.units = units;
+  for (auto u = static_cast<std::uint32_t>(g.all.size()); u < units; ++u) g.all.push_back(u);  // 0..units-1
   g.all.resize(units);
-  for (std::uint32_t u = 0; u < units; ++u) g.all[u] = u;
 }
 
 VulkanBackend::RigGpu* VulkanBackend::edit_target(std::uint32_t rig) {
@@ -194,7 +197,8 @@ VulkanBackend::RigGpu* VulkanBackend::edit_target(std::uint32_t rig) {
   if (!g.edits) {
     g.edits = true;
     g.moves.clear();
-    g.from_host.assign(g.units, 0);
+    g.from_host.clear();
+    g.edited_units = g.units;
   }
   return &g;
 }
@@ -218,7 +222,13 @@ void VulkanBackend::on_units_created(WorldData& world, std::uint32_t rig, std::u
     dirty_ = true;
     return;
   }
-  g->from_host.resize(std::size_t{first} + count, 1);
+  if (first != g->edited_units) {  // not appended at the end: rebuild from WorldData
+    g->edits = false;
+    dirty_ = true;
+    return;
+  }
+  for (std::uint32_t u = first; u < first + count; ++u) g->from_host.insert(u);
+  g->edited_units = first + count;
 }
 
 void VulkanBackend::on_unit_destroyed(WorldData& world, std::uint32_t rig, std::uint32_t slot,
@@ -232,16 +242,21 @@ void VulkanBackend::on_unit_destroyed(WorldData& world, std::uint32_t rig, std::
     dirty_ = true;
     return;
   }
-  if (last >= g->from_host.size() || slot > last) {  // not the World's swap-remove: rebuild from WorldData
+  if (last + 1 != g->edited_units || slot > last) {  // not the World's swap-remove: rebuild from WorldData
     g->edits = false;
     dirty_ = true;
     return;
   }
+  const bool last_from_host = g->from_host.erase(last) > 0;
   if (slot != last) {
-    if (!g->from_host[last]) g->moves.push_back({last, slot});
-    g->from_host[slot] = g->from_host[last];
+    if (last_from_host) {
+      g->from_host.insert(slot);
+    } else {
+      g->moves.push_back({last, slot});
+      g->from_host.erase(slot);
+    }
   }
-  g->from_host.pop_back();
+  g->edited_units = last;
 }
 
 // The unit edits recorded since the last tick, applied to the GPU's copies: moves on the device,
@@ -255,7 +270,7 @@ VkStatus VulkanBackend::apply_unit_edits(WorldData& world) {
     VkStatus s = hook("resync");
     if (!s.ok()) return s;
     const std::uint32_t n = r.unit_count;
-    if (g->from_host.size() != n) {
+    if (g->edited_units != n) {
       return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
                                "unit edits of rig " + std::to_string(i) + " do not match its unit count");
     }
@@ -275,9 +290,7 @@ VkStatus VulkanBackend::apply_unit_edits(WorldData& world) {
       ++stats_.regrows;
     }
     if (g->pose) {
-      host_slots_.clear();
-      for (std::uint32_t u = 0; u < n; ++u)
-        if (g->from_host[u]) host_slots_.push_back(u);
+      host_slots_.assign(g->from_host.begin(), g->from_host.end());  // ascending
       UnitEdits e;
       e.moves = g->moves;
       e.host_slots = host_slots_;
@@ -297,6 +310,7 @@ VkStatus VulkanBackend::apply_unit_edits(WorldData& world) {
     set_units(*g, n);
     g->edits = false;
     g->moves.clear();
+    g->from_host.clear();
     ++stats_.unit_edits;
   }
   return {};
