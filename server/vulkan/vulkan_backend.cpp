@@ -151,7 +151,21 @@ VkStatus VulkanBackend::resync(WorldData& world) {
 
 // New GPU copies of rig `g` for `units` units (their state not yet uploaded) with room for
 // `capacity`; where that much does not fit (device memory, a descriptor's range), room for `units`.
+// g's own copies are replaced only where this succeeds.
 VkStatus VulkanBackend::build_rig(RigGpu& g, std::uint32_t units, std::uint32_t capacity) {
+  std::unique_ptr<GpuPoseEvaluator> pose;
+  std::unique_ptr<GpuStateMachine> sm;
+  VkStatus s = build_copies(g, units, capacity, pose, sm);
+  if (!s.ok()) return s;
+  g.sm.reset();  // it refers to the old evaluator's buffers
+  g.pose = std::move(pose);
+  g.sm = std::move(sm);
+  return {};
+}
+
+VkStatus VulkanBackend::build_copies(const RigGpu& g, std::uint32_t units, std::uint32_t capacity,
+                                     std::unique_ptr<GpuPoseEvaluator>& pose_out,
+                                     std::unique_ptr<GpuStateMachine>& sm_out) {
   // State machines alone: no pose buffers, so they do not cap the units that fit.
   const PoseStorage storage = options_.evaluate_poses ? PoseStorage::kPoses : PoseStorage::kInputsOnly;
   const bool gpu_sm = options_.state_machines == StateMachineStage::kGpu && !g.rig->layers.empty();
@@ -172,9 +186,8 @@ VkStatus VulkanBackend::build_rig(RigGpu& g, std::uint32_t units, std::uint32_t 
       if (!m.ok()) return m.status();
       sm = m.take();
     }
-    g.sm.reset();  // it refers to the old evaluator's buffers
-    g.pose = pose.take();
-    g.sm = std::move(sm);
+    pose_out = pose.take();
+    sm_out = std::move(sm);
     return {};
   };
   const std::uint32_t exact = std::max(units, 1u);
@@ -203,12 +216,49 @@ VulkanBackend::RigGpu* VulkanBackend::edit_target(std::uint32_t rig) {
   return &g;
 }
 
-void VulkanBackend::before_units_change(WorldData& world) {
-  if (options_.units_in_place) {
-    finish_tick(world);
-  } else {
-    sync_to_world(world);
+// Rig `g`'s units' state moved on the device into buffers with room for `capacity` (the edits
+// since applied first, where there are some). On failure g keeps its copies as they were.
+VkStatus VulkanBackend::grow_rig(RigGpu& g, std::uint32_t capacity) {
+  std::unique_ptr<GpuPoseEvaluator> pose;
+  std::unique_ptr<GpuStateMachine> sm;
+  VkStatus s = hook("grow");
+  if (s.ok()) s = build_copies(g, g.units, capacity, pose, sm);
+  if (!s.ok()) return s;
+  if (g.units > 0) {
+    s = pose->copy_units_from(*g.pose);
+    if (s.ok() && sm && g.sm) s = sm->copy_units_from(*g.sm);
+    if (!s.ok()) return s;
   }
+  g.sm = std::move(sm);
+  g.pose = std::move(pose);
+  ++stats_.regrows;
+  return {};
+}
+
+void VulkanBackend::before_units_change(WorldData& world, std::uint32_t rig, std::uint32_t units_after) {
+  if (!options_.units_in_place) {
+    sync_to_world(world);
+    return;
+  }
+  finish_tick(world);
+  if (fell_back_ || dirty_ || rig >= rigs_.size() || !rigs_[rig] || rig >= world.rigs.size()) return;
+  RigGpu& g = *rigs_[rig];
+  if (!g.pose || units_after <= g.pose->capacity()) return;
+  // Growing past the room: the edits so far (which fit) and the larger buffers now, before the
+  // World changes anything, so that where the larger buffers cannot be had every unit's state
+  // can still come back into WorldData, and the rig is rebuilt from it (at its exact size, or on
+  // the CPU if even that fails), losing nothing.
+  const RigInstances& r = world.rigs[rig];
+  VkStatus s = apply_unit_edits(world);
+  if (!s.ok()) {
+    fall_back(s);
+    if (host_stale_) log("unit state since the last readback was lost; units continue from it");
+    return;
+  }
+  s = grow_rig(g, std::max({units_after, 2 * g.pose->capacity(), r.reserved_units}));
+  if (s.ok()) return;
+  sync_to_world(world);
+  dirty_ = true;
 }
 
 void VulkanBackend::on_units_created(WorldData& world, std::uint32_t rig, std::uint32_t first,
@@ -260,8 +310,7 @@ void VulkanBackend::on_unit_destroyed(WorldData& world, std::uint32_t rig, std::
 }
 
 // The unit edits recorded since the last tick, applied to the GPU's copies: moves on the device,
-// created units' rows from WorldData, and larger buffers (copied on the device) where the units
-// outgrew them. No unit's state goes through the host.
+// then the created units' rows from WorldData. No other unit's state goes through the host.
 VkStatus VulkanBackend::apply_unit_edits(WorldData& world) {
   for (std::size_t i = 0; i < rigs_.size() && i < world.rigs.size(); ++i) {
     RigGpu* g = rigs_[i].get();
@@ -274,20 +323,16 @@ VkStatus VulkanBackend::apply_unit_edits(WorldData& world) {
       return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
                                "unit edits of rig " + std::to_string(i) + " do not match its unit count");
     }
-    if (n > 0 && (!g->pose || n > g->pose->capacity())) {
-      // Twice the room (or what World::reserve_units asked for), so that growing unit by unit
-      // moves the rig's state O(log n) times.
-      std::unique_ptr<GpuPoseEvaluator> old_pose = std::move(g->pose);
-      std::unique_ptr<GpuStateMachine> old_sm = std::move(g->sm);
-      const std::uint32_t old_room = old_pose ? old_pose->capacity() : 0;
-      s = build_rig(*g, old_pose ? g->units : 0, std::max({n, 2 * old_room, r.reserved_units}));
+    if (n > 0 && !g->pose) {
+      // The rig had no units at its last build: every unit is WorldData's, uploaded below.
+      s = build_rig(*g, 0, std::max(n, r.reserved_units));
       if (!s.ok()) return s;
-      if (old_pose && g->units > 0) {
-        s = g->pose->copy_units_from(*old_pose);
-        if (s.ok() && g->sm && old_sm) s = g->sm->copy_units_from(*old_sm);
-        if (!s.ok()) return s;
-      }
-      ++stats_.regrows;
+      ++stats_.rebuilds;
+    } else if (g->pose && n > g->pose->capacity()) {
+      // before_units_change grows the buffers before a unit is created beyond their room.
+      return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
+                               "unit edits of rig " + std::to_string(i) + ": " + std::to_string(n) +
+                                   " units, room for " + std::to_string(g->pose->capacity()));
     }
     if (g->pose) {
       host_slots_.assign(g->from_host.begin(), g->from_host.end());  // ascending

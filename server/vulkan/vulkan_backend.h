@@ -93,10 +93,11 @@ class VulkanBackend final : public Backend {
   void on_world_changed(WorldData& world) override;
   void sync_to_world(WorldData& world) override;
   // Units created or destroyed on a live world: recorded, and applied to the GPU's copies at the
-  // next tick or sync (moves on the device, the new units' rows from WorldData, larger buffers
-  // where the units outgrow them: twice the room, or RigInstances::reserved_units), without a
-  // sync of the other units or a rebuild.
-  void before_units_change(WorldData& world) override;
+  // next tick or sync (moves on the device, the new units' rows from WorldData), without a sync
+  // of the other units or a rebuild. A unit created beyond the buffers' room first moves the
+  // rig into larger ones on the device (twice the room, or RigInstances::reserved_units); where
+  // they cannot be had, the world is synced and the rig rebuilt from it.
+  void before_units_change(WorldData& world, std::uint32_t rig, std::uint32_t units_after) override;
   void on_units_created(WorldData& world, std::uint32_t rig, std::uint32_t first, std::uint32_t count) override;
   void on_unit_destroyed(WorldData& world, std::uint32_t rig, std::uint32_t slot, std::uint32_t last) override;
 
@@ -117,7 +118,8 @@ class VulkanBackend final : public Backend {
   // WorldData every tick (the units a client subscribes to); duplicates count once.
   void subscribe(std::uint32_t rig, std::span<const std::uint32_t> slots);
 
-  // Test hook: called before each GPU step with its name ("resync", "tick", "finish", "sync"); a result
+  // Test hook: called before each GPU step with its name ("resync", "tick", "finish", "sync",
+  // "grow": larger buffers for created units); a result
   // other than VK_SUCCESS is treated as if that step had failed with it.
   using FailureHook = std::function<VkResult(std::string_view step)>;
   void set_failure_hook(FailureHook hook) { failure_hook_ = std::move(hook); }
@@ -150,6 +152,9 @@ class VulkanBackend final : public Backend {
   VkStatus hook(std::string_view step) const;
   VkStatus resync(WorldData& world);
   VkStatus build_rig(RigGpu& g, std::uint32_t units, std::uint32_t capacity);
+  VkStatus build_copies(const RigGpu& g, std::uint32_t units, std::uint32_t capacity,
+                        std::unique_ptr<GpuPoseEvaluator>& pose, std::unique_ptr<GpuStateMachine>& sm);
+  VkStatus grow_rig(RigGpu& g, std::uint32_t capacity);
   static void set_units(RigGpu& g, std::uint32_t units);
   RigGpu* edit_target(std::uint32_t rig);
   VkStatus apply_unit_edits(WorldData& world);

@@ -432,9 +432,11 @@ TEST_F(VulkanTest, BackendEventCopyFollowsRecentCountsExactly) {
 // moves into larger buffers on the device when its units outgrow the room, and the world ticks
 // exactly as the CPU reference making the same edits (states, events, poses).
 // in_place false: the form before (VulkanBackendOptions::units_in_place): every edit syncs every
-// unit back and the next tick re-uploads or rebuilds; the same results.
+// unit back and the next tick re-uploads or rebuilds; the same results. fail_grow: the larger
+// buffers cannot be had (as when device memory runs out): the world is synced and the rig rebuilt
+// at its size, still on the GPU, losing nothing.
 void run_unit_churn(vk::VulkanContext& ctx, const std::string& manifest, vk::StateMachineStage stage,
-                    vk::Readback readback, bool in_place = true) {
+                    vk::Readback readback, bool in_place = true, bool fail_grow = false) {
   auto rig = load_baked(manifest);
   ASSERT_TRUE(rig);
   World ref{WorldOptions{1}}, gpu{WorldOptions{1}};
@@ -444,6 +446,12 @@ void run_unit_churn(vk::VulkanContext& ctx, const std::string& manifest, vk::Sta
   auto owned = vk::VulkanBackend::create(ctx, o);
   vk::VulkanBackend* vb = owned.get();
   ASSERT_EQ(vb->units_in_place(), in_place);
+  std::uint32_t grow_attempts = 0;
+  vb->set_failure_hook([&](std::string_view step) {
+    if (step != "grow") return VK_SUCCESS;
+    ++grow_attempts;
+    return fail_grow ? VK_ERROR_OUT_OF_DEVICE_MEMORY : VK_SUCCESS;
+  });
   gpu.set_backend(std::move(owned));
   for (World* w : {&ref, &gpu}) {
     w->add_rig(rig);
@@ -535,6 +543,13 @@ void run_unit_churn(vk::VulkanContext& ctx, const std::string& manifest, vk::Sta
     EXPECT_GT(st.rebuilds, 1u) << "new unit counts rebuilt the rig's GPU copies";
     return;
   }
+  EXPECT_EQ(grow_attempts, 1u) << "44 units outgrew room for 32 once (twice the room: 64)";
+  if (fail_grow) {
+    EXPECT_EQ(st.regrows, 0u);
+    EXPECT_EQ(st.rebuilds, 2u) << "the rig rebuilt from WorldData once the larger buffers failed";
+    EXPECT_EQ(st.downloads, syncs + (readback == vk::Readback::kEvents ? 1u : 0u)) << "one sync for the failure";
+    return;
+  }
   EXPECT_EQ(st.rebuilds, 1u) << "the rig's GPU copies were rebuilt from WorldData after the first tick";
   EXPECT_EQ(st.regrows, 1u) << "44 units outgrew room for 32 once (twice the room: 64)";
   EXPECT_GE(st.unit_edits, 7u);
@@ -554,6 +569,11 @@ TEST_F(VulkanTest, BackendCreatesAndDestroysUnitsInPlaceExactlyFullReadback) {
 TEST_F(VulkanTest, BackendCreatesAndDestroysUnitsBySyncAndRebuildExactly) {
   run_unit_churn(*ctx_, test::source_path("assets/fox/rig-layers.json"), vk::StateMachineStage::kGpu,
                  vk::Readback::kEvents, false);
+}
+
+TEST_F(VulkanTest, BackendCreatesUnitsWhereLargerBuffersFailBySyncAndRebuildExactly) {
+  run_unit_churn(*ctx_, test::source_path("assets/fox/rig-layers.json"), vk::StateMachineStage::kGpu,
+                 vk::Readback::kEvents, true, true);
 }
 
 TEST_F(VulkanTest, BackendCreatesAndDestroysUnitsInPlaceExactlyCpuStateMachines) {

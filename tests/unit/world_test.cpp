@@ -232,7 +232,9 @@ class RecordingBackend final : public Backend {
   std::vector<std::string> calls;
   std::string_view name() const override { return "recording"; }
   void tick(WorldData& world, float dt) override { cpu_.tick(world, dt); }
-  void before_units_change(WorldData& /*world*/) override { calls.push_back("before"); }
+  void before_units_change(WorldData& /*world*/, std::uint32_t rig, std::uint32_t units_after) override {
+    calls.push_back("before " + std::to_string(rig) + " " + std::to_string(units_after));
+  }
   void on_units_created(WorldData& world, std::uint32_t rig, std::uint32_t first, std::uint32_t count) override {
     calls.push_back("created " + std::to_string(rig) + " " + std::to_string(first) + " " + std::to_string(count) +
                     " of " + std::to_string(world.rigs[rig].unit_count));
@@ -277,8 +279,8 @@ TEST(World, TellsItsBackendWhichSlotsUnitEditsChanged) {
   ASSERT_TRUE(world.destroy_unit(u1));  // the last unit itself: nothing moves
   const UnitId u3 = world.create_unit(id);
   EXPECT_EQ(world.slot_of(u3)->slot, 1u);
-  const std::vector<std::string> want = {"before", "destroyed 1 0 2 of 2", "before", "destroyed 1 1 1 of 1",
-                                         "before", "created 1 1 1 of 2"};
+  const std::vector<std::string> want = {"before 1 2", "destroyed 1 0 2 of 2", "before 1 1", "destroyed 1 1 1 of 1",
+                                         "before 1 2", "created 1 1 1 of 2"};
   EXPECT_EQ(b->calls, want);
   // A backend that does not override them gets the sync before and the rebuild after.
   World plain;

@@ -37,7 +37,10 @@ class Backend {
   // the world is synced before (before_units_change) and rebuilt after (on_world_changed); a
   // backend holding copies may instead apply the edit to them itself: before_units_change then
   // only finishes a tick in flight, and the two calls after the edit say what changed.
-  virtual void before_units_change(WorldData& world) { sync_to_world(world); }
+  // units_after: rig `rig`'s unit count once the edit is made (one more for a creation).
+  virtual void before_units_change(WorldData& world, std::uint32_t /*rig*/, std::uint32_t /*units_after*/) {
+    sync_to_world(world);
+  }
   // Slots [first, first + count) of rig `rig` are new units; WorldData holds their initial state.
   virtual void on_units_created(WorldData& world, std::uint32_t /*rig*/, std::uint32_t /*first*/,
                                 std::uint32_t /*count*/) {

@@ -76,7 +76,7 @@ UnitId World::create_unit(RigId rig_id) {
   if (rig_id >= data_.rigs.size()) return kInvalidUnit;
   RigInstances& r = data_.rigs[rig_id];
   const BakedRig& rig = *r.rig;
-  backend_->before_units_change(data_);
+  backend_->before_units_change(data_, rig_id, r.unit_count + 1);
   const std::uint32_t slot = r.unit_count;
   resize_all(r, slot + 1);
   r.unit_count = slot + 1;
@@ -122,7 +122,7 @@ bool World::destroy_unit(UnitId unit) {
   if (!loc) return false;
   const RigId rig_id = loc->rig;
   const std::uint32_t slot = loc->slot;
-  backend_->before_units_change(data_);
+  backend_->before_units_change(data_, rig_id, data_.rigs[rig_id].unit_count - 1);
   RigInstances& r = data_.rigs[rig_id];
   const std::uint32_t last = r.unit_count - 1;
 
