@@ -203,9 +203,18 @@ void VulkanBackend::set_units(RigGpu& g, std::uint32_t units) {
   g.all.resize(units);
 }
 
-VulkanBackend::RigGpu* VulkanBackend::edit_target(std::uint32_t rig) {
-  // A pending resync uploads every unit from WorldData; after a fallback nothing is on the GPU.
-  if (fell_back_ || dirty_ || rig >= rigs_.size() || !rigs_[rig]) return nullptr;
+// The rig whose edit is to be recorded, or null where the next tick instead rebuilds or re-uploads
+// every rig from WorldData (the form before; a resync already pending, which uploads every unit
+// from WorldData; after a fallback, where nothing is on the GPU).
+VulkanBackend::RigGpu* VulkanBackend::edit_target(WorldData& world, std::uint32_t rig) {
+  if (!options_.units_in_place) {
+    on_world_changed(world);
+    return nullptr;
+  }
+  if (fell_back_ || dirty_ || rig >= rigs_.size() || !rigs_[rig]) {
+    dirty_ = true;
+    return nullptr;
+  }
   RigGpu& g = *rigs_[rig];
   if (!g.edits) {
     g.edits = true;
@@ -263,15 +272,8 @@ void VulkanBackend::before_units_change(WorldData& world, std::uint32_t rig, std
 
 void VulkanBackend::on_units_created(WorldData& world, std::uint32_t rig, std::uint32_t first,
                                      std::uint32_t count) {
-  if (!options_.units_in_place) {
-    on_world_changed(world);
-    return;
-  }
-  RigGpu* g = edit_target(rig);
-  if (!g) {
-    dirty_ = true;
-    return;
-  }
+  RigGpu* g = edit_target(world, rig);
+  if (!g) return;
   if (first != g->edited_units) {  // not appended at the end: rebuild from WorldData
     g->edits = false;
     dirty_ = true;
@@ -283,15 +285,8 @@ void VulkanBackend::on_units_created(WorldData& world, std::uint32_t rig, std::u
 
 void VulkanBackend::on_unit_destroyed(WorldData& world, std::uint32_t rig, std::uint32_t slot,
                                       std::uint32_t last) {
-  if (!options_.units_in_place) {
-    on_world_changed(world);
-    return;
-  }
-  RigGpu* g = edit_target(rig);
-  if (!g) {
-    dirty_ = true;
-    return;
-  }
+  RigGpu* g = edit_target(world, rig);
+  if (!g) return;
   if (last + 1 != g->edited_units || slot > last) {  // not the World's swap-remove: rebuild from WorldData
     g->edits = false;
     dirty_ = true;

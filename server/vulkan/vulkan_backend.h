@@ -156,7 +156,7 @@ class VulkanBackend final : public Backend {
                         std::unique_ptr<GpuPoseEvaluator>& pose, std::unique_ptr<GpuStateMachine>& sm);
   VkStatus grow_rig(RigGpu& g, std::uint32_t capacity);
   static void set_units(RigGpu& g, std::uint32_t units);
-  RigGpu* edit_target(std::uint32_t rig);
+  RigGpu* edit_target(WorldData& world, std::uint32_t rig);
   VkStatus apply_unit_edits(WorldData& world);
   VkStatus begin_rig(std::size_t index, RigGpu& g, RigInstances& r, float dt);
   VkStatus finish_rig(RigGpu& g, RigInstances& r);
