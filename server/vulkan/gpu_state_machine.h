@@ -82,7 +82,8 @@ struct GpuStateMachinePipelines {
 class GpuStateMachine final : public PassRecorder {
  public:
   // contributors / requests: the GpuPoseEvaluator's input buffers (written here, read there).
-  // pipelines: shared compiled pipelines (null: compiled for this object).
+  // pipelines: shared compiled pipelines (null: compiled for this object). capacity: units the
+  // per-unit buffers have room for (at least unit_count; the evaluator's must have as much).
   static VkExpected<std::unique_ptr<GpuStateMachine>> create(VulkanContext& ctx,
                                                              std::shared_ptr<const GpuStateMachinePipelines> pipelines,
                                                              std::shared_ptr<const BakedRig> rig,
