@@ -1,7 +1,7 @@
 // Units created or destroyed on a live world, applied to a rig's GPU copies in place: the
 // World's swap-removes replayed as device-side copies, then the new units' rows copied from the
 // host. VulkanBackend uses this instead of downloading every unit and rebuilding the rig's GPU
-// state, which at a million units took seconds per create_unit (docs/vulkan-backend.md).
+// state: on an H100 with 250,000 units a tick with edits took 1.5 s that way (docs/performance.md).
 #pragma once
 
 #include <cstdint>

@@ -225,8 +225,8 @@ VulkanBackend::RigGpu* VulkanBackend::edit_target(WorldData& world, std::uint32_
   return &g;
 }
 
-// Rig `g`'s units' state moved on the device into buffers with room for `capacity` (the edits
-// since applied first, where there are some). On failure g keeps its copies as they were.
+// Rig `g`'s units' state moved on the device into buffers with room for `capacity` (the caller
+// applies the pending edits first). On failure g keeps its copies as they were.
 VkStatus VulkanBackend::grow_rig(RigGpu& g, std::uint32_t capacity) {
   std::unique_ptr<GpuPoseEvaluator> pose;
   std::unique_ptr<GpuStateMachine> sm;
