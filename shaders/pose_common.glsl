@@ -15,6 +15,8 @@ layout(std430, set = 0, binding = 8) readonly buffer CoeffsBuf { float coeffs[];
 // The same buffer read 4 floats at a time: every channel's first_coeff is a multiple of 4
 // (checked by GpuPoseEvaluator), so one 16-byte load replaces four.
 layout(std430, set = 0, binding = 8) readonly buffer Coeffs4Buf { vec4 coeffs4[]; };
+// Record planes (docs/vulkan-backend.md): contributor slot c of unit u at c * unit_stride + u,
+// the pose request of layer l at l * unit_stride + u. Use contributor_at / request_at.
 layout(std430, set = 0, binding = 9) readonly buffer ContributorsBuf { Contributor contributors[]; };
 layout(std430, set = 0, binding = 10) readonly buffer RequestsBuf { LayerPoseRequest pose_requests[]; };
 layout(std430, set = 0, binding = 11) buffer LocalBuf { PoseTransform local_poses[]; };
@@ -47,14 +49,18 @@ layout(push_constant) uniform Push {
   uint has_frozen;             // frozen_poses holds unit_count * layer_count * joint_count poses (I6)
   uint float_curve_count;      // float curve slots per unit (float_curves stride)
   uint segment_groups;         // time groups per contributor slot in `segments` (0: every joint locates its own)
+  uint unit_stride;            // units per record plane of contributors and requests (the buffers' capacity)
 } pc;
+
+Contributor contributor_at(uint unit, uint c) { return contributors[c * pc.unit_stride + unit]; }
+LayerPoseRequest request_at(uint unit, uint l) { return pose_requests[l * pc.unit_stride + unit]; }
 
 // Whether contributor slot c of unit holds one of its layer's contributors this tick.
 bool contributor_live(uint unit, uint c) {
   uint first = 0u;
   for (uint l = 0u; l < pc.layer_count; ++l) {
     uint m = layers[l].max_contributors;
-    if (c < first + m) return c - first < min(pose_requests[unit * pc.layer_count + l].contributor_count, m);
+    if (c < first + m) return c - first < min(request_at(unit, l).contributor_count, m);
     first += m;
   }
   return false;

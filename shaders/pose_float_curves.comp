@@ -22,10 +22,10 @@ void main() {
   uint unit = i / count;
   uint f = i - unit * count;
   precise float out_v = float_curves[i];
-  uint slot = unit * pc.contributors_per_unit;
+  uint slot = 0u;  // the layer's first contributor slot within the unit
   for (uint l = 0u; l < pc.layer_count; ++l) {
     BakedLayer layer = layers[l];
-    LayerPoseRequest req = pose_requests[unit * pc.layer_count + l];
+    LayerPoseRequest req = request_at(unit, l);
     uint first_contrib = slot;
     slot += layer.max_contributors;
     uint n = min(req.contributor_count, layer.max_contributors);
@@ -42,7 +42,7 @@ void main() {
       first = false;
     }
     for (uint c = 0u; c < n; ++c) {
-      Contributor con = contributors[first_contrib + c];
+      Contributor con = contributor_at(unit, first_contrib + c);
       BakedClip clip = clips[con.clip];
       uint ci = clip.first_float_curve + f;
       bool wd = (con.flags & CONTRIB_WRITE_DEFAULTS) != 0u;

@@ -59,7 +59,8 @@ vec4 eval_channel(uint ci, float t) {
   return eval_segment(ch, locate_segment(ch.time_group, t));
 }
 
-// What the joint loop needs of one contributor (slot: unit * contributors_per_unit + slot index).
+// What the joint loop needs of one contributor (slot: unit * contributors_per_unit + slot index,
+// the contributor's index in `segments`).
 struct ContribView {
   uint first_channel;
   uint reference_pose;
@@ -70,9 +71,10 @@ struct ContribView {
   uint first_time_group;
 };
 
-ContribView view_contributor(uint slot) {
+ContribView view_contributor(uint unit, uint c) {
   ContribView v;
-  Contributor con = contributors[slot];
+  uint slot = unit * pc.contributors_per_unit + c;
+  Contributor con = contributor_at(unit, c);
   BakedClip clip = clips[con.clip];
   v.first_channel = clip.first_channel;
   v.reference_pose = clip.reference_pose;
@@ -139,11 +141,10 @@ vec4 v4(float a[4]) { return vec4(a[0], a[1], a[2], a[3]); }
 bool layer0_overwrites_joint(uint unit, uint j) {
   BakedLayer layer = layers[0];
   if (layer.blending == LAYER_ADDITIVE || (!kOneOverrideLayer && layer.mask != PC_NONE)) return false;
-  uint n = min(pose_requests[unit * pc.layer_count].contributor_count, layer.max_contributors);
+  uint n = min(request_at(unit, 0u).contributor_count, layer.max_contributors);
   if (n == 0u) return false;
-  uint slot = unit * pc.contributors_per_unit;
   for (uint c = 0u; c < n; ++c) {
-    ContribView con = view_contributor(slot + c);
+    ContribView con = view_contributor(unit, c);
     if ((con.flags & CONTRIB_WRITE_DEFAULTS) != 0u) continue;
     uint ch = con.first_channel + j * CHANNELS_PER_JOINT;
     if ((channels[ch].flags & channels[ch + 1u].flags & channels[ch + 2u].flags & CHANNEL_FLAG_ANIMATED) == 0u)
@@ -184,11 +185,11 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
   vec4 out_r = v4(lp.r);
   vec3 out_s = v3(lp.s);
 
-  uint slot = unit * pc.contributors_per_unit;
+  uint slot = 0u;  // the layer's first contributor slot within the unit
   uint layer_count = kOneOverrideLayer ? 1u : pc.layer_count;
   for (uint l = 0u; l < layer_count; ++l) {
     BakedLayer layer = layers[l];
-    LayerPoseRequest req = pose_requests[unit * pc.layer_count + l];
+    LayerPoseRequest req = request_at(unit, l);
     uint first_contrib = slot;
     slot += layer.max_contributors;
     uint n = min(req.contributor_count, layer.max_contributors);
@@ -230,7 +231,7 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
       first = false;
     }
     for (uint c = 0u; c < n; ++c) {
-      ContribView con = view_contributor(first_contrib + c);
+      ContribView con = view_contributor(unit, first_contrib + c);
       Segment seg0 = Segment(0u, 0u, 0.0, 0u);
       if (kOneSegmentGroup && pc.segment_groups == 1u) {
         uvec4 w = segments[con.slot];

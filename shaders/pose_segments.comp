@@ -26,7 +26,7 @@ void main() {
   uint c = rest / groups;
   uint g = rest - c * groups;
   if (!contributor_live(unit, c)) return;  // the sampling passes read only live slots
-  Contributor con = contributors[unit * pc.contributors_per_unit + c];
+  Contributor con = contributor_at(unit, c);
   BakedClip clip = clips[con.clip];
   if (g >= clip.time_group_count) return;
   Segment seg = locate_segment(clip.first_time_group + g, con.time);

@@ -11,6 +11,9 @@ void main() {
   if (i < pc.param_write_count) {
     params_in[writes[2u * i]] = writes[2u * i + 1u];
   } else if (i < pc.param_write_count + pc.weight_write_count) {
-    states_in[writes[2u * i]].weight = uintBitsToFloat(writes[2u * i + 1u]);
+    // (unit * layer_count + layer): LayerState::weight is component 2 of the layer's word 2.
+    uint at = writes[2u * i];
+    uint unit = at / pc.layer_count, layer = at - unit * pc.layer_count;
+    states_in_bits[4u * ((3u * layer + 2u) * pc.unit_stride + unit) + 2u] = writes[2u * i + 1u];
   }
 }

@@ -17,20 +17,19 @@ layout(std430, set = 0, binding = 10) readonly buffer ClipsBuf { BakedClip clips
 layout(std430, set = 0, binding = 11) readonly buffer EventsBuf { BakedEvent events[]; };
 layout(std430, set = 0, binding = 12) buffer ParamsInBuf { uint params_in[]; };     // this tick's snapshot (P7)
 layout(std430, set = 0, binding = 13) buffer ParamsOutBuf { uint params_out[]; };   // after trigger clearing
-layout(std430, set = 0, binding = 14) buffer StatesInBuf { LayerState states_in[]; };
-layout(std430, set = 0, binding = 15) buffer StatesOutBuf { LayerState states_out[]; };
 layout(std430, set = 0, binding = 16) buffer ConsumedBuf { uint consumed[]; };      // per unit and parameter
-layout(std430, set = 0, binding = 17) buffer ContributorsBuf { Contributor contributors[]; };
-layout(std430, set = 0, binding = 18) buffer RequestsBuf { LayerPoseRequest pose_requests[]; };
 layout(std430, set = 0, binding = 19) buffer FiredBuf { FiredEvent fired[]; };
 layout(std430, set = 0, binding = 20) buffer FiredSeqBuf { uint fired_seq[]; };     // per event: its rank in its unit
 layout(std430, set = 0, binding = 21) buffer CounterBuf { uint fired_count; };      // may exceed the capacity
 layout(std430, set = 0, binding = 22) readonly buffer WritesBuf { uint writes[]; }; // (word index, bits) pairs
 layout(std430, set = 0, binding = 23) buffer BlendWeightsBuf { float blend_weights[]; };  // unit * child_count + child
-// The same records 16 bytes at a time (a LayerState is 48 bytes, a Contributor and a
-// LayerPoseRequest 16), for state_machine.comp's kVectorRecords.
+// The per-unit records in planes of 16-byte words (docs/vulkan-backend.md, "Record planes"):
+// word w of unit u's records at w * unit_stride + u, so that a subgroup's load or store of one
+// word is one contiguous range. A LayerState is 3 words (word 3 * layer + k), a Contributor and
+// a LayerPoseRequest 1 (word = contributor slot, layer).
 layout(std430, set = 0, binding = 14) buffer StatesInWords { uvec4 states_in4[]; };
 layout(std430, set = 0, binding = 15) buffer StatesOutWords { uvec4 states_out4[]; };
+layout(std430, set = 0, binding = 14) buffer StatesInBits { uint states_in_bits[]; };  // sm_apply_writes
 layout(std430, set = 0, binding = 17) buffer ContributorWords { uvec4 contributors4[]; };
 layout(std430, set = 0, binding = 18) buffer RequestWords { uvec4 pose_requests4[]; };
 
@@ -46,6 +45,7 @@ layout(push_constant) uniform Push {
   float dt;
   uint blend_node_count;    // rig's blend nodes
   uint blend_child_count;   // rig's blend children: stride of a unit's blend_weights
+  uint unit_stride;         // units per record plane (the buffers' capacity)
 } pc;
 
 uint invocation_index() { return gl_GlobalInvocationID.y * pc.row_invocations + gl_GlobalInvocationID.x; }

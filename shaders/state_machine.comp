@@ -27,12 +27,6 @@ layout(constant_id = 3) const uint kMaxLayers = LAYER_MAX;
 // others is left out where it could only find nothing, to cut code and spills (the same results).
 layout(constant_id = 5) const uint kFeatures = SM_FEATURE_ALL;
 bool uses(uint feature) { return (kFeatures & feature) != 0u; }
-// Each invocation's layer states, contributors and pose requests loaded and stored as 16-byte
-// words (POSECAST_GPU_SM_VECTOR=0: as structs, field by field), the same bits. A record stored
-// field by field makes every 32-bit store of a subgroup touch one sector per invocation: on the
-// H100 the pose pass's local poses took 7.5 ms that way against 3.8 in 8-byte pairs
-// (docs/performance.md, the CUDA transcription of the pose pass).
-layout(constant_id = 6) const bool kVectorRecords = false;
 // The update's per-unit scratch, the blend weights of every node (compute_blend_weights) and the
 // consumed triggers (P7), kept in the invocation's private memory when the host sizes it for the
 // rig (GpuStateMachine: the rig's blend children, and its parameters in 32-bit words), instead of
@@ -68,36 +62,38 @@ void set_bw(uint k, float v) {
     if (j == k) g_bw[j] = v;
 }
 
-LayerState load_layer_state(uint i) {
-  if (!kVectorRecords) return states_in[i];
-  uvec4 a = states_in4[3u * i], b = states_in4[3u * i + 1u], c = states_in4[3u * i + 2u];
+// The invocation's records as 16-byte words in their planes (sm_common.glsl): every load and
+// store of a subgroup one contiguous range. Stored field by field, as structs side by side, every
+// 32-bit store of a subgroup touched one sector per invocation: 0.80x of the pass on an H100
+// with 16-byte words (2026-12-22), and on the same GPU the pass's memory traffic alone took 0.72x
+// as long again with the words in planes instead of records side by side (2026-12-23,
+// docs/performance.md).
+uint g_unit;  // this invocation's unit slot
+
+LayerState load_layer_state(uint l) {
+  uint w = 3u * l * pc.unit_stride + g_unit;
+  uvec4 a = states_in4[w], b = states_in4[w + pc.unit_stride], c = states_in4[w + 2u * pc.unit_stride];
   return LayerState(a.x, uintBitsToFloat(a.y), uintBitsToFloat(a.z), a.w, b.x, b.y, uintBitsToFloat(b.z),
                     uintBitsToFloat(b.w), uintBitsToFloat(c.x), uintBitsToFloat(c.y), uintBitsToFloat(c.z), c.w);
 }
 
-void store_layer_state(uint i, LayerState s) {
-  if (!kVectorRecords) {
-    states_out[i] = s;
-    return;
-  }
-  states_out4[3u * i] = uvec4(s.current_state, floatBitsToUint(s.tau), floatBitsToUint(s.tau_prev), s.flags);
-  states_out4[3u * i + 1u] = uvec4(s.transition, s.dst_state, floatBitsToUint(s.dst_tau), floatBitsToUint(s.dst_tau_prev));
-  states_out4[3u * i + 2u] = uvec4(floatBitsToUint(s.progress), floatBitsToUint(s.frozen_duration),
-                                   floatBitsToUint(s.weight), s.source_list_owner);
+void store_layer_state(uint l, LayerState s) {
+  uint w = 3u * l * pc.unit_stride + g_unit;
+  states_out4[w] = uvec4(s.current_state, floatBitsToUint(s.tau), floatBitsToUint(s.tau_prev), s.flags);
+  states_out4[w + pc.unit_stride] =
+      uvec4(s.transition, s.dst_state, floatBitsToUint(s.dst_tau), floatBitsToUint(s.dst_tau_prev));
+  states_out4[w + 2u * pc.unit_stride] = uvec4(floatBitsToUint(s.progress), floatBitsToUint(s.frozen_duration),
+                                               floatBitsToUint(s.weight), s.source_list_owner);
 }
 
-void store_contributor(uint i, Contributor c) {
-  if (kVectorRecords)
-    contributors4[i] = uvec4(c.clip, floatBitsToUint(c.time), floatBitsToUint(c.weight), c.flags);
-  else
-    contributors[i] = c;
+// c: the contributor slot within the unit (its layer's first slot + the contributor's index).
+void store_contributor(uint c, Contributor r) {
+  contributors4[c * pc.unit_stride + g_unit] = uvec4(r.clip, floatBitsToUint(r.time), floatBitsToUint(r.weight), r.flags);
 }
 
-void store_pose_request(uint i, LayerPoseRequest r) {
-  if (kVectorRecords)
-    pose_requests4[i] = uvec4(r.contributor_count, floatBitsToUint(r.frozen_weight), r.flags, floatBitsToUint(r.layer_weight));
-  else
-    pose_requests[i] = r;
+void store_pose_request(uint l, LayerPoseRequest r) {
+  pose_requests4[l * pc.unit_stride + g_unit] =
+      uvec4(r.contributor_count, floatBitsToUint(r.frozen_weight), r.flags, floatBitsToUint(r.layer_weight));
 }
 
 // ---- scalar_math.h ----------------------------------------------------------------------------
@@ -144,9 +140,7 @@ float atan2_f(float y, float x) {
 }
 
 // ---- the unit being updated (C++ struct Unit) ---------------------------------------------------
-uint g_unit;   // slot
 uint g_pbase;  // unit * param_count
-uint g_sbase;  // unit * layer_count
 uint g_seq;    // events fired by this unit so far (their E6 rank)
 // This unit's layer states during the update: read from states_in once and written to states_out
 // once at the end, instead of a device-memory round trip for each read after a write.
@@ -850,7 +844,7 @@ void instance_events(uint layer, uint state, uint m, float tau_prev, float tau, 
   }
 }
 
-// Contributors (Q1): `out_base` = first contributor slot of the layer.
+// Contributors (Q1): `out_base` = first contributor slot of the layer within the unit.
 void emit_contributors(uint state, uint m, float tau, float instance_weight, uint out_base, inout uint count,
                        uint capacity) {
   BakedState s = states[state];
@@ -883,7 +877,7 @@ uint motion_eval_of(uint synced_base, uint state) {
   return motion_slot(kind, index);
 }
 
-void write_pose(LayerState ls, uint synced_base, bool capture, uint out_base, uint capacity, uint req_index) {
+void write_pose(LayerState ls, uint synced_base, bool capture, uint out_base, uint capacity, uint layer_index) {
   uint count = 0u;
   LayerPoseRequest req;
   req.flags = capture ? LAYER_POSE_CAPTURE_FROZEN : 0u;
@@ -907,7 +901,7 @@ void write_pose(LayerState ls, uint synced_base, bool capture, uint out_base, ui
     }
   }
   req.contributor_count = count;
-  store_pose_request(req_index, req);
+  store_pose_request(layer_index, req);
 }
 
 // Choosing (T1-T8, I2-I5)
@@ -1178,7 +1172,6 @@ void main() {
   if (slot >= pc.unit_count) return;
   g_unit = slot;
   g_pbase = slot * pc.param_count;
-  g_sbase = slot * pc.layer_count;
   g_seq = 0u;
   g_wbase = slot * pc.blend_child_count;
   for (uint m = 0u; m < 3u; ++m) clear_motion_slot(m);
@@ -1191,7 +1184,7 @@ void main() {
     for (uint p = 0u; p < pcount; ++p) consumed[g_pbase + p] = 0u;
   }
   [[unroll]] for (uint l = 0u; l < kMaxLayers; ++l)
-    if (l < lc) g_ls[l] = load_layer_state(g_sbase + l);
+    if (l < lc) g_ls[l] = load_layer_state(l);
 
   uint layer_offset[kMaxLayers];
   uint acc = 0u;
@@ -1201,7 +1194,6 @@ void main() {
       acc += layers[l].max_contributors;
     }
   }
-  uint contrib_base = slot * pc.contributors_per_unit;
 
   // Round 0: every non-synced layer (U2, then its pose); round 1: synced layers mirror their
   // source layer with their own motions, weight and frozen pose (L8). One call site each.
@@ -1242,12 +1234,11 @@ void main() {
         basis = g_ls[si];
       }
       if (synced) basis.weight = weight;
-      write_pose(basis, synced_base, g_passes[si].captured, contrib_base + layer_offset[li], layer.max_contributors,
-                 g_sbase + l);
+      write_pose(basis, synced_base, g_passes[si].captured, layer_offset[li], layer.max_contributors, l);
     }
   }
   for (uint p = 0u; p < pcount; ++p)
     params_out[g_pbase + p] = was_consumed(p) ? 0u : params_in[g_pbase + p];
   [[unroll]] for (uint l = 0u; l < kMaxLayers; ++l)
-    if (l < lc) store_layer_state(g_sbase + l, g_ls[l]);
+    if (l < lc) store_layer_state(l, g_ls[l]);
 }

@@ -28,6 +28,7 @@ struct PushConstants {
   std::uint32_t has_frozen;
   std::uint32_t float_curve_count;
   std::uint32_t segment_groups;
+  std::uint32_t unit_stride;
 };
 
 constexpr std::uint32_t kLocalSize = 64;  // local_size_x of every pose shader
@@ -338,13 +339,13 @@ void GpuPoseEvaluator::record_dispatch(VkCommandBuffer cb, const Pipeline& pipel
   // The float-curve and separate passes locate their own segments.
   const bool segments = fused || pipeline.get() == segments_.get();
   const PushConstants push{unit_count_, joint_count_, contributors_per_unit_, layer_count_, gx * local_size,
-                           has_frozen_ ? 1u : 0u, float_count_, segments ? segment_groups_ : 0u};
+                           has_frozen_ ? 1u : 0u, float_count_, segments ? segment_groups_ : 0u, capacity_};
   vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.get());
   vkCmdPushConstants(cb, pipeline_layout_.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
   vkCmdDispatch(cb, gx, gy, 1);
 }
 
-VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, VkDeviceSize contributor_bytes, VkDeviceSize request_bytes) {
+VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, bool upload_inputs) {
   std::span<const std::uint32_t> readback_units = o.readback_units;
   VkCommandBuffer cb = slot_.cmd.handle;
   if (VkStatus b = slot_.begin("pose"); !b.ok()) return b;
@@ -360,11 +361,12 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, VkDeviceSize contribu
   if (timestamps) vkCmdResetQueryPool(cb, slot_.timestamps.get(), 0, kTimestampCount);
   stamp(VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, nullptr);
 
-  // Pass "upload": this tick's contributors and requests, staging -> device.
-  const VkBufferCopy up_contrib{0, 0, contributor_bytes};
-  const VkBufferCopy up_requests{contributor_bytes, 0, request_bytes};
-  if (contributor_bytes > 0) vkCmdCopyBuffer(cb, staging_.get(), buffers_[kContributors].get(), 1, &up_contrib);
-  if (request_bytes > 0) vkCmdCopyBuffer(cb, staging_.get(), buffers_[kRequests].get(), 1, &up_requests);
+  // Pass "upload": this tick's contributors and requests, staging (compact planes) -> device.
+  if (upload_inputs) {
+    const std::array<UnitArray, 2> inputs = input_arrays();
+    record_copy_from_compact(cb, staging_, 0, inputs[0], unit_count_);
+    record_copy_from_compact(cb, staging_, VkDeviceSize{unit_count_} * inputs[0].unit_bytes, inputs[1], unit_count_);
+  }
   if (matrix_upload_) {
     const VkBufferCopy flags{0, 0, buffers_[kMatrixUnits].size()};
     vkCmdCopyBuffer(cb, matrix_staging_.get(), buffers_[kMatrixUnits].get(), 1, &flags);
@@ -543,13 +545,15 @@ VkStatus GpuPoseEvaluator::submit(const PoseRunOptions& o) {
     }
     if (o.pose_passes) matrices_complete_ = matrix_units_.size() == unit_count_;
   }
-  const VkDeviceSize contributor_bytes = o.upload_inputs ? contributors.size_bytes() : 0;
-  const VkDeviceSize request_bytes = o.upload_inputs ? requests.size_bytes() : 0;
-  auto* staging = static_cast<unsigned char*>(staging_.mapped());
-  if (contributor_bytes > 0) std::memcpy(staging, contributors.data(), contributor_bytes);
-  if (request_bytes > 0) std::memcpy(staging + contributor_bytes, requests.data(), request_bytes);
+  if (o.upload_inputs) {
+    const std::array<UnitArray, 2> inputs = input_arrays();
+    auto* staging = static_cast<unsigned char*>(staging_.mapped());
+    compact_from_rows(inputs[0], contributors.data(), unit_count_, staging);
+    compact_from_rows(inputs[1], requests.data(), unit_count_,
+                      staging + VkDeviceSize{unit_count_} * inputs[0].unit_bytes);
+  }
 
-  s = record(o, contributor_bytes, request_bytes);
+  s = record(o, o.upload_inputs);
   if (!s.ok()) return s;
   // Taken before the call: a CPU device (lavapipe) may start the work, and write its first
   // timestamp, before vkQueueSubmit returns (1.3 ms before, under AddressSanitizer).
@@ -672,17 +676,21 @@ VkStatus GpuPoseEvaluator::download_state(std::span<baked::PoseTransform> local,
   return s;
 }
 
+std::array<UnitArray, 2> GpuPoseEvaluator::input_arrays(const PoseUnitRows& rows) const {
+  // In record planes of capacity_ units (the shaders' unit_stride).
+  return {UnitArray{&buffers_[kContributors], VkDeviceSize{contributors_per_unit_} * sizeof(baked::Contributor),
+                    rows.contributors.data(), rows.contributors.size_bytes(), capacity_},
+          UnitArray{&buffers_[kRequests], VkDeviceSize{layer_count_} * sizeof(baked::LayerPoseRequest),
+                    rows.requests.data(), rows.requests.size_bytes(), capacity_}};
+}
+
 std::vector<UnitArray> GpuPoseEvaluator::unit_arrays(const PoseUnitRows& rows) const {
   auto array = [&](Binding b, VkDeviceSize unit_bytes, const void* host, VkDeviceSize host_bytes) {
     return UnitArray{&buffers_[b], unit_bytes, host, host_bytes};
   };
   const VkDeviceSize j = joint_count_;
-  std::vector<UnitArray> a = {
-      array(kContributors, VkDeviceSize{contributors_per_unit_} * sizeof(baked::Contributor), rows.contributors.data(),
-            rows.contributors.size_bytes()),
-      array(kRequests, VkDeviceSize{layer_count_} * sizeof(baked::LayerPoseRequest), rows.requests.data(),
-            rows.requests.size_bytes()),
-  };
+  const std::array<UnitArray, 2> inputs = input_arrays(rows);
+  std::vector<UnitArray> a(inputs.begin(), inputs.end());
   if (!poses_) return a;  // kInputsOnly: no pose buffers
   a.push_back(array(kLocal, j * sizeof(baked::PoseTransform), rows.local.data(), rows.local.size_bytes()));
   a.push_back(array(kModel, j * sizeof(baked::Mat3x4), rows.model.data(), rows.model.size_bytes()));

@@ -194,7 +194,8 @@ class GpuPoseEvaluator {
                 std::uint32_t capacity);
   // The per-unit buffers with their bytes per unit, and where `rows` holds each one's host rows.
   std::vector<UnitArray> unit_arrays(const PoseUnitRows& rows) const;
-  VkStatus record(const PoseRunOptions& o, VkDeviceSize contributor_bytes, VkDeviceSize request_bytes);
+  std::array<UnitArray, 2> input_arrays(const PoseUnitRows& rows = {}) const;  // contributors, requests
+  VkStatus record(const PoseRunOptions& o, bool upload_inputs);
   void record_dispatch(VkCommandBuffer cb, const Pipeline& pipeline, std::uint64_t invocations);
   VkStatus ensure_readback(std::uint32_t units, bool frozen);
   void add_copies(VkCommandBuffer cb, const Buffer& src, VkDeviceSize unit_bytes, VkDeviceSize dst_base,

@@ -25,6 +25,7 @@ struct PushConstants {
   float dt;
   std::uint32_t blend_node_count;
   std::uint32_t blend_child_count;
+  std::uint32_t unit_stride;
 };
 
 constexpr std::uint32_t kApplyWritesLocalSize = 64;  // local_size_x of sm_apply_writes.comp
@@ -75,8 +76,6 @@ VkExpected<std::shared_ptr<GpuStateMachinePipelines>> GpuStateMachinePipelines::
   const VkPhysicalDeviceLimits& lim = ctx.limits();
   p->local_size = std::clamp<std::uint32_t>(local_size, 1u,
                                             std::max(1u, std::min(lim.maxComputeWorkGroupSize[0], lim.maxComputeWorkGroupInvocations)));
-  if (const char* env = std::getenv("POSECAST_GPU_SM_VECTOR"); env != nullptr && std::strcmp(env, "0") == 0)
-    p->vector_records = false;
   auto layout = ctx.create_storage_set_layout(GpuStateMachine::kBindingCount, "state-machine set layout");
   if (!layout.ok()) return layout.status();
   p->set_layout = layout.take();
@@ -92,8 +91,9 @@ VkExpected<std::shared_ptr<GpuStateMachinePipelines>> GpuStateMachinePipelines::
 VkExpected<VkPipeline> GpuStateMachinePipelines::state_machine(VulkanContext& ctx, const StateMachineShape& shape) const {
   auto it = state_machines_.find(shape);
   if (it == state_machines_.end()) {
+    // Constant 6 is unused (it chose between records field by field and 16-byte words).
     const std::uint32_t spec[] = {shape.max_children, shape.max_leaves, shape.max_frames, shape.max_layers, local_size,
-                                  shape.features, vector_records ? 1u : 0u, shape.private_weights,
+                                  shape.features, 0u, shape.private_weights,
                                   shape.private_consumed_words, shape.select_max};
     auto made = ctx.create_compute_pipeline(pipeline_layout, spirv::state_machine_code(), "state_machine", spec);
     if (!made.ok()) return made.status();
@@ -206,6 +206,15 @@ VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_
   layer_count_ = static_cast<std::uint32_t>(r.layers.size());
   contributors_ = &contributors;
   requests_ = &requests;
+  // The shaders' record planes are capacity_ units apart in the evaluator's buffers too.
+  const VkDeviceSize contributor_room = VkDeviceSize{capacity_} * r.contributors_per_unit * sizeof(baked::Contributor);
+  const VkDeviceSize request_room = VkDeviceSize{capacity_} * layer_count_ * sizeof(baked::LayerPoseRequest);
+  if (contributors.size() != std::max<VkDeviceSize>(contributor_room, 16) ||
+      requests.size() != std::max<VkDeviceSize>(request_room, 16)) {
+    return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
+                             "GpuStateMachine: the pose evaluator's contributor and request buffers are not sized for " +
+                                 std::to_string(capacity_) + " units");
+  }
   set_unit_count(unit_count);
   const VkDeviceSize range = ctx_.limits().maxStorageBufferRange;
   auto make = [&](Buffer& out, VkDeviceSize bytes, MemoryKind kind, const char* what) -> VkStatus {
@@ -348,9 +357,10 @@ VkStatus GpuStateMachine::upload_state(std::span<const std::uint32_t> params,
       layer_states.size() != std::size_t{unit_count_} * layer_count_) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuStateMachine::upload_state: wrong sizes");
   }
-  VkStatus s = ctx_.upload(params_[cur_], 0, params.data(), params.size_bytes(), "parameters (per unit)");
+  const std::array<UnitArray, 2> a = unit_arrays(params, layer_states);
+  VkStatus s = upload_units(ctx_, a[0], unit_count_, "parameters (per unit)");
   if (!s.ok()) return s;
-  return ctx_.upload(states_[cur_], 0, layer_states.data(), layer_states.size_bytes(), "layer states");
+  return upload_units(ctx_, a[1], unit_count_, "layer states");
 }
 
 VkStatus GpuStateMachine::download_state(std::span<std::uint32_t> params, std::span<baked::LayerState> layer_states,
@@ -364,10 +374,13 @@ VkStatus GpuStateMachine::download_state(std::span<std::uint32_t> params, std::s
       bad(requests.size(), request_bytes_, sizeof(baked::LayerPoseRequest))) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuStateMachine::download_state: wrong sizes");
   }
-  VkStatus s = ctx_.download(params_[cur_], 0, params.data(), params.size_bytes(), "parameters (per unit)");
-  if (s.ok()) s = ctx_.download(states_[cur_], 0, layer_states.data(), layer_states.size_bytes(), "layer states");
-  if (s.ok()) s = ctx_.download(*contributors_, 0, contributors.data(), contributors.size_bytes(), "contributors");
-  if (s.ok()) s = ctx_.download(*requests_, 0, requests.data(), requests.size_bytes(), "pose requests");
+  const std::array<UnitArray, 2> a = unit_arrays({}, {});
+  const std::array<UnitArray, 2> inputs = pose_input_arrays();
+  VkStatus s;
+  if (!params.empty()) s = download_units(ctx_, a[0], unit_count_, params.data(), "parameters (per unit)");
+  if (s.ok() && !layer_states.empty()) s = download_units(ctx_, a[1], unit_count_, layer_states.data(), "layer states");
+  if (s.ok() && !contributors.empty()) s = download_units(ctx_, inputs[0], unit_count_, contributors.data(), "contributors");
+  if (s.ok() && !requests.empty()) s = download_units(ctx_, inputs[1], unit_count_, requests.data(), "pose requests");
   return s;
 }
 
@@ -429,7 +442,8 @@ void GpuStateMachine::dispatch(VkCommandBuffer cb, VkPipeline p, std::uint32_t l
                            event_capacity_,
                            dt_,
                            static_cast<std::uint32_t>(rig_->blend_nodes.size()),
-                           static_cast<std::uint32_t>(rig_->blend_children.size())};
+                           static_cast<std::uint32_t>(rig_->blend_children.size()),
+                           capacity_};
   vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, p);
   vkCmdPushConstants(cb, pipelines_->pipeline_layout.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
   vkCmdDispatch(cb, gx, gy, 1);
@@ -479,21 +493,12 @@ void GpuStateMachine::record(VkCommandBuffer cb) {
   }
   stamp(VK_PIPELINE_STAGE_TRANSFER_BIT);
   if (readback_state_) {
-    const int out = 1 - cur_;
+    // The tick's outputs, each array compact (unit_count_ units), in readback_arrays' order.
     VkDeviceSize at = 0;
-    const VkBufferCopy p{0, at, params_[out].size()};
-    vkCmdCopyBuffer(cb, params_[out].get(), state_readback_.get(), 1, &p);
-    at += params_[out].size();
-    const VkBufferCopy s{0, at, states_[out].size()};
-    vkCmdCopyBuffer(cb, states_[out].get(), state_readback_.get(), 1, &s);
-    at += states_[out].size();
-    if (contributor_bytes_ > 0) {
-      const VkBufferCopy c{0, at, contributor_bytes_};
-      vkCmdCopyBuffer(cb, contributors_->get(), state_readback_.get(), 1, &c);
+    for (const UnitArray& a : readback_arrays()) {
+      record_copy_to_compact(cb, a, unit_count_, state_readback_, at);
+      at += VkDeviceSize{unit_count_} * a.unit_bytes;
     }
-    at += contributor_bytes_;
-    const VkBufferCopy q{0, at, request_bytes_};
-    vkCmdCopyBuffer(cb, requests_->get(), state_readback_.get(), 1, &q);
   }
   // The pose evaluator ends the command buffer with transfer -> host.
 }
@@ -595,10 +600,11 @@ void GpuStateMachine::set_unit_count(std::uint32_t units) {
 
 std::array<UnitArray, 2> GpuStateMachine::unit_arrays(std::span<const std::uint32_t> params,
                                                       std::span<const baked::LayerState> layer_states) const {
-  // This tick's inputs: the pass rewrites every unit's outputs from them.
-  return {UnitArray{&params_[cur_], VkDeviceSize{param_count_} * sizeof(std::uint32_t), params.data(), params.size_bytes()},
+  // This tick's inputs: the pass rewrites every unit's outputs from them. Layer states in planes.
+  return {UnitArray{&params_[cur_], VkDeviceSize{param_count_} * sizeof(std::uint32_t), params.data(),
+                    params.size_bytes(), 0},
           UnitArray{&states_[cur_], VkDeviceSize{layer_count_} * sizeof(baked::LayerState), layer_states.data(),
-                    layer_states.size_bytes()}};
+                    layer_states.size_bytes(), capacity_}};
 }
 
 VkStatus GpuStateMachine::edit_units(const UnitEdits& edits, std::span<const std::uint32_t> params,
@@ -631,12 +637,31 @@ void GpuStateMachine::copy_state(std::span<std::uint32_t> params, std::span<bake
                                  std::span<baked::LayerPoseRequest> requests) const {
   if (!state_readback_.get()) return;
   const auto* bytes = static_cast<const unsigned char*>(state_readback_.mapped());
-  const VkDeviceSize pb = params_[0].size(), sb = states_[0].size();
-  std::memcpy(params.data(), bytes, std::min<VkDeviceSize>(params.size_bytes(), pb));
-  std::memcpy(layer_states.data(), bytes + pb, std::min<VkDeviceSize>(layer_states.size_bytes(), sb));
-  std::memcpy(contributors.data(), bytes + pb + sb, std::min<VkDeviceSize>(contributors.size_bytes(), contributor_bytes_));
-  std::memcpy(requests.data(), bytes + pb + sb + contributor_bytes_,
-              std::min<VkDeviceSize>(requests.size_bytes(), request_bytes_));
+  void* out[] = {params.data(), layer_states.data(), contributors.data(), requests.data()};
+  const VkDeviceSize room[] = {params.size_bytes(), layer_states.size_bytes(), contributors.size_bytes(),
+                               requests.size_bytes()};
+  VkDeviceSize at = 0;
+  const std::array<UnitArray, 4> arrays = readback_arrays();
+  for (std::size_t i = 0; i < arrays.size(); ++i) {
+    const VkDeviceSize n = VkDeviceSize{unit_count_} * arrays[i].unit_bytes;
+    if (room[i] >= n) rows_from_compact(arrays[i], bytes + at, unit_count_, out[i]);
+    at += n;
+  }
+}
+
+std::array<UnitArray, 2> GpuStateMachine::pose_input_arrays() const {
+  return {UnitArray{contributors_, VkDeviceSize{rig_->contributors_per_unit} * sizeof(baked::Contributor), nullptr, 0,
+                    capacity_},
+          UnitArray{requests_, VkDeviceSize{layer_count_} * sizeof(baked::LayerPoseRequest), nullptr, 0, capacity_}};
+}
+
+std::array<UnitArray, 4> GpuStateMachine::readback_arrays() const {
+  // After the tick: its outputs (the parameters and layer states it wrote: [1 - cur_]).
+  const int out = 1 - cur_;
+  const std::array<UnitArray, 2> inputs = pose_input_arrays();
+  return {UnitArray{&params_[out], VkDeviceSize{param_count_} * sizeof(std::uint32_t), nullptr, 0, 0},
+          UnitArray{&states_[out], VkDeviceSize{layer_count_} * sizeof(baked::LayerState), nullptr, 0, capacity_},
+          inputs[0], inputs[1]};
 }
 
 }  // namespace posecast::vk

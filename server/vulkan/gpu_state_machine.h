@@ -67,10 +67,6 @@ struct GpuStateMachinePipelines {
   // where the compiler takes 168 registers (128 at 256); 768 and 1,024 spill and are slower.
   static constexpr std::uint32_t kDefaultLocalSize = 256;
   std::uint32_t local_size = kDefaultLocalSize;
-  // state_machine.comp's kVectorRecords (specialization constant 6): layer states, contributors and
-  // pose requests loaded and stored as 16-byte words. POSECAST_GPU_SM_VECTOR=0: field by field
-  // (the same bits; benchmarks compare the two).
-  bool vector_records = true;
   static VkExpected<std::shared_ptr<GpuStateMachinePipelines>> create(VulkanContext& ctx, std::uint32_t local_size = 0);
   // The state_machine pipeline specialized for `shape`, compiled on first use and kept.
   VkExpected<VkPipeline> state_machine(VulkanContext& ctx, const StateMachineShape& shape) const;
@@ -83,7 +79,8 @@ class GpuStateMachine final : public PassRecorder {
  public:
   // contributors / requests: the GpuPoseEvaluator's input buffers (written here, read there).
   // pipelines: shared compiled pipelines (null: compiled for this object). capacity: units the
-  // per-unit buffers have room for (at least unit_count; the evaluator's must have as much).
+  // per-unit buffers have room for (at least unit_count); the evaluator's capacity must be the
+  // same (its buffers hold record planes of that many units; checked by their sizes).
   static VkExpected<std::unique_ptr<GpuStateMachine>> create(VulkanContext& ctx,
                                                              std::shared_ptr<const GpuStateMachinePipelines> pipelines,
                                                              std::shared_ptr<const BakedRig> rig,
@@ -141,6 +138,8 @@ class GpuStateMachine final : public PassRecorder {
   void set_unit_count(std::uint32_t units);
   std::array<UnitArray, 2> unit_arrays(std::span<const std::uint32_t> params,
                                        std::span<const baked::LayerState> layer_states) const;
+  std::array<UnitArray, 2> pose_input_arrays() const;  // the evaluator's contributors, requests
+  std::array<UnitArray, 4> readback_arrays() const;    // what prepare(readback_state) copies back
   friend struct GpuStateMachinePipelines;
   VkStatus grow_events(std::uint32_t capacity);
   VkStatus grow_readback(std::uint32_t events);

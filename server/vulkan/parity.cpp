@@ -244,7 +244,7 @@ RunResult run(std::shared_ptr<const BakedRig> rig, const RunOptions& o) {
   const RigId a = cpu_world.add_rig(rig), b = gpu_world.add_rig(rig);
   std::vector<UnitId> ua, ub;
   cpu_world.reserve_units(a, o.units);
-  gpu_world.reserve_units(b, o.units);
+  gpu_world.reserve_units(b, std::max(o.units, o.room));
   for (std::uint32_t i = 0; i < o.units; ++i) {
     ua.push_back(cpu_world.create_unit(a));
     ub.push_back(gpu_world.create_unit(b));
@@ -261,7 +261,6 @@ RunResult run(std::shared_ptr<const BakedRig> rig, const RunOptions& o) {
     gpu_world.tick(o.dt);
     res.ticks_run = t + 1;
     res.state_machine_local_size = vb->state_machine_local_size();
-    res.state_machine_vector_records = vb->state_machine_vector_records();
     if (vb->fell_back()) {
       res.fell_back = true;
       res.diverged = true;

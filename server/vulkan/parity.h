@@ -48,6 +48,9 @@ ParameterScript randomized_script(const BakedRig& rig, std::uint32_t units, floa
 
 struct RunOptions {
   std::uint32_t units = 1000;
+  // Units the Vulkan world's buffers have room for (World::reserve_units; at least `units`): the
+  // record planes' stride then differs from the unit count.
+  std::uint32_t room = 0;
   std::uint64_t ticks = 1000;
   std::uint64_t seed = 1;
   float dt = 1.0f / 30.0f;
@@ -67,7 +70,6 @@ struct RunResult {
   std::uint64_t events = 0, state_enters = 0, animation_events = 0, interruptions = 0;
   std::string device;         // the Vulkan device used
   std::uint32_t state_machine_local_size = 0;  // the state-machine shader's workgroup size used
-  bool state_machine_vector_records = false;  // its records moved as 16-byte words
   bool fell_back = false;     // the Vulkan world fell back to the CPU (counts as a failure)
 };
 

@@ -28,13 +28,40 @@ struct UnitEdits {
 };
 
 // One per-unit device buffer: `unit_bytes` per unit, slot-indexed; `host` (slot-indexed as
-// well, as RigInstances' arrays) is where host_slots' rows come from.
+// well, as RigInstances' arrays) is where host_slots' rows come from. With plane_units > 0 the
+// buffer holds record planes (docs/vulkan-backend.md): a unit's bytes are unit_bytes / 16 words
+// of 16 bytes, word w of unit u at (w * plane_units + u) * 16, so that the state-machine and pose
+// shaders load and store one word of a subgroup's units as one contiguous range. The host's
+// arrays always keep a unit's bytes side by side.
 struct UnitArray {
   const Buffer* buffer = nullptr;
   VkDeviceSize unit_bytes = 0;
   const void* host = nullptr;
   VkDeviceSize host_bytes = 0;  // the host array's size, checked against host_slots
+  std::uint32_t plane_units = 0;  // units per plane (the buffer's capacity); 0: units side by side
 };
+
+inline constexpr VkDeviceSize kPlaneWordBytes = 16;
+
+// The buffer's part of unit u's word w (one word of unit_bytes where the units lie side by side).
+VkDeviceSize unit_word_offset(const UnitArray& a, std::uint32_t u, std::uint32_t w);
+std::uint32_t unit_words(const UnitArray& a);
+// Units the buffer holds (plane_units, or as many rows as fit).
+VkDeviceSize units_in(const UnitArray& a);
+
+// Host rows to and from a buffer: the first `units` units of a.host (side by side) to the
+// buffer, or of the buffer into `rows` (units * unit_bytes), each submitted and waited for.
+VkStatus upload_units(VulkanContext& ctx, const UnitArray& a, std::uint32_t units, const char* what);
+VkStatus download_units(VulkanContext& ctx, const UnitArray& a, std::uint32_t units, void* rows, const char* what);
+
+// The same in steps, for copies inside a caller's command buffer, through a compact form of
+// units * unit_bytes: planes of `units` units where the buffer has planes, else rows.
+void compact_from_rows(const UnitArray& a, const void* rows, std::uint32_t units, void* compact);
+void rows_from_compact(const UnitArray& a, const void* compact, std::uint32_t units, void* rows);
+void record_copy_from_compact(VkCommandBuffer cb, const Buffer& src, VkDeviceSize src_offset, const UnitArray& a,
+                              std::uint32_t units);
+void record_copy_to_compact(VkCommandBuffer cb, const UnitArray& a, std::uint32_t units, const Buffer& dst,
+                            VkDeviceSize dst_offset);
 
 // Records the edits into `slot`'s command buffer (each move is ordered after the previous one:
 // a later move may read what an earlier one wrote), submits and waits. The host rows go through

@@ -637,7 +637,6 @@ std::uint32_t VulkanBackend::fused_workgroup_cap(std::uint32_t rig) const {
 
 std::uint32_t VulkanBackend::state_machine_local_size() const { return sm_pipelines_ ? sm_pipelines_->local_size : 0; }
 
-bool VulkanBackend::state_machine_vector_records() const { return sm_pipelines_ && sm_pipelines_->vector_records; }
 
 ThreadPool* VulkanBackend::readback_pool() {
   if (!readback_pool_) {

@@ -29,12 +29,13 @@ using test::VulkanTest;
 
 void expect_parity(vk::VulkanContext& ctx, const std::string& manifest, std::uint32_t units, std::uint64_t ticks,
                    std::uint64_t seed, bool expect_animation_events, bool expect_interruptions,
-                   std::uint32_t sm_local_size = 0, bool vector_records = true) {
+                   std::uint32_t sm_local_size = 0, std::uint32_t room = 0) {
   auto rig = load_baked(manifest);
   ASSERT_TRUE(rig);
   parity::RunOptions o;
   o.backend.state_machine_local_size = sm_local_size;
   o.units = units;
+  o.room = room;
   o.ticks = ticks;
   o.seed = seed;
   o.tol.metres_per_unit = 0.01f;  // Fox skeleton: centimetres
@@ -47,7 +48,6 @@ void expect_parity(vk::VulkanContext& ctx, const std::string& manifest, std::uin
   if (sm_local_size != 0) {
     EXPECT_EQ(r.state_machine_local_size, sm_local_size);
   }
-  EXPECT_EQ(r.state_machine_vector_records, vector_records) << "the state-machine shader's record form";
   // The comparison must have covered something: transitions, events, interruptions.
   EXPECT_GT(r.state_enters, units) << "no transitions happened";
   if (expect_animation_events) {
@@ -110,13 +110,14 @@ TEST_F(VulkanTest, StateMachineParityAtAnyWorkgroupSize) {
   }
 }
 
-// Layer states, contributors and pose requests are moved as 16-byte words by default
-// (kVectorRecords); POSECAST_GPU_SM_VECTOR=0 moves them field by field, as the structs. Both against
-// the CPU, on rigs of one layer (the interruption rig) and of several (the layered Fox).
-TEST_F(VulkanTest, StateMachineParityWithRecordsFieldByField) {
-  test::ScopedEnv off("POSECAST_GPU_SM_VECTOR", "0");
-  expect_parity(*ctx_, test::data_path("controllers/interrupts/rig.json"), 101, 120, 38, true, true, 0, false);
-  expect_parity(*ctx_, test::source_path("assets/fox/rig-layers.json"), 101, 120, 39, false, true, 0, false);
+// Layer states, contributors and pose requests lie in record planes as wide as the buffers'
+// room (word w of unit u at w * capacity + u), which the host's uploads, downloads and unit edits
+// and every shader must agree on. With room for more units than the world has, a side that used
+// the unit count as the stride would read other units' words. Against the CPU, on rigs of one
+// layer (the interruption rig) and of several (the layered Fox: layer states of 6 words' planes).
+TEST_F(VulkanTest, StateMachineParityWithRecordPlanesWiderThanTheWorld) {
+  expect_parity(*ctx_, test::data_path("controllers/interrupts/rig.json"), 101, 120, 38, true, true, 0, 317);
+  expect_parity(*ctx_, test::source_path("assets/fox/rig-layers.json"), 101, 120, 39, false, true, 0, 250);
 }
 
 // The update's scratch (every blend node's weights, the consumed triggers) lives in private memory

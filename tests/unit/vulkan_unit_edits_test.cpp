@@ -5,6 +5,7 @@
 // edits made to host arrays (World::destroy_unit's order of operations).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstring>
 #include <memory>
 #include <random>
@@ -112,6 +113,62 @@ vk::PoseUnitRows rows_of(const HostUnits& h) {
   r.skin = h.skin;
   r.frozen = h.frozen;
   return r;
+}
+
+// Record planes (unit_edits.h): word w of unit u at (w * plane_units + u) * 16 in the buffer, as
+// the shaders index them (sm_common.glsl, pose_common.glsl), whatever the number of units in use;
+// a move and a host row land in every plane; the host gets its rows back side by side.
+TEST_F(VulkanTest, RecordPlanesHoldWordWOfUnitUAtWTimesTheRoomPlusU) {
+  constexpr std::uint32_t kRoom = 7, kUnits = 5, kWords = 3;  // a LayerState: 3 words
+  constexpr VkDeviceSize kUnitBytes = kWords * vk::kPlaneWordBytes;
+  auto buffer = ctx_->create_buffer(kRoom * kUnitBytes,
+                                    VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT |
+                                        VK_BUFFER_USAGE_TRANSFER_DST_BIT,
+                                    vk::MemoryKind::kDevice, "planes");
+  ASSERT_TRUE(buffer.ok());
+  // Host rows: 32-bit value 1000 * unit + 10 * word + component.
+  std::vector<std::uint32_t> rows(kRoom * kWords * 4);
+  auto value = [](std::uint32_t u, std::uint32_t w, std::uint32_t c) { return 1000 * u + 10 * w + c; };
+  for (std::uint32_t u = 0; u < kRoom; ++u)
+    for (std::uint32_t w = 0; w < kWords; ++w)
+      for (std::uint32_t c = 0; c < 4; ++c) rows[(u * kWords + w) * 4 + c] = value(u, w, c);
+  const vk::UnitArray a{&buffer.value(), kUnitBytes, rows.data(), rows.size() * 4, kRoom};
+  ASSERT_TRUE(vk::upload_units(*ctx_, a, kUnits, "planes").ok());
+
+  auto expect_planes = [&](const std::vector<std::uint32_t>& want_rows, std::uint32_t units) {
+    std::vector<std::uint32_t> raw(kRoom * kWords * 4);
+    ASSERT_TRUE(ctx_->download(buffer.value(), 0, raw.data(), raw.size() * 4, "planes").ok());
+    for (std::uint32_t u = 0; u < units; ++u)
+      for (std::uint32_t w = 0; w < kWords; ++w)
+        for (std::uint32_t c = 0; c < 4; ++c)
+          EXPECT_EQ(raw[(w * kRoom + u) * 4 + c], want_rows[(u * kWords + w) * 4 + c])
+              << "unit " << u << " word " << w << " component " << c;
+    std::vector<std::uint32_t> back(units * kWords * 4);
+    ASSERT_TRUE(vk::download_units(*ctx_, a, units, back.data(), "planes").ok());
+    EXPECT_TRUE(std::equal(back.begin(), back.end(), want_rows.begin())) << "rows back from the planes";
+  };
+  expect_planes(rows, kUnits);
+
+  // Unit 4 moved over unit 1, then units 5 and 6 created from the host (consecutive: one region
+  // per plane), as World::destroy_unit and create_unit would.
+  std::vector<std::uint32_t> want = rows;
+  std::copy_n(rows.begin() + 4 * kWords * 4, kWords * 4, want.begin() + 1 * kWords * 4);
+  const vk::UnitMove moves[] = {{4, 1}};
+  const std::uint32_t created[] = {5, 6};
+  vk::UnitEdits e;
+  e.moves = moves;
+  e.host_slots = created;
+  e.unit_count = kRoom;
+  auto slot = vk::CommandSlot::create(*ctx_, 0, "planes");
+  ASSERT_TRUE(slot.ok());
+  vk::Buffer staging;
+  ASSERT_TRUE(vk::apply_unit_edits(*ctx_, slot.value(), staging, std::span<const vk::UnitArray>(&a, 1), e, "planes").ok());
+  expect_planes(want, kRoom);
+
+  // A unit that is not whole words cannot lie in planes: refused, nothing copied.
+  const vk::UnitArray odd{&buffer.value(), 20, rows.data(), rows.size() * 4, kRoom};
+  EXPECT_FALSE(vk::upload_units(*ctx_, odd, 1, "planes").ok());
+  expect_planes(want, kRoom);
 }
 
 TEST_F(VulkanTest, UnitEditsFollowTheWorldsSwapRemovesOnEveryPerUnitBuffer) {
