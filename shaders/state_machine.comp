@@ -105,6 +105,15 @@ const float kQuarterPi = 0.785398185; // 0x3F490FDB
 
 float floor_f(float x) { return floor(x); }
 #include "exact_math.glsl"
+// Every division of the update (D2) goes through div_d2. kBuiltinDivision (set by the host only
+// on request, POSECAST_GPU_SM_BUILTIN_DIVISION=1, for devices whose `/` is correctly rounded, as
+// llvmpipe's) uses `/`; otherwise the correctly rounded search. The one function with this
+// branch is also how NVIDIA's compiler (driver 580) builds the update best: it then keeps div_rn
+// out of line, one copy called from every site (53,888-byte binary, 98 registers, 128 bytes of
+// stack) instead of inlining the search at each (71,808 bytes, 113 registers): 0.80x the
+// pass's time within the tick on an H200 (docs/performance.md, 2026-12-23).
+layout(constant_id = 6) const bool kBuiltinDivision = false;
+float div_d2(float a, float b) { return kBuiltinDivision ? a / b : div_rn(a, b); }
 float abs_f(float x) { return x < 0.0 ? -x : x; }
 float min_f(float a, float b) { return b < a ? b : a; }
 float max_f(float a, float b) { return a < b ? b : a; }
@@ -116,7 +125,7 @@ float atan_unit(float t_in) {
   precise float base = 0.0;
   if (t > uintBitsToFloat(0x3ED413CDu)) {  // tan(pi/8)
     base = kQuarterPi;
-    t = div_rn(t - 1.0, t + 1.0);
+    t = div_d2(t - 1.0, t + 1.0);
   }
   precise float z = t * t;
   precise float p = (((uintBitsToFloat(0x3DA4F0D1u) * z - uintBitsToFloat(0x3E0E1B85u)) * z +
@@ -131,7 +140,7 @@ float atan2_f(float y, float x) {
   float hi = max_f(ax, ay);
   if (hi == 0.0) return 0.0;
   float lo = min_f(ax, ay);
-  precise float q = div_rn(lo, hi);
+  precise float q = div_d2(lo, hi);
   precise float r = atan_unit(q);
   if (ay > ax) r = kHalfPi - r;
   if (x < 0.0) r = kPi - r;
@@ -180,7 +189,7 @@ void blend_weights_1d(uint cb, uint n, float x_in, inout float w[kMaxChildren]) 
   for (uint i = 0u; i < n; ++i)
     if (blend_children[cb + i].threshold == x) on += 1.0;
   if (on > 0.0) {
-    precise float share = div_rn(1.0, on);
+    precise float share = div_d2(1.0, on);
     for (uint i = 0u; i < n; ++i)
       if (blend_children[cb + i].threshold == x) set_w(w, i, share);
     return;
@@ -220,7 +229,7 @@ void blend_weights_simple_directional(uint cb, uint n, float bx, float by, inout
     if (origin != PC_NONE) {
       w[origin] = 1.0;
     } else {
-      precise float share = div_rn(1.0, float(n));
+      precise float share = div_d2(1.0, float(n));
       for (uint i = 0u; i < n; ++i) w[i] = share;
     }
     return;
@@ -236,7 +245,7 @@ void blend_weights_simple_directional(uint cb, uint n, float bx, float by, inout
     float px = blend_children[cb + i].position_x;
     float py = blend_children[cb + i].position_y;
     precise float len2 = px * px + py * py;
-    precise float inv_len = div_rn(1.0, sqrt_f(len2));
+    precise float inv_len = div_d2(1.0, sqrt_f(len2));
     precise float ux = px * inv_len;
     precise float uy = py * inv_len;
     precise float d = ux * bx + uy * by;
@@ -256,15 +265,15 @@ void blend_weights_simple_directional(uint cb, uint n, float bx, float by, inout
     precise float det = qy * ax - qx * ay;
     if (det != 0.0) {
       precise float na = qy * bx - qx * by;
-      wa = div_rn(na, det);
+      wa = div_d2(na, det);
       precise float nb = ax * by - ay * bx;
-      wb = div_rn(nb, det);
+      wb = div_d2(nb, det);
       center = 1.0 - wa - wb;
       if (center < 0.0) {
         center = 0.0;
         precise float s = wa + wb;
-        wa = div_rn(wa, s);
-        wb = div_rn(wb, s);
+        wa = div_d2(wa, s);
+        wb = div_d2(wb, s);
       } else if (center > 1.0) {
         center = 1.0;
         wa = 0.0;
@@ -278,7 +287,7 @@ void blend_weights_simple_directional(uint cb, uint n, float bx, float by, inout
     precise float v = w[origin] + center;
     w[origin] = v;
   } else {
-    precise float share = div_rn(center, float(n));
+    precise float share = div_d2(center, float(n));
     for (uint i = 0u; i < n; ++i) { precise float v = w[i] + share; w[i] = v; }
   }
 }
@@ -300,7 +309,7 @@ void normalize_or_nearest(uint cb, uint n, float bx, float by, inout float w[kMa
   precise float sum = 0.0;
   for (uint i = 0u; i < n; ++i) sum += w[i];
   if (sum > 0.0) {
-    for (uint i = 0u; i < n; ++i) { precise float v = div_rn(w[i], sum); w[i] = v; }
+    for (uint i = 0u; i < n; ++i) { precise float v = div_d2(w[i], sum); w[i] = v; }
   } else {
     nearest_child(cb, n, bx, by, w);
   }
@@ -319,7 +328,7 @@ void blend_weights_freeform_cartesian(uint cb, uint n, float bx, float by, inout
       precise float len2 = vx * vx + vy * vy;
       if (len2 == 0.0) continue;
       precise float dot_ov = ox * vx + oy * vy;
-      precise float term = 1.0 - div_rn(dot_ov, len2);
+      precise float term = 1.0 - div_d2(dot_ov, len2);
       h = min_f(h, term);
     }
     w[i] = h > 0.0 ? h : 0.0;
@@ -344,7 +353,7 @@ void blend_weights_freeform_directional(uint cb, uint n, float bx, float by, ino
     precise float ri = sqrt_f(pix * pix + piy * piy);
     bool i_zero = pix == 0.0 && piy == 0.0;
     float theta_ib = signed_angle(pix, piy, bx, by);
-    precise float h = 1.0 - div_rn(abs_f(theta_ib), kPi);
+    precise float h = 1.0 - div_d2(abs_f(theta_ib), kPi);
     for (uint j = 0u; j < n; ++j) {
       if (j == i) continue;
       float pjx = blend_children[cb + j].position_x;
@@ -353,7 +362,7 @@ void blend_weights_freeform_directional(uint cb, uint n, float bx, float by, ino
       bool j_zero = pjx == 0.0 && pjy == 0.0;
       precise float rsum = ri + rj;
       if (rsum == 0.0) continue;
-      precise float s = div_rn(2.0, rsum);
+      precise float s = div_d2(2.0, rsum);
       float vij_x = signed_angle(pix, piy, pjx, pjy);
       precise float vij_y = (rj - ri) * s;
       float vio_x = theta_ib;
@@ -370,7 +379,7 @@ void blend_weights_freeform_directional(uint cb, uint n, float bx, float by, ino
       precise float len2 = vij_x * vij_x + vij_y * vij_y;
       if (len2 == 0.0) continue;
       precise float dot_v = vio_x * vij_x + vio_y * vij_y;
-      precise float term = 1.0 - div_rn(dot_v, len2);
+      precise float term = 1.0 - div_d2(dot_v, len2);
       h = min_f(h, term);
     }
     w[i] = h > 0.0 ? h : 0.0;
@@ -385,7 +394,7 @@ void blend_weights_direct(float values[kMaxChildren], uint n, bool normalized, i
     sum += values[i];
   }
   if (normalized && sum != 0.0)
-    for (uint i = 0u; i < n; ++i) { precise float v = div_rn(values[i], sum); w[i] = v; }
+    for (uint i = 0u; i < n; ++i) { precise float v = div_d2(values[i], sum); w[i] = v; }
 }
 
 // ---- motion_eval.cpp ---------------------------------------------------------------------------------
@@ -546,7 +555,7 @@ void evaluate_motion(uint kind, uint index, uint m) {
     if (g_stack[fi].next == node.child_count) {
       precise float len = g_stack[fi].acc;
       if (uses(SM_FEATURE_BLEND_DIRECT) && node.type == BLEND_DIRECT)
-        len = g_stack[fi].wsum > 0.0 ? div_rn(g_stack[fi].acc, g_stack[fi].wsum) : node.fallback_duration;
+        len = g_stack[fi].wsum > 0.0 ? div_d2(g_stack[fi].acc, g_stack[fi].wsum) : node.fallback_duration;
       float ts = g_stack[fi].time_scale;
       --depth;
       // Trees of one frame (no child trees: kMaxFrames 1) always end at the root, so the compiler
@@ -556,7 +565,7 @@ void evaluate_motion(uint kind, uint index, uint m) {
         break;
       }
       uint pi = frame_slot(depth - 1u);
-      precise float q = div_rn(len, ts);
+      precise float q = div_d2(len, ts);
       uint parent_first = blend_nodes[g_stack[pi].node].first_child;
       precise float acc = g_stack[pi].acc + child_weight(parent_first, g_stack[pi].next - 1u) * abs_f(q);
       g_stack[pi].acc = acc;
@@ -773,7 +782,7 @@ void advance_instance(BakedState s, float len, inout float tau, inout float tau_
     tau = parameter_value(s.time_parameter);
   } else {
     precise float step = pc.dt * state_speed(s);
-    precise float t = tau + div_rn(step, len);
+    precise float t = tau + div_d2(step, len);
     tau = t;
   }
 }
@@ -1014,14 +1023,14 @@ void update_layer(uint l) {
   if (in_tr) {
     BakedTransition t = transitions[ls.transition];
     if (frozen) {
-      precise float p = ls.progress + div_rn(pc.dt, ls.frozen_duration);
+      precise float p = ls.progress + div_d2(pc.dt, ls.frozen_duration);
       ls.progress = ls.frozen_duration > 0.0 ? p : 1.0;
     } else if ((t.flags & TRANS_FIXED_DURATION) != 0u) {
-      precise float p = ls.progress + div_rn(pc.dt, t.duration);
+      precise float p = ls.progress + div_d2(pc.dt, t.duration);
       ls.progress = t.duration > 0.0 ? p : 1.0;
     } else {
       precise float d = ls.tau - ls.tau_prev;
-      precise float p = ls.progress + div_rn(abs_f(d), t.duration);
+      precise float p = ls.progress + div_d2(abs_f(d), t.duration);
       ls.progress = t.duration > 0.0 ? p : 1.0;
     }
     if (ls.progress >= 1.0) {

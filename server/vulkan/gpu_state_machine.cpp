@@ -76,6 +76,8 @@ VkExpected<std::shared_ptr<GpuStateMachinePipelines>> GpuStateMachinePipelines::
   const VkPhysicalDeviceLimits& lim = ctx.limits();
   p->local_size = std::clamp<std::uint32_t>(local_size, 1u,
                                             std::max(1u, std::min(lim.maxComputeWorkGroupSize[0], lim.maxComputeWorkGroupInvocations)));
+  if (const char* env = std::getenv("POSECAST_GPU_SM_BUILTIN_DIVISION"); env != nullptr && std::strcmp(env, "1") == 0)
+    p->builtin_division = true;
   auto layout = ctx.create_storage_set_layout(GpuStateMachine::kBindingCount, "state-machine set layout");
   if (!layout.ok()) return layout.status();
   p->set_layout = layout.take();
@@ -91,9 +93,8 @@ VkExpected<std::shared_ptr<GpuStateMachinePipelines>> GpuStateMachinePipelines::
 VkExpected<VkPipeline> GpuStateMachinePipelines::state_machine(VulkanContext& ctx, const StateMachineShape& shape) const {
   auto it = state_machines_.find(shape);
   if (it == state_machines_.end()) {
-    // Constant 6 is unused (it chose between records field by field and 16-byte words).
     const std::uint32_t spec[] = {shape.max_children, shape.max_leaves, shape.max_frames, shape.max_layers, local_size,
-                                  shape.features, 0u, shape.private_weights,
+                                  shape.features, builtin_division ? 1u : 0u, shape.private_weights,
                                   shape.private_consumed_words, shape.select_max};
     auto made = ctx.create_compute_pipeline(pipeline_layout, spirv::state_machine_code(), "state_machine", spec);
     if (!made.ok()) return made.status();

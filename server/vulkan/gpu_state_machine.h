@@ -67,6 +67,10 @@ struct GpuStateMachinePipelines {
   // where the compiler takes 168 registers (128 at 256); 768 and 1,024 spill and are slower.
   static constexpr std::uint32_t kDefaultLocalSize = 256;
   std::uint32_t local_size = kDefaultLocalSize;
+  // state_machine.comp's kBuiltinDivision (specialization constant 6): the update divides with
+  // `/` instead of the correctly rounded search (D2), for devices whose `/` is correctly rounded
+  // (llvmpipe's). POSECAST_GPU_SM_BUILTIN_DIVISION=1; off by default.
+  bool builtin_division = false;
   static VkExpected<std::shared_ptr<GpuStateMachinePipelines>> create(VulkanContext& ctx, std::uint32_t local_size = 0);
   // The state_machine pipeline specialized for `shape`, compiled on first use and kept.
   VkExpected<VkPipeline> state_machine(VulkanContext& ctx, const StateMachineShape& shape) const;

@@ -261,6 +261,7 @@ RunResult run(std::shared_ptr<const BakedRig> rig, const RunOptions& o) {
     gpu_world.tick(o.dt);
     res.ticks_run = t + 1;
     res.state_machine_local_size = vb->state_machine_local_size();
+    res.state_machine_builtin_division = vb->state_machine_builtin_division();
     if (vb->fell_back()) {
       res.fell_back = true;
       res.diverged = true;

@@ -70,6 +70,7 @@ struct RunResult {
   std::uint64_t events = 0, state_enters = 0, animation_events = 0, interruptions = 0;
   std::string device;         // the Vulkan device used
   std::uint32_t state_machine_local_size = 0;  // the state-machine shader's workgroup size used
+  bool state_machine_builtin_division = false;  // its divisions by the built-in `/` (not D2's search)
   bool fell_back = false;     // the Vulkan world fell back to the CPU (counts as a failure)
 };
 

@@ -134,6 +134,9 @@ class VulkanBackend final : public Backend {
   // The state-machine shader's workgroup size (GpuStateMachinePipelines::local_size; 0: the state
   // machines run on the CPU or no rig has been added yet), for benchmark records.
   std::uint32_t state_machine_local_size() const;
+  // Whether the state-machine shader divides with the built-in `/` instead of the correctly
+  // rounded search (GpuStateMachinePipelines::builtin_division; false where no GPU state machines run).
+  bool state_machine_builtin_division() const;
   // How often rig `rig`'s event list overflowed and its state-machine pass was re-run.
   std::uint32_t event_overflow_reruns(std::uint32_t rig) const;
   // Events rig `rig`'s next tick copies back in its own submission, and how many ticks fired more

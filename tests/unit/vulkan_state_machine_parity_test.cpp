@@ -29,7 +29,7 @@ using test::VulkanTest;
 
 void expect_parity(vk::VulkanContext& ctx, const std::string& manifest, std::uint32_t units, std::uint64_t ticks,
                    std::uint64_t seed, bool expect_animation_events, bool expect_interruptions,
-                   std::uint32_t sm_local_size = 0, std::uint32_t room = 0) {
+                   std::uint32_t sm_local_size = 0, std::uint32_t room = 0, bool builtin_division = false) {
   auto rig = load_baked(manifest);
   ASSERT_TRUE(rig);
   parity::RunOptions o;
@@ -48,6 +48,7 @@ void expect_parity(vk::VulkanContext& ctx, const std::string& manifest, std::uin
   if (sm_local_size != 0) {
     EXPECT_EQ(r.state_machine_local_size, sm_local_size);
   }
+  EXPECT_EQ(r.state_machine_builtin_division, builtin_division) << "the state-machine shader's division";
   // The comparison must have covered something: transitions, events, interruptions.
   EXPECT_GT(r.state_enters, units) << "no transitions happened";
   if (expect_animation_events) {
@@ -144,6 +145,19 @@ TEST_F(VulkanTest, StateMachineParityWithScratchInDeviceMemory) {
   }
   expect_parity(*ctx_, interrupts, 101, 120, 40, true, true);
   expect_parity(*ctx_, complete, 101, 120, 41, false, true);
+}
+
+// POSECAST_GPU_SM_BUILTIN_DIVISION=1 divides with the built-in `/` instead of D2's correctly
+// rounded search (GpuStateMachinePipelines::builtin_division), for devices whose `/` is correctly
+// rounded: llvmpipe's (LLVM's fdiv). There the results are the CPU's bit for bit, on the rigs with
+// the most divisions per update (2D and direct trees: the complete example; interruptions and
+// normalized transitions: the interruption rig).
+TEST_F(VulkanTest, StateMachineParityWithBuiltinDivisionOnLlvmpipe) {
+  if (ctx_->info().driver_name != "llvmpipe" && ctx_->info().name.find("llvmpipe") == std::string::npos)
+    GTEST_SKIP() << ctx_->info().name << ": division not known to be correctly rounded";
+  test::ScopedEnv on("POSECAST_GPU_SM_BUILTIN_DIVISION", "1");
+  expect_parity(*ctx_, test::data_path("controllers/interrupts/rig.json"), 101, 120, 42, true, true, 0, 0, true);
+  expect_parity(*ctx_, test::data_path("controllers/complete/rig.json"), 101, 120, 43, false, true, 0, 0, true);
 }
 
 // Small private arrays (motion slots and leaves, blend weights, a node's child weights) are

@@ -424,10 +424,10 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     }
     std::printf(", \"fused_workgroups\": %u, \"state_machine_local_size\": %u", fused_workgroups, sm_local_size);
     if (sm_local_size > 0)
-      std::printf(", \"state_machine_features\": %u, "
+      std::printf(", \"state_machine_features\": %u, \"state_machine_builtin_division\": %s, "
                   "\"state_machine_private_scratch\": {\"weights\": %u, \"consumed_words\": %u}, "
                   "\"state_machine_select_max\": %u",
-                  sm_shape.features, sm_shape.private_weights,
+                  sm_shape.features, vb->state_machine_builtin_division() ? "true" : "false", sm_shape.private_weights,
                   sm_shape.private_consumed_words, sm_shape.select_max);
     std::printf(", \"roofline\": {\"bandwidth_gbs\": %.0f, \"link_gbs\": %.0f", o.bandwidth_gbs, o.link_gbs);
     for (const std::string& name : order) {
