@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <iterator>
 #include <string>
 #include <vector>
 
@@ -82,24 +83,40 @@ void rows_from_compact(const UnitArray& a, const void* compact, std::uint32_t un
                   in + (VkDeviceSize{w} * units + u) * kPlaneWordBytes, kPlaneWordBytes);
 }
 
-void record_copy_from_compact(VkCommandBuffer cb, const Buffer& src, VkDeviceSize src_offset, const UnitArray& a,
-                              std::uint32_t units) {
+namespace {
+
+// One region per plane between the buffer and a compact copy, recorded in batches on the stack
+// (these run every tick where the host supplies contributors or reads the state back).
+void record_compact_copies(VkCommandBuffer cb, const UnitArray& a, std::uint32_t units, const Buffer& other,
+                           VkDeviceSize other_offset, bool to_buffer) {
   if (units == 0 || a.unit_bytes == 0) return;
   const std::uint32_t words = unit_words(a);
   const VkDeviceSize part = word_bytes(a) * units;
-  std::vector<VkBufferCopy> regions(words);
-  for (std::uint32_t w = 0; w < words; ++w) regions[w] = {src_offset + w * part, unit_word_offset(a, 0, w), part};
-  vkCmdCopyBuffer(cb, src.get(), a.buffer->get(), words, regions.data());
+  VkBufferCopy batch[32];
+  std::uint32_t n = 0;
+  for (std::uint32_t w = 0; w < words; ++w) {
+    const VkDeviceSize compact = other_offset + w * part, planar = unit_word_offset(a, 0, w);
+    batch[n++] = to_buffer ? VkBufferCopy{compact, planar, part} : VkBufferCopy{planar, compact, part};
+    if (n == std::size(batch) || w + 1 == words) {
+      if (to_buffer)
+        vkCmdCopyBuffer(cb, other.get(), a.buffer->get(), n, batch);
+      else
+        vkCmdCopyBuffer(cb, a.buffer->get(), other.get(), n, batch);
+      n = 0;
+    }
+  }
+}
+
+}  // namespace
+
+void record_copy_from_compact(VkCommandBuffer cb, const Buffer& src, VkDeviceSize src_offset, const UnitArray& a,
+                              std::uint32_t units) {
+  record_compact_copies(cb, a, units, src, src_offset, true);
 }
 
 void record_copy_to_compact(VkCommandBuffer cb, const UnitArray& a, std::uint32_t units, const Buffer& dst,
                             VkDeviceSize dst_offset) {
-  if (units == 0 || a.unit_bytes == 0) return;
-  const std::uint32_t words = unit_words(a);
-  const VkDeviceSize part = word_bytes(a) * units;
-  std::vector<VkBufferCopy> regions(words);
-  for (std::uint32_t w = 0; w < words; ++w) regions[w] = {unit_word_offset(a, 0, w), dst_offset + w * part, part};
-  vkCmdCopyBuffer(cb, a.buffer->get(), dst.get(), words, regions.data());
+  record_compact_copies(cb, a, units, dst, dst_offset, false);
 }
 
 VkStatus upload_units(VulkanContext& ctx, const UnitArray& a, std::uint32_t units, const char* what) {
