@@ -55,32 +55,37 @@ bool planes_valid(const UnitArray& a) { return a.plane_units == 0 || a.unit_byte
 
 }  // namespace
 
-void compact_from_rows(const UnitArray& a, const void* rows, std::uint32_t units, void* compact) {
-  const auto* in = static_cast<const unsigned char*>(rows);
-  auto* out = static_cast<unsigned char*>(compact);
+namespace {
+
+// Rows (a unit's words side by side) to or from the compact planes of `units` units.
+void transpose_units(const UnitArray& a, const void* from, std::uint32_t units, void* to, bool to_planes) {
+  const auto* in = static_cast<const unsigned char*>(from);
+  auto* out = static_cast<unsigned char*>(to);
   if (a.plane_units == 0) {
     std::memcpy(out, in, VkDeviceSize{units} * a.unit_bytes);
     return;
   }
   const std::uint32_t words = unit_words(a);
-  for (std::uint32_t w = 0; w < words; ++w)
-    for (std::uint32_t u = 0; u < units; ++u)
-      std::memcpy(out + (VkDeviceSize{w} * units + u) * kPlaneWordBytes,
-                  in + VkDeviceSize{u} * a.unit_bytes + VkDeviceSize{w} * kPlaneWordBytes, kPlaneWordBytes);
+  for (std::uint32_t w = 0; w < words; ++w) {
+    for (std::uint32_t u = 0; u < units; ++u) {
+      const VkDeviceSize plane = (VkDeviceSize{w} * units + u) * kPlaneWordBytes;
+      const VkDeviceSize row = VkDeviceSize{u} * a.unit_bytes + VkDeviceSize{w} * kPlaneWordBytes;
+      if (to_planes)
+        std::memcpy(out + plane, in + row, kPlaneWordBytes);
+      else
+        std::memcpy(out + row, in + plane, kPlaneWordBytes);
+    }
+  }
+}
+
+}  // namespace
+
+void compact_from_rows(const UnitArray& a, const void* rows, std::uint32_t units, void* compact) {
+  transpose_units(a, rows, units, compact, true);
 }
 
 void rows_from_compact(const UnitArray& a, const void* compact, std::uint32_t units, void* rows) {
-  const auto* in = static_cast<const unsigned char*>(compact);
-  auto* out = static_cast<unsigned char*>(rows);
-  if (a.plane_units == 0) {
-    std::memcpy(out, in, VkDeviceSize{units} * a.unit_bytes);
-    return;
-  }
-  const std::uint32_t words = unit_words(a);
-  for (std::uint32_t w = 0; w < words; ++w)
-    for (std::uint32_t u = 0; u < units; ++u)
-      std::memcpy(out + VkDeviceSize{u} * a.unit_bytes + VkDeviceSize{w} * kPlaneWordBytes,
-                  in + (VkDeviceSize{w} * units + u) * kPlaneWordBytes, kPlaneWordBytes);
+  transpose_units(a, compact, units, rows, false);
 }
 
 namespace {
