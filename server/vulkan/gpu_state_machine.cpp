@@ -657,7 +657,8 @@ std::array<UnitArray, 2> GpuStateMachine::pose_input_arrays() const {
 }
 
 std::array<UnitArray, 4> GpuStateMachine::readback_arrays() const {
-  // After the tick: its outputs (the parameters and layer states it wrote: [1 - cur_]).
+  // What the tick writes (record(), before finish() swaps the buffers: [1 - cur_]); copy_state
+  // uses only their layouts.
   const int out = 1 - cur_;
   const std::array<UnitArray, 2> inputs = pose_input_arrays();
   return {UnitArray{&params_[out], VkDeviceSize{param_count_} * sizeof(std::uint32_t), nullptr, 0, 0},
