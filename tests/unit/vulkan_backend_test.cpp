@@ -8,6 +8,7 @@
 #include <cstring>
 #include <memory>
 #include <optional>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -32,8 +33,11 @@ struct Driven {
   World world{WorldOptions{1}};
   std::vector<UnitId> units;
   std::unique_ptr<ScriptPlayer> player;
-  Driven(std::shared_ptr<const BakedRig> rig, std::uint32_t n, std::uint64_t seed) {
+  // reserve: room for that many units (World::reserve_units), more than n leaves the GPU's
+  // record planes wider than the world.
+  Driven(std::shared_ptr<const BakedRig> rig, std::uint32_t n, std::uint64_t seed, std::uint32_t reserve = 0) {
     const RigId id = world.add_rig(rig);
+    if (reserve > 0) world.reserve_units(id, reserve);
     for (std::uint32_t i = 0; i < n; ++i) units.push_back(world.create_unit(id));
     ParameterScript script = ParameterScript::default_for(*rig, seed);
     if (script.wander) script.wander->interval = 0.4f;  // busier than the default: more transitions
@@ -148,6 +152,42 @@ TEST_F(VulkanTest, BackendDoubleBufferedTicksMatchCpuTickForTick) {
 
 TEST_F(VulkanTest, BackendDoubleBufferedTicksMatchCpuTickForTickCpuStateMachines) {
   run_double_buffered(*ctx_, test::source_path("assets/fox/rig-layers.json"), vk::StateMachineStage::kCpu);
+}
+
+// L2: layer weights set by the host (World::set_layer_weight, posecastd's UpdateUnits) reach the
+// GPU's layer states through sm_apply_writes, into their record planes (word 2 of the layer's
+// state, planes as wide as the buffers' room), and the world ticks as the CPU's: states, events,
+// contributors, requests and poses. Several writes per unit and tick, the last one winning (P8).
+TEST_F(VulkanTest, BackendAppliesLayerWeightWritesExactly) {
+  auto rig = load_baked(test::source_path("assets/fox/rig-layers.json"));
+  ASSERT_TRUE(rig);
+  ASSERT_GE(rig->layers.size(), 3u);
+  Driven ref(rig, 37, 12), gpu(rig, 37, 12, 100);
+  gpu.world.set_backend(vk::VulkanBackend::create(*ctx_, options(vk::StateMachineStage::kGpu)));
+  parity::Tolerance tol;
+  tol.metres_per_unit = 0.01f;
+  const float dt = 1.0f / 30.0f;
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<float> weight(0.0f, 1.0f);
+  std::uint64_t changed = 0;
+  for (std::uint64_t t = 0; t < 60; ++t) {
+    for (std::uint32_t k = 0; k < 12; ++k) {
+      const std::size_t u = rng() % ref.units.size();
+      const std::uint32_t layer = 1 + static_cast<std::uint32_t>(rng() % (rig->layers.size() - 1));
+      const float w = rng() % 4 == 0 ? 0.0f : weight(rng);
+      ASSERT_TRUE(ref.world.set_layer_weight(ref.units[u], layer, w));
+      ASSERT_TRUE(gpu.world.set_layer_weight(gpu.units[u], layer, w));
+    }
+    ref.tick(t, dt);
+    gpu.tick(t, dt);
+    ASSERT_EQ(gpu.world.backend_name(), "vulkan");
+    const RigInstances& a = ref.world.data().rigs[0];
+    const RigInstances& b = gpu.world.data().rigs[0];
+    const parity::Divergence d = parity::compare(a, b, tol);
+    ASSERT_FALSE(d.found) << "tick " << t << " unit slot " << d.slot << ": " << d.what;
+    for (std::size_t i = 0; i < b.layer_states.size(); ++i) changed += b.layer_states[i].weight != 1.0f;
+  }
+  EXPECT_GT(changed, 1000u) << "the writes changed no layer weight: the comparison covered nothing";
 }
 
 // evaluate_poses = false (`bench vulkan --state-machines-only`): the state machines run on the
