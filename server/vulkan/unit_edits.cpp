@@ -29,33 +29,28 @@ VkStatus submit_and_wait(VulkanContext& ctx, const CommandSlot& slot, const char
   return s;
 }
 
-}  // namespace
-
+// Words per unit (1: the unit's bytes as one word where they lie side by side).
 std::uint32_t unit_words(const UnitArray& a) {
   return a.plane_units > 0 ? static_cast<std::uint32_t>(a.unit_bytes / kPlaneWordBytes) : 1u;
 }
 
+// Where unit u's word w lies in the buffer.
 VkDeviceSize unit_word_offset(const UnitArray& a, std::uint32_t u, std::uint32_t w) {
   if (a.plane_units == 0) return VkDeviceSize{u} * a.unit_bytes;
   return (VkDeviceSize{w} * a.plane_units + u) * kPlaneWordBytes;
 }
 
+// Units the buffer holds (plane_units, or as many rows as fit).
 VkDeviceSize units_in(const UnitArray& a) {
   if (a.unit_bytes == 0) return 0;
   const VkDeviceSize rows = a.buffer->size() / a.unit_bytes;
   return a.plane_units > 0 ? std::min<VkDeviceSize>(a.plane_units, rows) : rows;
 }
 
-namespace {
-
 VkDeviceSize word_bytes(const UnitArray& a) { return a.plane_units > 0 ? kPlaneWordBytes : a.unit_bytes; }
 
 // Planes need whole words per unit.
 bool planes_valid(const UnitArray& a) { return a.plane_units == 0 || a.unit_bytes % kPlaneWordBytes == 0; }
-
-}  // namespace
-
-namespace {
 
 // Rows (a unit's words side by side) to or from the compact planes of `units` units.
 void transpose_units(const UnitArray& a, const void* from, std::uint32_t units, void* to, bool to_planes) {
@@ -77,18 +72,6 @@ void transpose_units(const UnitArray& a, const void* from, std::uint32_t units, 
     }
   }
 }
-
-}  // namespace
-
-void compact_from_rows(const UnitArray& a, const void* rows, std::uint32_t units, void* compact) {
-  transpose_units(a, rows, units, compact, true);
-}
-
-void rows_from_compact(const UnitArray& a, const void* compact, std::uint32_t units, void* rows) {
-  transpose_units(a, compact, units, rows, false);
-}
-
-namespace {
 
 // One region per plane between the buffer and a compact copy, recorded in batches on the stack
 // (these run every tick where the host supplies contributors or reads the state back).
@@ -113,6 +96,15 @@ void record_compact_copies(VkCommandBuffer cb, const UnitArray& a, std::uint32_t
 }
 
 }  // namespace
+
+void compact_from_rows(const UnitArray& a, const void* rows, std::uint32_t units, void* compact) {
+  transpose_units(a, rows, units, compact, true);
+}
+
+void rows_from_compact(const UnitArray& a, const void* compact, std::uint32_t units, void* rows) {
+  transpose_units(a, compact, units, rows, false);
+}
+
 
 void record_copy_from_compact(VkCommandBuffer cb, const Buffer& src, VkDeviceSize src_offset, const UnitArray& a,
                               std::uint32_t units) {

@@ -43,12 +43,6 @@ struct UnitArray {
 
 inline constexpr VkDeviceSize kPlaneWordBytes = 16;
 
-// The buffer's part of unit u's word w (one word of unit_bytes where the units lie side by side).
-VkDeviceSize unit_word_offset(const UnitArray& a, std::uint32_t u, std::uint32_t w);
-std::uint32_t unit_words(const UnitArray& a);
-// Units the buffer holds (plane_units, or as many rows as fit).
-VkDeviceSize units_in(const UnitArray& a);
-
 // Host rows to and from a buffer: the first `units` units of a.host (side by side) to the
 // buffer, or of the buffer into `rows` (units * unit_bytes), each submitted and waited for.
 VkStatus upload_units(VulkanContext& ctx, const UnitArray& a, std::uint32_t units, const char* what);

@@ -638,7 +638,6 @@ std::uint32_t VulkanBackend::fused_workgroup_cap(std::uint32_t rig) const {
 std::uint32_t VulkanBackend::state_machine_local_size() const { return sm_pipelines_ ? sm_pipelines_->local_size : 0; }
 bool VulkanBackend::state_machine_builtin_division() const { return sm_pipelines_ && sm_pipelines_->builtin_division; }
 
-
 ThreadPool* VulkanBackend::readback_pool() {
   if (!readback_pool_) {
     const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
