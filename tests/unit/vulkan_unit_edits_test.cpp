@@ -171,6 +171,23 @@ TEST_F(VulkanTest, RecordPlanesHoldWordWOfUnitUAtWTimesTheRoomPlusU) {
   expect_planes(want, kRoom);
 }
 
+// The state machines write the evaluator's contributors and requests in planes of their own
+// capacity: an evaluator sized for another capacity would put every unit's words where the pose
+// shaders do not read them, so GpuStateMachine::create refuses it and names the mismatch.
+TEST_F(VulkanTest, StateMachinesRefuseAPoseEvaluatorOfAnotherCapacity) {
+  auto rig = test::load_baked(test::source_path("assets/fox/rig-layers.json"));
+  ASSERT_TRUE(rig);
+  auto pose = vk::GpuPoseEvaluator::create(*ctx_, rig, 10, vk::PosePasses::kAuto, vk::PoseStorage::kPoses, 16);
+  ASSERT_TRUE(pose.ok()) << pose.status().message;
+  auto wider = vk::GpuStateMachine::create(*ctx_, nullptr, rig, 10, pose.value()->contributor_buffer(),
+                                           pose.value()->request_buffer(), 0, 20);
+  ASSERT_FALSE(wider.ok());
+  EXPECT_NE(wider.status().message.find("not sized for 20 units"), std::string::npos) << wider.status().message;
+  auto same = vk::GpuStateMachine::create(*ctx_, nullptr, rig, 10, pose.value()->contributor_buffer(),
+                                          pose.value()->request_buffer(), 0, 16);
+  EXPECT_TRUE(same.ok()) << same.status().message;
+}
+
 TEST_F(VulkanTest, UnitEditsFollowTheWorldsSwapRemovesOnEveryPerUnitBuffer) {
   // The layered Fox: two layers, frozen poses (interruptions), contributors on both layers.
   auto rig = test::load_baked(test::source_path("assets/fox/rig-layers.json"));
