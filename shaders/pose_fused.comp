@@ -31,6 +31,11 @@ layout(constant_id = 2) const bool kOneSegmentGroup = false;
 // 3.8 ms in pairs and 0.8 ms coalesced; the whole pass 0.82x with pairs, and pairs of joints in
 // 16-byte chunks (shuffles) or staged through shared memory did worse than pairs in the pass.
 layout(constant_id = 3) const bool kStorePairs = false;
+// The rig's joint count where the host specializes it (0: pc.joint_count). Known at compile time,
+// the unit of an invocation is a constant division, and where one unit fills the workgroup
+// (dense64: 64 joints, 64 invocations) it is the same for every invocation, so its contributors',
+// clips' and segments' addresses are workgroup-uniform. POSECAST_GPU_POSE_JOINTS_SPEC=0: off.
+layout(constant_id = 4) const uint kJointCount = 0u;
 
 #include "pose_sample_blend.glsl"
 
@@ -53,9 +58,9 @@ shared uint s_max_depth;
 
 void main() {
   uint t = gl_LocalInvocationID.x;
-  uint jc = pc.joint_count;  // 1..64 (the host uses the separate passes above that)
+  uint jc = kJointCount != 0u ? kJointCount : pc.joint_count;  // 1..64 (above: the separate passes)
   uint units_per_group = WG / jc;
-  uint lu = t / jc;
+  uint lu = kJointCount != 0u && units_per_group == 1u ? 0u : t / jc;
   uint j = t - lu * jc;
   uint group_count = (pc.unit_count + units_per_group - 1u) / units_per_group;
   // The host dispatches at most GpuPoseEvaluator::fused_workgroup_cap() workgroups (a persistent

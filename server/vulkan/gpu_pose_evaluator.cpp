@@ -285,7 +285,9 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     const bool hoist = segment_groups_ == 1 && !env_off("POSECAST_GPU_POSE_HOIST");
     // kStorePairs: the local pose stored with 64-bit stores; POSECAST_GPU_POSE_STORE64=0: 32-bit.
     const bool pairs = !env_off("POSECAST_GPU_POSE_STORE64");
-    const std::uint32_t spec[] = {one_layer ? 1u : 0u, fused_local_size_, hoist ? 1u : 0u, pairs ? 1u : 0u};
+    // kJointCount: the rig's joint count compiled in; POSECAST_GPU_POSE_JOINTS_SPEC=0: from the push constant.
+    const std::uint32_t joints = env_off("POSECAST_GPU_POSE_JOINTS_SPEC") ? 0u : joint_count_;
+    const std::uint32_t spec[] = {one_layer ? 1u : 0u, fused_local_size_, hoist ? 1u : 0u, pairs ? 1u : 0u, joints};
     one_override_layer_ = one_layer;
     segment_per_contributor_ = hoist;
     auto p4 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_fused_code(), "pose_fused", spec);
