@@ -460,4 +460,106 @@ TEST(ControllerBakerErrors, MachineWithoutAnyWayIn) {
 }
 
 }  // namespace
+// local_poses_memoryless: a tick's local poses depend on that tick's contributors alone (no
+// later tick reads them, L6) exactly where one override layer without mask or frozen poses (I6)
+// has only states that write defaults (L6) with a clip or a 1D tree of such motions (B10-B12:
+// its weights never all vanish). Each way out of that leaves a tick that can pass last tick's
+// pose through: the Vulkan backend must then keep every unit's.
+ChildMotion memoryless_child(const std::string& clip, float threshold) {
+  ChildMotion m;
+  m.motion.clip = clip;
+  m.threshold = threshold;
+  return m;
+}
+std::shared_ptr<BlendTree> memoryless_tree(BlendTreeType type, std::vector<ChildMotion> children) {
+  auto t = std::make_shared<BlendTree>();
+  t->name = "tree";
+  t->type = type;
+  t->parameter = "x";
+  t->parameter_y = "x";
+  t->children = std::move(children);
+  return t;
+}
+// Idle (clip) and Move (a 1D tree, A/B), with a transition each way.
+Controller memoryless_base() {
+  Controller c;
+  c.parameters = {param("x", ParameterType::kFloat), param("Go", ParameterType::kBool)};
+  Layer l = layer("Base Layer");
+  State idle = state("Idle", "A");
+  StateTransition go = to_state("Move");
+  go.conditions = {cond("Go")};
+  idle.transitions = {go};
+  State move = state("Move");
+  move.motion.tree = memoryless_tree(BlendTreeType::kSimple1D, {memoryless_child("A", 0.0f), memoryless_child("B", 1.0f)});
+  StateTransition back = to_state("Idle");
+  back.conditions = {cond("Go", ConditionMode::kIfNot)};
+  move.transitions = {back};
+  l.state_machine.states = {idle, move};
+  l.state_machine.default_state = "Idle";
+  c.layers = {l};
+  return c;
+}
+
+TEST(ControllerBaker, L6_LocalPosesMemorylessOnlyWhereNoTickCanPassLastTicksPoseThrough) {
+  auto memoryless = [](const Controller& c) {
+    BakeResult r = bake(c, {"root", "hip"});
+    EXPECT_TRUE(r.ok) << r.diag.to_string();
+    return r.ok && local_poses_memoryless(r.rig);
+  };
+  EXPECT_TRUE(memoryless(memoryless_base()));
+  {  // a 1D tree nested in the 1D tree
+    Controller c = memoryless_base();
+    ChildMotion inner;
+    inner.motion.tree = memoryless_tree(BlendTreeType::kSimple1D, {memoryless_child("C", 0.0f), memoryless_child("D", 1.0f)});
+    inner.threshold = 2.0f;
+    c.layers[0].state_machine.states[1].motion.tree->children.push_back(inner);
+    EXPECT_TRUE(memoryless(c));
+  }
+  {  // L6: a state without write defaults passes unanimated properties through
+    Controller c = memoryless_base();
+    c.layers[0].state_machine.states[1].write_defaults = false;
+    EXPECT_FALSE(memoryless(c));
+  }
+  {  // an empty state has no contributor
+    Controller c = memoryless_base();
+    c.layers[0].state_machine.states.push_back(state("Empty"));
+    EXPECT_FALSE(memoryless(c));
+  }
+  {  // a 1D tree with an empty child: at its threshold no leaf has weight
+    Controller c = memoryless_base();
+    ChildMotion none;
+    none.threshold = 2.0f;
+    c.layers[0].state_machine.states[1].motion.tree->children.push_back(none);
+    EXPECT_FALSE(memoryless(c));
+  }
+  for (BlendTreeType type : {BlendTreeType::kDirect, BlendTreeType::kFreeformDirectional2D}) {
+    // Direct weights can all be 0 (B50); a 2D tree's too, away from every child
+    Controller c = memoryless_base();
+    c.layers[0].state_machine.states[1].motion.tree->type = type;
+    for (ChildMotion& m : c.layers[0].state_machine.states[1].motion.tree->children) m.direct_parameter = "x";
+    EXPECT_FALSE(memoryless(c)) << static_cast<int>(type);
+  }
+  {  // I6: an interruptible transition may blend from a frozen pose
+    Controller c = memoryless_base();
+    c.layers[0].state_machine.states[0].transitions[0].interruption_source = InterruptionSource::kDestination;
+    EXPECT_FALSE(memoryless(c));
+  }
+  {  // a second layer (L4/L6: it writes over what the first left)
+    Controller c = memoryless_base();
+    Layer top = layer("Top");
+    top.state_machine.states = {state("A", "A")};
+    top.state_machine.default_state = "A";
+    c.layers.push_back(top);
+    EXPECT_FALSE(memoryless(c));
+  }
+  {  // L7: a masked layer 0 leaves the joints outside the mask as they were
+    Controller c = memoryless_base();
+    AvatarMask mask;
+    mask.name = "upper";
+    mask.joints = {{"hip", 1.0f}};
+    c.layers[0].mask = mask;
+    EXPECT_FALSE(memoryless(c));
+  }
+}
+
 }  // namespace posecast::test

@@ -64,6 +64,15 @@ struct BakedRig {
   int find_state(const std::string& full_path) const;
 };
 
+// Whether every tick's local poses are a function of that tick's contributors alone, so that no
+// later tick reads them (L6 never passes last tick's pose through): one override layer without
+// mask or frozen poses (I6), whose every state writes defaults (L6) and has a motion that yields
+// a leaf of nonzero weight at every parameter value: a clip, or a 1D blend tree (B10-B12: the
+// weights of the bracketing children sum to 1) of such motions. Empty states, 2D and direct
+// trees can leave the layer without a contributor (then last tick's pose passes through).
+// The Vulkan backend then stores only the poses the host reads (GpuPoseEvaluator).
+bool local_poses_memoryless(const BakedRig& rig);
+
 // Bakes a validated rig. Errors (e.g. a clip the controller names but the rig lacks) go to diag
 // and return nullptr; nothing partial is returned.
 std::shared_ptr<const BakedRig> bake_rig(const Rig& rig, Diagnostics& diag);
