@@ -79,6 +79,13 @@ void main() {
     uint group_units = min(units_per_group, pc.unit_count - first_unit);
     bool matrices = false;
     for (uint i = 0u; i < group_units; ++i) matrices = matrices || matrix_units[first_unit + i] != 0u;
+    // Where no later tick reads the local poses (pc.read_units_only), only the units read back
+    // are evaluated (pose_segments.comp located only theirs): GpuPoseEvaluator evaluates the
+    // others when the host asks for every unit. A group with none has nothing to do.
+    if (pc.read_units_only != 0u) {
+      if (!matrices) continue;
+      live = live && matrix_units[unit] != 0u;
+    }
 
     PoseTransform p;
     if (live) p = sample_blend_joint(unit, j, idx);

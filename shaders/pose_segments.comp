@@ -26,6 +26,7 @@ void main() {
   uint c = rest / groups;
   uint g = rest - c * groups;
   if (!contributor_live(unit, c)) return;  // the sampling passes read only live slots
+  if (pc.read_units_only != 0u && matrix_units[unit] == 0u) return;  // nor units no one reads (pose_fused.comp)
   Contributor con = contributor_at(unit, c);
   BakedClip clip = clips[con.clip];
   if (g >= clip.time_group_count) return;

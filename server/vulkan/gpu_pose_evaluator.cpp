@@ -29,6 +29,7 @@ struct PushConstants {
   std::uint32_t float_curve_count;
   std::uint32_t segment_groups;
   std::uint32_t unit_stride;
+  std::uint32_t read_units_only;
 };
 
 constexpr std::uint32_t kLocalSize = 64;  // local_size_x of every pose shader
@@ -43,6 +44,10 @@ VkDeviceSize bytes_of(const std::vector<T>& v) {
 bool env_off(const char* name) {
   const char* env = std::getenv(name);
   return env != nullptr && std::string(env) == "0";
+}
+bool env_on(const char* name) {
+  const char* env = std::getenv(name);
+  return env != nullptr && std::string(env) == "1";
 }
 
 }  // namespace
@@ -290,6 +295,9 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     const std::uint32_t spec[] = {one_layer ? 1u : 0u, fused_local_size_, hoist ? 1u : 0u, pairs ? 1u : 0u, joints};
     one_override_layer_ = one_layer;
     segment_per_contributor_ = hoist;
+    // Where no later tick reads a local pose, a run evaluates only the units it reads back.
+    memoryless_ = one_layer && local_poses_memoryless(*rig_);
+    every_unit_ = env_on("POSECAST_GPU_POSE_EVERY_UNIT");
     auto p4 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_fused_code(), "pose_fused", spec);
     if (!p4.ok()) return p4.status();
     fused_pipeline_ = p4.take();
@@ -340,8 +348,16 @@ void GpuPoseEvaluator::record_dispatch(VkCommandBuffer cb, const Pipeline& pipel
   const std::uint32_t gy = static_cast<std::uint32_t>((groups + gx - 1) / gx);
   // The float-curve and separate passes locate their own segments.
   const bool segments = fused || pipeline.get() == segments_.get();
-  const PushConstants push{unit_count_, joint_count_, contributors_per_unit_, layer_count_, gx * local_size,
-                           has_frozen_ ? 1u : 0u, float_count_, segments ? segment_groups_ : 0u, capacity_};
+  const PushConstants push{unit_count_,
+                           joint_count_,
+                           contributors_per_unit_,
+                           layer_count_,
+                           gx * local_size,
+                           has_frozen_ ? 1u : 0u,
+                           float_count_,
+                           segments ? segment_groups_ : 0u,
+                           capacity_,
+                           read_units_only_ ? 1u : 0u};
   vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.get());
   vkCmdPushConstants(cb, pipeline_layout_.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
   vkCmdDispatch(cb, gx, gy, 1);
@@ -349,6 +365,7 @@ void GpuPoseEvaluator::record_dispatch(VkCommandBuffer cb, const Pipeline& pipel
 
 VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, bool upload_inputs) {
   std::span<const std::uint32_t> readback_units = o.readback_units;
+  read_units_only_ = evaluates_read_units_only();
   VkCommandBuffer cb = slot_.cmd.handle;
   if (VkStatus b = slot_.begin("pose"); !b.ok()) return b;
 
@@ -437,6 +454,7 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, bool upload_inputs) {
   }
   stamp(VK_PIPELINE_STAGE_TRANSFER_BIT, "readback");
   stamps_written_ = ts;
+  read_units_only_ = false;
   memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
                  VK_ACCESS_HOST_READ_BIT);
   return slot_.end("pose");
@@ -545,7 +563,10 @@ VkStatus GpuPoseEvaluator::submit(const PoseRunOptions& o) {
       matrix_units_.swap(matrix_scratch_);
       matrix_upload_ = true;
     }
-    if (o.pose_passes) matrices_complete_ = matrix_units_.size() == unit_count_;
+    if (o.pose_passes) {
+      matrices_complete_ = matrix_units_.size() == unit_count_;
+      locals_complete_ = !evaluates_read_units_only() || matrices_complete_;
+    }
   }
   if (o.upload_inputs) {
     const std::array<UnitArray, 2> inputs = input_arrays();
@@ -645,6 +666,9 @@ VkStatus GpuPoseEvaluator::upload_state(std::span<const baked::PoseTransform> lo
   }
   if (VkStatus w = wait(); !w.ok()) return w;
   matrices_complete_ = false;  // the new local poses' matrices are computed by the next run
+  // Current for every unit; and until the next run, whose state machines write every unit's
+  // contributors, there are none to evaluate them from (complete_local_poses).
+  locals_complete_ = true;
   VkStatus s = ctx_.upload(buffers_[kLocal], 0, local.data(), local.size_bytes(), "local poses");
   if (s.ok() && !floats.empty())
     s = ctx_.upload(buffers_[kFloatCurves], 0, floats.data(), floats.size_bytes(), "float curves");
@@ -667,6 +691,9 @@ VkStatus GpuPoseEvaluator::download_state(std::span<baked::PoseTransform> local,
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator::download_state: wrong sizes");
   }
   if (VkStatus w = wait(); !w.ok()) return w;
+  if (!local.empty() || !model.empty() || !skin.empty()) {
+    if (VkStatus c = complete_local_poses(); !c.ok()) return c;
+  }
   if (!model.empty() || !skin.empty()) {
     if (VkStatus c = complete_matrices(); !c.ok()) return c;
   }
@@ -742,7 +769,37 @@ VkStatus GpuPoseEvaluator::copy_units_from(GpuPoseEvaluator& old) {
   if (!s.ok()) return s;
   unit_count_ = old.unit_count_;
   matrices_complete_ = false;
+  // The inputs came along (contributors and requests are unit arrays), so poses the old buffers
+  // had not evaluated can still be, here.
+  locals_complete_ = old.locals_complete_;
   return {};
+}
+
+// After runs that evaluated only the read-back units (evaluates_read_units_only): the segments
+// and fused passes over every unit from the inputs still in their buffers, the last run's (the
+// same bits as if it had evaluated them). Units created since carry their rows: a World's new
+// unit has no contributors, so its uploaded local pose passes through unchanged (L6).
+VkStatus GpuPoseEvaluator::complete_local_poses() {
+  if (locals_complete_) return {};
+  VkCommandBuffer cb = slot_.cmd.handle;
+  if (VkStatus b = slot_.begin("pose local poses"); !b.ok()) return b;
+  read_units_only_ = false;
+  vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_.get(), 0, 1, &set_, 0, nullptr);
+  if (segment_groups_ > 0) {
+    record_dispatch(cb, segments_, std::uint64_t{unit_count_} * contributors_per_unit_ * segment_groups_);
+    memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                   VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+  }
+  const std::uint64_t units_per_group = fused_local_size_ / joint_count_;
+  record_dispatch(cb, fused_pipeline_, (unit_count_ + units_per_group - 1) / units_per_group * fused_local_size_);
+  memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                 VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
+                 VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT);
+  VkStatus s = slot_.end("pose local poses");
+  if (s.ok()) s = ctx_.submit(slot_.cmd, slot_.fence, "pose local poses");
+  if (s.ok()) s = ctx_.wait_and_reset(slot_.fence, UINT64_MAX, "pose local poses");
+  if (s.ok()) locals_complete_ = true;
+  return s;
 }
 
 // After fused runs that wrote only the read-back units' matrices: the hierarchy and skinning

@@ -145,6 +145,9 @@ class GpuPoseEvaluator {
   // The per-tick input buffers of sample_blend (for passes that write them on the GPU).
   const Buffer& contributor_buffer() const { return buffers_[kContributors]; }
   const Buffer& request_buffer() const { return buffers_[kRequests]; }
+  // The units' local poses in device memory as the passes left them (tests: which units a run
+  // evaluated; download_state is what completes them).
+  const Buffer& local_buffer() const { return buffers_[kLocal]; }
 
   // Results of the i-th unit of the last evaluate()'s readback_units (joint_count entries).
   std::span<const baked::PoseTransform> local(std::uint32_t i) const;
@@ -186,6 +189,14 @@ class GpuPoseEvaluator {
   std::uint32_t fused_workgroup_cap() const { return fused_workgroup_cap_; }
   // Whether the fused pipeline is specialized for one override layer without mask or frozen pose.
   bool one_override_layer() const { return one_override_layer_; }
+  // Where the rig's local poses are memoryless (local_poses_memoryless: no later tick reads
+  // them) and the pass is fused, a run evaluates only the units it reads back; the others' are
+  // evaluated, from the inputs still in the buffers, when download_state asks for them: the same
+  // bits, so the world cannot tell, except by its GPU time. A 1M-unit world streaming a few
+  // thousand units does a few thousand units' pose work. set_evaluate_every_unit(true) (or
+  // POSECAST_GPU_POSE_EVERY_UNIT=1) evaluates every unit every run: benchmarks of the pose pass.
+  bool evaluates_read_units_only() const { return fused_ && memoryless_ && !every_unit_; }
+  void set_evaluate_every_unit(bool every) { every_unit_ = every; }
   std::uint32_t layer_count() const { return layer_count_; }
 
  private:
@@ -256,6 +267,11 @@ class GpuPoseEvaluator {
   bool matrix_upload_ = false;                 // the staging flags changed: copy them this run
   bool matrices_complete_ = false;             // every unit's model/skin in device memory is current
   VkStatus complete_matrices();
+  bool memoryless_ = false;        // local_poses_memoryless(rig), with the one-layer fused pipeline
+  bool every_unit_ = false;        // set_evaluate_every_unit
+  bool locals_complete_ = true;    // every unit's local pose in device memory is current
+  bool read_units_only_ = false;   // the dispatches being recorded: pc.read_units_only
+  VkStatus complete_local_poses();
 };
 
 }  // namespace posecast::vk

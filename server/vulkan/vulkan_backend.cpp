@@ -175,8 +175,9 @@ VkStatus VulkanBackend::build_copies(const RigGpu& g, std::uint32_t units, std::
     sm_pipelines_ = p.take();
   }
   auto build = [&](std::uint32_t room) -> VkStatus {
-    auto pose = GpuPoseEvaluator::create(*ctx_, g.rig, units, PosePasses::kAuto, storage, room);
+    auto pose = GpuPoseEvaluator::create(*ctx_, g.rig, units, options_.pose_passes, storage, room);
     if (!pose.ok()) return pose.status();
+    if (options_.evaluate_every_pose) pose.value()->set_evaluate_every_unit(true);
     std::unique_ptr<GpuStateMachine> sm;
     // A rig without layers has no state machines to run (its units hold the bind pose): the
     // host's empty pass stands in for them, as with StateMachineStage::kCpu.
@@ -633,6 +634,10 @@ std::uint32_t VulkanBackend::event_downloads(std::uint32_t rig) const {
 std::uint32_t VulkanBackend::fused_workgroup_cap(std::uint32_t rig) const {
   if (rig >= rigs_.size() || !rigs_[rig] || !rigs_[rig]->pose || !rigs_[rig]->pose->fused()) return 0;
   return rigs_[rig]->pose->fused_workgroup_cap();
+}
+
+bool VulkanBackend::poses_of_read_units_only(std::uint32_t rig) const {
+  return rig < rigs_.size() && rigs_[rig] && rigs_[rig]->pose && rigs_[rig]->pose->evaluates_read_units_only();
 }
 
 std::uint32_t VulkanBackend::state_machine_local_size() const { return sm_pipelines_ ? sm_pipelines_->local_size : 0; }

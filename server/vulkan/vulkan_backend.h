@@ -67,6 +67,14 @@ struct VulkanBackendOptions {
   // back and the next tick rebuilds the rig's GPU state, as before (benchmarks compare the two;
   // the same results).
   bool units_in_place = true;
+  // How the pose stage is dispatched (PosePasses: kAuto is fused on GPUs and separate on CPU
+  // devices); the tests run the fused pass on lavapipe with kFused.
+  PosePasses pose_passes = PosePasses::kAuto;
+  // Every unit's pose evaluated every tick even where nothing reads it: with the fused pass, a rig
+  // whose local poses no later tick reads (local_poses_memoryless) otherwise has only its
+  // subscribed units' poses evaluated each tick, and the others' at a sync (the same results;
+  // GpuPoseEvaluator::evaluates_read_units_only). For benchmarks of the pose pass.
+  bool evaluate_every_pose = false;
   // Where fallback reasons go; default: one line on stderr.
   std::function<void(const std::string&)> log;
 };
@@ -131,6 +139,9 @@ class VulkanBackend final : public Backend {
   // Workgroups per dispatch of rig `rig`'s fused pose pass (GpuPoseEvaluator::fused_workgroup_cap;
   // 0: not fused, or one workgroup per group of units), for benchmark records.
   std::uint32_t fused_workgroup_cap(std::uint32_t rig) const;
+  // Whether rig `rig`'s ticks evaluate only its read-back units' poses
+  // (GpuPoseEvaluator::evaluates_read_units_only), for benchmark records.
+  bool poses_of_read_units_only(std::uint32_t rig) const;
   // The state-machine shader's workgroup size (GpuStateMachinePipelines::local_size; 0: the state
   // machines run on the CPU or no rig has been added yet), for benchmark records.
   std::uint32_t state_machine_local_size() const;

@@ -355,6 +355,70 @@ TEST_F(VulkanTest, BackendReadsBackOnlyEventsAndSubscribedUnits) {
   EXPECT_FALSE(d.found) << "after a sync, unit slot " << d.slot << ": " << d.what;
 }
 
+// The Fox on the fused pass: its local poses are memoryless (local_poses_memoryless), so each
+// tick evaluates only the subscribed units' poses and a sync the others', from the tick's inputs.
+// The world cannot tell: the subscribed units match the CPU reference every tick, and the whole
+// world at each sync — after ticks, right after units outgrew their buffers (moved into larger
+// ones on the device), right after units were destroyed — and after a switch to the CPU backend.
+TEST_F(VulkanTest, BackendEvaluatesOnlySubscribedPosesOfAMemorylessRigAndTheRestAtASync) {
+  auto rig = load_baked(test::source_path("assets/fox/rig.json"));
+  ASSERT_TRUE(rig);
+  Driven ref(rig, 30, 17), gpu(rig, 30, 17, 32);
+  vk::VulkanBackendOptions o = options(vk::StateMachineStage::kGpu);
+  o.readback = vk::Readback::kEvents;
+  o.pose_passes = vk::PosePasses::kFused;
+  auto backend = vk::VulkanBackend::create(*ctx_, o);
+  vk::VulkanBackend* vb = backend.get();
+  backend->subscribe(0, std::vector<std::uint32_t>{3, 17});
+  gpu.world.set_backend(std::move(backend));
+  parity::Tolerance tol;
+  tol.metres_per_unit = 0.01f;
+  const RigInstances& a = ref.world.data().rigs[0];
+  const RigInstances& b = gpu.world.data().rigs[0];
+  const std::size_t joints = a.joint_count();
+  auto whole_world = [&](const char* when, std::uint64_t t) {
+    const parity::Divergence d = parity::compare(a, b, tol);
+    ASSERT_FALSE(d.found) << when << ", tick " << t << " unit slot " << d.slot << ": " << d.what;
+  };
+  const float dt = 1.0f / 30.0f;
+  std::uint64_t enters = 0;
+  for (std::uint64_t t = 0; t < 70; ++t) {
+    if (t == 45) {  // beyond the room for 32: larger buffers, then a sync before any tick
+      for (int i = 0; i < 5; ++i) ASSERT_EQ(ref.world.create_unit(0), gpu.world.create_unit(0));
+      gpu.world.sync();
+      whole_world("after growing", t);
+    }
+    if (t == 53) {  // (no sync since the tick before either: the poses of unread units are due)
+      for (UnitId u : {ref.units[4], ref.units[20]}) ASSERT_TRUE(ref.world.destroy_unit(u) && gpu.world.destroy_unit(u));
+      gpu.world.sync();
+      whole_world("after destroying", t);
+    }
+    if (t == 60) gpu.world.set_backend(std::make_unique<CpuBackend>(1));
+    ref.tick(t, dt);
+    gpu.tick(t, dt);
+    if (t < 60) {
+      ASSERT_EQ(gpu.world.backend_name(), "vulkan");
+      ASSERT_TRUE(vb->poses_of_read_units_only(0)) << "tick " << t;
+      ASSERT_EQ(a.fired.size(), b.fired.size()) << "tick " << t;
+      for (std::uint32_t slot : {3u, 17u}) {
+        for (std::size_t j = slot * joints; j < (slot + 1) * joints; ++j) {
+          for (int k = 0; k < 4; ++k) ASSERT_NEAR(a.local_poses[j].r[k], b.local_poses[j].r[k], 1e-4f) << "tick " << t;
+          for (int k = 0; k < 3; ++k) ASSERT_NEAR(a.local_poses[j].t[k], b.local_poses[j].t[k], 1e-2f) << "tick " << t;
+          for (int k = 0; k < 12; ++k) ASSERT_NEAR(a.skinning[j].m[k], b.skinning[j].m[k], 1e-2f) << "tick " << t;
+        }
+      }
+      if (t % 10 == 9) {
+        gpu.world.sync();
+        whole_world("at a sync", t);
+      }
+    } else {
+      whole_world("on the CPU backend", t);
+    }
+    for (const WorldEvent& e : ref.world.events()) enters += e.kind == WorldEvent::Kind::kStateEnter;
+  }
+  EXPECT_GT(enters, 20u) << "the script made few transitions: the comparison covered little";
+}
+
 // Enough subscribed units that worker threads copy their poses into WorldData: the same bytes as
 // one thread, and still only the subscribed units (duplicates in the subscription count once).
 TEST_F(VulkanTest, BackendCopiesManySubscribedUnitsOnThreadsExactly) {

@@ -20,6 +20,7 @@
 #include <glm/gtc/quaternion.hpp>
 
 #include "core/bake/baked_rig.h"
+#include "test_paths.h"
 #include "vulkan/gpu_pose_evaluator.h"
 #include "vulkan_test_support.h"
 
@@ -564,6 +565,104 @@ TEST_F(VulkanTest, FusedPoseWritesMatricesOfReadUnitsAndCompletesTheRestOnDownlo
   EXPECT_EQ(std::memcmp(fl.data(), sl.data(), n * sizeof(baked::PoseTransform)), 0);
   EXPECT_EQ(std::memcmp(fm.data(), sm.data(), n * sizeof(baked::Mat3x4)), 0) << "model matrices not completed";
   EXPECT_EQ(std::memcmp(fs.data(), ss.data(), n * sizeof(baked::Mat3x4)), 0) << "skinning matrices not completed";
+}
+
+// The Fox's local poses are memoryless (local_poses_memoryless: one override layer, every state
+// writing defaults with a clip or a 1D tree): the fused pass evaluates only the units a run
+// reads back, and the others' when download_state asks, from the inputs of the last run: the
+// same bits as an evaluator that evaluates every unit every run, before and after unit edits
+// (moves, and a created unit with no contributors, whose uploaded pose passes through, L6).
+TEST_F(VulkanTest, FusedPoseOfAMemorylessRigEvaluatesReadUnitsOnlyAndTheRestOnDownload) {
+  auto rig = test::load_baked(test::source_path("assets/fox/rig.json"));
+  ASSERT_TRUE(rig);
+  ASSERT_TRUE(local_poses_memoryless(*rig));
+  constexpr std::uint32_t kUnits = 150, kRoom = 160;
+  const std::uint32_t slots = rig->contributors_per_unit, joints = rig->joint_count();
+  auto lazy_made = vk::GpuPoseEvaluator::create(*ctx_, rig, kUnits, vk::PosePasses::kFused, vk::PoseStorage::kPoses, kRoom);
+  auto every_made = vk::GpuPoseEvaluator::create(*ctx_, rig, kUnits, vk::PosePasses::kFused, vk::PoseStorage::kPoses, kRoom);
+  ASSERT_TRUE(lazy_made.ok() && every_made.ok());
+  auto& lazy = *lazy_made.value();
+  auto& every = *every_made.value();
+  every.set_evaluate_every_unit(true);
+  ASSERT_TRUE(lazy.evaluates_read_units_only());
+  ASSERT_FALSE(every.evaluates_read_units_only());
+  // Contributors as the state machines write them for this rig: at least one, writing defaults.
+  auto workload = [&](std::uint32_t units, std::uint32_t seed) {
+    Workload w = random_workload(*rig, units, slots, seed);
+    for (Contributor& c : w.contributors) c.flags = baked::CONTRIB_WRITE_DEFAULTS;
+    return w;
+  };
+  // A recognizable pose in every unit's device memory: what a unit the pass skipped still holds.
+  const std::size_t n = std::size_t{kUnits} * joints;
+  std::vector<PoseTransform> marked(n);
+  for (PoseTransform& p : marked) p = {{123.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f, 1.0f}, {1.0f, 1.0f, 1.0f}};
+  ASSERT_TRUE(lazy.upload_state(marked, {}).ok());
+  std::vector<std::uint32_t> all(kUnits);
+  for (std::uint32_t u = 0; u < kUnits; ++u) all[u] = u;
+  auto same = [](std::span<const PoseTransform> a, std::span<const PoseTransform> b) {
+    return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size_bytes()) == 0;
+  };
+  const std::vector<std::vector<std::uint32_t>> rounds = {{3, 77}, {}, {149, 0, 5}};
+  for (std::uint32_t round = 0; round < rounds.size(); ++round) {
+    SCOPED_TRACE(round);
+    const Workload w = workload(kUnits, 60 + round);
+    ASSERT_TRUE(lazy.evaluate(w.contributors, w.requests, rounds[round]).ok());
+    ASSERT_TRUE(every.evaluate(w.contributors, w.requests, all).ok());
+    for (std::uint32_t i = 0; i < rounds[round].size(); ++i) {
+      const std::uint32_t u = rounds[round][i];
+      ASSERT_TRUE(same(lazy.local(i), every.local(u))) << u;
+      ASSERT_EQ(std::memcmp(lazy.skin(i).data(), every.skin(u).data(), lazy.skin(i).size_bytes()), 0) << u;
+    }
+  }
+  // Before download_state: unit 77 was last read in round 0, unit 10 never; unit 5 this run.
+  std::vector<PoseTransform> device(n);
+  ASSERT_TRUE(ctx_->download(lazy.local_buffer(), 0, device.data(), n * sizeof(PoseTransform), "test").ok());
+  auto unit_of = [&](const std::vector<PoseTransform>& v, std::uint32_t u) {
+    return std::span<const PoseTransform>(v.data() + std::size_t{u} * joints, joints);
+  };
+  EXPECT_TRUE(same(unit_of(device, 10), unit_of(marked, 10))) << "a unit no run read was evaluated";
+  EXPECT_FALSE(same(unit_of(device, 5), unit_of(marked, 5))) << "a read unit's pose was not stored";
+  std::vector<PoseTransform> lazy_all(n), every_all(n);
+  ASSERT_TRUE(lazy.download_state(lazy_all, {}, {}, {}).ok());
+  ASSERT_TRUE(every.download_state(every_all, {}, {}, {}).ok());
+  EXPECT_TRUE(same(lazy_all, every_all)) << "download_state did not evaluate the units the runs skipped";
+
+  // Units edited after a run that read one: moves of skipped units, one destroyed, one created
+  // (no contributors, the bind pose uploaded), then every unit downloaded at once.
+  const Workload w = workload(kUnits, 70);
+  ASSERT_TRUE(lazy.evaluate(w.contributors, w.requests, std::vector<std::uint32_t>{8}).ok());
+  ASSERT_TRUE(every.evaluate(w.contributors, w.requests, all).ok());
+  const std::vector<vk::UnitMove> moves = {{kUnits - 1, 20}, {kUnits - 2, 40}};
+  const std::vector<std::uint32_t> created = {kUnits - 2};
+  std::vector<Contributor> rows_c(std::size_t{kUnits - 1} * slots);
+  std::vector<LayerPoseRequest> rows_r(kUnits - 1);
+  std::vector<PoseTransform> rows_l(std::size_t{kUnits - 1} * joints);
+  for (std::uint32_t j = 0; j < joints; ++j) {
+    PoseTransform& p = rows_l[std::size_t{created[0]} * joints + j];
+    std::copy_n(rig->joints[j].bind_t, 3, p.t);
+    std::copy_n(rig->joints[j].bind_r, 4, p.r);
+    std::copy_n(rig->joints[j].bind_s, 3, p.s);
+  }
+  std::vector<baked::Mat3x4> rows_m(std::size_t{kUnits - 1} * joints);
+  vk::PoseUnitRows rows;
+  rows.contributors = rows_c;
+  rows.requests = rows_r;
+  rows.local = rows_l;
+  rows.model = rows_m;
+  rows.skin = rows_m;
+  vk::UnitEdits e;
+  e.moves = moves;
+  e.host_slots = created;
+  e.unit_count = kUnits - 1;
+  const vk::VkStatus edited = lazy.edit_units(e, rows);
+  ASSERT_TRUE(edited.ok()) << edited.message;
+  ASSERT_TRUE(every.edit_units(e, rows).ok());
+  const std::size_t m = std::size_t{kUnits - 1} * joints;
+  std::vector<PoseTransform> lazy_edited(m), every_edited(m);
+  ASSERT_TRUE(lazy.download_state(lazy_edited, {}, {}, {}).ok());
+  ASSERT_TRUE(every.download_state(every_edited, {}, {}, {}).ok());
+  EXPECT_TRUE(same(lazy_edited, every_edited)) << "after unit edits";
+  EXPECT_TRUE(same(unit_of(lazy_edited, created[0]), unit_of(rows_l, created[0]))) << "the created unit";
 }
 
 // A persistent grid (fewer fused workgroups than groups of units, each walking several groups,

@@ -58,6 +58,9 @@ struct VulkanBenchOptions {
   bool serial = false;  // no host/GPU overlap: the host writes, then the tick runs
   bool no_writes = false;  // measured ticks write no parameters (the GPU's own time per tick)
   std::uint32_t subscribed = 0;  // units 0..subscribed-1 have their poses read back every tick
+  // "every": every unit's pose evaluated every tick (the pose pass's own measure); "read": as a
+  // server, where a rig's poses are memoryless, only the subscribed units' (evaluates_read_units_only).
+  std::string poses = "every";
   unsigned readback_threads = 0;  // VulkanBackendOptions::readback_threads
   bool shader_stats = false;  // print the driver's statistics of each pipeline (registers, spills, ...)
   std::uint32_t churn = 0;  // after the measurement: ticks that each create and destroy this many units
@@ -138,10 +141,12 @@ bool layer0_overwrites_every_joint(const BakedRig& rig) {
   return true;
 }
 
+// read_units_only: the segments and fused passes evaluate only the subscribed units
+// (VulkanBackend::poses_of_read_units_only), reading every unit's flag in matrix_units.
 std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, const vk::StateMachineShape& sm_shape,
                                             std::uint32_t units, std::uint32_t subscribed, double writes_per_tick,
-                                            double events_per_tick, bool segments_pass) {
-  const double u = units, j = rig.joint_count(), l = static_cast<double>(rig.layers.size());
+                                            double events_per_tick, bool segments_pass, bool read_units_only) {
+  const double all = units, j = rig.joint_count(), l = static_cast<double>(rig.layers.size());
   const double sub = subscribed;
   const double p = static_cast<double>(rig.parameters.size());
   const double slots = rig.contributors_per_unit, children = static_cast<double>(rig.blend_children.size());
@@ -154,10 +159,12 @@ std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, const vk::State
   // slots, upper bound) and pose requests, plus the compact event list.
   const double scratch = (sm_shape.private_consumed_words > 0 ? 0.0 : p * 4) +
                          (sm_shape.private_weights > 0 ? 0.0 : children * 4);
-  m["state_machine"] = {u * (p * 4 + l * sizeof(baked::LayerState) + scratch),
-                        u * (p * 4 + l * sizeof(baked::LayerState) + scratch + slots * sizeof(baked::Contributor) +
-                             l * sizeof(baked::LayerPoseRequest)) +
+  m["state_machine"] = {all * (p * 4 + l * sizeof(baked::LayerState) + scratch),
+                        all * (p * 4 + l * sizeof(baked::LayerState) + scratch + slots * sizeof(baked::Contributor) +
+                               l * sizeof(baked::LayerPoseRequest)) +
                             events_per_tick * (sizeof(baked::FiredEvent) + 4)};
+  const double u = read_units_only ? sub : all;  // units whose poses the pose passes evaluate
+  const double flags = all * 4.0;  // matrix_units: one uint per unit, read by the fused pass's groups
   const double previous_pose = layer0_overwrites_every_joint(rig) ? 0.0 : u * j * pose;  // L6 pass-through
   m["sample_blend"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + previous_pose,
                        u * j * pose};
@@ -167,10 +174,13 @@ std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, const vk::State
   double groups = 1.0;
   for (const baked::BakedClip& c : rig.clips) groups = std::max(groups, static_cast<double>(c.time_group_count));
   const double segments = segments_pass ? u * slots * groups * 16.0 : 0.0;
-  m["segments"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)), segments};
+  m["segments"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) +
+                        (read_units_only ? flags : 0.0),
+                    segments};
   // The fused pass: last tick's local pose in where needed, the segments; local pose out, and the
   // model and skinning matrices of the units read back (the others' stay on the chip).
-  m["pose"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + previous_pose + segments,
+  m["pose"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + previous_pose + segments +
+                   flags,
                u * j * pose + sub * j * 2 * mat};
   // event_copy: the tick's events (and their ranks), device -> host-visible memory.
   const double event_bytes = events_per_tick * (sizeof(baked::FiredEvent) + 4);
@@ -209,6 +219,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   bo.evaluate_poses = !o.state_machines_only;
   bo.shader_statistics = o.shader_stats;
   bo.readback_threads = o.readback_threads;
+  bo.evaluate_every_pose = o.poses == "every";
   std::string fallback_log;
   bo.log = [&fallback_log](const std::string& line) { fallback_log += line + "\n"; };
   auto created = vk::VulkanBackend::create(bo);
@@ -327,8 +338,9 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   const double events_per_tick = static_cast<double>(events) / static_cast<double>(ticks);
   // The state-machine shader's specialization (the backend's own call: features, scratch).
   const vk::StateMachineShape sm_shape = vk::state_machine_shape(*rig);
-  const auto bytes =
-      pass_bytes(*rig, sm_shape, o.units, subscribed, writes_per_tick, events_per_tick, passes.count("segments") > 0);
+  const bool read_units_only = vb->poses_of_read_units_only(0);
+  const auto bytes = pass_bytes(*rig, sm_shape, o.units, subscribed, writes_per_tick, events_per_tick,
+                                passes.count("segments") > 0, read_units_only);
   // One entry per pipeline name (a rig's pipelines may be created more than once).
   std::vector<vk::PipelineStatistics> stats;
   for (const vk::PipelineStatistics& ps : vb->context().shader_statistics()) {
@@ -423,6 +435,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
                   latency_sum.to_gpu_start / ln, latency_sum.gpu_span / ln, latency_sum.after_gpu_end / ln);
     }
     std::printf(", \"fused_workgroups\": %u, \"state_machine_local_size\": %u", fused_workgroups, sm_local_size);
+    std::printf(", \"poses_of_read_units_only\": %s", read_units_only ? "true" : "false");
     if (sm_local_size > 0)
       std::printf(", \"state_machine_features\": %u, \"state_machine_builtin_division\": %s, "
                   "\"state_machine_private_scratch\": {\"weights\": %u, \"consumed_words\": %u}, "
@@ -536,6 +549,10 @@ void add_bench_vulkan_command(CLI::App* bench, int& exit_code) {
       ->check(CLI::Range(0u, 256u));
   cmd->add_option("--subscribed", o->subscribed,
                   "units whose poses (local, model, skinning) are read back every tick, as a server streams them");
+  cmd->add_option("--poses", o->poses,
+                  "every: every unit's pose each tick (default); read: only the subscribed units', where the rig's "
+                  "poses are memoryless (as a server evaluates them)")
+      ->check(CLI::IsMember({"every", "read"}));
   cmd->add_flag("--serial", o->serial, "no double buffering: the host writes the parameters, then the tick runs");
   cmd->add_flag("--no-writes", o->no_writes,
                 "measured ticks write no parameters: wall time is the GPU's (state machines and poses still run for every unit)");
