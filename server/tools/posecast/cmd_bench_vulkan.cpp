@@ -61,6 +61,7 @@ struct VulkanBenchOptions {
   // "every": every unit's pose evaluated every tick (the pose pass's own measure); "read": as a
   // server, where a rig's poses are memoryless, only the subscribed units' (evaluates_read_units_only).
   std::string poses = "every";
+  std::string pose_passes = "auto";  // VulkanBackendOptions::pose_passes: auto | fused | separate
   unsigned readback_threads = 0;  // VulkanBackendOptions::readback_threads
   bool shader_stats = false;  // print the driver's statistics of each pipeline (registers, spills, ...)
   std::uint32_t churn = 0;  // after the measurement: ticks that each create and destroy this many units
@@ -220,6 +221,9 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   bo.shader_statistics = o.shader_stats;
   bo.readback_threads = o.readback_threads;
   bo.evaluate_every_pose = o.poses == "every";
+  bo.pose_passes = o.pose_passes == "fused"      ? vk::PosePasses::kFused
+                   : o.pose_passes == "separate" ? vk::PosePasses::kSeparate
+                                                 : vk::PosePasses::kAuto;
   std::string fallback_log;
   bo.log = [&fallback_log](const std::string& line) { fallback_log += line + "\n"; };
   auto created = vk::VulkanBackend::create(bo);
@@ -553,6 +557,9 @@ void add_bench_vulkan_command(CLI::App* bench, int& exit_code) {
                   "every: every unit's pose each tick (default); read: only the subscribed units', where the rig's "
                   "poses are memoryless (as a server evaluates them)")
       ->check(CLI::IsMember({"every", "read"}));
+  cmd->add_option("--pose-passes", o->pose_passes,
+                  "auto (fused on GPUs, separate on CPU devices), fused or separate")
+      ->check(CLI::IsMember({"auto", "fused", "separate"}));
   cmd->add_flag("--serial", o->serial, "no double buffering: the host writes the parameters, then the tick runs");
   cmd->add_flag("--no-writes", o->no_writes,
                 "measured ticks write no parameters: wall time is the GPU's (state machines and poses still run for every unit)");
