@@ -50,8 +50,8 @@ layout(push_constant) uniform Push {
   uint float_curve_count;      // float curve slots per unit (float_curves stride)
   uint segment_groups;         // time groups per contributor slot in `segments` (0: every joint locates its own)
   uint unit_stride;            // units per record plane of contributors and requests (the buffers' capacity)
-  // 1: the fused and segments passes evaluate only the units flagged in matrix_units (those the
-  // host reads), for rigs whose local poses no later tick reads (GpuPoseEvaluator, memoryless).
+  // 1: the pose passes evaluate only the units flagged in matrix_units (those the host reads),
+  // for rigs whose local poses no later tick reads (GpuPoseEvaluator, memoryless).
   uint read_units_only;
 } pc;
 

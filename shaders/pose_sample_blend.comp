@@ -17,5 +17,6 @@ void main() {
   if (idx >= pc.unit_count * pc.joint_count) return;
   uint unit = idx / pc.joint_count;
   uint j = idx - unit * pc.joint_count;
+  if (pc.read_units_only != 0u && matrix_units[unit] == 0u) return;  // see pose_fused.comp
   local_poses[idx] = sample_blend_joint(unit, j, idx);
 }

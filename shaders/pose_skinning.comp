@@ -9,5 +9,6 @@ void main() {
   uint idx = invocation_index();
   if (idx >= pc.unit_count * pc.joint_count) return;
   uint joint = idx % pc.joint_count;
+  if (pc.read_units_only != 0u && matrix_units[idx / pc.joint_count] == 0u) return;  // see pose_fused.comp
   skinning[idx] = mul(model_poses[idx], inverse_bind[joint]);
 }

@@ -295,9 +295,6 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     const std::uint32_t spec[] = {one_layer ? 1u : 0u, fused_local_size_, hoist ? 1u : 0u, pairs ? 1u : 0u, joints};
     one_override_layer_ = one_layer;
     segment_per_contributor_ = hoist;
-    // Where no later tick reads a local pose, a run evaluates only the units it reads back.
-    memoryless_ = one_layer && local_poses_memoryless(*rig_);
-    every_unit_ = env_on("POSECAST_GPU_POSE_EVERY_UNIT");
     auto p4 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_fused_code(), "pose_fused", spec);
     if (!p4.ok()) return p4.status();
     fused_pipeline_ = p4.take();
@@ -307,6 +304,9 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     if (!p5.ok()) return p5.status();
     float_curves_pipeline_ = p5.take();
   }
+  // Where no later tick reads a local pose, a run evaluates only the units it reads back.
+  memoryless_ = local_poses_memoryless(*rig_);
+  every_unit_ = env_on("POSECAST_GPU_POSE_EVERY_UNIT");
   auto p2 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_hierarchy_code(), "pose_hierarchy");
   if (!p2.ok()) return p2.status();
   hierarchy_ = p2.take();
@@ -549,10 +549,12 @@ VkStatus GpuPoseEvaluator::submit(const PoseRunOptions& o) {
   VkStatus s = ensure_readback(static_cast<std::uint32_t>(readback_units.size()), o.readback_frozen);
   if (!s.ok()) return s;
   matrix_upload_ = false;
-  if (fused_ && poses_) {
+  const bool lazy = evaluates_read_units_only();
+  if ((fused_ || lazy) && poses_) {
     // The fused pass writes model/skinning matrices only for the units read back: a world of a
     // million units streams a few thousand, and the rest never leave the chip (176 -> 80 bytes
     // per joint and tick). complete_matrices() fills in the others when the host asks for all.
+    // The same flags name the units whose poses a lazy run evaluates (evaluates_read_units_only).
     matrix_scratch_.assign(readback_units.begin(), readback_units.end());
     std::sort(matrix_scratch_.begin(), matrix_scratch_.end());
     matrix_scratch_.erase(std::unique(matrix_scratch_.begin(), matrix_scratch_.end()), matrix_scratch_.end());
@@ -563,10 +565,11 @@ VkStatus GpuPoseEvaluator::submit(const PoseRunOptions& o) {
       matrix_units_.swap(matrix_scratch_);
       matrix_upload_ = true;
     }
-    if (o.pose_passes) {
-      matrices_complete_ = matrix_units_.size() == unit_count_;
-      locals_complete_ = !evaluates_read_units_only() || matrices_complete_;
-    }
+  }
+  if (poses_ && o.pose_passes) {
+    const bool all_read = (fused_ || lazy) && matrix_units_.size() == unit_count_;
+    matrices_complete_ = fused_ ? all_read : !lazy || all_read;  // the separate passes: every unit evaluated
+    locals_complete_ = !lazy || all_read;
   }
   if (o.upload_inputs) {
     const std::array<UnitArray, 2> inputs = input_arrays();
@@ -776,8 +779,8 @@ VkStatus GpuPoseEvaluator::copy_units_from(GpuPoseEvaluator& old) {
 }
 
 // After runs that evaluated only the read-back units (evaluates_read_units_only): the segments
-// and fused passes over every unit from the inputs still in their buffers, the last run's (the
-// same bits as if it had evaluated them). Units created since carry their rows: a World's new
+// and fused passes (or sample_blend) over every unit from the inputs still in their buffers, the
+// last run's (the same bits as if it had evaluated them). Units created since carry their rows: a World's new
 // unit has no contributors, so its uploaded local pose passes through unchanged (L6).
 VkStatus GpuPoseEvaluator::complete_local_poses() {
   if (locals_complete_) return {};
@@ -785,13 +788,17 @@ VkStatus GpuPoseEvaluator::complete_local_poses() {
   if (VkStatus b = slot_.begin("pose local poses"); !b.ok()) return b;
   read_units_only_ = false;
   vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_.get(), 0, 1, &set_, 0, nullptr);
-  if (segment_groups_ > 0) {
+  if (segment_groups_ > 0) {  // (fused only)
     record_dispatch(cb, segments_, std::uint64_t{unit_count_} * contributors_per_unit_ * segment_groups_);
     memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
                    VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
   }
-  const std::uint64_t units_per_group = fused_local_size_ / joint_count_;
-  record_dispatch(cb, fused_pipeline_, (unit_count_ + units_per_group - 1) / units_per_group * fused_local_size_);
+  if (fused_) {
+    const std::uint64_t units_per_group = fused_local_size_ / joint_count_;
+    record_dispatch(cb, fused_pipeline_, (unit_count_ + units_per_group - 1) / units_per_group * fused_local_size_);
+  } else {
+    record_dispatch(cb, sample_blend_, std::uint64_t{unit_count_} * joint_count_);
+  }
   memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
                  VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
                  VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT);
@@ -802,10 +809,10 @@ VkStatus GpuPoseEvaluator::complete_local_poses() {
   return s;
 }
 
-// After fused runs that wrote only the read-back units' matrices: the hierarchy and skinning
-// passes over every unit from the current local poses (the same bits as the fused pass).
+// After runs that wrote only the read-back units' matrices (fused, or lazy): the hierarchy and
+// skinning passes over every unit from the current local poses (the same bits as the fused pass).
 VkStatus GpuPoseEvaluator::complete_matrices() {
-  if (!fused_ || matrices_complete_) return {};
+  if (matrices_complete_) return {};
   VkCommandBuffer cb = slot_.cmd.handle;
   if (VkStatus b = slot_.begin("pose matrices"); !b.ok()) return b;
   vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_.get(), 0, 1, &set_, 0, nullptr);

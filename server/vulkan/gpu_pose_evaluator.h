@@ -190,12 +190,12 @@ class GpuPoseEvaluator {
   // Whether the fused pipeline is specialized for one override layer without mask or frozen pose.
   bool one_override_layer() const { return one_override_layer_; }
   // Where the rig's local poses are memoryless (local_poses_memoryless: no later tick reads
-  // them) and the pass is fused, a run evaluates only the units it reads back; the others' are
+  // them), a run evaluates only the units it reads back (fused or separate passes); the others' are
   // evaluated, from the inputs still in the buffers, when download_state asks for them: the same
   // bits, so the world cannot tell, except by its GPU time. A 1M-unit world streaming a few
   // thousand units does a few thousand units' pose work. set_evaluate_every_unit(true) (or
   // POSECAST_GPU_POSE_EVERY_UNIT=1) evaluates every unit every run: benchmarks of the pose pass.
-  bool evaluates_read_units_only() const { return fused_ && memoryless_ && !every_unit_; }
+  bool evaluates_read_units_only() const { return poses_ && memoryless_ && !every_unit_; }
   void set_evaluate_every_unit(bool every) { every_unit_ = every; }
   std::uint32_t layer_count() const { return layer_count_; }
 
@@ -267,7 +267,7 @@ class GpuPoseEvaluator {
   bool matrix_upload_ = false;                 // the staging flags changed: copy them this run
   bool matrices_complete_ = false;             // every unit's model/skin in device memory is current
   VkStatus complete_matrices();
-  bool memoryless_ = false;        // local_poses_memoryless(rig), with the one-layer fused pipeline
+  bool memoryless_ = false;        // local_poses_memoryless(rig)
   bool every_unit_ = false;        // set_evaluate_every_unit
   bool locals_complete_ = true;    // every unit's local pose in device memory is current
   bool read_units_only_ = false;   // the dispatches being recorded: pc.read_units_only

@@ -355,19 +355,19 @@ TEST_F(VulkanTest, BackendReadsBackOnlyEventsAndSubscribedUnits) {
   EXPECT_FALSE(d.found) << "after a sync, unit slot " << d.slot << ": " << d.what;
 }
 
-// The Fox on the fused pass: its local poses are memoryless (local_poses_memoryless), so each
+// The Fox on the fused or separate passes: its local poses are memoryless (local_poses_memoryless), so each
 // tick evaluates only the subscribed units' poses and a sync the others', from the tick's inputs.
 // The world cannot tell: the subscribed units match the CPU reference every tick, and the whole
 // world at each sync — after ticks, right after units outgrew their buffers (moved into larger
 // ones on the device), right after units were destroyed — and after a switch to the CPU backend.
-TEST_F(VulkanTest, BackendEvaluatesOnlySubscribedPosesOfAMemorylessRigAndTheRestAtASync) {
+void run_memoryless_world(vk::VulkanContext& ctx, vk::PosePasses passes) {
   auto rig = load_baked(test::source_path("assets/fox/rig.json"));
   ASSERT_TRUE(rig);
   Driven ref(rig, 30, 17), gpu(rig, 30, 17, 32);
   vk::VulkanBackendOptions o = options(vk::StateMachineStage::kGpu);
   o.readback = vk::Readback::kEvents;
-  o.pose_passes = vk::PosePasses::kFused;
-  auto backend = vk::VulkanBackend::create(*ctx_, o);
+  o.pose_passes = passes;
+  auto backend = vk::VulkanBackend::create(ctx, o);
   vk::VulkanBackend* vb = backend.get();
   backend->subscribe(0, std::vector<std::uint32_t>{3, 17});
   gpu.world.set_backend(std::move(backend));
@@ -417,6 +417,14 @@ TEST_F(VulkanTest, BackendEvaluatesOnlySubscribedPosesOfAMemorylessRigAndTheRest
     for (const WorldEvent& e : ref.world.events()) enters += e.kind == WorldEvent::Kind::kStateEnter;
   }
   EXPECT_GT(enters, 20u) << "the script made few transitions: the comparison covered little";
+}
+
+TEST_F(VulkanTest, BackendEvaluatesOnlySubscribedPosesOfAMemorylessRigAndTheRestAtASync) {
+  run_memoryless_world(*ctx_, vk::PosePasses::kFused);
+}
+
+TEST_F(VulkanTest, BackendEvaluatesOnlySubscribedPosesOfAMemorylessRigAndTheRestAtASyncSeparatePasses) {
+  run_memoryless_world(*ctx_, vk::PosePasses::kSeparate);
 }
 
 // Enough subscribed units that worker threads copy their poses into WorldData: the same bytes as

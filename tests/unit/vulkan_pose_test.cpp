@@ -568,18 +568,19 @@ TEST_F(VulkanTest, FusedPoseWritesMatricesOfReadUnitsAndCompletesTheRestOnDownlo
 }
 
 // The Fox's local poses are memoryless (local_poses_memoryless: one override layer, every state
-// writing defaults with a clip or a 1D tree): the fused pass evaluates only the units a run
+// writing defaults with a clip or a 1D tree): the pose passes evaluate only the units a run
 // reads back, and the others' when download_state asks, from the inputs of the last run: the
 // same bits as an evaluator that evaluates every unit every run, before and after unit edits
 // (moves, and a created unit with no contributors, whose uploaded pose passes through, L6).
-TEST_F(VulkanTest, FusedPoseOfAMemorylessRigEvaluatesReadUnitsOnlyAndTheRestOnDownload) {
+void run_memoryless_rig(vk::VulkanContext& ctx, vk::PosePasses passes) {
+  vk::VulkanContext* ctx_ = &ctx;
   auto rig = test::load_baked(test::source_path("assets/fox/rig.json"));
   ASSERT_TRUE(rig);
   ASSERT_TRUE(local_poses_memoryless(*rig));
   constexpr std::uint32_t kUnits = 150, kRoom = 160;
   const std::uint32_t slots = rig->contributors_per_unit, joints = rig->joint_count();
-  auto lazy_made = vk::GpuPoseEvaluator::create(*ctx_, rig, kUnits, vk::PosePasses::kFused, vk::PoseStorage::kPoses, kRoom);
-  auto every_made = vk::GpuPoseEvaluator::create(*ctx_, rig, kUnits, vk::PosePasses::kFused, vk::PoseStorage::kPoses, kRoom);
+  auto lazy_made = vk::GpuPoseEvaluator::create(*ctx_, rig, kUnits, passes, vk::PoseStorage::kPoses, kRoom);
+  auto every_made = vk::GpuPoseEvaluator::create(*ctx_, rig, kUnits, passes, vk::PoseStorage::kPoses, kRoom);
   ASSERT_TRUE(lazy_made.ok() && every_made.ok());
   auto& lazy = *lazy_made.value();
   auto& every = *every_made.value();
@@ -623,9 +624,12 @@ TEST_F(VulkanTest, FusedPoseOfAMemorylessRigEvaluatesReadUnitsOnlyAndTheRestOnDo
   EXPECT_TRUE(same(unit_of(device, 10), unit_of(marked, 10))) << "a unit no run read was evaluated";
   EXPECT_FALSE(same(unit_of(device, 5), unit_of(marked, 5))) << "a read unit's pose was not stored";
   std::vector<PoseTransform> lazy_all(n), every_all(n);
-  ASSERT_TRUE(lazy.download_state(lazy_all, {}, {}, {}).ok());
-  ASSERT_TRUE(every.download_state(every_all, {}, {}, {}).ok());
+  std::vector<baked::Mat3x4> lazy_model(n), every_model(n), lazy_skin(n), every_skin(n);
+  ASSERT_TRUE(lazy.download_state(lazy_all, lazy_model, lazy_skin, {}).ok());
+  ASSERT_TRUE(every.download_state(every_all, every_model, every_skin, {}).ok());
   EXPECT_TRUE(same(lazy_all, every_all)) << "download_state did not evaluate the units the runs skipped";
+  EXPECT_EQ(std::memcmp(lazy_model.data(), every_model.data(), n * sizeof(baked::Mat3x4)), 0) << "model matrices";
+  EXPECT_EQ(std::memcmp(lazy_skin.data(), every_skin.data(), n * sizeof(baked::Mat3x4)), 0) << "skinning matrices";
 
   // Units edited after a run that read one: moves of skipped units, one destroyed, one created
   // (no contributors, the bind pose uploaded), then every unit downloaded at once.
@@ -663,6 +667,14 @@ TEST_F(VulkanTest, FusedPoseOfAMemorylessRigEvaluatesReadUnitsOnlyAndTheRestOnDo
   ASSERT_TRUE(every.download_state(every_edited, {}, {}, {}).ok());
   EXPECT_TRUE(same(lazy_edited, every_edited)) << "after unit edits";
   EXPECT_TRUE(same(unit_of(lazy_edited, created[0]), unit_of(rows_l, created[0]))) << "the created unit";
+}
+
+TEST_F(VulkanTest, FusedPoseOfAMemorylessRigEvaluatesReadUnitsOnlyAndTheRestOnDownload) {
+  run_memoryless_rig(*ctx_, vk::PosePasses::kFused);
+}
+
+TEST_F(VulkanTest, SeparatePosePassesOfAMemorylessRigEvaluateReadUnitsOnlyAndTheRestOnDownload) {
+  run_memoryless_rig(*ctx_, vk::PosePasses::kSeparate);
 }
 
 // A persistent grid (fewer fused workgroups than groups of units, each walking several groups,
