@@ -780,8 +780,8 @@ VkStatus GpuPoseEvaluator::copy_units_from(GpuPoseEvaluator& old) {
 
 // After runs that evaluated only the read-back units (evaluates_read_units_only): the segments
 // and fused passes (or sample_blend) over every unit from the inputs still in their buffers, the
-// last run's (the same bits as if it had evaluated them). Units created since carry their rows: a World's new
-// unit has no contributors, so its uploaded local pose passes through unchanged (L6).
+// last run's (the same bits as if it had evaluated them). Units created since carry their rows:
+// a World's new unit has no contributors, so its uploaded local pose passes through (L6).
 VkStatus GpuPoseEvaluator::complete_local_poses() {
   if (locals_complete_) return {};
   VkCommandBuffer cb = slot_.cmd.handle;
