@@ -224,7 +224,7 @@ ParameterScript randomized_script(const BakedRig& rig, std::uint32_t units, floa
 RunResult run(std::shared_ptr<const BakedRig> rig, const RunOptions& o) {
   RunResult res;
   vk::VulkanBackendOptions bo = o.backend;
-  bo.readback = vk::Readback::kEverything;
+  bo.readback = o.sync_every > 0 ? vk::Readback::kEvents : vk::Readback::kEverything;
   std::vector<std::string> log;
   bo.log = [&log](const std::string& line) { log.push_back(line); };
   std::unique_ptr<vk::VulkanBackend> backend;
@@ -249,6 +249,10 @@ RunResult run(std::shared_ptr<const BakedRig> rig, const RunOptions& o) {
     ua.push_back(cpu_world.create_unit(a));
     ub.push_back(gpu_world.create_unit(b));
   }
+  if (o.sync_every > 0 && o.units > 0) {
+    const std::vector<std::uint32_t> read = {0, o.units / 2, o.units - 1};
+    vb->subscribe(0, read);
+  }
   gpu_world.set_backend(std::move(backend));
   const float seconds = static_cast<float>(o.ticks) * o.dt + 1.0f;
   ScriptPlayer pa(randomized_script(*rig, o.units, seconds, o.seed), ua);
@@ -270,8 +274,16 @@ RunResult run(std::shared_ptr<const BakedRig> rig, const RunOptions& o) {
       return res;
     }
     const RigInstances& ra = cpu_world.data().rigs[0];
-    const RigInstances& rb = gpu_world.data().rigs[0];
-    const Divergence d = compare(ra, rb, o.tol);
+    const bool whole = o.sync_every == 0 || t % o.sync_every == o.sync_every - 1;
+    if (whole && o.sync_every > 0) gpu_world.sync();
+    Divergence d;
+    if (whole) {
+      d = compare(ra, gpu_world.data().rigs[0], o.tol);
+    } else {  // only the events come back between syncs
+      RigInstances events_only = ra;
+      events_only.fired = gpu_world.data().rigs[0].fired;
+      d = compare(ra, events_only, o.tol);
+    }
     if (d.found) {
       res.diverged = true;
       res.tick = t;

@@ -55,7 +55,13 @@ struct RunOptions {
   std::uint64_t seed = 1;
   float dt = 1.0f / 30.0f;
   Tolerance tol;
-  vk::VulkanBackendOptions backend;  // state_machines / device; readback is forced to kEverything
+  vk::VulkanBackendOptions backend;  // state_machines / device; readback: see sync_every
+  // 0: the Vulkan world reads everything back every tick (Readback::kEverything) and the worlds
+  // are compared whole every tick. N: it reads back only the events and three units' poses, as a
+  // server does (Readback::kEvents), is synced every N ticks and compared whole then, and by its
+  // events in between: the form in which the poses of memoryless rigs are evaluated only for the
+  // units read back, and for the rest at the sync.
+  std::uint32_t sync_every = 0;
   vk::VulkanContext* context = nullptr;  // run on this context (else the backend creates one)
 };
 

@@ -121,6 +121,33 @@ TEST_F(VulkanTest, StateMachineParityWithRecordPlanesWiderThanTheWorld) {
   expect_parity(*ctx_, test::source_path("assets/fox/rig-layers.json"), 101, 120, 39, false, true, 0, 250);
 }
 
+// As a server reads the world back (parity::RunOptions::sync_every, `posecast parity
+// --sync-every`): events every tick, three units' poses, the whole world at a sync every 7
+// ticks. The Fox's poses are memoryless, so on either pose-pass form the ticks evaluate only the
+// three units' and the syncs everyone's (docs/vulkan-backend.md); the layered Fox's are not.
+TEST_F(VulkanTest, ParityAsAServerReadsTheWorldSyncedEverySevenTicks) {
+  for (const char* manifest : {"assets/fox/rig.json", "assets/fox/rig-layers.json"}) {
+    for (vk::PosePasses passes : {vk::PosePasses::kFused, vk::PosePasses::kSeparate}) {
+      SCOPED_TRACE(std::string(manifest) + (passes == vk::PosePasses::kFused ? " fused" : " separate"));
+      auto rig = load_baked(test::source_path(manifest));
+      ASSERT_TRUE(rig);
+      parity::RunOptions o;
+      o.units = 120;
+      o.ticks = 60;
+      o.seed = 41;
+      o.sync_every = 7;
+      o.backend.pose_passes = passes;
+      o.tol.metres_per_unit = 0.01f;
+      o.context = ctx_.get();
+      const parity::RunResult r = parity::run(rig, o);
+      ASSERT_TRUE(r.error.empty()) << r.error;
+      EXPECT_FALSE(r.diverged) << "tick " << r.tick << ", unit " << r.unit << ": " << r.what;
+      EXPECT_EQ(r.ticks_run, o.ticks);
+      EXPECT_GT(r.state_enters, o.units) << "no transitions happened";
+    }
+  }
+}
+
 // The update's scratch (every blend node's weights, the consumed triggers) lives in private memory
 // for rigs that fit (StateMachineShape::private_weights / private_consumed_words);
 // POSECAST_GPU_SM_PRIVATE_SCRATCH=0 keeps it in device memory, as for larger rigs. Both against the

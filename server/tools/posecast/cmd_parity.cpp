@@ -33,6 +33,7 @@ struct ParityCli {
   float metres_per_unit = 0.01f;
   bool cpu_state_machines = false;
   bool tolerant = false;
+  std::uint32_t sync_every = 0;
 };
 
 int run_parity_cli(const ParityCli& o) {
@@ -55,6 +56,7 @@ int run_parity_cli(const ParityCli& o) {
   ro.tol.bitwise = !o.tolerant;
   ro.backend.device_selector = o.device;
   ro.backend.state_machines = o.cpu_state_machines ? vk::StateMachineStage::kCpu : vk::StateMachineStage::kGpu;
+  ro.sync_every = o.sync_every;
   const parity::RunResult r = parity::run(baked, ro);
   if (!r.error.empty()) {
     std::cerr << "posecast parity: " << r.error << "\n";
@@ -64,6 +66,7 @@ int run_parity_cli(const ParityCli& o) {
               o.units, static_cast<unsigned long long>(o.ticks), r.device.c_str(),
               o.cpu_state_machines ? "CPU" : "GPU");
   if (r.state_machine_local_size > 0) std::printf(" (workgroups of %u)", r.state_machine_local_size);
+  if (o.sync_every > 0) std::printf(", whole world compared every %u ticks", o.sync_every);
   std::printf("\n");
   if (r.diverged) {
     std::printf("first divergence: tick %llu, unit %u: %s\n", static_cast<unsigned long long>(r.tick), r.unit,
@@ -89,6 +92,9 @@ void add_parity_command(CLI::App& app, int& exit_code) {
   cmd->add_option("--metres-per-unit", o->metres_per_unit, "rig length unit in metres (Fox: 0.01)");
   cmd->add_flag("--cpu-state-machines", o->cpu_state_machines, "state machines on the CPU, poses on the GPU");
   cmd->add_flag("--tolerant", o->tolerant, "compare float state within 1e-5 instead of bit for bit");
+  cmd->add_option("--sync-every", o->sync_every,
+                  "read back only events and three units' poses per tick, as a server does, and compare the whole "
+                  "world every N ticks after a sync (0: everything, every tick)");
   cmd->callback([o, &exit_code] { exit_code = run_parity_cli(*o); });
 }
 #endif
