@@ -387,7 +387,8 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, bool upload_inputs) {
     record_copy_from_compact(cb, staging_, VkDeviceSize{unit_count_} * inputs[0].unit_bytes, inputs[1], unit_count_);
   }
   if (matrix_upload_) {
-    const VkBufferCopy flags{0, 0, buffers_[kMatrixUnits].size()};
+    // The staging's size: the device buffer is at least 16 bytes, so for fewer than 4 units larger.
+    const VkBufferCopy flags{0, 0, matrix_staging_.size()};
     vkCmdCopyBuffer(cb, matrix_staging_.get(), buffers_[kMatrixUnits].get(), 1, &flags);
   }
   stamp(VK_PIPELINE_STAGE_TRANSFER_BIT, "upload");

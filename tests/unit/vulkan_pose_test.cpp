@@ -677,6 +677,28 @@ TEST_F(VulkanTest, SeparatePosePassesOfAMemorylessRigEvaluateReadUnitsOnlyAndThe
   run_memoryless_rig(*ctx_, vk::PosePasses::kSeparate);
 }
 
+// Fewer than 4 units: the per-unit flags (4 bytes each) are smaller than the 16 bytes of their
+// device buffer, and the flags' upload copies the host's bytes only (AddressSanitizer saw the
+// copy read past them in a 2-unit world). Both forms, the read unit's pose as every-unit's.
+TEST_F(VulkanTest, PosePassesOfTwoUnitsReadOneBackAsAnEvaluatorOfEveryUnit) {
+  auto rig = test::load_baked(test::source_path("assets/fox/rig.json"));
+  ASSERT_TRUE(rig);
+  for (vk::PosePasses passes : {vk::PosePasses::kFused, vk::PosePasses::kSeparate}) {
+    auto lazy = vk::GpuPoseEvaluator::create(*ctx_, rig, 2, passes);
+    auto every = vk::GpuPoseEvaluator::create(*ctx_, rig, 2, passes);
+    ASSERT_TRUE(lazy.ok() && every.ok());
+    every.value()->set_evaluate_every_unit(true);
+    Workload w = random_workload(*rig, 2, rig->contributors_per_unit, 5);
+    for (Contributor& c : w.contributors) c.flags = baked::CONTRIB_WRITE_DEFAULTS;
+    const std::vector<std::uint32_t> one = {1};
+    ASSERT_TRUE(lazy.value()->evaluate(w.contributors, w.requests, one).ok());
+    ASSERT_TRUE(every.value()->evaluate(w.contributors, w.requests, one).ok());
+    EXPECT_EQ(std::memcmp(lazy.value()->local(0).data(), every.value()->local(0).data(),
+                          lazy.value()->local(0).size_bytes()),
+              0);
+  }
+}
+
 // A persistent grid (fewer fused workgroups than groups of units, each walking several groups,
 // matrix and plain groups mixed in one workgroup's walk) gives the bits of one workgroup per group.
 TEST_F(VulkanTest, FusedPoseOnAPersistentGridGivesTheSameBits) {
