@@ -142,8 +142,9 @@ bool layer0_overwrites_every_joint(const BakedRig& rig) {
   return true;
 }
 
-// read_units_only: the segments and fused passes evaluate only the subscribed units
-// (VulkanBackend::poses_of_read_units_only), reading every unit's flag in matrix_units.
+// read_units_only: the pose passes (segments and fused, or the separate ones) evaluate only the
+// subscribed units (VulkanBackend::poses_of_read_units_only), reading every unit's flag in
+// matrix_units (counted for the fused pass, which reads them in either mode).
 std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, const vk::StateMachineShape& sm_shape,
                                             std::uint32_t units, std::uint32_t subscribed, double writes_per_tick,
                                             double events_per_tick, bool segments_pass, bool read_units_only) {
