@@ -30,6 +30,7 @@ layout(std430, set = 0, binding = 15) readonly buffer MaskBuf { float mask_weigh
 layout(std430, set = 0, binding = 16) readonly buffer RefPoseBuf { PoseTransform reference_poses[]; };
 layout(std430, set = 0, binding = 17) buffer FrozenBuf { PoseTransform frozen_poses[]; };  // (unit*layers+layer)*joints+joint
 // Per unit: nonzero = the fused pass writes its model and skinning matrices (the host reads them).
+// After the unit_stride flags, the same units as a list, ascending (read_unit).
 layout(std430, set = 0, binding = 18) readonly buffer MatrixUnitsBuf { uint matrix_units[]; };
 layout(std430, set = 0, binding = 19) buffer FloatCurvesBuf { float float_curves[]; };  // unit*float_curve_count+slot
 // K2 segments located once per (unit, contributor slot, time group) by pose_segments.comp:
@@ -51,9 +52,18 @@ layout(push_constant) uniform Push {
   uint segment_groups;         // time groups per contributor slot in `segments` (0: every joint locates its own)
   uint unit_stride;            // units per record plane of contributors and requests (the buffers' capacity)
   // 1: the pose passes evaluate only the units flagged in matrix_units (those the host reads),
-  // for rigs whose local poses no later tick reads (GpuPoseEvaluator, memoryless).
+  // for rigs whose local poses no later tick reads (GpuPoseEvaluator, memoryless): each pass is
+  // then dispatched over the read_unit_count units of the list (read_unit), not over every unit.
   uint read_units_only;
+  uint read_unit_count;
 } pc;
+
+// The units a pass covers: with pc.read_units_only the i-th of the read units' list (stored after
+// the flags), else unit i. A few thousand of a million units read back cost a few thousand
+// invocations, not a million that each load a flag and return (a third of the passes' time on
+// lavapipe, 2026-12-24).
+uint pass_unit_count() { return pc.read_units_only != 0u ? pc.read_unit_count : pc.unit_count; }
+uint pass_unit(uint i) { return pc.read_units_only != 0u ? matrix_units[pc.unit_stride + i] : i; }
 
 Contributor contributor_at(uint unit, uint c) { return contributors[c * pc.unit_stride + unit]; }
 LayerPoseRequest request_at(uint unit, uint l) { return pose_requests[l * pc.unit_stride + unit]; }

@@ -62,30 +62,29 @@ void main() {
   uint units_per_group = WG / jc;
   uint lu = kJointCount != 0u && units_per_group == 1u ? 0u : t / jc;
   uint j = t - lu * jc;
-  uint group_count = (pc.unit_count + units_per_group - 1u) / units_per_group;
+  // With pc.read_units_only the groups are of the read units' list (pass_unit), every one read.
+  bool listed = pc.read_units_only != 0u;
+  uint units = pass_unit_count();
+  uint group_count = (units + units_per_group - 1u) / units_per_group;
   // The host dispatches at most GpuPoseEvaluator::fused_workgroup_cap() workgroups (a persistent
   // grid, 65535 by default): each walks the groups of units dispatch-size apart. With one
   // workgroup per group the loop runs once.
   uint dispatched = gl_NumWorkGroups.x * gl_NumWorkGroups.y;
   for (uint group = gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x; group < group_count;
        group += dispatched) {
-    uint first_unit = group * units_per_group;
-    uint unit = first_unit + lu;
-    bool live = lu < units_per_group && unit < pc.unit_count;
+    uint first = group * units_per_group;
+    bool live = lu < units_per_group && first + lu < units;
+    uint unit = live ? pass_unit(first + lu) : 0u;
     uint idx = unit * jc + j;
 
     // Whether any unit of the workgroup is read back: the same loads in every invocation, so the
-    // answer (and the barriers below it) are uniform across the workgroup.
-    uint group_units = min(units_per_group, pc.unit_count - first_unit);
-    bool matrices = false;
-    for (uint i = 0u; i < group_units; ++i) matrices = matrices || matrix_units[first_unit + i] != 0u;
-    // Where no later tick reads the local poses (pc.read_units_only), only the units read back
-    // are evaluated (pose_segments.comp located only theirs): GpuPoseEvaluator evaluates the
-    // others when the host asks for every unit. A group with none has nothing to do.
-    if (pc.read_units_only != 0u) {
-      if (!matrices) continue;
-      live = live && matrix_units[unit] != 0u;
-    }
+    // answer (and the barriers below it) are uniform across the workgroup. Where no later tick
+    // reads the local poses (pc.read_units_only), the pass covers only the units read back
+    // (pose_segments.comp located only theirs): GpuPoseEvaluator evaluates the others when the
+    // host asks for every unit.
+    bool matrices = listed;
+    uint group_units = min(units_per_group, units - first);
+    for (uint i = 0u; !listed && i < group_units; ++i) matrices = matrices || matrix_units[first + i] != 0u;
 
     PoseTransform p;
     if (live) p = sample_blend_joint(unit, j, idx);
@@ -115,7 +114,7 @@ void main() {
       if (live && depth == d) s_model[t] = mul(s_model[t - j + parent], s_model[t]);
       barrier();
     }
-    if (live && matrix_units[unit] != 0u) {
+    if (live && (listed || matrix_units[unit] != 0u)) {
       Mat3x4 m = s_model[t];
       model_poses[idx] = m;
       skinning[idx] = mul(m, inverse_bind[j]);

@@ -7,9 +7,9 @@
 layout(local_size_x = 64) in;
 
 void main() {
-  uint unit = invocation_index();
-  if (unit >= pc.unit_count) return;
-  if (pc.read_units_only != 0u && matrix_units[unit] == 0u) return;  // see pose_fused.comp
+  uint i = invocation_index();
+  if (i >= pass_unit_count()) return;
+  uint unit = pass_unit(i);
   uint base = unit * pc.joint_count;
   for (uint j = 0u; j < pc.joint_count; ++j) {
     Mat3x4 local = to_mat3x4(local_poses[base + j]);

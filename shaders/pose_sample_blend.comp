@@ -13,10 +13,11 @@ const bool kOneSegmentGroup = false;
 #include "pose_sample_blend.glsl"
 
 void main() {
-  uint idx = invocation_index();
-  if (idx >= pc.unit_count * pc.joint_count) return;
-  uint unit = idx / pc.joint_count;
-  uint j = idx - unit * pc.joint_count;
-  if (pc.read_units_only != 0u && matrix_units[unit] == 0u) return;  // see pose_fused.comp
+  uint i = invocation_index();
+  if (i >= pass_unit_count() * pc.joint_count) return;
+  uint n = i / pc.joint_count;
+  uint j = i - n * pc.joint_count;
+  uint unit = pass_unit(n);
+  uint idx = unit * pc.joint_count + j;
   local_poses[idx] = sample_blend_joint(unit, j, idx);
 }

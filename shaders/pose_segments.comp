@@ -17,16 +17,17 @@ const bool kOneSegmentGroup = false;
 #include "pose_sample_blend.glsl"
 
 void main() {
-  uint e = invocation_index();
+  uint i = invocation_index();
   uint groups = pc.segment_groups;
   uint per_unit = pc.contributors_per_unit * groups;
-  if (groups == 0u || e >= pc.unit_count * per_unit) return;
-  uint unit = e / per_unit;
-  uint rest = e - unit * per_unit;
+  if (groups == 0u || i >= pass_unit_count() * per_unit) return;
+  uint n = i / per_unit;
+  uint rest = i - n * per_unit;
+  uint unit = pass_unit(n);  // with pc.read_units_only, only the units read back (pose_fused.comp)
+  uint e = unit * per_unit + rest;
   uint c = rest / groups;
   uint g = rest - c * groups;
   if (!contributor_live(unit, c)) return;  // the sampling passes read only live slots
-  if (pc.read_units_only != 0u && matrix_units[unit] == 0u) return;  // nor units no one reads (pose_fused.comp)
   Contributor con = contributor_at(unit, c);
   BakedClip clip = clips[con.clip];
   if (g >= clip.time_group_count) return;

@@ -6,9 +6,10 @@
 layout(local_size_x = 64) in;
 
 void main() {
-  uint idx = invocation_index();
-  if (idx >= pc.unit_count * pc.joint_count) return;
-  uint joint = idx % pc.joint_count;
-  if (pc.read_units_only != 0u && matrix_units[idx / pc.joint_count] == 0u) return;  // see pose_fused.comp
+  uint i = invocation_index();
+  if (i >= pass_unit_count() * pc.joint_count) return;
+  uint n = i / pc.joint_count;
+  uint joint = i - n * pc.joint_count;
+  uint idx = pass_unit(n) * pc.joint_count + joint;
   skinning[idx] = mul(model_poses[idx], inverse_bind[joint]);
 }

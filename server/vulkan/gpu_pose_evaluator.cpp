@@ -30,6 +30,7 @@ struct PushConstants {
   std::uint32_t segment_groups;
   std::uint32_t unit_stride;
   std::uint32_t read_units_only;
+  std::uint32_t read_unit_count;
 };
 
 constexpr std::uint32_t kLocalSize = 64;  // local_size_x of every pose shader
@@ -190,7 +191,8 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
       {r.mask_weights.data(), bytes_of(r.mask_weights), "mask_weights"},
       {r.reference_poses.data(), bytes_of(r.reference_poses), "reference_poses"},
       {nullptr, has_frozen_ ? per_unit_joints * layer_count_ * sizeof(baked::PoseTransform) : 0, "frozen_poses"},
-      {nullptr, pose_units * sizeof(std::uint32_t), "matrix_units"},
+      // A flag per unit, then the flagged units as a list (the passes of a lazy run go over it).
+      {nullptr, 2 * pose_units * sizeof(std::uint32_t), "matrix_units"},
       {nullptr, pose_units * float_count_ * sizeof(float), "float_curves"},
       {nullptr, pose_units * contributors_per_unit_ * segment_groups_ * sizeof(std::uint32_t[4]), "segments"},
   };
@@ -339,6 +341,7 @@ void GpuPoseEvaluator::add_copies(VkCommandBuffer cb, const Buffer& src, VkDevic
 }
 
 void GpuPoseEvaluator::record_dispatch(VkCommandBuffer cb, const Pipeline& pipeline, std::uint64_t invocations) {
+  if (invocations == 0) return;  // a lazy run that reads no unit back
   const std::uint32_t max_x = std::max<std::uint32_t>(ctx_.limits().maxComputeWorkGroupCount[0], 1u);
   const bool fused = pipeline.get() == fused_pipeline_.get();
   const std::uint32_t local_size = fused ? fused_local_size_ : kLocalSize;
@@ -357,7 +360,8 @@ void GpuPoseEvaluator::record_dispatch(VkCommandBuffer cb, const Pipeline& pipel
                            float_count_,
                            segments ? segment_groups_ : 0u,
                            capacity_,
-                           read_units_only_ ? 1u : 0u};
+                           read_units_only_ ? 1u : 0u,
+                           read_units_only_ ? static_cast<std::uint32_t>(matrix_units_.size()) : 0u};
   vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.get());
   vkCmdPushConstants(cb, pipeline_layout_.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
   vkCmdDispatch(cb, gx, gy, 1);
@@ -387,8 +391,10 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, bool upload_inputs) {
     record_copy_from_compact(cb, staging_, VkDeviceSize{unit_count_} * inputs[0].unit_bytes, inputs[1], unit_count_);
   }
   if (matrix_upload_) {
-    // The staging's size: the device buffer is at least 16 bytes, so for fewer than 4 units larger.
-    const VkBufferCopy flags{0, 0, matrix_staging_.size()};
+    // The flags, then as much of the list as is in use. From the staging's size, not the device
+    // buffer's: that is at least 16 bytes, so for fewer than 2 units larger.
+    const VkDeviceSize used = (VkDeviceSize{capacity_} + matrix_units_.size()) * sizeof(std::uint32_t);
+    const VkBufferCopy flags{0, 0, std::min(used, matrix_staging_.size())};
     vkCmdCopyBuffer(cb, matrix_staging_.get(), buffers_[kMatrixUnits].get(), 1, &flags);
   }
   stamp(VK_PIPELINE_STAGE_TRANSFER_BIT, "upload");
@@ -403,10 +409,12 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, bool upload_inputs) {
 
   vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_layout_.get(), 0, 1, &set_, 0, nullptr);
   auto dispatch = [&](const Pipeline& pipeline, std::uint64_t invocations) { record_dispatch(cb, pipeline, invocations); };
-  const std::uint64_t unit_joints = static_cast<std::uint64_t>(unit_count_) * joint_count_;
+  // A lazy run's pose passes go over the list of the units read back (pose_common.glsl, pass_unit).
+  const std::uint64_t pass_units = read_units_only_ ? matrix_units_.size() : unit_count_;
+  const std::uint64_t unit_joints = pass_units * joint_count_;
   const std::uint64_t unit_floats = static_cast<std::uint64_t>(unit_count_) * float_count_;
   if (o.pose_passes && segment_groups_ > 0) {
-    dispatch(segments_, std::uint64_t{unit_count_} * contributors_per_unit_ * segment_groups_);
+    dispatch(segments_, pass_units * contributors_per_unit_ * segment_groups_);
     stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, "segments");
     memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
                    VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
@@ -415,7 +423,7 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, bool upload_inputs) {
     // Workgroups of fused_local_size_ / joints whole units (pose_fused.comp).
     const std::uint64_t units_per_group = fused_local_size_ / joint_count_;
     if (o.pose_passes)
-      dispatch(fused_pipeline_, (unit_count_ + units_per_group - 1) / units_per_group * fused_local_size_);
+      dispatch(fused_pipeline_, (pass_units + units_per_group - 1) / units_per_group * fused_local_size_);
     if (o.pose_passes && float_count_ > 0) dispatch(float_curves_pipeline_, unit_floats);  // timed with "pose"
     stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, "pose");
   } else {
@@ -425,7 +433,7 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, bool upload_inputs) {
     stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, "sample_blend");
     memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
                    VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
-    if (o.pose_passes) dispatch(hierarchy_, unit_count_);
+    if (o.pose_passes) dispatch(hierarchy_, pass_units);
     stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, "hierarchy");
     memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
                    VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
@@ -563,6 +571,7 @@ VkStatus GpuPoseEvaluator::submit(const PoseRunOptions& o) {
       auto* flags = static_cast<std::uint32_t*>(matrix_staging_.mapped());
       for (std::uint32_t u : matrix_units_) flags[u] = 0;
       for (std::uint32_t u : matrix_scratch_) flags[u] = 1;
+      std::copy(matrix_scratch_.begin(), matrix_scratch_.end(), flags + capacity_);  // the list after the flags
       matrix_units_.swap(matrix_scratch_);
       matrix_upload_ = true;
     }
