@@ -485,29 +485,52 @@ void node_weights(uint node_index, inout float w[kMaxChildren]) {
 
 // Child weights of every blend node of the rig at this update's parameter snapshot (P7: the
 // parameters do not change during the update, so each node's weights are the same wherever
-// evaluate_motion meets it). Computed once per unit, at one place, then read by the walk.
+// evaluate_motion meets it). Computed once per unit, at one place (compute_node_weights): for
+// every node up front, or (kLazyBlendWeights) where the walk first enters it; then read by the walk.
 uint g_wbase;  // unit * blend_child_count
 float child_weight(uint node_first_child, uint i) {
   if (kPrivateWeights > 0u) return bw_at(node_first_child + i);
   return blend_weights[g_wbase + node_first_child + i];
 }
 
-void compute_blend_weights() {
-  for (uint nd = 0u; nd < pc.blend_node_count; ++nd) {
-    float w[kMaxChildren];
-    node_weights(nd, w);
-    uint first = blend_nodes[nd].first_child;
-    uint count = blend_nodes[nd].child_count;
-    uint bound = kMaxChildren <= kSelectMax ? kMaxChildren : count;  // constant where small
-    [[unroll]] for (uint i = 0u; i < bound; ++i) {
-      if (i < count) {
-        if (kPrivateWeights > 0u)
-          set_bw(first + i, w[i]);
-        else
-          blend_weights[g_wbase + first + i] = w[i];
-      }
+void compute_node_weights(uint nd) {
+  float w[kMaxChildren];
+  node_weights(nd, w);
+  uint first = blend_nodes[nd].first_child;
+  uint count = blend_nodes[nd].child_count;
+  uint bound = kMaxChildren <= kSelectMax ? kMaxChildren : count;  // constant where small
+  [[unroll]] for (uint i = 0u; i < bound; ++i) {
+    if (i < count) {
+      if (kPrivateWeights > 0u)
+        set_bw(first + i, w[i]);
+      else
+        blend_weights[g_wbase + first + i] = w[i];
     }
   }
+}
+
+// StateMachineShape::lazy_weights (on request, rigs of at most 32 blend nodes): a node's weights
+// are computed where evaluate_motion first enters it (as cpu::push_frame), so a unit pays for the
+// trees of its current and destination states, not every tree of the controller. Off by default:
+// on dense64 it measured slower (119 registers against 80 on an H200). With it off, this shape of
+// the code (compute_node_weights called from two sites, one dead) is also how NVIDIA's compiler
+// (driver 580) builds the update best, as with div_d2: 80 registers and a 50,048-byte binary
+// against 98 and 53,888 with the loop body inline, 0.75x the pass's time (H200, 2026-12-24).
+layout(constant_id = 10) const bool kLazyBlendWeights = false;
+uint g_weights_done;  // kLazyBlendWeights: bit nd set once node nd's weights are computed this update
+
+void compute_blend_weights() {
+  if (kLazyBlendWeights) {
+    g_weights_done = 0u;
+    return;
+  }
+  for (uint nd = 0u; nd < pc.blend_node_count; ++nd) compute_node_weights(nd);
+}
+
+void ensure_node_weights(uint nd) {
+  if (!kLazyBlendWeights || (g_weights_done & (1u << nd)) != 0u) return;
+  g_weights_done |= 1u << nd;
+  compute_node_weights(nd);
 }
 
 Frame g_stack[kMaxFrames];
@@ -548,6 +571,7 @@ void evaluate_motion(uint kind, uint index, uint m) {
   for (;;) {
     if (push) {
       push_frame(depth, p_node, p_weight, p_sign, p_offset, p_ts);
+      ensure_node_weights(p_node);  // before the first child_weight of the node (kLazyBlendWeights)
       push = false;
     }
     uint fi = frame_slot(depth - 1u);

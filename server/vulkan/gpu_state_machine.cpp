@@ -95,7 +95,7 @@ VkExpected<VkPipeline> GpuStateMachinePipelines::state_machine(VulkanContext& ct
   if (it == state_machines_.end()) {
     const std::uint32_t spec[] = {shape.max_children, shape.max_leaves, shape.max_frames, shape.max_layers, local_size,
                                   shape.features, builtin_division ? 1u : 0u, shape.private_weights,
-                                  shape.private_consumed_words, shape.select_max};
+                                  shape.private_consumed_words, shape.select_max, shape.lazy_weights};
     auto made = ctx.create_compute_pipeline(pipeline_layout, spirv::state_machine_code(), "state_machine", spec);
     if (!made.ok()) return made.status();
     it = state_machines_.emplace(shape, made.take()).first;
@@ -145,6 +145,8 @@ StateMachineShape state_machine_shape(const BakedRig& rig) {
     s.private_weights = s.private_consumed_words = 0;
   if (const char* env = std::getenv("POSECAST_GPU_SM_SELECT"); env != nullptr && std::strcmp(env, "0") == 0)
     s.select_max = 0;
+  if (const char* env = std::getenv("POSECAST_GPU_SM_LAZY_WEIGHTS"); env != nullptr && std::strcmp(env, "1") == 0)
+    s.lazy_weights = nodes <= StateMachineShape::kLazyWeightsMaxNodes ? 1u : 0u;
   return s;
 }
 

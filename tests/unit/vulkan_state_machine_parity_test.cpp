@@ -205,6 +205,28 @@ TEST_F(VulkanTest, StateMachineParityWithPrivateArraysIndexedAtRunTime) {
   expect_parity(*ctx_, interrupts, 101, 120, 43, true, true);
 }
 
+// POSECAST_GPU_SM_LAZY_WEIGHTS=1 (StateMachineShape::lazy_weights) computes a blend node's child
+// weights where the update's walk first enters the node, as the CPU does; by default every node's
+// are computed up front. The lazy form against the CPU, on the rigs with the most trees (nested,
+// 2D and direct: the complete example; the Fox's locomotion tree beside clip states).
+TEST_F(VulkanTest, StateMachineParityWithBlendWeightsComputedWhereTheWalkEntersANode) {
+  const std::string fox = test::source_path("assets/fox/rig.json");
+  const std::string complete = test::data_path("controllers/complete/rig.json");
+  for (const std::string& manifest : {fox, complete}) {
+    auto rig = load_baked(manifest);
+    ASSERT_TRUE(rig);
+    EXPECT_EQ(vk::state_machine_shape(*rig).lazy_weights, 0u) << manifest;
+  }
+  test::ScopedEnv on("POSECAST_GPU_SM_LAZY_WEIGHTS", "1");
+  for (const std::string& manifest : {fox, complete}) {
+    auto rig = load_baked(manifest);
+    ASSERT_TRUE(rig);
+    EXPECT_EQ(vk::state_machine_shape(*rig).lazy_weights, 1u) << manifest;
+  }
+  expect_parity(*ctx_, fox, 300, 90, 44, false, false);
+  expect_parity(*ctx_, complete, 101, 120, 45, false, true);
+}
+
 // The full size for every parity rig: 1000 units x 1000 ticks. Minutes on lavapipe, so CI
 // runs these in the release build only (scripts/test); the runs above also run under the
 // sanitizers.
@@ -303,6 +325,19 @@ TEST(GpuStateMachineShape, ScratchIsPrivateWhereTheRigFits) {
   s = vk::state_machine_shape(rig);  // nothing to hold: 0, the buffer form (with empty buffers)
   EXPECT_EQ(s.private_weights, 0u);
   EXPECT_EQ(s.private_consumed_words, 0u);
+}
+
+// Lazy blend weights, where asked for, take one bit per node: rigs of at most
+// kLazyWeightsMaxNodes nodes.
+TEST(GpuStateMachineShape, BlendWeightsAreLazyOnRequestWhereEveryNodeHasABit) {
+  BakedRig rig;
+  rig.layers.resize(1);
+  rig.blend_nodes.resize(vk::StateMachineShape::kLazyWeightsMaxNodes);
+  EXPECT_EQ(vk::state_machine_shape(rig).lazy_weights, 0u);  // the default: up front
+  test::ScopedEnv on("POSECAST_GPU_SM_LAZY_WEIGHTS", "1");
+  EXPECT_EQ(vk::state_machine_shape(rig).lazy_weights, 1u);
+  rig.blend_nodes.resize(vk::StateMachineShape::kLazyWeightsMaxNodes + 1);
+  EXPECT_EQ(vk::state_machine_shape(rig).lazy_weights, 0u);
 }
 
 // Which indexing form (state_machine.comp, kSelectMax) each array of the parity rigs takes by
