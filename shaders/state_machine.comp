@@ -515,7 +515,8 @@ void compute_node_weights(uint nd) {
 // on dense64 it measured slower (119 registers against 80 on an H200). With it off, this shape of
 // the code (compute_node_weights called from two sites, one dead) is also how NVIDIA's compiler
 // (driver 580) builds the update best, as with div_d2: 80 registers and a 50,048-byte binary
-// against 98 and 53,888 with the loop body inline, 0.75x the pass's time (H200, 2026-12-24).
+// against 98 and 53,888 with the loop body inline, 0.86x the pass's time within the tick on an
+// H100 (2026-12-24, docs/performance.md).
 layout(constant_id = 10) const bool kLazyBlendWeights = false;
 uint g_weights_done;  // kLazyBlendWeights: bit nd set once node nd's weights are computed this update
 

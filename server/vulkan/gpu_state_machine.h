@@ -52,8 +52,8 @@ struct StateMachineShape {
   // 1 (constant 10, POSECAST_GPU_SM_LAZY_WEIGHTS=1, rigs of at most kLazyWeightsMaxNodes nodes:
   // one bit each): a blend node's child weights are computed where the update's tree walk first
   // enters it, as the CPU's push_frame, instead of every node's up front; the same results. Off by
-  // default: on dense64 (two trees) it measured 1.7x the pass's time on an H200 (119 registers
-  // against 80) and 1.17x on lavapipe, 2026-12-24 (docs/performance.md).
+  // default: on dense64 (two trees) it measured 1.7x the pass's time on an H200 and on an H100
+  // (119 registers against 80) and 1.17x on lavapipe, 2026-12-24 (docs/performance.md).
   static constexpr std::uint32_t kLazyWeightsMaxNodes = 32;
   std::uint32_t lazy_weights = 0;
   auto operator<=>(const StateMachineShape&) const = default;

@@ -444,9 +444,9 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     if (sm_local_size > 0)
       std::printf(", \"state_machine_features\": %u, \"state_machine_builtin_division\": %s, "
                   "\"state_machine_private_scratch\": {\"weights\": %u, \"consumed_words\": %u}, "
-                  "\"state_machine_select_max\": %u",
+                  "\"state_machine_select_max\": %u, \"state_machine_lazy_weights\": %s",
                   sm_shape.features, vb->state_machine_builtin_division() ? "true" : "false", sm_shape.private_weights,
-                  sm_shape.private_consumed_words, sm_shape.select_max);
+                  sm_shape.private_consumed_words, sm_shape.select_max, sm_shape.lazy_weights != 0 ? "true" : "false");
     std::printf(", \"roofline\": {\"bandwidth_gbs\": %.0f, \"link_gbs\": %.0f", o.bandwidth_gbs, o.link_gbs);
     for (const std::string& name : order) {
       const auto it = bytes.find(name);
