@@ -1,6 +1,7 @@
 // Shared declarations of the pose passes: the baked rig buffers (baked_layout.h, unchanged from
 // the CPU's BakedRig vectors), the per-tick buffers, and the math both sides do in the same order.
 // Every pass binds the same set 0 (bindings listed below); see docs/vulkan-backend.md.
+#extension GL_EXT_control_flow_attributes : require  // [[unroll]], [[dont_unroll]]
 #include "core/bake/baked_layout.h"
 
 layout(std430, set = 0, binding = 0) readonly buffer JointsBuf { BakedJoint joints[]; };

@@ -7,6 +7,15 @@
 // Included by pose_sample_blend.comp and pose_fused.comp after pose_common.glsl.
 #include "pose_math.glsl"
 
+// Specialized by GpuPoseEvaluator for the fused and sample_blend pipelines (the same bits in every
+// form). kChannelModes: the modes of the rig's animated channels (bit 0 Hermite, bit 1 slerp), so
+// that a rig with one mode compiles without the other's path (dense64: Hermite only).
+// kChannelLoop: a contributor's translation, rotation and scale go through one channel evaluation
+// in a loop instead of three inlined copies. On lavapipe each made sample_blend ~0.7x as long
+// (docs/performance.md, 2026-12-24); GPUs keep the general, unrolled form until measured there.
+layout(constant_id = 5) const uint kChannelModes = 3u;
+layout(constant_id = 6) const bool kChannelLoop = false;
+
 
 // K2: last key with time <= t through the uniform bucket index (cost independent of key count);
 // as cpu::locate_segment.
@@ -39,7 +48,8 @@ Segment locate_segment(uint tg, float t) {
 // One animated channel on its segment (4 components), as cpu::eval_channel.
 vec4 eval_segment(BakedChannel ch, Segment seg) {
   precise vec4 y;
-  if (ch.mode == CHANNEL_MODE_HERMITE) {
+  bool hermite_keys = kChannelModes == 1u || (kChannelModes != 2u && ch.mode == CHANNEL_MODE_HERMITE);
+  if (hermite_keys) {
     // Planes a, b, m0, v0 of key k, seg.stride vec4s apart (baked_layout.h, CHANNEL_MODE_HERMITE).
     uint base = (ch.first_coeff >> 2u) + 4u * seg.stride * seg.k;
     vec4 a = coeffs4[base], b = coeffs4[base + seg.stride], m0 = coeffs4[base + 2u * seg.stride],
@@ -163,6 +173,52 @@ void read_pass_through(inout bool read, uint idx, inout vec3 t, inout vec4 r, in
   read = true;
 }
 
+// Property k (0 translation, 1 rotation, 2 scale) of one contributor into the layer's
+// accumulator `a`: its channel's value where animated or written by default (the contributor's
+// reference pose subtracted on an additive layer, L5), else the unit's pose so far (L6
+// pass-through).
+void add_contributor_property(uint k, uint ch, ContribView con, Segment seg0, bool write_defaults, bool additive,
+                              PoseTransform ref, float w, bool first, uint idx, inout Acc a, inout bool wr_t,
+                              inout bool wr_r, inout bool wr_s, inout bool lp_read, inout vec3 out_t,
+                              inout vec4 out_r, inout vec3 out_s) {
+  if ((channels[ch + k].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
+    vec4 v = eval_contributor_channel(ch + k, con, seg0);
+    if (k == 0u) {
+      wr_t = true;
+      if (additive) {
+        precise vec3 d = v.xyz - v3(ref.t);
+        a.t = add_linear(a.t, d, w, first);
+      } else {
+        a.t = add_linear(a.t, v.xyz, w, first);
+      }
+    } else if (k == 1u) {
+      wr_r = true;
+      if (additive) {
+        a.r = add_rotation(a.r, quat_mul(quat_conjugate(v4(ref.r)), v), w, first);
+      } else {
+        a.r = add_rotation(a.r, v, w, first);
+      }
+    } else {
+      wr_s = true;
+      if (additive) {
+        precise vec3 d = v.xyz - v3(ref.s);
+        a.s = add_linear(a.s, d, w, first);
+      } else {
+        a.s = add_linear(a.s, v.xyz, w, first);
+      }
+    }
+    return;
+  }
+  if (kOneOverrideLayer) read_pass_through(lp_read, idx, out_t, out_r, out_s);
+  if (k == 0u) {
+    a.t = add_linear(a.t, additive ? vec3(0.0) : out_t, w, first);
+  } else if (k == 1u) {
+    a.r = add_rotation(a.r, additive ? vec4(0.0, 0.0, 0.0, 1.0) : out_r, w, first);
+  } else {
+    a.s = add_linear(a.s, additive ? vec3(0.0) : out_s, w, first);
+  }
+}
+
 // The local pose of joint j of `unit` (idx = unit * joint_count + j) after every layer;
 // writes frozen poses when a layer captures one. The caller stores the result (L6: the next
 // tick reads it back as `local_poses[idx]`).
@@ -245,46 +301,15 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
       PoseTransform ref;
       if (additive) ref = reference_poses[con.reference_pose + j];
       float w = con.weight;
-      // Translation
-      if ((channels[ch].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
-        vec3 v = eval_contributor_channel(ch, con, seg0).xyz;
-        wr_t = true;
-        if (additive) {
-          precise vec3 d = v - v3(ref.t);
-          a.t = add_linear(a.t, d, w, first);
-        } else {
-          a.t = add_linear(a.t, v, w, first);
-        }
+      // Translation, rotation, scale (k = 0, 1, 2).
+      if (kChannelLoop) {
+        [[dont_unroll]] for (uint k = 0u; k < 3u; ++k)
+          add_contributor_property(k, ch, con, seg0, write_defaults, additive, ref, w, first, idx, a, wr_t, wr_r,
+                                   wr_s, lp_read, out_t, out_r, out_s);
       } else {
-        if (kOneOverrideLayer) read_pass_through(lp_read, idx, out_t, out_r, out_s);
-        a.t = add_linear(a.t, additive ? vec3(0.0) : out_t, w, first);  // L6 pass-through
-      }
-      // Rotation
-      if ((channels[ch + 1u].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
-        vec4 v = eval_contributor_channel(ch + 1u, con, seg0);
-        wr_r = true;
-        if (additive) {
-          a.r = add_rotation(a.r, quat_mul(quat_conjugate(v4(ref.r)), v), w, first);
-        } else {
-          a.r = add_rotation(a.r, v, w, first);
-        }
-      } else {
-        if (kOneOverrideLayer) read_pass_through(lp_read, idx, out_t, out_r, out_s);
-        a.r = add_rotation(a.r, additive ? vec4(0.0, 0.0, 0.0, 1.0) : out_r, w, first);
-      }
-      // Scale
-      if ((channels[ch + 2u].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
-        vec3 v = eval_contributor_channel(ch + 2u, con, seg0).xyz;
-        wr_s = true;
-        if (additive) {
-          precise vec3 d = v - v3(ref.s);
-          a.s = add_linear(a.s, d, w, first);
-        } else {
-          a.s = add_linear(a.s, v, w, first);
-        }
-      } else {
-        if (kOneOverrideLayer) read_pass_through(lp_read, idx, out_t, out_r, out_s);
-        a.s = add_linear(a.s, additive ? vec3(0.0) : out_s, w, first);
+        [[unroll]] for (uint k = 0u; k < 3u; ++k)
+          add_contributor_property(k, ch, con, seg0, write_defaults, additive, ref, w, first, idx, a, wr_t, wr_r,
+                                   wr_s, lp_read, out_t, out_r, out_s);
       }
       wsum = wsum + w;
       first = false;

@@ -280,7 +280,26 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   auto p0 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_segments_code(), "pose_segments");
   if (!p0.ok()) return p0.status();
   segments_ = p0.take();
-  auto p1 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_sample_blend_code(), "pose_sample_blend");
+  // pose_sample_blend.glsl's kChannelModes and kChannelLoop (constants 5, 6), for both sampling
+  // pipelines: on CPU devices (lavapipe) each measured ~0.7x sample_blend's time (2026-12-24); GPUs
+  // keep the general, unrolled form until measured there. POSECAST_GPU_POSE_CHANNEL_MODES=0|1 and
+  // POSECAST_GPU_POSE_CHANNEL_LOOP=0|1 choose either on any device (the same bits).
+  {
+    const bool cpu_device = ctx_.info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
+    std::uint32_t modes = 0;
+    for (const baked::BakedChannel& ch : rig_->channels) {
+      if (ch.mode == baked::CHANNEL_MODE_HERMITE) modes |= 1u;
+      if (ch.mode == baked::CHANNEL_MODE_SLERP) modes |= 2u;
+    }
+    const bool specialize_modes = env_on("POSECAST_GPU_POSE_CHANNEL_MODES") ||
+                                  (cpu_device && !env_off("POSECAST_GPU_POSE_CHANNEL_MODES"));
+    channel_modes_ = specialize_modes && modes != 0 ? modes : 3u;
+    channel_loop_ = env_on("POSECAST_GPU_POSE_CHANNEL_LOOP") || (cpu_device && !env_off("POSECAST_GPU_POSE_CHANNEL_LOOP"));
+  }
+  // By constant ID (0-4 are the fused pass's; sample_blend has none of them).
+  const std::uint32_t sample_spec[] = {0u, kLocalSize, 0u, 0u, 0u, channel_modes_, channel_loop_ ? 1u : 0u};
+  auto p1 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_sample_blend_code(), "pose_sample_blend",
+                                         sample_spec);
   if (!p1.ok()) return p1.status();
   sample_blend_ = p1.take();
   if (fused_) {
@@ -294,7 +313,8 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     const bool pairs = !env_off("POSECAST_GPU_POSE_STORE64");
     // kJointCount: the rig's joint count compiled in; POSECAST_GPU_POSE_JOINTS_SPEC=0: from the push constant.
     const std::uint32_t joints = env_off("POSECAST_GPU_POSE_JOINTS_SPEC") ? 0u : joint_count_;
-    const std::uint32_t spec[] = {one_layer ? 1u : 0u, fused_local_size_, hoist ? 1u : 0u, pairs ? 1u : 0u, joints};
+    const std::uint32_t spec[] = {one_layer ? 1u : 0u, fused_local_size_, hoist ? 1u : 0u, pairs ? 1u : 0u, joints,
+                                  channel_modes_, channel_loop_ ? 1u : 0u};
     one_override_layer_ = one_layer;
     segment_per_contributor_ = hoist;
     auto p4 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_fused_code(), "pose_fused", spec);

@@ -189,6 +189,11 @@ class GpuPoseEvaluator {
   std::uint32_t fused_workgroup_cap() const { return fused_workgroup_cap_; }
   // Whether the fused pipeline is specialized for one override layer without mask or frozen pose.
   bool one_override_layer() const { return one_override_layer_; }
+  // The sampling pipelines' forms (pose_sample_blend.glsl): the animated channel modes compiled in
+  // (bit 0 Hermite, bit 1 slerp; 3: both, the general form) and whether a contributor's three
+  // properties go through one channel evaluation in a loop. By default specialized on CPU devices.
+  std::uint32_t channel_modes() const { return channel_modes_; }
+  bool channel_loop() const { return channel_loop_; }
   // Where the rig's local poses are memoryless (local_poses_memoryless: no later tick reads
   // them), a run evaluates only the units it reads back (fused or separate passes); the others' are
   // evaluated, from the inputs still in the buffers, when download_state asks for them: the same
@@ -252,6 +257,8 @@ class GpuPoseEvaluator {
   std::uint32_t fused_workgroup_cap_ = kDefaultFusedWorkgroupCap;  // set_fused_workgroup_cap
   std::uint32_t segment_groups_ = 0;  // time groups per contributor slot in kSegments, 0 = off
   bool one_override_layer_ = false;  // the fused pipeline is specialized for one plain layer
+  std::uint32_t channel_modes_ = 3;  // kChannelModes of the sampling pipelines
+  bool channel_loop_ = false;        // kChannelLoop of the sampling pipelines
   bool segment_per_contributor_ = false;  // the fused pipeline is specialized for one time group
   std::uint32_t stamps_written_ = 0;
   CommandSlot slot_;

@@ -295,6 +295,8 @@ struct FusedForm {
   bool one_override_layer = false;
   std::uint32_t segment_groups = 0;
   bool segment_per_contributor = false;
+  std::uint32_t channel_modes = 0;  // the sampling pipelines' kChannelModes and kChannelLoop
+  bool channel_loop = false;
 };
 
 // Runs `ticks` ticks on both backends from the same state and compares every unit each tick.
@@ -310,7 +312,9 @@ void run_parity(vk::VulkanContext& ctx, std::shared_ptr<const BakedRig> rig, std
   auto created = vk::GpuPoseEvaluator::create(ctx, rig, units, passes);
   ASSERT_TRUE(created.ok()) << created.status().message;
   vk::GpuPoseEvaluator& gpu = *created.value();
-  if (form != nullptr) *form = {gpu.one_override_layer(), gpu.segment_groups(), gpu.segment_per_contributor()};
+  if (form != nullptr)
+    *form = {gpu.one_override_layer(), gpu.segment_groups(), gpu.segment_per_contributor(), gpu.channel_modes(),
+             gpu.channel_loop()};
   ASSERT_TRUE(gpu.upload_state(cpu.local_poses, cpu.frozen_poses).ok());
   std::vector<std::uint32_t> all(units);
   for (std::uint32_t u = 0; u < units; ++u) all[u] = u;
@@ -478,6 +482,70 @@ TEST_F(VulkanTest, D4_PosesAreTheCpusBitForBitWhereDivisionAndSqrtAreCorrectlyRo
   ASSERT_TRUE(bake_skeleton_and_clips(source, *dense, diag)) << diag.to_string();
   use_one_override_layer(*dense);
   check("dense64, one override layer", dense, 1.0f, vk::PosePasses::kFused);
+}
+
+// The sampling pipelines' forms (pose_sample_blend.glsl): the animated channel modes compiled in
+// (kChannelModes) and a contributor's three properties through one channel evaluation in a loop
+// (kChannelLoop), both by default on CPU devices only, POSECAST_GPU_POSE_CHANNEL_MODES and
+// POSECAST_GPU_POSE_CHANNEL_LOOP either way on any. Every form gives the CPU's bits (D4, as
+// above), fused and separate, on rigs of Hermite keys only (dense64), of slerp keys only (the Fox,
+// its three Hermite channels made constant) and of both (the authored rig).
+TEST_F(VulkanTest, D4_EverySamplingFormGivesTheCpusBits) {
+  if (ctx_->info().driver_name != "llvmpipe" && ctx_->info().name.find("llvmpipe") == std::string::npos)
+    GTEST_SKIP() << ctx_->info().name << ": division and square root not known to be correctly rounded";
+  std::mt19937 rng(61);
+  Rig source = workloads::dense64_rig();
+  Diagnostics diag;
+  auto dense = std::make_shared<BakedRig>();
+  ASSERT_TRUE(bake_skeleton_and_clips(source, *dense, diag)) << diag.to_string();
+  std::shared_ptr<BakedRig> slerp = fox_rig(rng);
+  ASSERT_TRUE(slerp);
+  for (BakedChannel& ch : slerp->channels)
+    if (ch.mode == CHANNEL_MODE_HERMITE) ch.mode = CHANNEL_MODE_CONSTANT;  // its first key's a: a constant
+  struct Case {
+    const char* what;
+    std::shared_ptr<BakedRig> rig;
+    float metres_per_unit;
+    std::uint32_t modes;  // the rig's animated channel modes
+  };
+  const Case cases[] = {{"dense64", dense, 1.0f, 1u}, {"Fox, slerp only", slerp, 0.01f, 2u},
+                        {"authored", authored_rig(rng), 1.0f, 3u}};
+  for (const Case& c : cases) {
+    ASSERT_TRUE(c.rig);
+    for (bool modes : {true, false}) {
+      for (bool loop : {true, false}) {
+        test::ScopedEnv m("POSECAST_GPU_POSE_CHANNEL_MODES", modes ? "1" : "0");
+        test::ScopedEnv l("POSECAST_GPU_POSE_CHANNEL_LOOP", loop ? "1" : "0");
+        for (vk::PosePasses passes : {vk::PosePasses::kSeparate, vk::PosePasses::kFused}) {
+          SCOPED_TRACE(std::string(c.what) + (modes ? ", modes compiled in" : ", every mode") +
+                       (loop ? ", channel loop" : ", unrolled") +
+                       (passes == vk::PosePasses::kFused ? ", fused" : ", separate"));
+          FusedForm form;
+          BitParity bits;
+          run_parity(*ctx_, c.rig, 64, 3, 62, c.metres_per_unit, passes, &form, &bits);
+          EXPECT_EQ(form.channel_modes, modes ? c.modes : 3u);
+          EXPECT_EQ(form.channel_loop, loop);
+          EXPECT_GT(bits.compared, 0u);
+          EXPECT_EQ(bits.local, 0u) << "of " << bits.compared << " local poses";
+          EXPECT_EQ(bits.matrices, 0u) << "of " << bits.compared << " model / skinning matrices";
+        }
+      }
+    }
+  }
+}
+
+// The defaults: the specialized forms on CPU devices (measured faster on lavapipe), the general
+// unrolled form on GPUs (the form measured there).
+TEST_F(VulkanTest, SamplingFormsAreSpecializedByDefaultOnCpuDevicesOnly) {
+  Rig source = workloads::dense64_rig();
+  Diagnostics diag;
+  auto dense = std::make_shared<BakedRig>();
+  ASSERT_TRUE(bake_skeleton_and_clips(source, *dense, diag)) << diag.to_string();
+  auto gpu = vk::GpuPoseEvaluator::create(*ctx_, dense, 4);
+  ASSERT_TRUE(gpu.ok()) << gpu.status().message;
+  const bool cpu_device = ctx_->info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
+  EXPECT_EQ(gpu.value()->channel_modes(), cpu_device ? 1u : 3u);
+  EXPECT_EQ(gpu.value()->channel_loop(), cpu_device);
 }
 
 }  // namespace
