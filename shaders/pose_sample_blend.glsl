@@ -307,9 +307,50 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
           add_contributor_property(k, ch, con, seg0, write_defaults, additive, ref, w, first, idx, a, wr_t, wr_r,
                                    wr_s, lp_read, out_t, out_r, out_s);
       } else {
-        [[unroll]] for (uint k = 0u; k < 3u; ++k)
-          add_contributor_property(k, ch, con, seg0, write_defaults, additive, ref, w, first, idx, a, wr_t, wr_r,
-                                   wr_s, lp_read, out_t, out_r, out_s);
+        // The three properties written out: the form the GPUs run and were measured with (the
+        // same operations as add_contributor_property; one of the two goes once GPUs have timed
+        // the loop, docs/performance.md).
+        // Translation
+        if ((channels[ch].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
+          vec3 v = eval_contributor_channel(ch, con, seg0).xyz;
+          wr_t = true;
+          if (additive) {
+            precise vec3 d = v - v3(ref.t);
+            a.t = add_linear(a.t, d, w, first);
+          } else {
+            a.t = add_linear(a.t, v, w, first);
+          }
+        } else {
+          if (kOneOverrideLayer) read_pass_through(lp_read, idx, out_t, out_r, out_s);
+          a.t = add_linear(a.t, additive ? vec3(0.0) : out_t, w, first);  // L6 pass-through
+        }
+        // Rotation
+        if ((channels[ch + 1u].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
+          vec4 v = eval_contributor_channel(ch + 1u, con, seg0);
+          wr_r = true;
+          if (additive) {
+            a.r = add_rotation(a.r, quat_mul(quat_conjugate(v4(ref.r)), v), w, first);
+          } else {
+            a.r = add_rotation(a.r, v, w, first);
+          }
+        } else {
+          if (kOneOverrideLayer) read_pass_through(lp_read, idx, out_t, out_r, out_s);
+          a.r = add_rotation(a.r, additive ? vec4(0.0, 0.0, 0.0, 1.0) : out_r, w, first);
+        }
+        // Scale
+        if ((channels[ch + 2u].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
+          vec3 v = eval_contributor_channel(ch + 2u, con, seg0).xyz;
+          wr_s = true;
+          if (additive) {
+            precise vec3 d = v - v3(ref.s);
+            a.s = add_linear(a.s, d, w, first);
+          } else {
+            a.s = add_linear(a.s, v, w, first);
+          }
+        } else {
+          if (kOneOverrideLayer) read_pass_through(lp_read, idx, out_t, out_r, out_s);
+          a.s = add_linear(a.s, additive ? vec3(0.0) : out_s, w, first);
+        }
       }
       wsum = wsum + w;
       first = false;
