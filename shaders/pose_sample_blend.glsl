@@ -11,8 +11,9 @@
 // form). kChannelModes: the modes of the rig's animated channels (bit 0 Hermite, bit 1 slerp), so
 // that a rig with one mode compiles without the other's path (dense64: Hermite only).
 // kChannelLoop: a contributor's translation, rotation and scale go through one channel evaluation
-// in a loop instead of three inlined copies. On lavapipe each made sample_blend ~0.7x as long
-// (docs/performance.md, 2026-12-24); GPUs keep the general, unrolled form until measured there.
+// in a loop instead of three inlined copies. On lavapipe the two made sample_blend 0.49x as long
+// for dense64 and 0.69x for the Fox (docs/performance.md, 2026-12-24); GPUs keep the general,
+// unrolled form until measured there.
 layout(constant_id = 5) const uint kChannelModes = 3u;
 layout(constant_id = 6) const bool kChannelLoop = false;
 

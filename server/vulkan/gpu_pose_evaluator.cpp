@@ -281,8 +281,8 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   if (!p0.ok()) return p0.status();
   segments_ = p0.take();
   // pose_sample_blend.glsl's kChannelModes and kChannelLoop (constants 5, 6), for both sampling
-  // pipelines: on CPU devices (lavapipe) each measured ~0.7x sample_blend's time (2026-12-24); GPUs
-  // keep the general, unrolled form until measured there. POSECAST_GPU_POSE_CHANNEL_MODES=0|1 and
+  // pipelines: on CPU devices (lavapipe) together 0.49x sample_blend's time for dense64 and 0.69x
+  // for the Fox (2026-12-24); GPUs keep the general, unrolled form until measured there. POSECAST_GPU_POSE_CHANNEL_MODES=0|1 and
   // POSECAST_GPU_POSE_CHANNEL_LOOP=0|1 choose either on any device (the same bits).
   {
     const bool cpu_device = ctx_.info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
