@@ -31,7 +31,7 @@ layout(std430, set = 0, binding = 15) readonly buffer MaskBuf { float mask_weigh
 layout(std430, set = 0, binding = 16) readonly buffer RefPoseBuf { PoseTransform reference_poses[]; };
 layout(std430, set = 0, binding = 17) buffer FrozenBuf { PoseTransform frozen_poses[]; };  // (unit*layers+layer)*joints+joint
 // Per unit: nonzero = the fused pass writes its model and skinning matrices (the host reads them).
-// After the unit_stride flags, the same units as a list, ascending (read_unit).
+// After the unit_stride flags, the same units as a list, ascending (pass_unit).
 layout(std430, set = 0, binding = 18) readonly buffer MatrixUnitsBuf { uint matrix_units[]; };
 layout(std430, set = 0, binding = 19) buffer FloatCurvesBuf { float float_curves[]; };  // unit*float_curve_count+slot
 // K2 segments located once per (unit, contributor slot, time group) by pose_segments.comp:
@@ -54,7 +54,7 @@ layout(push_constant) uniform Push {
   uint unit_stride;            // units per record plane of contributors and requests (the buffers' capacity)
   // 1: the pose passes evaluate only the units flagged in matrix_units (those the host reads),
   // for rigs whose local poses no later tick reads (GpuPoseEvaluator, memoryless): each pass is
-  // then dispatched over the read_unit_count units of the list (read_unit), not over every unit.
+  // then dispatched over the read_unit_count units of the list (pass_unit), not over every unit.
   uint read_units_only;
   uint read_unit_count;
 } pc;
