@@ -11,9 +11,10 @@
 // form). kChannelModes: the modes of the rig's animated channels (bit 0 Hermite, bit 1 slerp), so
 // that a rig with one mode compiles without the other's path (dense64: Hermite only).
 // kChannelLoop: a contributor's translation, rotation and scale go through one channel evaluation
-// in a loop instead of three inlined copies. On lavapipe the two made sample_blend 0.49x as long
-// for dense64 and 0.69x for the Fox (docs/performance.md, 2026-12-24); GPUs keep the general,
-// unrolled form until measured there.
+// in a loop the compiler keeps instead of unrolled into three copies. On lavapipe the two made
+// sample_blend 0.49x as long for dense64 and 0.69x for the Fox; on an H200 the loop made the pose
+// pass 1.08-1.17x as long and the modes changed nothing beyond the runs' spread, so GPUs keep the
+// general, unrolled form (docs/performance.md, 2026-12-24).
 layout(constant_id = 5) const uint kChannelModes = 3u;
 layout(constant_id = 6) const bool kChannelLoop = false;
 
@@ -302,56 +303,16 @@ PoseTransform sample_blend_joint(uint unit, uint j, uint idx) {
       PoseTransform ref;
       if (additive) ref = reference_poses[con.reference_pose + j];
       float w = con.weight;
-      // Translation, rotation, scale (k = 0, 1, 2).
+      // Translation, rotation, scale (k = 0, 1, 2): on CPU devices in a loop, on GPUs unrolled
+      // (each property's code inlined with its k folded; docs/performance.md, "The sampling forms").
       if (kChannelLoop) {
         [[dont_unroll]] for (uint k = 0u; k < 3u; ++k)
           add_contributor_property(k, ch, con, seg0, write_defaults, additive, ref, w, first, idx, a, wr_t, wr_r,
                                    wr_s, lp_read, out_t, out_r, out_s);
       } else {
-        // The three properties written out: the form the GPUs run and were measured with (the
-        // same operations as add_contributor_property; one of the two goes once GPUs have timed
-        // the loop, docs/performance.md).
-        // Translation
-        if ((channels[ch].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
-          vec3 v = eval_contributor_channel(ch, con, seg0).xyz;
-          wr_t = true;
-          if (additive) {
-            precise vec3 d = v - v3(ref.t);
-            a.t = add_linear(a.t, d, w, first);
-          } else {
-            a.t = add_linear(a.t, v, w, first);
-          }
-        } else {
-          if (kOneOverrideLayer) read_pass_through(lp_read, idx, out_t, out_r, out_s);
-          a.t = add_linear(a.t, additive ? vec3(0.0) : out_t, w, first);  // L6 pass-through
-        }
-        // Rotation
-        if ((channels[ch + 1u].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
-          vec4 v = eval_contributor_channel(ch + 1u, con, seg0);
-          wr_r = true;
-          if (additive) {
-            a.r = add_rotation(a.r, quat_mul(quat_conjugate(v4(ref.r)), v), w, first);
-          } else {
-            a.r = add_rotation(a.r, v, w, first);
-          }
-        } else {
-          if (kOneOverrideLayer) read_pass_through(lp_read, idx, out_t, out_r, out_s);
-          a.r = add_rotation(a.r, additive ? vec4(0.0, 0.0, 0.0, 1.0) : out_r, w, first);
-        }
-        // Scale
-        if ((channels[ch + 2u].flags & CHANNEL_FLAG_ANIMATED) != 0u || write_defaults) {
-          vec3 v = eval_contributor_channel(ch + 2u, con, seg0).xyz;
-          wr_s = true;
-          if (additive) {
-            precise vec3 d = v - v3(ref.s);
-            a.s = add_linear(a.s, d, w, first);
-          } else {
-            a.s = add_linear(a.s, v, w, first);
-          }
-        } else {
-          if (kOneOverrideLayer) read_pass_through(lp_read, idx, out_t, out_r, out_s);
-          a.s = add_linear(a.s, additive ? vec3(0.0) : out_s, w, first);
-        }
+        [[unroll]] for (uint k = 0u; k < 3u; ++k)
+          add_contributor_property(k, ch, con, seg0, write_defaults, additive, ref, w, first, idx, a, wr_t, wr_r,
+                                   wr_s, lp_read, out_t, out_r, out_s);
       }
       wsum = wsum + w;
       first = false;

@@ -282,8 +282,9 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   segments_ = p0.take();
   // pose_sample_blend.glsl's kChannelModes and kChannelLoop (constants 5, 6), for both sampling
   // pipelines: on CPU devices (lavapipe) together 0.49x sample_blend's time for dense64 and 0.69x
-  // for the Fox (2026-12-24); GPUs keep the general, unrolled form until measured there. POSECAST_GPU_POSE_CHANNEL_MODES=0|1 and
-  // POSECAST_GPU_POSE_CHANNEL_LOOP=0|1 choose either on any device (the same bits).
+  // for the Fox; on an H200 the loop cost the pose pass 1.08-1.17x and the modes were within the
+  // spread, so GPUs keep the general, unrolled form (2026-12-24). POSECAST_GPU_POSE_CHANNEL_MODES=0|1
+  // and POSECAST_GPU_POSE_CHANNEL_LOOP=0|1 choose either on any device (the same bits).
   {
     const bool cpu_device = ctx_.info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
     std::uint32_t modes = 0;

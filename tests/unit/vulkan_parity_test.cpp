@@ -535,7 +535,7 @@ TEST_F(VulkanTest, D4_EverySamplingFormGivesTheCpusBits) {
 }
 
 // The defaults: the specialized forms on CPU devices (measured faster on lavapipe), the general
-// unrolled form on GPUs (the form measured there).
+// unrolled form on GPUs (the loop measured slower on an H200, the modes no faster).
 TEST_F(VulkanTest, SamplingFormsAreSpecializedByDefaultOnCpuDevicesOnly) {
   Rig source = workloads::dense64_rig();
   Diagnostics diag;
