@@ -31,6 +31,9 @@ int main(int argc, char** argv) {
   app.add_option("--history-seconds", o.history_seconds, "QueryPose history");
   app.add_option("--gpu-readback", o.gpu_readback,
                  "with --backend vulkan: streamed (poses of the units subscriptions hold) or all (the whole world)");
+  app.add_option("--cpu-poses", o.cpu_poses,
+                 "with --backend cpu: all (every unit's poses each tick) or streamed (where a rig's poses are "
+                 "memoryless, only the units subscriptions hold)");
   // Parse once for --config, then apply the file and parse the command line again over it.
   try {
     app.parse(argc, argv);

@@ -19,6 +19,7 @@
 #include "core/bake/baked_rig.h"
 #include "core/import/rig_loader.h"
 #include "core/import/unity/unity_import.h"
+#include "core/runtime/cpu/cpu_backend.h"
 #include "core/runtime/cpu/hierarchy.h"
 #include "core/scenario/parameter_script.h"
 #include "core/stream/codec_rig.h"
@@ -249,13 +250,19 @@ Status Engine::start(std::vector<PreparedRig> rigs) {
     bo.log = [](const std::string& line) { std::fprintf(stderr, "posecastd: %s\n", line.c_str()); };
     auto backend = vk::VulkanBackend::create(bo);
     if (!backend.ok()) return error(kFailedPrecondition, "--backend vulkan: " + backend.status().message);
-    std::unique_ptr<vk::VulkanBackend> b = backend.take();
-    if (streamed) streamed_gpu_ = b.get();
-    world_.set_backend(std::move(b));
+    world_.set_backend(backend.take());
+    streamed_poses_ = state_on_gpu_ = streamed;
 #else
     return error(kUnimplemented, "--backend vulkan: posecastd was built without Vulkan (POSECAST_WITH_VULKAN=OFF)");
 #endif
-  } else if (options_.backend != "cpu") {
+  } else if (options_.backend == "cpu") {
+    // --cpu-poses streamed: where a rig's poses are memoryless, only the streamed units' poses are
+    // evaluated each tick (the others' when something syncs the World).
+    if (options_.cpu_poses == "streamed") {
+      world_.set_backend(std::make_unique<CpuBackend>(CpuBackendOptions{options_.threads, true}));
+      streamed_poses_ = true;
+    }
+  } else {
     return error(kInvalidArgument, "--backend: unknown backend \"" + options_.backend + "\"");
   }
   v1::LoadRigResponse ignored;
@@ -328,9 +335,7 @@ void Engine::run() {
 
 void Engine::tick_once(float dt) {
   if (options_.demo_units > 0) drive_demo(dt);
-#if defined(POSECAST_WITH_VULKAN)
-  if (streamed_gpu_) impl_->select_readback(*streamed_gpu_);
-#endif
+  if (streamed_poses_) impl_->select_readback();
   world_.tick(dt);
   record_history();
   publish_events();
@@ -613,7 +618,7 @@ Status Engine::debug_view(const v1::GetDebugViewRequest& req, v1::GetDebugViewRe
     if (!rig_of_unit(req.unit_ids(i)))
       return error(kNotFound, "unit_ids[" + std::to_string(i) + "]: unknown unit " + std::to_string(req.unit_ids(i)));
   out.set_tick(world_.tick_count());
-  if (streamed_gpu_) world_.sync();  // layer states live on the GPU: bring them back (rare, on demand)
+  if (state_on_gpu_) world_.sync();  // layer states live on the GPU: bring them back (rare, on demand)
   for (UnitId u : req.unit_ids()) {
     const std::optional<UnitDebugView> v = world_.debug_view(u);
     v1::UnitDebugView* d = out.add_units();

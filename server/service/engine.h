@@ -28,10 +28,6 @@ template <typename T>
 class RepeatedPtrField;
 }  // namespace google::protobuf
 
-namespace posecast::vk {
-class VulkanBackend;
-}
-
 namespace posecast::v1 {
 class LoadRigResponse;
 class ListRigsResponse;
@@ -212,9 +208,12 @@ class Engine {
   ServiceOptions options_;
   World world_;
   std::vector<RigEntry> rigs_;
-  // --backend vulkan --gpu-readback streamed: the backend (owned by world_) that is told each
-  // tick which units to read back; null otherwise (every unit's poses are in the World).
-  vk::VulkanBackend* streamed_gpu_ = nullptr;
+  // --backend vulkan --gpu-readback streamed or --backend cpu --cpu-poses streamed: the World is
+  // told each tick which units' poses are read (World::read_poses_of), and only theirs are exact
+  // in it after the tick; false: every unit's are.
+  bool streamed_poses_ = false;
+  // --backend vulkan --gpu-readback streamed: layer states live on the GPU between syncs.
+  bool state_on_gpu_ = false;
 
   // Per unit id (ids are dense and never reused): rig, root, live flag.
   struct UnitInfo {

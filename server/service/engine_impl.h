@@ -119,11 +119,10 @@ struct Engine::Impl {
     std::vector<baked::Mat3x4> root;   // per unit
   };
   std::vector<HistorySlot> history;
-  // --gpu-readback streamed: the units some group's interest holds this tick (ascending), the
-  // only ones whose poses the GPU reads back and the history keeps; per rig, their slots.
+  // Engine::streamed_poses_: the units some group's interest holds this tick (ascending), the
+  // only ones whose poses the backend brings into the World and the history keeps.
   std::vector<UnitId> readback_units;
-  std::vector<std::vector<std::uint32_t>> readback_slots;
-  void select_readback(vk::VulkanBackend& gpu);
+  void select_readback();
   void init_history();
   void record_history();
   Status query_pose(const v1::QueryPoseRequest& req, v1::QueryPoseResponse& out) const;

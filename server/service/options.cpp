@@ -90,12 +90,13 @@ bool read_all(const Reader& r, const std::string& path, ServiceOptions& o, std::
          num("max_units_per_request", o.max_units_per_request, 1, kMaxU32) &&
          num("max_subscribers", o.max_subscribers, 0, kMaxU32) &&
          num("max_event_streams", o.max_event_streams, 0, kMaxU32) &&
-         num("history_seconds", o.history_seconds, 0.0, 3600.0) && str("gpu_readback", o.gpu_readback);
+         num("history_seconds", o.history_seconds, 0.0, 3600.0) && str("gpu_readback", o.gpu_readback) &&
+         str("cpu_poses", o.cpu_poses);
 }
 
 const char* const kKeys[] = {"listen", "rigs", "tick_hz", "backend", "device", "threads", "demo", "demo_rig",
                              "max_message_bytes", "max_units_per_request", "max_subscribers",
-                             "max_event_streams", "history_seconds", "gpu_readback"};
+                             "max_event_streams", "history_seconds", "gpu_readback", "cpu_poses"};
 
 bool known_key(const std::string& k) {
   for (const char* key : kKeys)
@@ -177,6 +178,10 @@ bool validate_options(const ServiceOptions& o, std::string& error) {
   }
   if (o.gpu_readback != "streamed" && o.gpu_readback != "all") {
     error = "--gpu-readback: must be streamed or all, not \"" + o.gpu_readback + "\"";
+    return false;
+  }
+  if (o.cpu_poses != "streamed" && o.cpu_poses != "all") {
+    error = "--cpu-poses: must be streamed or all, not \"" + o.cpu_poses + "\"";
     return false;
   }
   if (o.threads > 1024) {

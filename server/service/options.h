@@ -24,11 +24,16 @@ struct ServiceOptions {
   // --backend vulkan: which poses the GPU sends back each tick. "streamed": the units some
   // subscription's interest holds (QueryPose history keeps those); "all": the whole world.
   std::string gpu_readback = "streamed";
+  // --backend cpu: which poses each tick evaluates. "all": every unit's; "streamed": where a
+  // rig's poses are memoryless (local_poses_memoryless), only those of the units some
+  // subscription's interest holds (QueryPose history keeps those), as the GPU does.
+  std::string cpu_poses = "all";
 };
 
 // Reads a YAML or JSON file (chosen by content: JSON if it starts with '{') holding any of the
 // keys above (listen, rigs, tick_hz, backend, device, threads, demo, demo_rig, max_message_bytes,
-// max_units_per_request, max_subscribers, max_event_streams, history_seconds, gpu_readback) into `out`.
+// max_units_per_request, max_subscribers, max_event_streams, history_seconds, gpu_readback,
+// cpu_poses) into `out`.
 // On error returns false with a message naming the file and key; `out` is then unchanged.
 bool load_config(const std::string& path, ServiceOptions& out, std::string& error);
 

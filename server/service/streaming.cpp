@@ -443,8 +443,7 @@ void Engine::Impl::init_history() {
   history.resize(static_cast<std::size_t>(std::max(2.0, n)));
 }
 
-#if defined(POSECAST_WITH_VULKAN)
-void Engine::Impl::select_readback(vk::VulkanBackend& gpu) {
+void Engine::Impl::select_readback() {
   readback_units.clear();
   const std::uint64_t tick = engine.world_.tick_count() + 1;  // the tick about to run
   for (Group& g : groups) {
@@ -453,13 +452,8 @@ void Engine::Impl::select_readback(vk::VulkanBackend& gpu) {
   }
   std::sort(readback_units.begin(), readback_units.end());
   readback_units.erase(std::unique(readback_units.begin(), readback_units.end()), readback_units.end());
-  readback_slots.resize(engine.world_.rig_count());
-  for (auto& slots : readback_slots) slots.clear();
-  for (UnitId u : readback_units)
-    if (const auto at = engine.world_.slot_of(u)) readback_slots[at->rig].push_back(at->slot);
-  for (std::size_t r = 0; r < readback_slots.size(); ++r) gpu.subscribe(static_cast<std::uint32_t>(r), readback_slots[r]);
+  engine.world_.read_poses_of(readback_units);
 }
-#endif
 
 void Engine::Impl::record_history() {
   const std::uint64_t tick = engine.world_.tick_count();
@@ -472,8 +466,9 @@ void Engine::Impl::record_history() {
   h.skin.clear();
   h.root.clear();
   const World& world = engine.world_;
-  // With --gpu-readback streamed only the streamed units' poses are exact in the World.
-  const std::vector<UnitId>& kept = engine.streamed_gpu_ ? readback_units : engine.live_;
+  // With --gpu-readback streamed (--cpu-poses streamed) only the streamed units' poses are exact
+  // in the World.
+  const std::vector<UnitId>& kept = engine.streamed_poses_ ? readback_units : engine.live_;
   for (UnitId u : kept) {
     if (!world.alive(u)) continue;
     const auto model = world.model_pose(u);
@@ -501,11 +496,14 @@ Status Engine::Impl::query_pose(const v1::QueryPoseRequest& req, v1::QueryPoseRe
   for (int i = 0; i < req.unit_ids_size(); ++i) {
     const auto it = std::lower_bound(h.ids.begin(), h.ids.end(), req.unit_ids(i));
     if (it == h.ids.end() || *it != req.unit_ids(i)) {
-      if (engine.streamed_gpu_ && engine.rig_of_unit(req.unit_ids(i)))
+      if (engine.streamed_poses_ && engine.rig_of_unit(req.unit_ids(i)))
         return error(kNotFound, "unit_ids[" + std::to_string(i) + "]: unit " + std::to_string(req.unit_ids(i)) +
                                     " was not streamed at tick " + std::to_string(t) +
-                                    " (posecastd --backend vulkan --gpu-readback streamed keeps the poses of streamed "
-                                    "units; --gpu-readback all keeps every unit's)");
+                                    (engine.state_on_gpu_
+                                         ? " (posecastd --backend vulkan --gpu-readback streamed keeps the poses of "
+                                           "streamed units; --gpu-readback all keeps every unit's)"
+                                         : " (posecastd --backend cpu --cpu-poses streamed keeps the poses of streamed "
+                                           "units; --cpu-poses all keeps every unit's)"));
       return error(kNotFound, "unit_ids[" + std::to_string(i) + "]: unit " + std::to_string(req.unit_ids(i)) +
                                   " did not exist at tick " + std::to_string(t));
     }

@@ -86,6 +86,7 @@ VkStatus VulkanBackend::hook(std::string_view step) const {
 }
 
 void VulkanBackend::subscribe(std::uint32_t rig, std::span<const std::uint32_t> slots) {
+  if (cpu_) cpu_->subscribe(rig, slots);
   if (subscribed_.size() <= rig) subscribed_.resize(rig + 1);
   std::vector<std::uint32_t>& kept = subscribed_[rig];
   kept.assign(slots.begin(), slots.end());  // keeps its capacity: no allocation per tick
@@ -111,7 +112,14 @@ void VulkanBackend::fall_back(const VkStatus& why) {
   log("Vulkan backend failed (" + why.message + "); the world continues on the CPU backend");
   rigs_.clear();
   sm_pipelines_.reset();
-  cpu_ = std::make_unique<CpuBackend>(options_.fallback_threads);
+  // With Readback::kEvents the host reads only the subscribed units' poses each tick, so the CPU
+  // evaluates only theirs where a rig's poses are memoryless (and the rest at a sync), as the GPU
+  // did: at a million units evaluating every pose would take it seconds per tick.
+  CpuBackendOptions co;
+  co.threads = options_.fallback_threads;
+  co.poses_of_read_units_only = options_.readback == Readback::kEvents && !options_.evaluate_every_pose;
+  cpu_ = std::make_unique<CpuBackend>(co);
+  for (std::size_t rig = 0; rig < subscribed_.size(); ++rig) cpu_->subscribe(static_cast<std::uint32_t>(rig), subscribed_[rig]);
 }
 
 VkStatus VulkanBackend::resync(WorldData& world) {
@@ -251,7 +259,11 @@ void VulkanBackend::before_units_change(WorldData& world, std::uint32_t rig, std
     return;
   }
   finish_tick(world);
-  if (fell_back_ || dirty_ || rig >= rigs_.size() || !rigs_[rig] || rig >= world.rigs.size()) return;
+  if (fell_back_) {
+    cpu_->before_units_change(world, rig, units_after);  // the poses it left out
+    return;
+  }
+  if (dirty_ || rig >= rigs_.size() || !rigs_[rig] || rig >= world.rigs.size()) return;
   RigGpu& g = *rigs_[rig];
   if (!g.pose || units_after <= g.pose->capacity()) return;
   // Growing past the room: the edits so far (which fit) and the larger buffers now, before the
@@ -383,7 +395,11 @@ VkStatus VulkanBackend::download(WorldData& world) {
 
 void VulkanBackend::sync_to_world(WorldData& world) {
   finish_tick(world);
-  if (fell_back_ || !host_stale_) return;
+  if (fell_back_) {
+    cpu_->sync_to_world(world);
+    return;
+  }
+  if (!host_stale_) return;
   const VkStatus s = download(world);
   host_stale_ = false;
   if (!s.ok()) {

@@ -123,8 +123,9 @@ class VulkanBackend final : public Backend {
   const std::string& fallback_reason() const { return fallback_reason_; }
 
   // Readback::kEvents: the slots of rig `rig` whose local/model/skinning poses are copied into
-  // WorldData every tick (the units a client subscribes to); duplicates count once.
-  void subscribe(std::uint32_t rig, std::span<const std::uint32_t> slots);
+  // WorldData every tick (the units a client subscribes to); duplicates count once. After a
+  // fallback, the CPU backend evaluates only theirs where the rig's poses are memoryless.
+  void subscribe(std::uint32_t rig, std::span<const std::uint32_t> slots) override;
 
   // Test hook: called before each GPU step with its name ("resync", "tick", "finish", "sync",
   // "grow": larger buffers for created units); a result

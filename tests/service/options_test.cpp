@@ -47,6 +47,7 @@ TEST(ServiceOptions, DeployExampleConfigHoldsTheDefaults) {
   o.max_event_streams = 9;
   o.history_seconds = 9;
   o.gpu_readback = "all";
+  o.cpu_poses = "streamed";
   std::string error;
   ASSERT_TRUE(service::load_config(std::string(POSECAST_SOURCE_DIR) + "/deploy/posecastd.yaml", o, error)) << error;
   const service::ServiceOptions d;
@@ -64,6 +65,7 @@ TEST(ServiceOptions, DeployExampleConfigHoldsTheDefaults) {
   EXPECT_EQ(o.max_event_streams, d.max_event_streams);
   EXPECT_EQ(o.history_seconds, d.history_seconds);
   EXPECT_EQ(o.gpu_readback, d.gpu_readback);
+  EXPECT_EQ(o.cpu_poses, d.cpu_poses);
   EXPECT_TRUE(service::validate_options(o, error)) << error;
 }
 
@@ -90,6 +92,13 @@ TEST(ServiceOptions, BadConfigsNameTheKeyAndChangeNothing) {
   ASSERT_TRUE(service::load_config(write_temp("g.yaml", "gpu_readback: all\n"), g, error)) << error;
   EXPECT_EQ(g.gpu_readback, "all");
   EXPECT_TRUE(service::validate_options(g, error)) << error;
+  service::ServiceOptions c;
+  c.cpu_poses = "read";
+  EXPECT_FALSE(service::validate_options(c, error));
+  EXPECT_NE(error.find("--cpu-poses: must be streamed or all, not \"read\""), std::string::npos) << error;
+  ASSERT_TRUE(service::load_config(write_temp("c.json", R"({"cpu_poses": "streamed"})"), c, error)) << error;
+  EXPECT_EQ(c.cpu_poses, "streamed");
+  EXPECT_TRUE(service::validate_options(c, error)) << error;
   // The command line gets the config file's ranges (a history of 1e30 s would not fit memory).
   service::ServiceOptions h;
   h.history_seconds = 1e30;

@@ -407,6 +407,55 @@ TEST_F(ServiceTest, VulkanReadbackAllKeepsEveryUnitsPoses) {
   EXPECT_EQ(resp.units_size(), 3);
 }
 
+// --backend cpu --cpu-poses streamed: where a rig's poses are memoryless (the Fox), each tick
+// evaluates only the poses of the units some subscription holds, as the GPU does. The stream and
+// QueryPose agree for those; QueryPose names the option for the others, whose poses in the World
+// stay where they were (not evaluated); GetDebugView answers for any unit.
+TEST_F(ServiceTest, CpuStreamedPosesEvaluateOnlyStreamedUnits) {
+  start(30.0, [](ServiceOptions& o) { o.cpu_poses = "streamed"; });
+  EXPECT_EQ(on_tick_thread([](Engine& e) { return std::string(e.world().backend_name()); }), "cpu");
+  const auto units = create(3, 0.7f);
+  StreamClient& matrix = subscribe(v1::POSE_FORMAT_MATRIX, {units[0]});
+  ASSERT_TRUE(matrix.wait_for([&] { return matrix.frames.size() >= 8; }));
+  v1::QueryPoseResponse resp;
+  ASSERT_TRUE(query_pose({units[0]}, recent_tick(matrix, 2), true, resp).ok());
+  ASSERT_EQ(resp.units_size(), 1);
+  expect_skinning_as_streamed(resp, matrix);
+  {
+    const grpc::Status st = query_pose({units[0], units[2]}, 0, false, resp);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::NOT_FOUND);
+    EXPECT_NE(st.error_message().find("unit_ids[1]: unit " + std::to_string(units[2]) + " was not streamed"),
+              std::string::npos)
+        << st.error_message();
+    EXPECT_NE(st.error_message().find("--cpu-poses all"), std::string::npos) << st.error_message();
+  }
+  using Poses = std::pair<std::vector<baked::Mat3x4>, std::vector<baked::Mat3x4>>;
+  auto model_of = [&](UnitId streamed, UnitId unread) {
+    return on_tick_thread([=](Engine& e) {
+      const auto a = e.world().model_pose(streamed), b = e.world().model_pose(unread);
+      return Poses{{a.begin(), a.end()}, {b.begin(), b.end()}};
+    });
+  };
+  const Poses before = model_of(units[0], units[2]);
+  std::size_t t0 = 0;
+  ASSERT_TRUE(matrix.wait_for([&] { return (t0 = matrix.frames.size()) > 0; }));
+  ASSERT_TRUE(matrix.wait_for([&] { return matrix.frames.size() >= t0 + 4; }));
+  const Poses after = model_of(units[0], units[2]);
+  auto same = [](const std::vector<baked::Mat3x4>& x, const std::vector<baked::Mat3x4>& y) {
+    return x.size() == y.size() && std::memcmp(x.data(), y.data(), x.size() * sizeof(x[0])) == 0;
+  };
+  EXPECT_FALSE(same(before.first, after.first)) << "the streamed unit did not move";
+  EXPECT_TRUE(same(before.second, after.second)) << "the unstreamed unit's pose was evaluated";
+  v1::GetDebugViewRequest dq;
+  dq.add_unit_ids(units[2]);
+  v1::GetDebugViewResponse dv;
+  grpc::ClientContext ctx;
+  ASSERT_TRUE(control->GetDebugView(&ctx, dq, &dv).ok());
+  ASSERT_EQ(dv.units_size(), 1);
+  ASSERT_GT(dv.units(0).layers_size(), 0);
+  EXPECT_GT(dv.units(0).layers(0).normalized_time(), 0.0f);
+}
+
 TEST_F(ServiceTest, StuckSubscriberIsBoundedAndDoesNotDelayOthersOrTheTick) {
   start();
   const auto units = create(200, 0.5f, 10.0f);

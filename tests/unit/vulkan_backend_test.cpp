@@ -754,6 +754,59 @@ TEST_F(VulkanTest, BackendAllocationFailureFallsBackToCpuAndKeepsTicking) {
   run_fallback(*ctx_, vk::StateMachineStage::kGpu, "resync", 30);
 }
 
+// With Readback::kEvents the host reads only the subscribed units' poses, so after a fallback the
+// CPU evaluates only theirs for a memoryless rig (the Fox), and the rest at a sync, as the GPU did:
+// at a million units, evaluating every pose would make the fallback take seconds per tick. The
+// world is synced before the failing tick, so nothing the GPU held is lost.
+TEST_F(VulkanTest, BackendFallbackKeepsEvaluatingOnlyTheReadUnitsOfAMemorylessRig) {
+  auto rig = load_baked(test::source_path("assets/fox/rig.json"));
+  ASSERT_TRUE(rig);
+  Driven ref(rig, 30, 13), sw(rig, 30, 13);
+  std::vector<std::string> log;
+  vk::VulkanBackendOptions o = options(vk::StateMachineStage::kGpu, &log);
+  o.readback = vk::Readback::kEvents;
+  auto backend = vk::VulkanBackend::create(*ctx_, o);
+  vk::VulkanBackend* vb = backend.get();
+  constexpr std::uint64_t kFail = 20;
+  std::uint64_t now = 0;
+  vb->set_failure_hook([&](std::string_view step) { return now == kFail && step == "tick" ? VK_ERROR_DEVICE_LOST : VK_SUCCESS; });
+  sw.world.set_backend(std::move(backend));
+  sw.world.read_poses_of(std::vector<UnitId>{sw.units[3], sw.units[17]});
+  parity::Tolerance tol;
+  tol.metres_per_unit = 0.01f;
+  const RigInstances& a = ref.world.data().rigs[0];
+  const RigInstances& b = sw.world.data().rigs[0];
+  const std::size_t joints = a.joint_count();
+  const float dt = 1.0f / 30.0f;
+  std::vector<baked::PoseTransform> unread;  // slot 5's local pose after the previous tick
+  std::uint64_t unchanged = 0;
+  for (now = 0; now < 45; ++now) {
+    if (now == kFail) sw.world.sync();  // WorldData complete: the CPU continues exactly from it
+    ref.tick(now, dt);
+    sw.tick(now, dt);
+    ASSERT_EQ(sw.world.backend_name(), now < kFail ? "vulkan" : "cpu") << "tick " << now;
+    for (std::uint32_t slot : {3u, 17u}) {
+      for (std::size_t j = slot * joints; j < (slot + 1) * joints; ++j) {
+        for (int k = 0; k < 4; ++k) ASSERT_NEAR(a.local_poses[j].r[k], b.local_poses[j].r[k], 1e-4f) << "tick " << now;
+        for (int k = 0; k < 12; ++k) ASSERT_NEAR(a.skinning[j].m[k], b.skinning[j].m[k], 1e-2f) << "tick " << now;
+      }
+    }
+    const std::vector<baked::PoseTransform> slot5(b.local_poses.begin() + 5 * joints, b.local_poses.begin() + 6 * joints);
+    if (now > kFail && now % 8 != 0 && !unread.empty())
+      unchanged += std::memcmp(unread.data(), slot5.data(), joints * sizeof(baked::PoseTransform)) == 0;
+    unread = slot5;
+    if (now % 8 == 7) {
+      sw.world.sync();
+      const parity::Divergence d = parity::compare(a, b, tol);
+      ASSERT_FALSE(d.found) << "at a sync, tick " << now << " unit slot " << d.slot << ": " << d.what;
+      unread.clear();
+    }
+  }
+  EXPECT_TRUE(vb->fell_back());
+  ASSERT_EQ(log.size(), 1u);
+  EXPECT_GT(unchanged, 12u) << "an unread unit's pose changed from tick to tick after the fallback: every unit was evaluated";
+}
+
 // A controller without layers is valid (its units hold the bind pose). The GPU state machines
 // refused such a rig and the world fell back to the CPU (found by
 // VulkanTest.ParityOnMutatedInterruptionRigs); the backend runs it without them now.

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 #include <string_view>
 
 #include "core/runtime/world_data.h"
@@ -52,6 +53,14 @@ class Backend {
                                  std::uint32_t /*last*/) {
     on_world_changed(world);
   }
+
+  // The slots of rig `rig` whose poses (local, model, skinning, float curves) the host reads after
+  // each tick from now on: the units a client streams; duplicates count once, slots beyond the
+  // rig's units are ignored. A backend may then bring only these units' poses into WorldData each
+  // tick (VulkanBackend with Readback::kEvents reads back only theirs; where a rig's poses are
+  // memoryless, both backends evaluate only theirs), and the others' at sync_to_world. By default
+  // every unit's poses are exact after every tick.
+  virtual void subscribe(std::uint32_t /*rig*/, std::span<const std::uint32_t> /*slots*/) {}
 
   // Writes back into `world` every piece of unit state the backend keeps only in its own copies
   // (the GPU's layer states, parameters, poses), so WorldData is complete; a tick in flight is

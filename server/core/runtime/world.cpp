@@ -69,6 +69,7 @@ RigId World::add_rig(std::shared_ptr<const BakedRig> rig) {
   data_.rigs.push_back(std::move(r));
   slot_to_unit_.emplace_back();
   backend_->on_world_changed(data_);
+  read_units_dirty_ = read_units_set_;
   return static_cast<RigId>(data_.rigs.size() - 1);
 }
 
@@ -147,6 +148,7 @@ bool World::destroy_unit(UnitId unit) {
   slots.pop_back();
   units_[unit].alive = false;
   r.unit_count = last;
+  read_units_dirty_ = read_units_set_;  // the moved unit's slot
   resize_all(r, last);
   backend_->on_unit_destroyed(data_, rig_id, slot, last);
   return true;
@@ -269,8 +271,23 @@ void World::tick(float dt) {
   finish_tick();
 }
 
+void World::read_poses_of(std::span<const UnitId> units) {
+  read_units_.assign(units.begin(), units.end());
+  read_units_set_ = true;
+  read_units_dirty_ = true;
+}
+
 void World::begin_tick(float dt) {
   if (!(dt >= 0.0f) || !std::isfinite(dt)) dt = 0.0f;
+  if (read_units_dirty_) {
+    // Slots as of this tick: destroyed units may have moved others since read_poses_of.
+    read_slots_.resize(data_.rigs.size());
+    for (auto& slots : read_slots_) slots.clear();
+    for (UnitId u : read_units_)
+      if (const UnitLocation* loc = locate(u)) read_slots_[loc->rig].push_back(loc->slot);
+    for (std::size_t r = 0; r < read_slots_.size(); ++r) backend_->subscribe(static_cast<std::uint32_t>(r), read_slots_[r]);
+    read_units_dirty_ = false;
+  }
   backend_->begin_tick(data_, dt);
 }
 
@@ -378,6 +395,7 @@ void World::set_backend(std::unique_ptr<Backend> backend) {
   backend_->sync_to_world(data_);
   backend_ = std::move(backend);
   backend_->on_world_changed(data_);
+  read_units_dirty_ = read_units_set_;
 }
 
 }  // namespace posecast

@@ -114,6 +114,15 @@ class World {
   void finish_tick();
   std::uint64_t tick_count() const { return data_.tick; }  // completed ticks
 
+  // The units whose poses the host reads after each tick from now on (those a client streams):
+  // the backend may then bring only their poses into the World each tick (Backend::subscribe:
+  // the Vulkan backend with Readback::kEvents; either backend, with poses evaluated only there,
+  // where a rig's poses are memoryless and CpuBackendOptions::poses_of_read_units_only is set), so
+  // that the others' are exact only after sync(). Unknown or destroyed ids are ignored; the set
+  // follows its units when slots move and carries over to a new backend. Until the first call,
+  // backends are told nothing.
+  void read_poses_of(std::span<const UnitId> units);
+
   // Poses of the last tick (spans stay valid until the next tick or unit change).
   std::span<const baked::PoseTransform> local_pose(UnitId unit) const;
   std::span<const baked::Mat3x4> model_pose(UnitId unit) const;
@@ -142,6 +151,11 @@ class World {
   std::unique_ptr<Backend> backend_;
   std::vector<UnitLocation> units_;                 // by UnitId
   std::vector<std::vector<UnitId>> slot_to_unit_;   // per rig, by slot
+  // read_poses_of: the units, and whether the backend's subscriptions are behind them.
+  std::vector<UnitId> read_units_;
+  bool read_units_set_ = false;
+  bool read_units_dirty_ = false;
+  std::vector<std::vector<std::uint32_t>> read_slots_;  // per rig: begin_tick's scratch
 };
 
 }  // namespace posecast

@@ -397,10 +397,14 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   unsigned cpu_threads = 0;
   if (o.compare_cpu) {
     World cw(WorldOptions{0});
+    // --poses read: the CPU backend too evaluates only the subscribed units' poses where the rig's
+    // are memoryless (CpuBackendOptions::poses_of_read_units_only), as posecastd --cpu-poses streamed.
+    if (o.poses == "read") cw.set_backend(std::make_unique<CpuBackend>(CpuBackendOptions{0, true}));
     const RigId cid = cw.add_rig(rig);
     std::vector<UnitId> cu;
     cw.reserve_units(cid, o.units);
     for (std::uint32_t i = 0; i < o.units; ++i) cu.push_back(cw.create_unit(cid));
+    cw.read_poses_of(std::span<const UnitId>(cu.data(), subscribed));
     ScriptPlayer cp(parity::randomized_script(*rig, o.units, script_seconds, 7), cu);
     cpu_threads = std::thread::hardware_concurrency();
     clock = 0.0;
