@@ -22,6 +22,9 @@ device: ""
 gpu_readback: "streamed"
 # CPU backend worker threads (0 = every core, at most 1024).
 threads: 0
+# With backend cpu: "all" evaluates every unit's poses each tick (QueryPose answers for any unit);
+# "streamed" only the subscribed units' where a rig's poses are memoryless (QueryPose: those only).
+cpu_poses: "all"
 
 # Wandering Fox units spawned at start (0 = none) and their rig ("" = assets/fox/rig.json).
 demo: 0
