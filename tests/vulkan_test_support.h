@@ -10,24 +10,10 @@
 #include <optional>
 #include <string>
 
-#include "core/bake/baked_rig.h"
-#include "core/import/rig_loader.h"
+#include "baked_rigs.h"
 #include "vulkan/vulkan_context.h"
 
 namespace posecast::test {
-
-// A rig manifest loaded and baked; a test failure (and null) if it does not load.
-inline std::shared_ptr<const BakedRig> load_baked(const std::string& manifest) {
-  Diagnostics diag;
-  Rig rig;
-  if (!load_rig(manifest, rig, diag)) {
-    ADD_FAILURE() << diag.to_string();
-    return nullptr;
-  }
-  auto baked = bake_rig(rig, diag);
-  EXPECT_TRUE(baked) << diag.to_string();
-  return baked;
-}
 
 // Sets an environment variable for one scope (the backends read their POSECAST_GPU_* knobs when
 // they create their pipelines) and restores what it was before, set or not (a knob exported for

@@ -88,14 +88,7 @@ VkStatus VulkanBackend::hook(std::string_view step) const {
 void VulkanBackend::subscribe(std::uint32_t rig, std::span<const std::uint32_t> slots) {
   if (cpu_) cpu_->subscribe(rig, slots);
   if (subscribed_.size() <= rig) subscribed_.resize(rig + 1);
-  std::vector<std::uint32_t>& kept = subscribed_[rig];
-  kept.assign(slots.begin(), slots.end());  // keeps its capacity: no allocation per tick
-  // Ascending and unique (posecastd passes them so: no work then), so that the readback copies
-  // of different threads never write the same unit.
-  if (std::adjacent_find(kept.begin(), kept.end(), std::greater_equal<>()) != kept.end()) {
-    std::sort(kept.begin(), kept.end());
-    kept.erase(std::unique(kept.begin(), kept.end()), kept.end());
-  }
+  keep_subscription(subscribed_[rig], slots);  // so the readback copies of threads never meet
 }
 
 void VulkanBackend::on_world_changed(WorldData& /*world*/) { dirty_ = true; }

@@ -130,6 +130,31 @@ class ServiceTest : public ::testing::Test {
     }
   }
 
+  // With the poses of streamed units only: QueryPose of `streamed` and the unstreamed `other` is
+  // NOT_FOUND for `other`, naming the option (`option_all`) that keeps every unit's.
+  void expect_query_pose_refuses_unstreamed(UnitId streamed, UnitId other, const std::string& option_all) {
+    v1::QueryPoseResponse resp;
+    const grpc::Status st = query_pose({streamed, other}, 0, false, resp);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::NOT_FOUND);
+    EXPECT_NE(st.error_message().find("unit_ids[1]: unit " + std::to_string(other) + " was not streamed"),
+              std::string::npos)
+        << st.error_message();
+    EXPECT_NE(st.error_message().find(option_all), std::string::npos) << st.error_message();
+  }
+
+  // GetDebugView of `unit` shows its layer 0 in a state, some time into it (the state machines ran).
+  void expect_debug_view_ran(UnitId unit) {
+    v1::GetDebugViewRequest dq;
+    dq.add_unit_ids(unit);
+    v1::GetDebugViewResponse dv;
+    grpc::ClientContext ctx;
+    ASSERT_TRUE(control->GetDebugView(&ctx, dq, &dv).ok());
+    ASSERT_EQ(dv.units_size(), 1);
+    ASSERT_GT(dv.units(0).layers_size(), 0);
+    EXPECT_FALSE(dv.units(0).layers(0).current_state().empty());
+    EXPECT_GT(dv.units(0).layers(0).normalized_time(), 0.0f) << "the unit's layer state did not advance";
+  }
+
   v1::GetStatsResponse stats() {
     v1::GetStatsResponse r;
     grpc::ClientContext ctx;
@@ -373,25 +398,8 @@ TEST_F(ServiceTest, VulkanStreamedReadbackKeepsOnlyStreamedUnitsPoses) {
   ASSERT_TRUE(query_pose({units[0]}, 0, false, resp).ok());
   ASSERT_EQ(resp.units_size(), 1);
   EXPECT_GT(resp.units(0).model_size(), 0);
-  {
-    const grpc::Status st = query_pose({units[0], units[2]}, 0, false, resp);
-    EXPECT_EQ(st.error_code(), grpc::StatusCode::NOT_FOUND);
-    EXPECT_NE(st.error_message().find("unit_ids[1]: unit " + std::to_string(units[2]) + " was not streamed"),
-              std::string::npos)
-        << st.error_message();
-    EXPECT_NE(st.error_message().find("--gpu-readback all"), std::string::npos) << st.error_message();
-  }
-  v1::GetDebugViewRequest dq;
-  dq.add_unit_ids(units[2]);
-  v1::GetDebugViewResponse dv;
-  {
-    grpc::ClientContext ctx;
-    ASSERT_TRUE(control->GetDebugView(&ctx, dq, &dv).ok());
-    ASSERT_EQ(dv.units_size(), 1);
-    ASSERT_GT(dv.units(0).layers_size(), 0);
-    EXPECT_FALSE(dv.units(0).layers(0).current_state().empty());
-    EXPECT_GT(dv.units(0).layers(0).normalized_time(), 0.0f) << "the GPU's layer state was not brought back";
-  }
+  expect_query_pose_refuses_unstreamed(units[0], units[2], "--gpu-readback all");
+  expect_debug_view_ran(units[2]);  // the GPU's layer state brought back
 }
 
 TEST_F(ServiceTest, VulkanReadbackAllKeepsEveryUnitsPoses) {
@@ -421,14 +429,7 @@ TEST_F(ServiceTest, CpuStreamedPosesEvaluateOnlyStreamedUnits) {
   ASSERT_TRUE(query_pose({units[0]}, recent_tick(matrix, 2), true, resp).ok());
   ASSERT_EQ(resp.units_size(), 1);
   expect_skinning_as_streamed(resp, matrix);
-  {
-    const grpc::Status st = query_pose({units[0], units[2]}, 0, false, resp);
-    EXPECT_EQ(st.error_code(), grpc::StatusCode::NOT_FOUND);
-    EXPECT_NE(st.error_message().find("unit_ids[1]: unit " + std::to_string(units[2]) + " was not streamed"),
-              std::string::npos)
-        << st.error_message();
-    EXPECT_NE(st.error_message().find("--cpu-poses all"), std::string::npos) << st.error_message();
-  }
+  expect_query_pose_refuses_unstreamed(units[0], units[2], "--cpu-poses all");
   using Poses = std::pair<std::vector<baked::Mat3x4>, std::vector<baked::Mat3x4>>;
   auto model_of = [&](UnitId streamed, UnitId unread) {
     return on_tick_thread([=](Engine& e) {
@@ -446,14 +447,7 @@ TEST_F(ServiceTest, CpuStreamedPosesEvaluateOnlyStreamedUnits) {
   };
   EXPECT_FALSE(same(before.first, after.first)) << "the streamed unit did not move";
   EXPECT_TRUE(same(before.second, after.second)) << "the unstreamed unit's pose was evaluated";
-  v1::GetDebugViewRequest dq;
-  dq.add_unit_ids(units[2]);
-  v1::GetDebugViewResponse dv;
-  grpc::ClientContext ctx;
-  ASSERT_TRUE(control->GetDebugView(&ctx, dq, &dv).ok());
-  ASSERT_EQ(dv.units_size(), 1);
-  ASSERT_GT(dv.units(0).layers_size(), 0);
-  EXPECT_GT(dv.units(0).layers(0).normalized_time(), 0.0f);
+  expect_debug_view_ran(units[2]);
 }
 
 TEST_F(ServiceTest, StuckSubscriberIsBoundedAndDoesNotDelayOthersOrTheTick) {

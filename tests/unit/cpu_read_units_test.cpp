@@ -9,8 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "core/bake/baked_rig.h"
-#include "core/import/rig_loader.h"
+#include "baked_rigs.h"
 #include "core/runtime/cpu/cpu_backend.h"
 #include "core/runtime/world.h"
 #include "core/scenario/parameter_script.h"
@@ -19,17 +18,7 @@
 namespace posecast {
 namespace {
 
-std::shared_ptr<const BakedRig> load_fox(const char* manifest) {
-  Diagnostics diag;
-  Rig rig;
-  if (!load_rig(test::source_path(manifest), rig, diag)) {
-    ADD_FAILURE() << diag.to_string();
-    return nullptr;
-  }
-  auto baked = bake_rig(rig, diag);
-  EXPECT_TRUE(baked) << diag.to_string();
-  return baked;
-}
+std::shared_ptr<const BakedRig> load_fox(const char* manifest) { return test::load_baked(test::source_path(manifest)); }
 
 // A world of `n` units driven by the rig's default parameter script (the same in every world of
 // the same seed), on `backend`.

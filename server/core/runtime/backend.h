@@ -3,13 +3,27 @@
 // must agree exactly on discrete results (spec §17).
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
+#include <functional>
 #include <span>
 #include <string_view>
+#include <vector>
 
 #include "core/runtime/world_data.h"
 
 namespace posecast {
+
+// A backend's copy of a subscription (Backend::subscribe): ascending and unique, so that threads
+// working on different slots never meet; keeps its capacity (no allocation per tick), and does
+// no sorting where the slots come so (posecastd passes them so).
+inline void keep_subscription(std::vector<std::uint32_t>& kept, std::span<const std::uint32_t> slots) {
+  kept.assign(slots.begin(), slots.end());
+  if (std::adjacent_find(kept.begin(), kept.end(), std::greater_equal<>()) != kept.end()) {
+    std::sort(kept.begin(), kept.end());
+    kept.erase(std::unique(kept.begin(), kept.end()), kept.end());
+  }
+}
 
 class Backend {
  public:

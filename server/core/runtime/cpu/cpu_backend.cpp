@@ -42,12 +42,7 @@ bool CpuBackend::poses_of_read_units_only(const RigInstances& r) const {
 
 void CpuBackend::subscribe(std::uint32_t rig, std::span<const std::uint32_t> slots) {
   if (subscribed_.size() <= rig) subscribed_.resize(rig + 1);
-  std::vector<std::uint32_t>& kept = subscribed_[rig];
-  kept.assign(slots.begin(), slots.end());  // keeps its capacity: no allocation per tick
-  if (std::adjacent_find(kept.begin(), kept.end(), std::greater_equal<>()) != kept.end()) {
-    std::sort(kept.begin(), kept.end());
-    kept.erase(std::unique(kept.begin(), kept.end()), kept.end());
-  }
+  keep_subscription(subscribed_[rig], slots);
 }
 
 void CpuBackend::tick(WorldData& world, float dt) {
