@@ -395,12 +395,16 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   const std::uint32_t sm_local_size = vb->state_machine_local_size();  // 0: state machines on the CPU
   double cpu_ms = 0.0;
   unsigned cpu_threads = 0;
+  bool cpu_read_units_only = false;  // CpuBackend::poses_of_read_units_only of the CPU world's rig
   if (o.compare_cpu) {
     World cw(WorldOptions{0});
     // --poses read: the CPU backend too evaluates only the subscribed units' poses where the rig's
     // are memoryless (CpuBackendOptions::poses_of_read_units_only), as posecastd --cpu-poses streamed.
-    if (o.poses == "read") cw.set_backend(std::make_unique<CpuBackend>(CpuBackendOptions{0, true}));
+    auto cpu_backend = std::make_unique<CpuBackend>(CpuBackendOptions{0, o.poses == "read"});
+    const CpuBackend* cb = cpu_backend.get();
+    cw.set_backend(std::move(cpu_backend));
     const RigId cid = cw.add_rig(rig);
+    cpu_read_units_only = cb->poses_of_read_units_only(cw.data().rigs[cid]);
     std::vector<UnitId> cu;
     cw.reserve_units(cid, o.units);
     for (std::uint32_t i = 0; i < o.units; ++i) cu.push_back(cw.create_unit(cid));
@@ -475,8 +479,9 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
       std::printf("}");
     }
     if (o.compare_cpu)
-      std::printf(", \"cpu_ms_per_tick\": %.4f, \"cpu_threads\": %u, \"vulkan_vs_cpu_speedup\": %.3f", cpu_ms,
-                  cpu_threads, cpu_ms / ms_per_tick);
+      std::printf(", \"cpu_ms_per_tick\": %.4f, \"cpu_threads\": %u, \"cpu_poses_of_read_units_only\": %s, "
+                  "\"vulkan_vs_cpu_speedup\": %.3f",
+                  cpu_ms, cpu_threads, cpu_read_units_only ? "true" : "false", cpu_ms / ms_per_tick);
     if (o.churn > 0) {
       const double cn = static_cast<double>(churn.ticks);
       std::printf(", \"churn\": {\"units_per_tick\": %u, \"in_place\": %s, \"ticks\": %llu, \"edit_ms\": %.4f, "
@@ -519,8 +524,8 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
       std::printf("\n");
     }
     if (o.compare_cpu)
-      std::printf("  CPU backend (%u threads): %.3f ms/tick; Vulkan / CPU speed-up %.2fx\n", cpu_threads, cpu_ms,
-                  cpu_ms / ms_per_tick);
+      std::printf("  CPU backend (%u threads%s): %.3f ms/tick; Vulkan / CPU speed-up %.2fx\n", cpu_threads,
+                  cpu_read_units_only ? ", read units' poses only" : "", cpu_ms, cpu_ms / ms_per_tick);
     if (o.churn > 0) {
       const double cn = static_cast<double>(churn.ticks);
       std::printf("  churn: %u units created and %u destroyed per tick (%s): %.3f ms of edits + %.3f ms tick = %.3f ms "
