@@ -656,7 +656,7 @@ bool VulkanBackend::state_machine_builtin_division() const { return sm_pipelines
 ThreadPool* VulkanBackend::readback_pool() {
   if (!readback_pool_) {
     const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
-    const unsigned threads = options_.readback_threads > 0 ? options_.readback_threads : std::min(4u, cores);
+    const unsigned threads = options_.readback_threads > 0 ? options_.readback_threads : std::min(16u, cores);
     if (threads <= 1) return nullptr;
     readback_pool_ = std::make_unique<ThreadPool>(threads);
   }

@@ -52,9 +52,10 @@ struct VulkanBackendOptions {
   bool evaluate_poses = true;
   unsigned fallback_threads = 0;  // worker threads of the CPU backend after a fallback (0 = all)
   // Threads, the caller's included, that copy the subscribed units' poses from the readback
-  // buffer into WorldData where at least kParallelReadbackUnits are subscribed (0: up to 4, as
+  // buffer into WorldData where at least kParallelReadbackUnits are subscribed (0: up to 16, as
   // the host has cores). One thread copies ~6-8 GB/s: 1,000 streamed 64-joint units cost
-  // 0.75-1.1 ms per tick on the H100 hosts measured (docs/performance.md).
+  // 0.75-1.1 ms per tick on the H100 hosts measured; on a 16-core GPU host 16 threads made the
+  // tick of 4,000 streamed units 0.59x of 4 threads' (docs/performance.md).
   unsigned readback_threads = 0;
   // Initial size of each rig's compact event list (0: max(1024, units)); it grows, re-running the
   // tick's state-machine pass, when a tick fires more (tests use a tiny list to exercise that).

@@ -559,7 +559,7 @@ void add_bench_vulkan_command(CLI::App* bench, int& exit_code) {
   cmd->add_flag("--state-machines-only", o->state_machines_only, "run only the upload and state-machine passes");
   cmd->add_flag("--compare-cpu", o->compare_cpu, "also time the same world on the CPU backend (all cores)");
   cmd->add_option("--readback-threads", o->readback_threads,
-                  "threads copying the subscribed units' poses into the World (0: up to 4)")
+                  "threads copying the subscribed units' poses into the World (0: up to 16, as the host has cores)")
       ->check(CLI::Range(0u, 256u));
   cmd->add_option("--subscribed", o->subscribed,
                   "units whose poses (local, model, skinning) are read back every tick, as a server streams them");
