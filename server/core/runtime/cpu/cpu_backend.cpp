@@ -1,7 +1,6 @@
 #include "core/runtime/cpu/cpu_backend.h"
 
 #include <algorithm>
-#include <functional>
 #include <thread>
 #include <vector>
 
