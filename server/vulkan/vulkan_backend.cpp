@@ -107,8 +107,8 @@ void VulkanBackend::fall_back(const VkStatus& why) {
   sm_pipelines_.reset();
   // With Readback::kEvents the host reads only the subscribed units' poses each tick, so the CPU
   // evaluates only theirs where a rig's poses are memoryless (and the rest at a sync), as the GPU
-  // did: every pose of a million dense64 units costs two cores about 0.6 s per tick, the read ones
-  // a few ms (docs/performance.md).
+  // did: a million dense64 units, 1,000 of them read, took 162 ms per tick with every pose and
+  // 6.4 ms with the read ones only, on a 16-core host (docs/performance.md).
   CpuBackendOptions co;
   co.threads = options_.fallback_threads;
   co.poses_of_read_units_only = options_.readback == Readback::kEvents && !options_.evaluate_every_pose;
