@@ -29,13 +29,15 @@
 //   17 16 with 15's 16-byte loads (16 sectors per warp and record)
 //   18 15 with the first two contributors' records and segments loaded before any arithmetic
 //   19 18 with their channel records too (all but the coefficients)
+//   lean1, lean2 (mode `lean`; PROBE_ONLY=101, 102): pose_lean, the path with a joint's three
+//   channel records packed in one 16-byte word and no slerp code, one or two joints per lane
 //   (mode `latency` also runs 15 and 19 at 48 resident warps per SM, and at 28 as 72 registers allow;
 //   mode `smem` 15 and 18 (71 registers, as the Vulkan pipeline's 72) with 3,076 bytes of shared
 //   memory per workgroup, as pose_fused.comp declares)
 //
 //   nvcc -O3 -arch=sm_90 -fmad=false -prec-div=false -prec-sqrt=false -Xptxas -v \
 //        -o pose_fused_probe pose_fused_probe.cu
-//   ./pose_fused_probe [units=1000000] [grid_cap=8192] [short|records]
+//   ./pose_fused_probe [units=1000000] [grid_cap=8192] [short|records|latency|smem|lean]
 #include <cuda_runtime.h>
 
 #include <chrono>
@@ -90,6 +92,7 @@ struct Buffers {
   const BakedLayer* __restrict__ layers;
   const uint* __restrict__ matrix_units;
   const uint4* __restrict__ segments;
+  const uint4* __restrict__ joint_records;  // lean kernels: per (clip, joint), see pose_lean
   PoseTransform* local_poses;
   uint unit_count, joint_count, contributors_per_unit, layer_count, segment_groups;
 };
@@ -431,6 +434,106 @@ __device__ __forceinline__ void pose_fused_body(const Buffers& B) {
   }
 }
 
+
+// Lean kernels (mode `lean`): the one-override-layer, one-time-group, Hermite-or-constant path with
+// each (clip, joint)'s three channels in one 16-byte record, x/y/z = t/r/s: coefficient index in
+// vec4s | kLeanHermite | kLeanAnimated (built on the host from the channel records), the rotation
+// known to be the second. JPT = 2: each warp one unit, each lane joints lane and lane + 32 (the
+// contributor's loads and the loop shared by two joints). The same operations in the same order as
+// variant 8, so the same bits.
+constexpr uint kLeanHermite = 0x80000000u, kLeanAnimated = 0x40000000u, kLeanIndex = 0x3fffffffu;
+__device__ __forceinline__ float4 lean_eval(const Buffers& B, uint x, uint kofs, uint stride, float s, bool rotation) {
+  const uint i = x & kLeanIndex;
+  if ((x & kLeanHermite) == 0u) return B.coeffs4[i];
+  const uint base = i + kofs;
+  float4 a = B.coeffs4[base], b = B.coeffs4[base + stride], m0 = B.coeffs4[base + 2u * stride],
+         v0 = B.coeffs4[base + 3u * stride];
+  float4 y = f4(hermite(a.x, b.x, m0.x, v0.x, s), hermite(a.y, b.y, m0.y, v0.y, s), hermite(a.z, b.z, m0.z, v0.z, s),
+                hermite(a.w, b.w, m0.w, v0.w, s));
+  return rotation ? quat_normalize(y) : y;
+}
+template <int JPT>
+__global__ void __launch_bounds__(64) pose_lean(Buffers B) {
+  const uint t = threadIdx.x;
+  const uint units_per_block = JPT == 2 ? 2u : 1u;
+  for (uint group = blockIdx.x; group * units_per_block < B.unit_count; group += gridDim.x) {
+    const uint unit = group * units_per_block + (JPT == 2 ? t / 32u : 0u);
+    if (unit >= B.unit_count) continue;
+    const uint j0 = JPT == 2 ? (t & 31u) : t;
+    const uint n = min(B.pose_requests[unit * B.layer_count].contributor_count, B.layers[0].max_contributors);
+    float3 at[JPT], as[JPT];
+    float4 ar[JPT];
+    bool wr_t[JPT], wr_r[JPT], wr_s[JPT];
+#pragma unroll
+    for (int q = 0; q < JPT; ++q) {
+      at[q] = as[q] = make_float3(0.f, 0.f, 0.f);
+      ar[q] = f4(0.f, 0.f, 0.f, 0.f);
+      wr_t[q] = wr_r[q] = wr_s[q] = false;
+    }
+    const float3 id_t = make_float3(0.f, 0.f, 0.f), id_s = make_float3(1.f, 1.f, 1.f);
+    const float4 id_r = f4(0.f, 0.f, 0.f, 1.f);
+    float wsum = 0.0f;
+    bool first = true;
+    for (uint c = 0u; c < n; ++c) {
+      const uint slot = unit * B.contributors_per_unit + c;
+      const Contributor con = B.contributors[slot];
+      const uint4 sg = B.segments[slot];
+      const uint rec0 = B.clips[con.clip].first_channel / CHANNELS_PER_JOINT;
+      const float s = __uint_as_float(sg.z);
+      const uint kofs = 4u * sg.w * sg.x;
+      const bool wd = (con.flags & CONTRIB_WRITE_DEFAULTS) != 0u;
+      const float w = con.weight;
+#pragma unroll
+      for (int q = 0; q < JPT; ++q) {
+        const uint4 r = B.joint_records[rec0 + j0 + 32u * q];
+        if ((r.x & kLeanAnimated) != 0u || wd) {
+          float4 v = lean_eval(B, r.x, kofs, sg.w, s, false);
+          wr_t[q] = true;
+          at[q] = add_linear(at[q], make_float3(v.x, v.y, v.z), w, first);
+        } else {
+          at[q] = add_linear(at[q], id_t, w, first);
+        }
+        if ((r.y & kLeanAnimated) != 0u || wd) {
+          float4 v = lean_eval(B, r.y, kofs, sg.w, s, true);
+          wr_r[q] = true;
+          ar[q] = add_rotation(ar[q], v, w, first);
+        } else {
+          ar[q] = add_rotation(ar[q], id_r, w, first);
+        }
+        if ((r.z & kLeanAnimated) != 0u || wd) {
+          float4 v = lean_eval(B, r.z, kofs, sg.w, s, false);
+          wr_s[q] = true;
+          as[q] = add_linear(as[q], make_float3(v.x, v.y, v.z), w, first);
+        } else {
+          as[q] = add_linear(as[q], id_s, w, first);
+        }
+      }
+      wsum = wsum + w;
+      first = false;
+    }
+#pragma unroll
+    for (int q = 0; q < JPT; ++q) {
+      const uint j = j0 + 32u * q;
+      if (wsum < 1.0f) {
+        BakedJoint bj = B.joints[j];
+        float missing = 1.0f - wsum;
+        at[q] = add_linear(at[q], make_float3(bj.bind_t[0], bj.bind_t[1], bj.bind_t[2]), missing, false);
+        ar[q] = add_rotation(ar[q], f4(bj.bind_r[0], bj.bind_r[1], bj.bind_r[2], bj.bind_r[3]), missing, false);
+        as[q] = add_linear(as[q], make_float3(bj.bind_s[0], bj.bind_s[1], bj.bind_s[2]), missing, false);
+      }
+      ar[q] = quat_normalize(ar[q]);
+      const float3 ot = wr_t[q] ? at[q] : id_t, os = wr_s[q] ? as[q] : id_s;
+      const float4 orr = wr_r[q] ? ar[q] : id_r;
+      float2* dst = reinterpret_cast<float2*>(B.local_poses + (size_t)unit * B.joint_count + j);
+      dst[0] = make_float2(ot.x, ot.y);
+      dst[1] = make_float2(ot.z, orr.x);
+      dst[2] = make_float2(orr.y, orr.z);
+      dst[3] = make_float2(orr.w, os.x);
+      dst[4] = make_float2(os.y, os.z);
+    }
+  }
+}
+
 template <int V>
 __global__ void __launch_bounds__(64) pose_fused(Buffers B) { pose_fused_body<V>(B); }
 // The same at a register cap that lets 24 workgroups (48 warps) reside per SM.
@@ -632,6 +735,19 @@ int main(int argc, char** argv) {
   const uint grid = units < grid_cap ? units : grid_cap;
   Buffers B12 = B;
   B12.channels = upload(channels_pm);
+  // The lean kernels' joint records (pose_lean).
+  std::vector<uint4> jrec((size_t)clips_n * J);
+  for (size_t i = 0; i < jrec.size(); ++i) {
+    uint w[3];
+    for (uint k = 0; k < 3; ++k) {
+      const BakedChannel& ch = channels[i * 3 + k];
+      w[k] = (ch.first_coeff >> 2u) | (ch.mode == CHANNEL_MODE_HERMITE ? kLeanHermite : 0u) |
+             ((ch.flags & CHANNEL_FLAG_ANIMATED) != 0u ? kLeanAnimated : 0u);
+    }
+    jrec[i] = make_uint4(w[0], w[1], w[2], 0u);
+  }
+  Buffers BL = B;
+  BL.joint_records = upload(jrec);
   cudaDeviceProp prop{};
   CHECK(cudaGetDeviceProperties(&prop, 0));
   std::printf("%s, %d SMs, L2 %d MB; %u units x %u joints, %.2f GB of local poses per pass, coefficients %.0f KB\n",
@@ -660,6 +776,8 @@ int main(int argc, char** argv) {
         case 17: pose_fused<17><<<grid, 64>>>(B12); break;
         case 18: pose_fused<18><<<grid, 64>>>(B); break;
         case 19: pose_fused<19><<<grid, 64>>>(B); break;
+        case 101: pose_lean<1><<<grid, 64>>>(BL); break;
+        case 102: pose_lean<2><<<grid, 64>>>(BL); break;
         default: pose_fused<0><<<grid, 64>>>(B); break;
       }
     }
@@ -701,6 +819,23 @@ int main(int argc, char** argv) {
       time_kernel("15 occ24", pose_fused_occ24<15>, B, grid, 50, 0);
       time_kernel("19 occ24", pose_fused_occ24<19>, B, grid, 50, 0);
       time_kernel("19 at 14 blocks", pose_fused<19>, B, grid, 50, smem14);
+    }
+    return 0;
+  }
+  if (argc > 3 && std::strcmp(argv[3], "lean") == 0) {  // packed joint records, 1 or 2 joints per lane
+    pose_fused<8><<<grid, 64>>>(B);
+    const std::vector<PoseTransform> ref = download_poses(out, n);
+    pose_lean<1><<<grid, 64>>>(BL);
+    report_differing("lean1", out, ref, "8");
+    pose_lean<2><<<grid, 64>>>(BL);
+    report_differing("lean2", out, ref, "8");
+    for (int round = 0; round < 2; ++round) {
+      time_kernel("15", pose_fused<15>, B, grid, 50, 0);
+      time_kernel("lean1", pose_lean<1>, BL, grid, 50, 0);
+      time_kernel("lean2", pose_lean<2>, BL, grid, 50, 0);
+      time_kernel("lean2 at half the grid", pose_lean<2>, BL, grid / 2, 50, 0);
+      time_kernel("15 with 3076 B shared", pose_fused<15>, B, grid, 50, 3076);
+      time_kernel("lean1 with 3076 B shared", pose_lean<1>, BL, grid, 50, 3076);
     }
     return 0;
   }
