@@ -41,6 +41,9 @@ layout(std430, set = 0, binding = 20) buffer SegmentsBuf { uvec4 segments[]; };
 #else
 layout(std430, set = 0, binding = 20) readonly buffer SegmentsBuf { uvec4 segments[]; };
 #endif
+// Each (clip, joint)'s three channel records packed in one word (baked_layout.h, JOINT_CHANNEL_*),
+// derived from `channels` at upload: read by pose_one_layer.comp.
+layout(std430, set = 0, binding = 21) readonly buffer JointChannelsBuf { uvec4 joint_channels[]; };
 
 layout(push_constant) uniform Push {
   uint unit_count;

@@ -3,7 +3,7 @@ find_package(Vulkan REQUIRED)
 find_program(GLSLANG_VALIDATOR glslangValidator REQUIRED)
 
 # Compute shaders: glslang -> SPIR-V (Vulkan 1.2) -> a generated .cpp with the words.
-set(POSECAST_SHADERS layout_probe exact_math_probe pose_segments pose_sample_blend pose_hierarchy pose_skinning pose_fused pose_float_curves sm_apply_writes state_machine)
+set(POSECAST_SHADERS layout_probe exact_math_probe pose_segments pose_sample_blend pose_hierarchy pose_skinning pose_fused pose_one_layer pose_float_curves sm_apply_writes state_machine)
 set(spirv_sources)
 foreach(name IN LISTS POSECAST_SHADERS)
   set(src ${CMAKE_SOURCE_DIR}/shaders/${name}.comp)

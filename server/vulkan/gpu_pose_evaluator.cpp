@@ -1,6 +1,7 @@
 #include "vulkan/gpu_pose_evaluator.h"
 
 #include <algorithm>
+#include <array>
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
@@ -49,6 +50,42 @@ bool env_off(const char* name) {
 bool env_on(const char* name) {
   const char* env = std::getenv(name);
   return env != nullptr && std::string(env) == "1";
+}
+
+// The modes of the rig's animated channels as pose_sample_blend.glsl's kChannelModes: bit 0
+// Hermite, bit 1 slerp (0: none).
+std::uint32_t animated_channel_modes(const BakedRig& r) {
+  std::uint32_t modes = 0;
+  for (const baked::BakedChannel& ch : r.channels) {
+    if (ch.mode == baked::CHANNEL_MODE_HERMITE) modes |= 1u;
+    if (ch.mode == baked::CHANNEL_MODE_SLERP) modes |= 2u;
+  }
+  return modes;
+}
+
+// joint_channels (baked_layout.h, JOINT_CHANNEL_*): clip c's joint j at c * joints + j, its
+// translation, rotation and scale records packed. False where a record does not fit the word
+// (a coefficient index beyond the mask, a rotation flag off its slot, an unknown flag or mode):
+// the rig then keeps pose_fused.comp, which reads `channels`.
+bool pack_joint_channels(const BakedRig& r, std::uint32_t joints, std::vector<std::array<std::uint32_t, 4>>& out) {
+  out.assign(r.clips.size() * std::size_t{joints}, std::array<std::uint32_t, 4>{});
+  bool fits = true;
+  for (std::size_t c = 0; c < r.clips.size(); ++c) {
+    const std::size_t first = r.clips[c].first_channel;
+    if (first + std::size_t{joints} * baked::CHANNELS_PER_JOINT > r.channels.size()) return false;
+    for (std::uint32_t j = 0; j < joints; ++j) {
+      for (std::uint32_t k = 0; k < baked::CHANNELS_PER_JOINT; ++k) {
+        const baked::BakedChannel& ch = r.channels[first + std::size_t{j} * baked::CHANNELS_PER_JOINT + k];
+        const bool rotation = (ch.flags & baked::CHANNEL_FLAG_ROTATION) != 0;
+        fits = fits && ch.first_coeff % 4 == 0 && ch.first_coeff / 4 <= baked::JOINT_CHANNEL_COEFF_MASK &&
+               ch.mode <= baked::CHANNEL_MODE_SLERP && rotation == (k == baked::CHANNEL_SLOT_ROTATION) &&
+               (ch.flags & ~(baked::CHANNEL_FLAG_ANIMATED | baked::CHANNEL_FLAG_ROTATION)) == 0;
+        out[c * joints + j][k] = (ch.first_coeff / 4) | (ch.mode << baked::JOINT_CHANNEL_MODE_SHIFT) |
+                                 ((ch.flags & baked::CHANNEL_FLAG_ANIMATED) != 0 ? baked::JOINT_CHANNEL_ANIMATED : 0u);
+      }
+    }
+  }
+  return fits;
 }
 
 }  // namespace
@@ -172,6 +209,8 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   // kInputsOnly: the per-unit pose buffers shrink to the 16 bytes a binding needs.
   const VkDeviceSize pose_units = poses_ ? units : 0;
   const VkDeviceSize per_unit_joints = pose_units * joint_count_;
+  std::vector<std::array<std::uint32_t, 4>> joint_channels;
+  const bool channels_pack = pack_joint_channels(r, joint_count_, joint_channels);
   const Source sources[kBindingCount] = {
       {r.joints.data(), bytes_of(r.joints), "joints"},
       {r.inverse_bind.data(), bytes_of(r.inverse_bind), "inverse_bind"},
@@ -195,6 +234,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
       {nullptr, 2 * pose_units * sizeof(std::uint32_t), "matrix_units"},
       {nullptr, pose_units * float_count_ * sizeof(float), "float_curves"},
       {nullptr, pose_units * contributors_per_unit_ * segment_groups_ * sizeof(std::uint32_t[4]), "segments"},
+      {joint_channels.data(), bytes_of(joint_channels), "joint_channels"},
   };
   if (r.inverse_bind.size() != r.joints.size()) {
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator: inverse_bind size != joint count");
@@ -287,11 +327,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   // and POSECAST_GPU_POSE_CHANNEL_LOOP=0|1 choose either on any device (the same bits).
   {
     const bool cpu_device = ctx_.info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
-    std::uint32_t modes = 0;
-    for (const baked::BakedChannel& ch : rig_->channels) {
-      if (ch.mode == baked::CHANNEL_MODE_HERMITE) modes |= 1u;
-      if (ch.mode == baked::CHANNEL_MODE_SLERP) modes |= 2u;
-    }
+    const std::uint32_t modes = animated_channel_modes(*rig_);
     const bool specialize_modes = env_on("POSECAST_GPU_POSE_CHANNEL_MODES") ||
                                   (cpu_device && !env_off("POSECAST_GPU_POSE_CHANNEL_MODES"));
     channel_modes_ = specialize_modes && modes != 0 ? modes : 3u;
@@ -321,6 +357,19 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     auto p4 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_fused_code(), "pose_fused", spec);
     if (!p4.ok()) return p4.status();
     fused_pipeline_ = p4.take();
+    // pose_one_layer.comp in its place where the rig allows it: 0.80x the pass's time on an H200,
+    // 0.71x with the rig's channel modes compiled in (2026-12-24); POSECAST_GPU_POSE_ONE_LAYER=0:
+    // pose_fused.comp. Workgroups of 64 invocations, whole units.
+    if (one_layer && hoist && channels_pack && !env_off("POSECAST_GPU_POSE_ONE_LAYER")) {
+      const std::uint32_t modes = animated_channel_modes(*rig_);
+      const std::uint32_t one_layer_spec[] = {0u, 0u, 0u, 0u, joints, modes != 0 ? modes : 3u};
+      auto p6 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_one_layer_code(), "pose_one_layer",
+                                             one_layer_spec);
+      if (!p6.ok()) return p6.status();
+      fused_pipeline_ = p6.take();
+      fused_local_size_ = 64;
+      one_layer_pass_ = true;
+    }
   }
   if (float_count_ > 0) {
     auto p5 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_float_curves_code(), "pose_float_curves");
@@ -446,6 +495,19 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, bool upload_inputs) {
     if (o.pose_passes)
       dispatch(fused_pipeline_, (pass_units + units_per_group - 1) / units_per_group * fused_local_size_);
     if (o.pose_passes && float_count_ > 0) dispatch(float_curves_pipeline_, unit_floats);  // timed with "pose"
+    if (o.pose_passes && one_layer_pass_ && !matrix_units_.empty()) {
+      // pose_one_layer.comp writes local poses only: the read units' matrices by the hierarchy and
+      // skinning passes over their list (the fused pass's operations, so the same bits).
+      const bool listed = read_units_only_;
+      read_units_only_ = true;
+      memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                     VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+      dispatch(hierarchy_, matrix_units_.size());
+      memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                     VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+      dispatch(skinning_, matrix_units_.size() * joint_count_);
+      read_units_only_ = listed;
+    }
     stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, "pose");
   } else {
     // Each pass reads what the previous wrote: shader write -> shader read barriers between them.

@@ -174,6 +174,11 @@ class GpuPoseEvaluator {
   // Whether the fused pass loads each contributor's segment once, not once per channel: every
   // clip has one time group (pose_fused.comp's kOneSegmentGroup; POSECAST_GPU_POSE_HOIST=0: off).
   bool segment_per_contributor() const { return segment_per_contributor_; }
+  // Whether pose_one_layer.comp takes the fused pass's place: one override layer, a segment per
+  // contributor, and every channel record fits the packed word of joint_channels (baked_layout.h,
+  // JOINT_CHANNEL_*). It writes local poses only; the read units' matrices come from the
+  // hierarchy and skinning passes over their list. POSECAST_GPU_POSE_ONE_LAYER=0: pose_fused.comp.
+  bool one_layer_pass() const { return one_layer_pass_; }
   // Invocations per workgroup of the fused pass: whole units, few idle lanes (0 unless fused).
   std::uint32_t fused_local_size() const { return fused_ ? fused_local_size_ : 0; }
   // The fused local size for a rig of `joints` (1..64): units per workgroup such that the fewest
@@ -220,7 +225,7 @@ class GpuPoseEvaluator {
   enum Binding : std::uint32_t {
     kJoints, kInverseBind, kClips, kChannels, kTimeGroups, kKeyTimes, kKeyInvDt, kBuckets, kCoeffs,
     kContributors, kRequests, kLocal, kModel, kSkin, kLayers, kMaskWeights, kReferencePoses, kFrozen,
-    kMatrixUnits, kFloatCurves, kSegments, kBindingCount
+    kMatrixUnits, kFloatCurves, kSegments, kJointChannels, kBindingCount
   };
   // Top, upload, before, segments, sample_blend, hierarchy, skinning, readback (at most).
   static constexpr std::uint32_t kTimestampCount = 8;
@@ -260,6 +265,7 @@ class GpuPoseEvaluator {
   std::uint32_t channel_modes_ = 3;  // kChannelModes of the sampling pipelines
   bool channel_loop_ = false;        // kChannelLoop of the sampling pipelines
   bool segment_per_contributor_ = false;  // the fused pipeline is specialized for one time group
+  bool one_layer_pass_ = false;           // fused_pipeline_ is pose_one_layer.comp
   std::uint32_t stamps_written_ = 0;
   CommandSlot slot_;
   std::vector<PassTiming> timings_;

@@ -103,12 +103,13 @@ TEST_F(VulkanTest, UploadAndCopyRoundTrip) {
 }
 
 TEST_F(VulkanTest, EmbeddedShadersBuildPipelines) {
-  auto layout = ctx_->create_storage_set_layout(21, "test");  // pose_common.glsl: bindings 0..20
+  auto layout = ctx_->create_storage_set_layout(22, "test");  // pose_common.glsl: bindings 0..21
   ASSERT_TRUE(layout.ok());
   auto pl = ctx_->create_pipeline_layout(layout.value(), 44, "test");  // its push constants
   ASSERT_TRUE(pl.ok());
   for (auto code : {vk::spirv::pose_segments_code(), vk::spirv::pose_sample_blend_code(),
-                    vk::spirv::pose_hierarchy_code(), vk::spirv::pose_skinning_code()}) {
+                    vk::spirv::pose_hierarchy_code(), vk::spirv::pose_skinning_code(),
+                    vk::spirv::pose_one_layer_code()}) {
     ASSERT_GT(code.size(), 5u);
     EXPECT_EQ(code[0], 0x07230203u);  // SPIR-V magic
     auto p = ctx_->create_compute_pipeline(pl.value(), code, "test");

@@ -285,6 +285,18 @@ struct BitParity {
   std::uint64_t local = 0, matrices = 0, compared = 0;
 };
 
+// D4: where division and square root are correctly rounded (lavapipe), the pose passes give the
+// CPU's bits; elsewhere (NVIDIA's built-ins) only within the tolerances.
+bool bits_expected(const vk::VulkanContext& ctx) {
+  return ctx.info().driver_name == "llvmpipe" || ctx.info().name.find("llvmpipe") != std::string::npos;
+}
+void expect_same_bits(const vk::VulkanContext& ctx, const BitParity& bits) {
+  if (!bits_expected(ctx)) return;
+  EXPECT_GT(bits.compared, 0u);
+  EXPECT_EQ(bits.local, 0u) << "of " << bits.compared << " local poses differ from the CPU's bits (D4)";
+  EXPECT_EQ(bits.matrices, 0u) << "of " << bits.compared << " model / skinning matrices differ from the CPU's (D4)";
+}
+
 bool same_values(const Mat3x4& a, const Mat3x4& b) {
   for (int k = 0; k < 12; ++k)
     if (!(a.m[k] == b.m[k])) return false;
@@ -297,6 +309,7 @@ struct FusedForm {
   bool segment_per_contributor = false;
   std::uint32_t channel_modes = 0;  // the sampling pipelines' kChannelModes and kChannelLoop
   bool channel_loop = false;
+  bool one_layer_pass = false;  // pose_one_layer.comp in the fused pass's place
 };
 
 // Runs `ticks` ticks on both backends from the same state and compares every unit each tick.
@@ -314,7 +327,7 @@ void run_parity(vk::VulkanContext& ctx, std::shared_ptr<const BakedRig> rig, std
   vk::GpuPoseEvaluator& gpu = *created.value();
   if (form != nullptr)
     *form = {gpu.one_override_layer(), gpu.segment_groups(), gpu.segment_per_contributor(), gpu.channel_modes(),
-             gpu.channel_loop()};
+             gpu.channel_loop(), gpu.one_layer_pass()};
   ASSERT_TRUE(gpu.upload_state(cpu.local_poses, cpu.frozen_poses).ok());
   std::vector<std::uint32_t> all(units);
   for (std::uint32_t u = 0; u < units; ++u) all[u] = u;
@@ -405,46 +418,87 @@ void use_one_override_layer(BakedRig& rig) {
 // counts, none), write defaults, and weights summing above, at and below 1 (default fill); the
 // authored rig's clips leave joints and properties unanimated (L6: last tick's pose passes
 // through) and use every interpolation (step, linear, Hermite, slerp).
+// With the segments pass the Fox's clips (one time group each) get pose_one_layer.comp, and
+// pose_fused.comp with POSECAST_GPU_POSE_ONE_LAYER=0.
 TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
   for (bool segments : {true, false}) {
     SCOPED_TRACE(segments ? "segments pass" : "joints locate");
     test::ScopedEnv env("POSECAST_GPU_POSE_SEGMENTS", "0", !segments);
-    std::mt19937 rng(31);
-    for (bool fox : {true, false}) {
-      SCOPED_TRACE(fox ? "Fox" : "authored");
-      std::shared_ptr<BakedRig> rig = fox ? fox_rig(rng) : authored_rig(rng);
-      ASSERT_TRUE(rig);
-      use_one_override_layer(*rig);
-      FusedForm form;
-      run_parity(*ctx_, rig, 400, 6, fox ? 41u : 42u, fox ? 0.01f : 1.0f, vk::PosePasses::kFused, &form);
-      EXPECT_TRUE(form.one_override_layer);
-      EXPECT_EQ(form.segment_groups > 0, segments);
-      // The Fox's clips have one time group each; the authored rig's several.
-      EXPECT_EQ(form.segment_per_contributor, segments && fox);
+    for (bool one_layer : {true, false}) {
+      SCOPED_TRACE(one_layer ? "one-layer pass where it applies" : "fused pass");
+      test::ScopedEnv pass("POSECAST_GPU_POSE_ONE_LAYER", "0", !one_layer);
+      std::mt19937 rng(31);
+      for (bool fox : {true, false}) {
+        SCOPED_TRACE(fox ? "Fox" : "authored");
+        std::shared_ptr<BakedRig> rig = fox ? fox_rig(rng) : authored_rig(rng);
+        ASSERT_TRUE(rig);
+        use_one_override_layer(*rig);
+        FusedForm form;
+        BitParity bits;
+        run_parity(*ctx_, rig, 400, 6, fox ? 41u : 42u, fox ? 0.01f : 1.0f, vk::PosePasses::kFused, &form, &bits);
+        expect_same_bits(*ctx_, bits);
+        EXPECT_TRUE(form.one_override_layer);
+        EXPECT_EQ(form.segment_groups > 0, segments);
+        // The Fox's clips have one time group each; the authored rig's several.
+        EXPECT_EQ(form.segment_per_contributor, segments && fox);
+        EXPECT_EQ(form.one_layer_pass, segments && fox && one_layer);
+      }
     }
   }
 }
 
 // dense64's clips have one time group each (every joint's keys at the same times), so the fused
-// pass loads each contributor's segment once instead of once per channel (kOneSegmentGroup);
-// against the CPU with that form and 64-bit stores of the local pose, and without either
-// (POSECAST_GPU_POSE_HOIST=0, POSECAST_GPU_POSE_STORE64=0).
+// pass loads each contributor's segment once instead of once per channel (kOneSegmentGroup), and
+// pose_one_layer.comp takes its place (a joint's channel records from one joint_channels word);
+// against the CPU in that form, in pose_fused.comp's with 64-bit stores of the local pose
+// (POSECAST_GPU_POSE_ONE_LAYER=0), and without either (POSECAST_GPU_POSE_HOIST=0,
+// POSECAST_GPU_POSE_STORE64=0).
 TEST_F(VulkanTest, FusedPoseWithOneSegmentPerContributorMatchesTheCpu) {
   Rig source = workloads::dense64_rig();
   Diagnostics diag;
   auto rig = std::make_shared<BakedRig>();
   ASSERT_TRUE(bake_skeleton_and_clips(source, *rig, diag)) << diag.to_string();
   use_one_override_layer(*rig);
-  for (bool hoist : {true, false}) {
-    SCOPED_TRACE(hoist ? "segment per contributor" : "segment per channel");
-    test::ScopedEnv env("POSECAST_GPU_POSE_HOIST", "0", !hoist);
-    test::ScopedEnv stores("POSECAST_GPU_POSE_STORE64", "0", !hoist);
+  struct Form {
+    const char* what;
+    bool hoist, one_layer;
+  };
+  for (const Form f : {Form{"pose_one_layer.comp", true, true}, Form{"pose_fused.comp, segment per contributor", true, false},
+                       Form{"pose_fused.comp, segment per channel", false, false}}) {
+    SCOPED_TRACE(f.what);
+    test::ScopedEnv env("POSECAST_GPU_POSE_HOIST", "0", !f.hoist);
+    test::ScopedEnv stores("POSECAST_GPU_POSE_STORE64", "0", !f.hoist);
+    test::ScopedEnv pass("POSECAST_GPU_POSE_ONE_LAYER", "0", !f.one_layer);
     FusedForm form;
-    run_parity(*ctx_, rig, 300, 6, 43u, 1.0f, vk::PosePasses::kFused, &form);
+    BitParity bits;
+    run_parity(*ctx_, rig, 300, 6, 43u, 1.0f, vk::PosePasses::kFused, &form, &bits);
+    expect_same_bits(*ctx_, bits);
     EXPECT_TRUE(form.one_override_layer);
     EXPECT_EQ(form.segment_groups, 1u);
-    EXPECT_EQ(form.segment_per_contributor, hoist);
+    EXPECT_EQ(form.segment_per_contributor, f.hoist);
+    EXPECT_EQ(form.one_layer_pass, f.one_layer);
   }
+}
+
+// A rig whose channel records do not fit joint_channels' word keeps pose_fused.comp: here the
+// root's translation of the first clip carries the rotation flag (normalized, as the CPU does:
+// K7), which the word derives from the slot. It must then match the CPU through `channels`.
+TEST_F(VulkanTest, OneLayerPassNeedsChannelRecordsThatPack) {
+  Rig source = workloads::dense64_rig();
+  Diagnostics diag;
+  auto rig = std::make_shared<BakedRig>();
+  ASSERT_TRUE(bake_skeleton_and_clips(source, *rig, diag)) << diag.to_string();
+  use_one_override_layer(*rig);
+  BakedChannel& root_t = rig->channels[rig->clips[0].first_channel + CHANNEL_SLOT_TRANSLATION];
+  ASSERT_EQ(root_t.mode, CHANNEL_MODE_HERMITE);
+  root_t.flags |= CHANNEL_FLAG_ROTATION;
+  FusedForm form;
+  BitParity bits;
+  run_parity(*ctx_, rig, 200, 6, 44u, 1.0f, vk::PosePasses::kFused, &form, &bits);
+  expect_same_bits(*ctx_, bits);
+  EXPECT_TRUE(form.one_override_layer);
+  EXPECT_TRUE(form.segment_per_contributor);
+  EXPECT_FALSE(form.one_layer_pass);
 }
 
 // D4 (bit-identical poses between CPU and GPU): the pose shaders make the CPU's operations in the
@@ -516,15 +570,20 @@ TEST_F(VulkanTest, D4_EverySamplingFormGivesTheCpusBits) {
       for (bool loop : {true, false}) {
         test::ScopedEnv m("POSECAST_GPU_POSE_CHANNEL_MODES", modes ? "1" : "0");
         test::ScopedEnv l("POSECAST_GPU_POSE_CHANNEL_LOOP", loop ? "1" : "0");
-        for (vk::PosePasses passes : {vk::PosePasses::kSeparate, vk::PosePasses::kFused}) {
+        for (int form_index = 0; form_index < 3; ++form_index) {
+          // Separate passes; fused by default (pose_one_layer.comp where the rig allows it);
+          // pose_fused.comp (POSECAST_GPU_POSE_ONE_LAYER=0).
+          const char* form_names[] = {", separate", ", fused (default)", ", pose_fused.comp"};
+          const vk::PosePasses passes = form_index == 0 ? vk::PosePasses::kSeparate : vk::PosePasses::kFused;
+          test::ScopedEnv o("POSECAST_GPU_POSE_ONE_LAYER", "0", form_index == 2);
           SCOPED_TRACE(std::string(c.what) + (modes ? ", modes compiled in" : ", every mode") +
-                       (loop ? ", channel loop" : ", unrolled") +
-                       (passes == vk::PosePasses::kFused ? ", fused" : ", separate"));
+                       (loop ? ", channel loop" : ", unrolled") + form_names[form_index]);
           FusedForm form;
           BitParity bits;
           run_parity(*ctx_, c.rig, 64, 3, 62, c.metres_per_unit, passes, &form, &bits);
           EXPECT_EQ(form.channel_modes, modes ? c.modes : 3u);
           EXPECT_EQ(form.channel_loop, loop);
+          EXPECT_EQ(form.one_layer_pass, form_index == 1 && form.one_override_layer && form.segment_per_contributor);
           EXPECT_GT(bits.compared, 0u);
           EXPECT_EQ(bits.local, 0u) << "of " << bits.compared << " local poses";
           EXPECT_EQ(bits.matrices, 0u) << "of " << bits.compared << " model / skinning matrices";

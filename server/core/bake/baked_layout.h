@@ -111,6 +111,15 @@ PC_CONST CHANNEL_MODE_SLERP = 2u;     // per key k: 4 floats (quaternion x,y,z,w
 PC_CONST CHANNEL_FLAG_ANIMATED = 1u;  // the clip writes this property (L6); else it holds the default
 PC_CONST CHANNEL_FLAG_ROTATION = 2u;  // normalize after evaluation (K7)
 
+// A joint's three channel records in one 16-byte word, for the GPU's sampling (GpuPoseEvaluator
+// derives them from `channels` at upload; the CPU reads `channels`): joint_channels[clip *
+// joint_count + joint] = (t, r, s, 0), each (first_coeff / 4) | mode << JOINT_CHANNEL_MODE_SHIFT |
+// (JOINT_CHANNEL_ANIMATED where CHANNEL_FLAG_ANIMATED). The slot (CHANNEL_SLOT_*) says which one
+// normalizes (K7, the rotation); the time group is the clip's one (used where every clip has one).
+PC_CONST JOINT_CHANNEL_COEFF_MASK = 0x1fffffffu;
+PC_CONST JOINT_CHANNEL_ANIMATED = 0x20000000u;
+PC_CONST JOINT_CHANNEL_MODE_SHIFT = 30u;
+
 struct BakedChannel {
   uint mode;        // CHANNEL_MODE_*
   uint time_group;  // into time_groups (PC_NONE for constant)
