@@ -138,10 +138,13 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED,
                              "GpuPoseEvaluator: the fused pose pass takes rigs of at most 64 joints");
   }
-  // kAuto: fused on GPUs; on CPU implementations (lavapipe) workgroup barriers cost more than
-  // the device-memory round trips they save (fused measured 2.2x slower there, Fox, 10k units).
-  fused_ = passes == PosePasses::kFused ||
-           (passes == PosePasses::kAuto && joint_count_ <= kLocalSize && ctx_.info().type != VK_PHYSICAL_DEVICE_TYPE_CPU);
+  // kAuto: fused on GPUs. On CPU implementations (lavapipe) workgroup barriers cost more than
+  // the device-memory round trips they save (pose_fused.comp measured 2.2x slower there, Fox, 10k
+  // units), so there only where the one-layer pass, which has none, takes its place (decided below,
+  // once the segments are known): 3,000 units per tick 0.40x the separate passes' time for dense64
+  // and 0.50x for the Fox on this project's 2-core VM (2026-12-24).
+  const bool cpu_auto = passes == PosePasses::kAuto && ctx_.info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
+  fused_ = passes == PosePasses::kFused || (passes == PosePasses::kAuto && joint_count_ <= kLocalSize);
   for (const baked::BakedChannel& ch : rig_->channels) {
     if (ch.first_coeff % 4 != 0) {  // the shaders read coefficients as vec4 (pose_common.glsl)
       return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "GpuPoseEvaluator: a channel's coefficients are not 16-byte aligned");
@@ -172,6 +175,19 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     const std::uint64_t bytes = std::uint64_t{capacity_} * contributors_per_unit_ * groups * 16u;
     if (contained && contributors_per_unit_ > 0 && !off && bytes <= ctx_.limits().maxStorageBufferRange)
       segment_groups_ = groups;
+  }
+  // pose_one_layer.comp's conditions (init, below): one override layer without mask or frozen pose,
+  // one segment per contributor (the segments pass, one time group per clip), and every channel
+  // record packed into joint_channels.
+  std::vector<std::array<std::uint32_t, 4>> joint_channels;
+  const bool channels_pack = pack_joint_channels(*rig_, joint_count_, joint_channels);
+  const bool one_layer = layer_count_ == 1 && rig_->layers[0].blending == baked::LAYER_OVERRIDE &&
+                         rig_->layers[0].mask == baked::PC_NONE && !has_frozen_;
+  const bool hoist = segment_groups_ == 1 && !env_off("POSECAST_GPU_POSE_HOIST");
+  const bool one_layer_fits = one_layer && hoist && channels_pack && !env_off("POSECAST_GPU_POSE_ONE_LAYER");
+  if (cpu_auto && fused_ && !one_layer_fits) {  // lavapipe: the separate passes, which locate per joint
+    fused_ = false;
+    segment_groups_ = 0;
   }
   if (fused_) fused_local_size_ = fused_local_size_for(joint_count_, ctx_.info().subgroup_size);
   // A persistent grid by default: on an H100 1M dense64 units' pose pass measured ~1.17x faster
@@ -209,8 +225,6 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   // kInputsOnly: the per-unit pose buffers shrink to the 16 bytes a binding needs.
   const VkDeviceSize pose_units = poses_ ? units : 0;
   const VkDeviceSize per_unit_joints = pose_units * joint_count_;
-  std::vector<std::array<std::uint32_t, 4>> joint_channels;
-  const bool channels_pack = pack_joint_channels(r, joint_count_, joint_channels);
   const Source sources[kBindingCount] = {
       {r.joints.data(), bytes_of(r.joints), "joints"},
       {r.inverse_bind.data(), bytes_of(r.inverse_bind), "inverse_bind"},
@@ -340,12 +354,9 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   if (!p1.ok()) return p1.status();
   sample_blend_ = p1.take();
   if (fused_) {
-    // pose_fused.comp's kOneOverrideLayer: the layer loop's common case, specialized.
-    const bool one_layer = layer_count_ == 1 && rig_->layers[0].blending == baked::LAYER_OVERRIDE &&
-                           rig_->layers[0].mask == baked::PC_NONE && !has_frozen_;
-    // pose_fused.comp's kOneSegmentGroup: every clip has one time group, so a contributor's segment
-    // is loaded once per contributor. POSECAST_GPU_POSE_HOIST=0 turns it off (the same bits).
-    const bool hoist = segment_groups_ == 1 && !env_off("POSECAST_GPU_POSE_HOIST");
+    // pose_fused.comp's kOneOverrideLayer (one_layer, above): the layer loop's common case,
+    // specialized. Its kOneSegmentGroup (hoist): every clip has one time group, so a contributor's
+    // segment is loaded once per contributor. POSECAST_GPU_POSE_HOIST=0 turns it off (the same bits).
     // kStorePairs: the local pose stored with 64-bit stores; POSECAST_GPU_POSE_STORE64=0: 32-bit.
     const bool pairs = !env_off("POSECAST_GPU_POSE_STORE64");
     // kJointCount: the rig's joint count compiled in; POSECAST_GPU_POSE_JOINTS_SPEC=0: from the push constant.
@@ -360,7 +371,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     // pose_one_layer.comp in its place where the rig allows it: 0.80x the pass's time on an H200,
     // 0.71x with the rig's channel modes compiled in (2026-12-24); POSECAST_GPU_POSE_ONE_LAYER=0:
     // pose_fused.comp. Workgroups of 64 invocations, whole units.
-    if (one_layer && hoist && channels_pack && !env_off("POSECAST_GPU_POSE_ONE_LAYER")) {
+    if (one_layer_fits) {
       const std::uint32_t modes = animated_channel_modes(*rig_);
       const std::uint32_t one_layer_spec[] = {0u, 0u, 0u, 0u, joints, modes != 0 ? modes : 3u};
       auto p6 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_one_layer_code(), "pose_one_layer",

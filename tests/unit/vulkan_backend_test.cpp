@@ -281,17 +281,14 @@ TEST_F(VulkanTest, BackendTimesEachPassOnceByName) {
       EXPECT_LE(l->to_gpu_start, total);
       EXPECT_GE(l->after_gpu_end, -0.5);
     }
+    // The Fox's poses take the fused form on every device: pose_fused.comp on GPUs, the one-layer
+    // pass (one override layer, one time group per clip) on CPU devices as well.
     std::vector<std::string> want = {"upload", "state_machine", "event_copy"};
-    if (poses && ctx_->info().type == VK_PHYSICAL_DEVICE_TYPE_CPU) {
-      want.insert(want.end(), {"sample_blend", "hierarchy", "skinning"});
-    } else if (poses) {
-      want.insert(want.end(), {"segments", "pose"});
-    }
+    if (poses) want.insert(want.end(), {"segments", "pose"});
     want.push_back("readback");
     EXPECT_EQ(got, want);
-    // The fused pass (GPUs) dispatches a persistent grid by default; no fused pass, no count.
-    const bool fused = poses && ctx_->info().type != VK_PHYSICAL_DEVICE_TYPE_CPU;
-    EXPECT_EQ(vb->fused_workgroup_cap(0), fused ? vk::GpuPoseEvaluator::kDefaultFusedWorkgroupCap : 0u);
+    // The fused form dispatches a persistent grid by default (its evaluator exists without poses too).
+    EXPECT_EQ(vb->fused_workgroup_cap(0), vk::GpuPoseEvaluator::kDefaultFusedWorkgroupCap);
     EXPECT_EQ(vb->fused_workgroup_cap(1), 0u);  // no such rig
   }
 }

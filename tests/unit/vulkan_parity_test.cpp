@@ -480,6 +480,38 @@ TEST_F(VulkanTest, FusedPoseWithOneSegmentPerContributorMatchesTheCpu) {
   }
 }
 
+// PosePasses::kAuto: the fused passes on GPUs; on CPU devices (lavapipe), where pose_fused.comp's
+// barriers cost more than they save, only where the one-layer pass (no barriers) takes its place,
+// else the separate passes.
+TEST_F(VulkanTest, AutoPassesTakeTheOneLayerPassOnCpuDevicesWhereItApplies) {
+  const bool cpu_device = ctx_->info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
+  Rig source = workloads::dense64_rig();
+  Diagnostics diag;
+  auto dense = std::make_shared<BakedRig>();
+  ASSERT_TRUE(bake_skeleton_and_clips(source, *dense, diag)) << diag.to_string();
+  use_one_override_layer(*dense);
+  std::mt19937 rng(71);
+  std::shared_ptr<BakedRig> authored = authored_rig(rng);  // clips of several time groups
+  ASSERT_TRUE(authored);
+  use_one_override_layer(*authored);
+  auto one = vk::GpuPoseEvaluator::create(*ctx_, dense, 8);
+  ASSERT_TRUE(one.ok()) << one.status().message;
+  EXPECT_TRUE(one.value()->fused());
+  EXPECT_TRUE(one.value()->one_layer_pass());
+  {
+    test::ScopedEnv off("POSECAST_GPU_POSE_ONE_LAYER", "0");
+    auto fused = vk::GpuPoseEvaluator::create(*ctx_, dense, 8);
+    ASSERT_TRUE(fused.ok()) << fused.status().message;
+    EXPECT_EQ(fused.value()->fused(), !cpu_device);
+    EXPECT_FALSE(fused.value()->one_layer_pass());
+  }
+  auto other = vk::GpuPoseEvaluator::create(*ctx_, authored, 8);
+  ASSERT_TRUE(other.ok()) << other.status().message;
+  EXPECT_EQ(other.value()->fused(), !cpu_device);
+  EXPECT_FALSE(other.value()->one_layer_pass());
+  EXPECT_EQ(other.value()->segment_groups() > 0, !cpu_device);  // the separate passes locate per joint
+}
+
 // A rig whose channel records do not fit joint_channels' word keeps pose_fused.comp: here the
 // root's translation of the first clip carries the rotation flag (normalized, as the CPU does:
 // K7), which the word derives from the slot. It must then match the CPU through `channels`.
