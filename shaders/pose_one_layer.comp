@@ -17,7 +17,10 @@ layout(constant_id = 4) const uint kJointCount = 0u;
 layout(constant_id = 5) const uint kChannelModes = 3u;
 
 #include "pose_math.glsl"
+#include "pose_accumulate.glsl"
 
+// eval_segment's operations (pose_sample_blend.glsl) for a joint_channels word and its contributor's
+// segment (k, k1, bits of s, coeff_stride): constant, Hermite (K4) or slerp, then K7 for the rotation.
 vec4 lean_eval(uint word, uvec4 seg, bool rotation) {
   uint i = word & JOINT_CHANNEL_COEFF_MASK;
   uint mode = word >> JOINT_CHANNEL_MODE_SHIFT;
@@ -35,28 +38,6 @@ vec4 lean_eval(uint word, uvec4 seg, bool rotation) {
   }
   if (rotation) y = quat_normalize(y);
   return y;
-}
-
-vec3 add_linear(vec3 acc, vec3 v, float w, bool first) {
-  precise vec3 o = first ? w * v : acc + w * v;
-  return o;
-}
-vec4 add_rotation(vec4 acc, vec4 q, float w, bool first) {
-  if (first) {
-    precise vec4 f = w * q;
-    return f;
-  }
-  float sw = quat_dot(acc, q) < 0.0 ? -w : w;
-  precise vec4 o = acc + sw * q;
-  return o;
-}
-void read_pass_through(inout bool read, uint idx, inout vec3 t, inout vec4 r, inout vec3 s) {
-  if (read) return;
-  PoseTransform q = local_poses[idx];
-  t = vec3(q.t[0], q.t[1], q.t[2]);
-  r = vec4(q.r[0], q.r[1], q.r[2], q.r[3]);
-  s = vec3(q.s[0], q.s[1], q.s[2]);
-  read = true;
 }
 
 void main() {

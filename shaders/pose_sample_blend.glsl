@@ -6,6 +6,7 @@
 // (L4 override / L5 additive, L7 mask). Float curves: pose_float_curves.comp.
 // Included by pose_sample_blend.comp and pose_fused.comp after pose_common.glsl.
 #include "pose_math.glsl"
+#include "pose_accumulate.glsl"
 
 // Specialized by GpuPoseEvaluator for the fused and sample_blend pipelines (the same bits in every
 // form). kChannelModes: the modes of the rig's animated channels (bit 0 Hermite, bit 1 slerp), so
@@ -126,25 +127,6 @@ struct Acc {
   vec3 s;
 };
 
-// Q2: acc = w*v for the first contributor, then acc += w*v.
-vec3 add_linear(vec3 acc, vec3 v, float w, bool first) {
-  precise vec3 o = first ? w * v : acc + w * v;
-  return o;
-}
-
-// Q3: acc += w * (dot(acc, q) < 0 ? -q : q); the first contributor sets acc = w*q.
-vec4 add_rotation(vec4 acc, vec4 q, float w, bool first) {
-  if (first) {
-    precise vec4 f = w * q;
-    return f;
-  }
-  float sw = quat_dot(acc, q) < 0.0 ? -w : w;
-  precise vec4 o = acc + sw * q;
-  return o;
-}
-
-vec3 v3(float a[3]) { return vec3(a[0], a[1], a[2]); }
-vec4 v4(float a[4]) { return vec4(a[0], a[1], a[2], a[3]); }
 
 // Whether layer 0 overwrites every property of joint j outright: an override layer without mask
 // (weight 1, L2) whose contributors all write translation, rotation and scale (animated or write
@@ -165,15 +147,6 @@ bool layer0_overwrites_joint(uint unit, uint j) {
   return true;
 }
 
-// kOneOverrideLayer: last tick's pose, read where a property first passes through (L6).
-void read_pass_through(inout bool read, uint idx, inout vec3 t, inout vec4 r, inout vec3 s) {
-  if (read) return;
-  PoseTransform q = local_poses[idx];
-  t = v3(q.t);
-  r = v4(q.r);
-  s = v3(q.s);
-  read = true;
-}
 
 // Property k (0 translation, 1 rotation, 2 scale) of one contributor into the layer's
 // accumulator `a`: its channel's value where animated or written by default (the contributor's

@@ -141,7 +141,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   // kAuto: fused on GPUs. On CPU implementations (lavapipe) workgroup barriers cost more than
   // the device-memory round trips they save (pose_fused.comp measured 2.2x slower there, Fox, 10k
   // units), so there only where the one-layer pass, which has none, takes its place (decided below,
-  // once the segments are known): 3,000 units per tick 0.40x the separate passes' time for dense64
+  // once the segments are known): 3,000 units per tick 0.41x the separate passes' time for dense64
   // and 0.50x for the Fox on this project's 2-core VM (2026-12-24).
   const bool cpu_auto = passes == PosePasses::kAuto && ctx_.info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
   fused_ = passes == PosePasses::kFused || (passes == PosePasses::kAuto && joint_count_ <= kLocalSize);
@@ -185,6 +185,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
                          rig_->layers[0].mask == baked::PC_NONE && !has_frozen_;
   const bool hoist = segment_groups_ == 1 && !env_off("POSECAST_GPU_POSE_HOIST");
   const bool one_layer_fits = one_layer && hoist && channels_pack && !env_off("POSECAST_GPU_POSE_ONE_LAYER");
+  const std::uint32_t rig_modes = animated_channel_modes(*rig_);  // kChannelModes where specialized
   if (cpu_auto && fused_ && !one_layer_fits) {  // lavapipe: the separate passes, which locate per joint
     fused_ = false;
     segment_groups_ = 0;
@@ -341,10 +342,9 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   // and POSECAST_GPU_POSE_CHANNEL_LOOP=0|1 choose either on any device (the same bits).
   {
     const bool cpu_device = ctx_.info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
-    const std::uint32_t modes = animated_channel_modes(*rig_);
     const bool specialize_modes = env_on("POSECAST_GPU_POSE_CHANNEL_MODES") ||
                                   (cpu_device && !env_off("POSECAST_GPU_POSE_CHANNEL_MODES"));
-    channel_modes_ = specialize_modes && modes != 0 ? modes : 3u;
+    channel_modes_ = specialize_modes && rig_modes != 0 ? rig_modes : 3u;
     channel_loop_ = env_on("POSECAST_GPU_POSE_CHANNEL_LOOP") || (cpu_device && !env_off("POSECAST_GPU_POSE_CHANNEL_LOOP"));
   }
   // By constant ID (0-4 are the fused pass's; sample_blend has none of them).
@@ -372,8 +372,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     // 0.71x with the rig's channel modes compiled in (2026-12-24); POSECAST_GPU_POSE_ONE_LAYER=0:
     // pose_fused.comp. Workgroups of 64 invocations, whole units.
     if (one_layer_fits) {
-      const std::uint32_t modes = animated_channel_modes(*rig_);
-      const std::uint32_t one_layer_spec[] = {0u, 0u, 0u, 0u, joints, modes != 0 ? modes : 3u};
+      const std::uint32_t one_layer_spec[] = {0u, 0u, 0u, 0u, joints, rig_modes != 0 ? rig_modes : 3u};
       auto p6 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_one_layer_code(), "pose_one_layer",
                                              one_layer_spec);
       if (!p6.ok()) return p6.status();

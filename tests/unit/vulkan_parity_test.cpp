@@ -303,6 +303,19 @@ bool same_values(const Mat3x4& a, const Mat3x4& b) {
   return true;
 }
 
+// dense64's skeleton and clips, baked (pose_workloads.cpp); null, with the baker's messages as a
+// test failure, where baking fails.
+std::shared_ptr<BakedRig> baked_dense64() {
+  Rig source = workloads::dense64_rig();
+  Diagnostics diag;
+  auto rig = std::make_shared<BakedRig>();
+  if (!bake_skeleton_and_clips(source, *rig, diag)) {
+    ADD_FAILURE() << diag.to_string();
+    return nullptr;
+  }
+  return rig;
+}
+
 struct FusedForm {
   bool one_override_layer = false;
   std::uint32_t segment_groups = 0;
@@ -454,10 +467,8 @@ TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
 // (POSECAST_GPU_POSE_ONE_LAYER=0), and without either (POSECAST_GPU_POSE_HOIST=0,
 // POSECAST_GPU_POSE_STORE64=0).
 TEST_F(VulkanTest, FusedPoseWithOneSegmentPerContributorMatchesTheCpu) {
-  Rig source = workloads::dense64_rig();
-  Diagnostics diag;
-  auto rig = std::make_shared<BakedRig>();
-  ASSERT_TRUE(bake_skeleton_and_clips(source, *rig, diag)) << diag.to_string();
+  std::shared_ptr<BakedRig> rig = baked_dense64();
+  ASSERT_TRUE(rig);
   use_one_override_layer(*rig);
   struct Form {
     const char* what;
@@ -485,10 +496,8 @@ TEST_F(VulkanTest, FusedPoseWithOneSegmentPerContributorMatchesTheCpu) {
 // else the separate passes.
 TEST_F(VulkanTest, AutoPassesTakeTheOneLayerPassOnCpuDevicesWhereItApplies) {
   const bool cpu_device = ctx_->info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
-  Rig source = workloads::dense64_rig();
-  Diagnostics diag;
-  auto dense = std::make_shared<BakedRig>();
-  ASSERT_TRUE(bake_skeleton_and_clips(source, *dense, diag)) << diag.to_string();
+  std::shared_ptr<BakedRig> dense = baked_dense64();
+  ASSERT_TRUE(dense);
   use_one_override_layer(*dense);
   std::mt19937 rng(71);
   std::shared_ptr<BakedRig> authored = authored_rig(rng);  // clips of several time groups
@@ -516,10 +525,8 @@ TEST_F(VulkanTest, AutoPassesTakeTheOneLayerPassOnCpuDevicesWhereItApplies) {
 // root's translation of the first clip carries the rotation flag (normalized, as the CPU does:
 // K7), which the word derives from the slot. It must then match the CPU through `channels`.
 TEST_F(VulkanTest, OneLayerPassNeedsChannelRecordsThatPack) {
-  Rig source = workloads::dense64_rig();
-  Diagnostics diag;
-  auto rig = std::make_shared<BakedRig>();
-  ASSERT_TRUE(bake_skeleton_and_clips(source, *rig, diag)) << diag.to_string();
+  std::shared_ptr<BakedRig> rig = baked_dense64();
+  ASSERT_TRUE(rig);
   use_one_override_layer(*rig);
   BakedChannel& root_t = rig->channels[rig->clips[0].first_channel + CHANNEL_SLOT_TRANSLATION];
   ASSERT_EQ(root_t.mode, CHANNEL_MODE_HERMITE);
@@ -541,7 +548,7 @@ TEST_F(VulkanTest, OneLayerPassNeedsChannelRecordsThatPack) {
 // four times where the CPU multiplies by one reciprocal until 2026-12-23: 42,927 of 60,000 of the
 // Fox's local poses here then differed in their last bits, within the tolerances above.
 TEST_F(VulkanTest, D4_PosesAreTheCpusBitForBitWhereDivisionAndSqrtAreCorrectlyRounded) {
-  if (ctx_->info().driver_name != "llvmpipe" && ctx_->info().name.find("llvmpipe") == std::string::npos)
+  if (!bits_expected(*ctx_))
     GTEST_SKIP() << ctx_->info().name << ": division and square root not known to be correctly rounded";
   auto check = [&](const char* what, std::shared_ptr<const BakedRig> rig, float metres_per_unit, vk::PosePasses passes) {
     SCOPED_TRACE(what);
@@ -562,10 +569,8 @@ TEST_F(VulkanTest, D4_PosesAreTheCpusBitForBitWhereDivisionAndSqrtAreCorrectlyRo
   ASSERT_TRUE(one);
   use_one_override_layer(*one);
   check("authored, one override layer", one, 1.0f, vk::PosePasses::kFused);
-  Rig source = workloads::dense64_rig();
-  Diagnostics diag;
-  auto dense = std::make_shared<BakedRig>();
-  ASSERT_TRUE(bake_skeleton_and_clips(source, *dense, diag)) << diag.to_string();
+  std::shared_ptr<BakedRig> dense = baked_dense64();
+  ASSERT_TRUE(dense);
   use_one_override_layer(*dense);
   check("dense64, one override layer", dense, 1.0f, vk::PosePasses::kFused);
 }
@@ -577,13 +582,11 @@ TEST_F(VulkanTest, D4_PosesAreTheCpusBitForBitWhereDivisionAndSqrtAreCorrectlyRo
 // above), fused and separate, on rigs of Hermite keys only (dense64), of slerp keys only (the Fox,
 // its three Hermite channels made constant) and of both (the authored rig).
 TEST_F(VulkanTest, D4_EverySamplingFormGivesTheCpusBits) {
-  if (ctx_->info().driver_name != "llvmpipe" && ctx_->info().name.find("llvmpipe") == std::string::npos)
+  if (!bits_expected(*ctx_))
     GTEST_SKIP() << ctx_->info().name << ": division and square root not known to be correctly rounded";
   std::mt19937 rng(61);
-  Rig source = workloads::dense64_rig();
-  Diagnostics diag;
-  auto dense = std::make_shared<BakedRig>();
-  ASSERT_TRUE(bake_skeleton_and_clips(source, *dense, diag)) << diag.to_string();
+  std::shared_ptr<BakedRig> dense = baked_dense64();
+  ASSERT_TRUE(dense);
   std::shared_ptr<BakedRig> slerp = fox_rig(rng);
   ASSERT_TRUE(slerp);
   for (BakedChannel& ch : slerp->channels)
@@ -628,10 +631,8 @@ TEST_F(VulkanTest, D4_EverySamplingFormGivesTheCpusBits) {
 // The defaults: the specialized forms on CPU devices (measured faster on lavapipe), the general
 // unrolled form on GPUs (the loop measured slower on an H200, the modes no faster).
 TEST_F(VulkanTest, SamplingFormsAreSpecializedByDefaultOnCpuDevicesOnly) {
-  Rig source = workloads::dense64_rig();
-  Diagnostics diag;
-  auto dense = std::make_shared<BakedRig>();
-  ASSERT_TRUE(bake_skeleton_and_clips(source, *dense, diag)) << diag.to_string();
+  std::shared_ptr<BakedRig> dense = baked_dense64();
+  ASSERT_TRUE(dense);
   auto gpu = vk::GpuPoseEvaluator::create(*ctx_, dense, 4);
   ASSERT_TRUE(gpu.ok()) << gpu.status().message;
   const bool cpu_device = ctx_->info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
