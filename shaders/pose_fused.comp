@@ -36,6 +36,12 @@ layout(constant_id = 3) const bool kStorePairs = false;
 // (dense64: 64 joints, 64 invocations) it is the same for every invocation, so its contributors',
 // clips' and segments' addresses are workgroup-uniform. POSECAST_GPU_POSE_JOINTS_SPEC=0: off.
 layout(constant_id = 4) const uint kJointCount = 0u;
+// Set for the read units' matrices after pose_one_layer.comp (GpuPoseEvaluator::record): each
+// joint's local pose is loaded from local_poses, where that pass stored it, rather than sampled,
+// and not stored again; the hierarchy and skinning as below, over the list (pc.read_units_only).
+// One dispatch of a workgroup per unit in place of the hierarchy pass's one invocation walking a
+// unit's joints and the skinning pass after it: the same operations, so the same bits.
+layout(constant_id = 7) const bool kFromLocalPoses = false;
 
 #include "pose_sample_blend.glsl"
 
@@ -87,7 +93,11 @@ void main() {
     for (uint i = 0u; !listed && i < group_units; ++i) matrices = matrices || matrix_units[first + i] != 0u;
 
     PoseTransform p;
-    if (live) p = sample_blend_joint(unit, j, idx);
+    if (live && kFromLocalPoses) {
+      p = local_poses[idx];
+    } else if (live) {
+      p = sample_blend_joint(unit, j, idx);
+    }
 
     if (!matrices) {
       // Only the units the host reads this tick need their matrices (96 of the 176 bytes per joint
@@ -101,7 +111,7 @@ void main() {
     barrier();  // the previous group's readers of s_max_depth and s_model are done
     if (t == 0u) s_max_depth = 0u;
     barrier();
-    store_local(live, idx, p);
+    if (!kFromLocalPoses) store_local(live, idx, p);
     if (live) {
       parent = joints[j].parent;
       depth = joints[j].depth;  // baked: parent's depth + 1, parents first

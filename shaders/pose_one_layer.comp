@@ -12,7 +12,9 @@
 #extension GL_GOOGLE_include_directive : require
 #include "pose_common.glsl"
 
-layout(local_size_x = 64) in;
+// Whole units per workgroup: GpuPoseEvaluator::fused_local_size, as for pose_fused.comp (the Fox's
+// 24 joints: 96 invocations, 4 units, no lane idle in 32-wide subgroups; dense64: 64).
+layout(local_size_x = 64, local_size_x_id = 1) in;
 layout(constant_id = 4) const uint kJointCount = 0u;
 layout(constant_id = 5) const uint kChannelModes = 3u;
 
@@ -43,7 +45,7 @@ vec4 lean_eval(uint word, uvec4 seg, bool rotation) {
 void main() {
   uint t = gl_LocalInvocationID.x;
   uint jc = kJointCount != 0u ? kJointCount : pc.joint_count;
-  uint units_per_group = 64u / jc;
+  uint units_per_group = gl_WorkGroupSize.x / jc;
   uint lu = kJointCount != 0u && units_per_group == 1u ? 0u : t / jc;
   uint j = t - lu * jc;
   uint units = pass_unit_count();

@@ -190,7 +190,14 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     fused_ = false;
     segment_groups_ = 0;
   }
-  if (fused_) fused_local_size_ = fused_local_size_for(joint_count_, ctx_.info().subgroup_size);
+  if (fused_) {
+    fused_local_size_ = fused_local_size_for(joint_count_, ctx_.info().subgroup_size);
+    // For measuring workgroup shapes; ignored unless whole units fit within Vulkan's minimum.
+    if (const char* env = std::getenv("POSECAST_GPU_POSE_LOCAL_SIZE"); env != nullptr) {
+      const auto n = static_cast<std::uint32_t>(std::strtoul(env, nullptr, 10));
+      if (n >= joint_count_ && n <= 128 && n % joint_count_ == 0) fused_local_size_ = n;
+    }
+  }
   // A persistent grid by default: on an H100 1M dense64 units' pose pass measured ~1.17x faster
   // with 3,696-14,784 workgroups walking the groups than with one workgroup per unit (2026-12-14),
   // and since the pass stores in pairs and loads fewer segments (fewer registers: 18 resident
@@ -370,14 +377,26 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     fused_pipeline_ = p4.take();
     // pose_one_layer.comp in its place where the rig allows it: 0.80x the pass's time on an H200,
     // 0.71x with the rig's channel modes compiled in (2026-12-24); POSECAST_GPU_POSE_ONE_LAYER=0:
-    // pose_fused.comp. Workgroups of 64 invocations, whole units.
+    // pose_fused.comp. Workgroups of fused_local_size_ invocations, whole units.
     if (one_layer_fits) {
-      const std::uint32_t one_layer_spec[] = {0u, 0u, 0u, 0u, joints, rig_modes != 0 ? rig_modes : 3u};
+      const std::uint32_t one_layer_spec[] = {0u, fused_local_size_, 0u, 0u, joints, rig_modes != 0 ? rig_modes : 3u};
       auto p6 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_one_layer_code(), "pose_one_layer",
                                              one_layer_spec);
       if (!p6.ok()) return p6.status();
+      // The read units' matrices from the local poses it stored: pose_fused.comp's kFromLocalPoses,
+      // one dispatch with the hierarchy level by level in shared memory, where the hierarchy pass
+      // has one invocation walk each unit's joints. Not on CPU devices, whose barriers made
+      // pose_fused.comp 2.2x slower than the separate passes (docs/performance.md).
+      const bool cpu_device = ctx_.info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
+      if (env_on("POSECAST_GPU_POSE_LIST_MATRICES") || (!cpu_device && !env_off("POSECAST_GPU_POSE_LIST_MATRICES"))) {
+        const std::uint32_t list_spec[] = {one_layer ? 1u : 0u, fused_local_size_, hoist ? 1u : 0u, pairs ? 1u : 0u,
+                                           joints, channel_modes_, channel_loop_ ? 1u : 0u, 1u};
+        auto p7 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_fused_code(), "pose_list_matrices",
+                                               list_spec);
+        if (!p7.ok()) return p7.status();
+        list_matrices_ = p7.take();
+      }
       fused_pipeline_ = p6.take();
-      fused_local_size_ = 64;
       one_layer_pass_ = true;
     }
   }
@@ -423,7 +442,8 @@ void GpuPoseEvaluator::add_copies(VkCommandBuffer cb, const Buffer& src, VkDevic
 void GpuPoseEvaluator::record_dispatch(VkCommandBuffer cb, const Pipeline& pipeline, std::uint64_t invocations) {
   if (invocations == 0) return;  // a lazy run that reads no unit back
   const std::uint32_t max_x = std::max<std::uint32_t>(ctx_.limits().maxComputeWorkGroupCount[0], 1u);
-  const bool fused = pipeline.get() == fused_pipeline_.get();
+  // Both run workgroups of whole units and walk them on a persistent grid.
+  const bool fused = pipeline.get() == fused_pipeline_.get() || pipeline.get() == list_matrices_.get();
   const std::uint32_t local_size = fused ? fused_local_size_ : kLocalSize;
   std::uint64_t groups = (invocations + local_size - 1) / local_size;
   if (fused && fused_workgroup_cap_ > 0) groups = std::min<std::uint64_t>(groups, fused_workgroup_cap_);
@@ -506,16 +526,22 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, bool upload_inputs) {
       dispatch(fused_pipeline_, (pass_units + units_per_group - 1) / units_per_group * fused_local_size_);
     if (o.pose_passes && float_count_ > 0) dispatch(float_curves_pipeline_, unit_floats);  // timed with "pose"
     if (o.pose_passes && one_layer_pass_ && !matrix_units_.empty()) {
-      // pose_one_layer.comp writes local poses only: the read units' matrices by the hierarchy and
-      // skinning passes over their list (the fused pass's operations, so the same bits).
+      // pose_one_layer.comp writes local poses only: the read units' matrices over their list, by
+      // pose_fused.comp from those poses or by the hierarchy and skinning passes (the fused pass's
+      // operations, so the same bits).
       const bool listed = read_units_only_;
       read_units_only_ = true;
       memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
                      VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
-      dispatch(hierarchy_, matrix_units_.size());
-      memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
-                     VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
-      dispatch(skinning_, matrix_units_.size() * joint_count_);
+      if (list_matrices_pass()) {
+        const std::uint64_t read = matrix_units_.size();
+        dispatch(list_matrices_, (read + units_per_group - 1) / units_per_group * fused_local_size_);
+      } else {
+        dispatch(hierarchy_, matrix_units_.size());
+        memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                       VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT);
+        dispatch(skinning_, matrix_units_.size() * joint_count_);
+      }
       read_units_only_ = listed;
     }
     stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, "pose");

@@ -176,10 +176,17 @@ class GpuPoseEvaluator {
   bool segment_per_contributor() const { return segment_per_contributor_; }
   // Whether pose_one_layer.comp takes the fused pass's place: one override layer, a segment per
   // contributor, and every channel record fits the packed word of joint_channels (baked_layout.h,
-  // JOINT_CHANNEL_*). It writes local poses only; the read units' matrices come from the
-  // hierarchy and skinning passes over their list. POSECAST_GPU_POSE_ONE_LAYER=0: pose_fused.comp.
+  // JOINT_CHANNEL_*). It writes local poses only; the read units' matrices come from
+  // pose_fused.comp over their list, built from those local poses (list_matrices_pass), or from
+  // the hierarchy and skinning passes over it. POSECAST_GPU_POSE_ONE_LAYER=0: pose_fused.comp.
   bool one_layer_pass() const { return one_layer_pass_; }
-  // Invocations per workgroup of the fused pass: whole units, few idle lanes (0 unless fused).
+  // Whether the read units' matrices after the one-layer pass come from pose_fused.comp's
+  // kFromLocalPoses form (a workgroup per unit, the hierarchy level by level): by default on GPUs;
+  // on CPU devices (lavapipe) and with POSECAST_GPU_POSE_LIST_MATRICES=0 the hierarchy and skinning
+  // passes. The same bits either way.
+  bool list_matrices_pass() const { return list_matrices_.get() != VK_NULL_HANDLE; }
+  // Invocations per workgroup of the fused or one-layer pass: whole units, few idle lanes (0 unless
+  // fused). POSECAST_GPU_POSE_LOCAL_SIZE=N sets it (a multiple of the joint count, at most 128).
   std::uint32_t fused_local_size() const { return fused_ ? fused_local_size_ : 0; }
   // The fused local size for a rig of `joints` (1..64): units per workgroup such that the fewest
   // lanes of the device's subgroups idle (32 wide on NVIDIA, 64 on AMD's GCN, 8 on lavapipe;
@@ -256,6 +263,7 @@ class GpuPoseEvaluator {
   VkDescriptorSet set_ = VK_NULL_HANDLE;
   PipelineLayout pipeline_layout_;
   Pipeline segments_, sample_blend_, hierarchy_, skinning_, fused_pipeline_, float_curves_pipeline_;
+  Pipeline list_matrices_;  // pose_fused.comp, kFromLocalPoses: see list_matrices_pass()
   std::uint32_t float_count_ = 0;  // float curve slots per unit
   bool fused_ = false;
   std::uint32_t fused_local_size_ = 64;

@@ -646,6 +646,13 @@ std::uint32_t VulkanBackend::fused_workgroup_cap(std::uint32_t rig) const {
   return rigs_[rig]->pose->fused_workgroup_cap();
 }
 
+VulkanBackend::PosePassForm VulkanBackend::pose_pass_form(std::uint32_t rig) const {
+  if (rig >= rigs_.size() || !rigs_[rig] || !rigs_[rig]->pose) return {};
+  const GpuPoseEvaluator& e = *rigs_[rig]->pose;
+  if (!e.fused()) return {"separate", 0, false};
+  return {e.one_layer_pass() ? "pose_one_layer" : "pose_fused", e.fused_local_size(), e.list_matrices_pass()};
+}
+
 bool VulkanBackend::poses_of_read_units_only(std::uint32_t rig) const {
   return rig < rigs_.size() && rigs_[rig] && rigs_[rig]->pose && rigs_[rig]->pose->evaluates_read_units_only();
 }

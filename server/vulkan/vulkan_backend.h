@@ -141,6 +141,16 @@ class VulkanBackend final : public Backend {
   // Workgroups per dispatch of rig `rig`'s fused pose pass (GpuPoseEvaluator::fused_workgroup_cap;
   // 0: not fused, or one workgroup per group of units), for benchmark records.
   std::uint32_t fused_workgroup_cap(std::uint32_t rig) const;
+  // Which pose shaders rig `rig` runs, for benchmark records: `shader` "pose_one_layer",
+  // "pose_fused" or "separate" (empty: no pose evaluator), its workgroup size where fused, and
+  // whether the read units' matrices after the one-layer pass come from pose_fused.comp over
+  // their list (GpuPoseEvaluator::list_matrices_pass) rather than the hierarchy and skinning passes.
+  struct PosePassForm {
+    const char* shader = "";
+    std::uint32_t local_size = 0;
+    bool list_matrices = false;
+  };
+  PosePassForm pose_pass_form(std::uint32_t rig) const;
   // Whether rig `rig`'s ticks evaluate only its read-back units' poses
   // (GpuPoseEvaluator::evaluates_read_units_only), for benchmark records.
   bool poses_of_read_units_only(std::uint32_t rig) const;

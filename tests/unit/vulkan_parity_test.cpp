@@ -323,6 +323,8 @@ struct FusedForm {
   std::uint32_t channel_modes = 0;  // the sampling pipelines' kChannelModes and kChannelLoop
   bool channel_loop = false;
   bool one_layer_pass = false;  // pose_one_layer.comp in the fused pass's place
+  std::uint32_t local_size = 0;  // invocations per workgroup of the fused or one-layer pass
+  bool list_matrices = false;    // the read units' matrices by pose_fused.comp over their list
 };
 
 // Runs `ticks` ticks on both backends from the same state and compares every unit each tick.
@@ -340,7 +342,7 @@ void run_parity(vk::VulkanContext& ctx, std::shared_ptr<const BakedRig> rig, std
   vk::GpuPoseEvaluator& gpu = *created.value();
   if (form != nullptr)
     *form = {gpu.one_override_layer(), gpu.segment_groups(), gpu.segment_per_contributor(), gpu.channel_modes(),
-             gpu.channel_loop(), gpu.one_layer_pass()};
+             gpu.channel_loop(), gpu.one_layer_pass(), gpu.fused_local_size(), gpu.list_matrices_pass()};
   ASSERT_TRUE(gpu.upload_state(cpu.local_poses, cpu.frozen_poses).ok());
   std::vector<std::uint32_t> all(units);
   for (std::uint32_t u = 0; u < units; ++u) all[u] = u;
@@ -432,14 +434,28 @@ void use_one_override_layer(BakedRig& rig) {
 // authored rig's clips leave joints and properties unanimated (L6: last tick's pose passes
 // through) and use every interpolation (step, linear, Hermite, slerp).
 // With the segments pass the Fox's clips (one time group each) get pose_one_layer.comp, and
-// pose_fused.comp with POSECAST_GPU_POSE_ONE_LAYER=0.
+// pose_fused.comp with POSECAST_GPU_POSE_ONE_LAYER=0. The one-layer pass runs in workgroups of
+// the device's fitted size (24 invocations on lavapipe) and of 96 (4 Fox units, NVIDIA's shape),
+// the read units' matrices from the hierarchy and skinning passes and from pose_fused.comp over
+// their list (every unit is read here).
 TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
+  struct Form {
+    const char* what;
+    bool one_layer;
+    const char* local_size;  // POSECAST_GPU_POSE_LOCAL_SIZE, nullptr: the fitted size
+    bool list_matrices;
+  };
   for (bool segments : {true, false}) {
     SCOPED_TRACE(segments ? "segments pass" : "joints locate");
     test::ScopedEnv env("POSECAST_GPU_POSE_SEGMENTS", "0", !segments);
-    for (bool one_layer : {true, false}) {
-      SCOPED_TRACE(one_layer ? "one-layer pass where it applies" : "fused pass");
+    for (const Form f : {Form{"one-layer pass where it applies", true, nullptr, false},
+                         Form{"one-layer pass of 96 invocations, matrices over the list", true, "96", true},
+                         Form{"fused pass", false, nullptr, false}}) {
+      SCOPED_TRACE(f.what);
+      const bool one_layer = f.one_layer;
       test::ScopedEnv pass("POSECAST_GPU_POSE_ONE_LAYER", "0", !one_layer);
+      test::ScopedEnv size("POSECAST_GPU_POSE_LOCAL_SIZE", f.local_size != nullptr ? f.local_size : "", f.local_size != nullptr);
+      test::ScopedEnv list("POSECAST_GPU_POSE_LIST_MATRICES", f.list_matrices ? "1" : "0");
       std::mt19937 rng(31);
       for (bool fox : {true, false}) {
         SCOPED_TRACE(fox ? "Fox" : "authored");
@@ -455,6 +471,10 @@ TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
         // The Fox's clips have one time group each; the authored rig's several.
         EXPECT_EQ(form.segment_per_contributor, segments && fox);
         EXPECT_EQ(form.one_layer_pass, segments && fox && one_layer);
+        EXPECT_EQ(form.list_matrices, form.one_layer_pass && f.list_matrices);
+        if (fox && f.local_size != nullptr) {
+          EXPECT_EQ(form.local_size, 96u);
+        }
       }
     }
   }
@@ -477,6 +497,8 @@ TEST_F(VulkanTest, FusedPoseWithOneSegmentPerContributorMatchesTheCpu) {
   for (const Form f : {Form{"pose_one_layer.comp", true, true}, Form{"pose_fused.comp, segment per contributor", true, false},
                        Form{"pose_fused.comp, segment per channel", false, false}}) {
     SCOPED_TRACE(f.what);
+    // The read units' matrices after the one-layer pass by pose_fused.comp over their list.
+    test::ScopedEnv list("POSECAST_GPU_POSE_LIST_MATRICES", "1");
     test::ScopedEnv env("POSECAST_GPU_POSE_HOIST", "0", !f.hoist);
     test::ScopedEnv stores("POSECAST_GPU_POSE_STORE64", "0", !f.hoist);
     test::ScopedEnv pass("POSECAST_GPU_POSE_ONE_LAYER", "0", !f.one_layer);
@@ -488,6 +510,7 @@ TEST_F(VulkanTest, FusedPoseWithOneSegmentPerContributorMatchesTheCpu) {
     EXPECT_EQ(form.segment_groups, 1u);
     EXPECT_EQ(form.segment_per_contributor, f.hoist);
     EXPECT_EQ(form.one_layer_pass, f.one_layer);
+    EXPECT_EQ(form.list_matrices, f.one_layer);
   }
 }
 
@@ -507,6 +530,9 @@ TEST_F(VulkanTest, AutoPassesTakeTheOneLayerPassOnCpuDevicesWhereItApplies) {
   ASSERT_TRUE(one.ok()) << one.status().message;
   EXPECT_TRUE(one.value()->fused());
   EXPECT_TRUE(one.value()->one_layer_pass());
+  // Its read units' matrices: pose_fused.comp over their list on GPUs, the hierarchy and skinning
+  // passes on CPU devices (barriers).
+  EXPECT_EQ(one.value()->list_matrices_pass(), !cpu_device);
   {
     test::ScopedEnv off("POSECAST_GPU_POSE_ONE_LAYER", "0");
     auto fused = vk::GpuPoseEvaluator::create(*ctx_, dense, 8);

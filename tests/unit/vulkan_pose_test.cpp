@@ -572,7 +572,7 @@ TEST_F(VulkanTest, FusedPoseWritesMatricesOfReadUnitsAndCompletesTheRestOnDownlo
 // reads back, and the others' when download_state asks, from the inputs of the last run: the
 // same bits as an evaluator that evaluates every unit every run, before and after unit edits
 // (moves, and a created unit with no contributors, whose uploaded pose passes through, L6).
-void run_memoryless_rig(vk::VulkanContext& ctx, vk::PosePasses passes) {
+void run_memoryless_rig(vk::VulkanContext& ctx, vk::PosePasses passes, bool list_matrices = false) {
   vk::VulkanContext* ctx_ = &ctx;
   auto rig = test::load_baked(test::source_path("assets/fox/rig.json"));
   ASSERT_TRUE(rig);
@@ -585,6 +585,8 @@ void run_memoryless_rig(vk::VulkanContext& ctx, vk::PosePasses passes) {
   auto& lazy = *lazy_made.value();
   auto& every = *every_made.value();
   every.set_evaluate_every_unit(true);
+  ASSERT_EQ(lazy.one_layer_pass(), passes == vk::PosePasses::kFused);
+  ASSERT_EQ(lazy.list_matrices_pass(), list_matrices);
   ASSERT_TRUE(lazy.evaluates_read_units_only());
   ASSERT_FALSE(every.evaluates_read_units_only());
   // Contributors as the state machines write them for this rig: at least one, writing defaults.
@@ -669,8 +671,14 @@ void run_memoryless_rig(vk::VulkanContext& ctx, vk::PosePasses passes) {
   EXPECT_TRUE(same(unit_of(lazy_edited, created[0]), unit_of(rows_l, created[0]))) << "the created unit";
 }
 
+// The Fox takes the one-layer pass; the read units' matrices after it come from pose_fused.comp
+// over their list (kFromLocalPoses) or from the hierarchy and skinning passes: both on any device.
 TEST_F(VulkanTest, FusedPoseOfAMemorylessRigEvaluatesReadUnitsOnlyAndTheRestOnDownload) {
-  run_memoryless_rig(*ctx_, vk::PosePasses::kFused);
+  for (bool list_matrices : {true, false}) {
+    SCOPED_TRACE(list_matrices ? "matrices by pose_fused.comp over the list" : "hierarchy and skinning passes");
+    test::ScopedEnv env("POSECAST_GPU_POSE_LIST_MATRICES", list_matrices ? "1" : "0");
+    run_memoryless_rig(*ctx_, vk::PosePasses::kFused, list_matrices);
+  }
 }
 
 TEST_F(VulkanTest, SeparatePosePassesOfAMemorylessRigEvaluateReadUnitsOnlyAndTheRestOnDownload) {

@@ -392,6 +392,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
     }
   }
   const std::uint32_t fused_workgroups = vb->fused_workgroup_cap(0);  // 0: separate passes or one per group
+  const vk::VulkanBackend::PosePassForm pose_form = vb->pose_pass_form(0);
   const std::uint32_t sm_local_size = vb->state_machine_local_size();  // 0: state machines on the CPU
   double cpu_ms = 0.0;
   unsigned cpu_threads = 0;
@@ -448,6 +449,9 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
                   latency_sum.to_gpu_start / ln, latency_sum.gpu_span / ln, latency_sum.after_gpu_end / ln);
     }
     std::printf(", \"fused_workgroups\": %u, \"state_machine_local_size\": %u", fused_workgroups, sm_local_size);
+    std::printf(", \"pose_pass\": {\"shader\": \"%s\", \"local_size\": %u, \"read_units_matrices\": \"%s\"}",
+                pose_form.shader, pose_form.local_size,
+                pose_form.list_matrices ? "pose_fused" : "hierarchy+skinning");
     std::printf(", \"poses_of_read_units_only\": %s", read_units_only ? "true" : "false");
     if (sm_local_size > 0)
       std::printf(", \"state_machine_features\": %u, \"state_machine_builtin_division\": %s, "
@@ -508,6 +512,9 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
                   latency_sum.to_gpu_start / ln, latency_sum.gpu_span / ln, latency_sum.after_gpu_end / ln);
     }
     if (fused_workgroups > 0) std::printf("  fused pose pass: at most %u workgroups per dispatch\n", fused_workgroups);
+    if (pose_form.local_size > 0)
+      std::printf("  pose shader: %s, workgroups of %u invocations%s\n", pose_form.shader, pose_form.local_size,
+                  pose_form.list_matrices ? "; read units' matrices by pose_fused.comp over their list" : "");
     if (sm_local_size > 0) std::printf("  state machines: workgroups of %u invocations\n", sm_local_size);
     for (const std::string& name : order) {
       const PassTotals& p = passes[name];
