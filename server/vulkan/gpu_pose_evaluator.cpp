@@ -192,10 +192,12 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   }
   if (fused_) {
     fused_local_size_ = fused_local_size_for(joint_count_, ctx_.info().subgroup_size);
-    // For measuring workgroup shapes; ignored unless whole units fit within Vulkan's minimum.
+    // For measuring workgroup shapes: n / joints whole units, the rest of the lanes idle (the Fox
+    // at 64: 2 units, 16 lanes idle, the one-layer pass's shape before it took the fitted size).
+    // Ignored unless one unit fits and n is within Vulkan's minimum of 128 invocations.
     if (const char* env = std::getenv("POSECAST_GPU_POSE_LOCAL_SIZE"); env != nullptr) {
       const auto n = static_cast<std::uint32_t>(std::strtoul(env, nullptr, 10));
-      if (n >= joint_count_ && n <= 128 && n % joint_count_ == 0) fused_local_size_ = n;
+      if (n >= joint_count_ && n <= 128) fused_local_size_ = n;
     }
   }
   // A persistent grid by default: on an H100 1M dense64 units' pose pass measured ~1.17x faster

@@ -186,7 +186,7 @@ class GpuPoseEvaluator {
   // passes. The same bits either way.
   bool list_matrices_pass() const { return list_matrices_.get() != VK_NULL_HANDLE; }
   // Invocations per workgroup of the fused or one-layer pass: whole units, few idle lanes (0 unless
-  // fused). POSECAST_GPU_POSE_LOCAL_SIZE=N sets it (a multiple of the joint count, at most 128).
+  // fused). POSECAST_GPU_POSE_LOCAL_SIZE=N sets it (N / joints whole units, N at most 128).
   std::uint32_t fused_local_size() const { return fused_ ? fused_local_size_ : 0; }
   // The fused local size for a rig of `joints` (1..64): units per workgroup such that the fewest
   // lanes of the device's subgroups idle (32 wide on NVIDIA, 64 on AMD's GCN, 8 on lavapipe;

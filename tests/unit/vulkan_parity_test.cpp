@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <random>
@@ -435,7 +436,8 @@ void use_one_override_layer(BakedRig& rig) {
 // through) and use every interpolation (step, linear, Hermite, slerp).
 // With the segments pass the Fox's clips (one time group each) get pose_one_layer.comp, and
 // pose_fused.comp with POSECAST_GPU_POSE_ONE_LAYER=0. The one-layer pass runs in workgroups of
-// the device's fitted size (24 invocations on lavapipe) and of 96 (4 Fox units, NVIDIA's shape),
+// the device's fitted size (24 invocations on lavapipe), of 96 (4 Fox units, NVIDIA's shape) and
+// of 64 (2 units and 16 idle lanes, which the pass's unit mapping skips),
 // the read units' matrices from the hierarchy and skinning passes and from pose_fused.comp over
 // their list (every unit is read here).
 TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
@@ -450,6 +452,7 @@ TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
     test::ScopedEnv env("POSECAST_GPU_POSE_SEGMENTS", "0", !segments);
     for (const Form f : {Form{"one-layer pass where it applies", true, nullptr, false},
                          Form{"one-layer pass of 96 invocations, matrices over the list", true, "96", true},
+                         Form{"one-layer pass of 64 invocations: 2 units, 16 lanes idle", true, "64", false},
                          Form{"fused pass", false, nullptr, false}}) {
       SCOPED_TRACE(f.what);
       const bool one_layer = f.one_layer;
@@ -473,7 +476,7 @@ TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
         EXPECT_EQ(form.one_layer_pass, segments && fox && one_layer);
         EXPECT_EQ(form.list_matrices, form.one_layer_pass && f.list_matrices);
         if (fox && f.local_size != nullptr) {
-          EXPECT_EQ(form.local_size, 96u);
+          EXPECT_EQ(form.local_size, std::strtoul(f.local_size, nullptr, 10));
         }
       }
     }
