@@ -66,7 +66,10 @@ void main() {
   uint t = gl_LocalInvocationID.x;
   uint jc = kJointCount != 0u ? kJointCount : pc.joint_count;  // 1..64 (above: the separate passes)
   uint units_per_group = WG / jc;
-  uint lu = kJointCount != 0u && units_per_group == 1u ? 0u : t / jc;
+  // Where one unit fills the workgroup exactly (both sizes compiled in) every invocation's unit
+  // is its first, uniformly; otherwise lanes past the last whole unit get lu = units_per_group
+  // and idle (a workgroup size of one unit and some lanes, POSECAST_GPU_POSE_LOCAL_SIZE).
+  uint lu = kJointCount != 0u && WG == kJointCount ? 0u : t / jc;
   uint j = t - lu * jc;
   // With pc.read_units_only the groups are of the read units' list (pass_unit), every one read.
   bool listed = pc.read_units_only != 0u;

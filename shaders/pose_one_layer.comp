@@ -46,7 +46,10 @@ void main() {
   uint t = gl_LocalInvocationID.x;
   uint jc = kJointCount != 0u ? kJointCount : pc.joint_count;
   uint units_per_group = gl_WorkGroupSize.x / jc;
-  uint lu = kJointCount != 0u && units_per_group == 1u ? 0u : t / jc;
+  // Where one unit fills the workgroup exactly (both sizes compiled in) every invocation's unit
+  // is its first, uniformly; otherwise lanes past the last whole unit get lu = units_per_group
+  // and idle (a workgroup size of one unit and some lanes, POSECAST_GPU_POSE_LOCAL_SIZE).
+  uint lu = kJointCount != 0u && gl_WorkGroupSize.x == kJointCount ? 0u : t / jc;
   uint j = t - lu * jc;
   uint units = pass_unit_count();
   uint group_count = (units + units_per_group - 1u) / units_per_group;

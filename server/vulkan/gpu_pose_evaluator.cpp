@@ -109,6 +109,10 @@ std::uint32_t GpuPoseEvaluator::fused_local_size_for(std::uint32_t joints, std::
   return best;
 }
 
+std::uint32_t GpuPoseEvaluator::fitting_width(const DeviceInfo& device) {
+  return device.type == VK_PHYSICAL_DEVICE_TYPE_CPU ? 32u : device.subgroup_size;
+}
+
 VkExpected<std::unique_ptr<GpuPoseEvaluator>> GpuPoseEvaluator::create(VulkanContext& ctx,
                                                                        std::shared_ptr<const BakedRig> rig,
                                                                        std::uint32_t unit_count,
@@ -191,7 +195,7 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     segment_groups_ = 0;
   }
   if (fused_) {
-    fused_local_size_ = fused_local_size_for(joint_count_, ctx_.info().subgroup_size);
+    fused_local_size_ = fused_local_size_for(joint_count_, fitting_width(ctx_.info()));
     // For measuring workgroup shapes: n / joints whole units, the rest of the lanes idle (the Fox
     // at 64: 2 units, 16 lanes idle, the one-layer pass's shape before it took the fitted size).
     // Ignored unless one unit fits and n is within Vulkan's minimum of 128 invocations.

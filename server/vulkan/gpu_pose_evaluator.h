@@ -189,9 +189,14 @@ class GpuPoseEvaluator {
   // fused). POSECAST_GPU_POSE_LOCAL_SIZE=N sets it (N / joints whole units, N at most 128).
   std::uint32_t fused_local_size() const { return fused_ ? fused_local_size_ : 0; }
   // The fused local size for a rig of `joints` (1..64): units per workgroup such that the fewest
-  // lanes of the device's subgroups idle (32 wide on NVIDIA, 64 on AMD's GCN, 8 on lavapipe;
+  // lanes of subgroups of `subgroup_size` idle (32 wide on NVIDIA, 64 on AMD's GCN, 8 on lavapipe;
   // 0 = not reported: 32), at most 128 invocations.
   static std::uint32_t fused_local_size_for(std::uint32_t joints, std::uint32_t subgroup_size);
+  // The lane width a device's fused and one-layer workgroups are fitted to (fused_local_size_for):
+  // its subgroup size, except on CPU devices, 32. Lavapipe runs a workgroup on one thread, its
+  // invocations 8 to a vector, and more of them amortize its cost per workgroup: the Fox's
+  // one-layer pass took 0.92x the time at 96 invocations than at 24 (docs/performance.md).
+  static std::uint32_t fitting_width(const DeviceInfo& device);
   // At most `groups` workgroups per fused dispatch (0: one per group of units): each walks the
   // groups dispatch-size apart (a persistent grid; the same results). Default
   // kDefaultFusedWorkgroupCap; POSECAST_GPU_POSE_WORKGROUPS sets the initial value (benchmarks

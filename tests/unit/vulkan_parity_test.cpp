@@ -436,8 +436,10 @@ void use_one_override_layer(BakedRig& rig) {
 // through) and use every interpolation (step, linear, Hermite, slerp).
 // With the segments pass the Fox's clips (one time group each) get pose_one_layer.comp, and
 // pose_fused.comp with POSECAST_GPU_POSE_ONE_LAYER=0. The one-layer pass runs in workgroups of
-// the device's fitted size (24 invocations on lavapipe), of 96 (4 Fox units, NVIDIA's shape) and
-// of 64 (2 units and 16 idle lanes, which the pass's unit mapping skips),
+// the device's fitted size (96: 4 Fox units), of 24 (one unit, the fit to lavapipe's 8-wide
+// subgroups), of 64 (2 units and 16 idle lanes, which the pass's unit mapping skips) and of 40 (one
+// unit and 16 idle lanes, which wrote the next unit's first joints while one unit a workgroup
+// meant every lane's; the authored rig's 20 joints at 24 do so in pose_fused.comp),
 // the read units' matrices from the hierarchy and skinning passes and from pose_fused.comp over
 // their list (every unit is read here).
 TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
@@ -451,8 +453,9 @@ TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
     SCOPED_TRACE(segments ? "segments pass" : "joints locate");
     test::ScopedEnv env("POSECAST_GPU_POSE_SEGMENTS", "0", !segments);
     for (const Form f : {Form{"one-layer pass where it applies", true, nullptr, false},
-                         Form{"one-layer pass of 96 invocations, matrices over the list", true, "96", true},
+                         Form{"one-layer pass of 24 invocations, matrices over the list", true, "24", true},
                          Form{"one-layer pass of 64 invocations: 2 units, 16 lanes idle", true, "64", false},
+                         Form{"one-layer pass of 40 invocations: 1 unit, 16 lanes idle", true, "40", false},
                          Form{"fused pass", false, nullptr, false}}) {
       SCOPED_TRACE(f.what);
       const bool one_layer = f.one_layer;

@@ -506,8 +506,11 @@ TEST_F(VulkanTest, FusedPoseCoversEveryJointCountUpTo64) {
     ASSERT_TRUE(fused_made.ok()) << fused_made.status().message;
     ASSERT_TRUE(separate_made.ok()) << separate_made.status().message;
     EXPECT_EQ(vk::GpuPoseEvaluator::fused_local_size_for(joints, 32), local_size);
+    // Fitted to the device's subgroups; on CPU devices (lavapipe, 8 wide) to 32 lanes.
+    const bool cpu_device = ctx_->info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
+    EXPECT_EQ(vk::GpuPoseEvaluator::fitting_width(ctx_->info()), cpu_device ? 32u : ctx_->info().subgroup_size);
     EXPECT_EQ(fused_made.value()->fused_local_size(),
-              vk::GpuPoseEvaluator::fused_local_size_for(joints, ctx_->info().subgroup_size));
+              vk::GpuPoseEvaluator::fused_local_size_for(joints, vk::GpuPoseEvaluator::fitting_width(ctx_->info())));
     // The segments pass locates each unit's 4 slots x 3 time groups for the fused form.
     EXPECT_EQ(fused_made.value()->segment_groups(), 3u);
     EXPECT_EQ(separate_made.value()->segment_groups(), 0u);
@@ -713,7 +716,7 @@ TEST_F(VulkanTest, FusedPoseOnAPersistentGridGivesTheSameBits) {
   const Synthetic syn = make_synthetic(24, 5, 13);
   constexpr std::uint32_t kUnits = 301, kSlots = 4;
   const std::uint32_t units_per_group =
-      vk::GpuPoseEvaluator::fused_local_size_for(syn.rig->joint_count(), ctx_->info().subgroup_size) /
+      vk::GpuPoseEvaluator::fused_local_size_for(syn.rig->joint_count(), vk::GpuPoseEvaluator::fitting_width(ctx_->info())) /
       syn.rig->joint_count();
   const std::uint32_t groups = (kUnits + units_per_group - 1) / units_per_group;
   const std::vector<std::uint32_t> readback = {0, 7, 150, kUnits - 1};
