@@ -39,8 +39,8 @@ layout(constant_id = 4) const uint kJointCount = 0u;
 // Set for the read units' matrices after pose_one_layer.comp (GpuPoseEvaluator::record): each
 // joint's local pose is loaded from local_poses, where that pass stored it, rather than sampled,
 // and not stored again; the hierarchy and skinning as below, over the list (pc.read_units_only).
-// One dispatch of a workgroup per unit in place of the hierarchy pass's one invocation walking a
-// unit's joints and the skinning pass after it: the same operations, so the same bits.
+// One dispatch of a workgroup per group of units in place of the hierarchy pass's one invocation
+// walking a unit's joints and the skinning pass after it: the same operations, so the same bits.
 layout(constant_id = 7) const bool kFromLocalPoses = false;
 
 #include "pose_sample_blend.glsl"

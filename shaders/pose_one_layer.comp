@@ -4,8 +4,9 @@
 // shared memory or barriers. The operations of sample_blend_joint (pose_sample_blend.glsl) for such
 // rigs, in the same order, so the same bits: each contributor's segment from the segments pass,
 // a joint's three channel records from one joint_channels word, last tick's pose read only where a
-// property passes through (L6). The read units' model and skinning matrices follow in the
-// hierarchy and skinning passes over their list (GpuPoseEvaluator::record). Against pose_fused.comp
+// property passes through (L6). The read units' model and skinning matrices follow over their
+// list, from pose_fused.comp built on these local poses (kFromLocalPoses) or, on CPU devices, the
+// hierarchy and skinning passes (GpuPoseEvaluator::record). Against pose_fused.comp
 // on an H200, 1M dense64 units' `pose` took 0.80x the time, 0.71x with the slerp code compiled out
 // (kChannelModes); the same packing inside pose_fused.comp gained nothing (docs/performance.md,
 // 2026-12-24). Transcribed from the CUDA probe's pose_lean (bench/probes/cuda-pose).

@@ -181,7 +181,7 @@ class GpuPoseEvaluator {
   // the hierarchy and skinning passes over it. POSECAST_GPU_POSE_ONE_LAYER=0: pose_fused.comp.
   bool one_layer_pass() const { return one_layer_pass_; }
   // Whether the read units' matrices after the one-layer pass come from pose_fused.comp's
-  // kFromLocalPoses form (a workgroup per unit, the hierarchy level by level): by default on GPUs;
+  // kFromLocalPoses form (workgroups of whole units, the hierarchy level by level): by default on GPUs;
   // on CPU devices (lavapipe) and with POSECAST_GPU_POSE_LIST_MATRICES=0 the hierarchy and skinning
   // passes. The same bits either way.
   bool list_matrices_pass() const { return list_matrices_.get() != VK_NULL_HANDLE; }
