@@ -19,7 +19,6 @@
 layout(constant_id = 5) const uint kChannelModes = 3u;
 layout(constant_id = 6) const bool kChannelLoop = false;
 
-
 // K2: last key with time <= t through the uniform bucket index (cost independent of key count);
 // as cpu::locate_segment.
 uint find_key(BakedTimeGroup g, float t) {
@@ -127,7 +126,6 @@ struct Acc {
   vec3 s;
 };
 
-
 // Whether layer 0 overwrites every property of joint j outright: an override layer without mask
 // (weight 1, L2) whose contributors all write translation, rotation and scale (animated or write
 // defaults). Then nothing below reads last tick's pose (L6 pass-through never happens) and the
@@ -146,7 +144,6 @@ bool layer0_overwrites_joint(uint unit, uint j) {
   }
   return true;
 }
-
 
 // Property k (0 translation, 1 rotation, 2 scale) of one contributor into the layer's
 // accumulator `a`: its channel's value where animated or written by default (the contributor's

@@ -147,7 +147,8 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   // units), so there only where the one-layer pass, which has none, takes its place (decided below,
   // once the segments are known): 3,000 units per tick 0.41x the separate passes' time for dense64
   // and 0.50x for the Fox on this project's 2-core VM (2026-12-24).
-  const bool cpu_auto = passes == PosePasses::kAuto && ctx_.info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
+  const bool cpu_device = ctx_.info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
+  const bool cpu_auto = passes == PosePasses::kAuto && cpu_device;
   fused_ = passes == PosePasses::kFused || (passes == PosePasses::kAuto && joint_count_ <= kLocalSize);
   for (const baked::BakedChannel& ch : rig_->channels) {
     if (ch.first_coeff % 4 != 0) {  // the shaders read coefficients as vec4 (pose_common.glsl)
@@ -354,7 +355,6 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
   // spread, so GPUs keep the general, unrolled form (2026-12-24). POSECAST_GPU_POSE_CHANNEL_MODES=0|1
   // and POSECAST_GPU_POSE_CHANNEL_LOOP=0|1 choose either on any device (the same bits).
   {
-    const bool cpu_device = ctx_.info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
     const bool specialize_modes = env_on("POSECAST_GPU_POSE_CHANNEL_MODES") ||
                                   (cpu_device && !env_off("POSECAST_GPU_POSE_CHANNEL_MODES"));
     channel_modes_ = specialize_modes && rig_modes != 0 ? rig_modes : 3u;
@@ -393,7 +393,6 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
       // one dispatch with the hierarchy level by level in shared memory, where the hierarchy pass
       // has one invocation walk each unit's joints. Not on CPU devices, whose barriers made
       // pose_fused.comp 2.2x slower than the separate passes (docs/performance.md).
-      const bool cpu_device = ctx_.info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
       if (env_on("POSECAST_GPU_POSE_LIST_MATRICES") || (!cpu_device && !env_off("POSECAST_GPU_POSE_LIST_MATRICES"))) {
         const std::uint32_t list_spec[] = {one_layer ? 1u : 0u, fused_local_size_, hoist ? 1u : 0u, pairs ? 1u : 0u,
                                            joints, channel_modes_, channel_loop_ ? 1u : 0u, 1u};
