@@ -50,14 +50,19 @@ const int kSlerpTerms = 16;
 const float kSlerpU[kSlerpTerms] = float[kSlerpTerms](PC_SLERP_U_VALUES);
 const float kSlerpV[kSlerpTerms] = float[kSlerpTerms](PC_SLERP_V_VALUES);
 
-float slerp_factor(float u, float xm1) {
-  precise float acc = 1.0;
-  for (int i = kSlerpTerms - 1; i >= 0; --i) acc = 1.0 + (kSlerpU[i] * (u * u) - kSlerpV[i]) * xm1 * acc;
-  precise float r = u * acc;
-  return r;
+const float kSlerpMinXm1For4Terms = PC_SLERP_MIN_XM1_FOR_4_TERMS;
+const float kSlerpMinXm1For8Terms = PC_SLERP_MIN_XM1_FOR_8_TERMS;
+
+// Factors from-1 down to `to` of both series (uu = (1-s)², s²) onto acc: pmath::slerp_factor's
+// loop for both factors at once, component by component the same operations.
+vec2 slerp_factors(vec2 acc, vec2 uu, float xm1, int from, int to) {
+  precise vec2 a = acc;
+  [[unroll]] for (int i = from - 1; i >= to; --i) a = 1.0 + (kSlerpU[i] * uu - kSlerpV[i]) * xm1 * a;
+  return a;
 }
 
-// slerp(q0, q1, s) on the shorter arc; not normalized (the caller normalizes, K7).
+// slerp(q0, q1, s) on the shorter arc; not normalized (the caller normalizes, K7). The series
+// runs 4, 8 or 16 factors by pmath::slerp_term_count: the blocks a form skips start it from 1.
 vec4 quat_slerp(vec4 q0, vec4 q1, float s) {
   precise float x = quat_dot(q0, q1);
   float sign = 1.0;
@@ -67,8 +72,14 @@ vec4 quat_slerp(vec4 q0, vec4 q1, float s) {
   }
   if (x > 1.0) x = 1.0;
   precise float xm1 = x - 1.0;
-  precise float c0 = slerp_factor(1.0 - s, xm1);
-  precise float c1 = sign * slerp_factor(s, xm1);
+  precise vec2 u = vec2(1.0 - s, s);
+  precise vec2 uu = u * u;
+  vec2 acc = vec2(1.0);
+  if (!(xm1 >= kSlerpMinXm1For8Terms)) acc = slerp_factors(acc, uu, xm1, kSlerpTerms, 8);
+  if (!(xm1 >= kSlerpMinXm1For4Terms)) acc = slerp_factors(acc, uu, xm1, 8, 4);
+  acc = slerp_factors(acc, uu, xm1, 4, 0);
+  precise float c0 = u.x * acc.x;
+  precise float c1 = sign * (u.y * acc.y);
   precise vec4 o;
   for (int c = 0; c < 4; ++c) o[c] = c0 * q0[c] + c1 * q1[c];
   return o;

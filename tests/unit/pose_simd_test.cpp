@@ -4,6 +4,7 @@
 // Σw < 1), on single-layer rigs that take the fused path (partial tracks, no write defaults,
 // 1..4 contributors, a clip used twice, joint counts not a multiple of 4, unit counts that
 // leave groups of 4 and single units), and the forced SSE2 path must match the AVX2 path.
+#include <cmath>
 #include <cstring>
 #include <functional>
 #include <random>
@@ -166,6 +167,52 @@ TEST(PoseSimd, FusedPathBitIdenticalToScalar) {
     auto baked = fused_test_rig(joints, 4);
     RigInstances r = test::make_instances(baked, 13);  // AVX2: a group of 8, one of 4, one unit
     run_both_and_compare(r, 16, [](RigInstances& x, int t) { drive_fused(x, t, 4); });
+  }
+}
+
+// The slerp series' 4-, 8- and 16-factor forms (pmath::slerp_term_count) side by side in each
+// vector of 4 slerp channels: joint j's keys turn 20°, 70°, 175° or 40° apart by j % 4 (x - 1 of
+// about -0.015, -0.18, -0.96, -0.06), and the turns grow per key so that the forms move between
+// lanes over the clip. Every lane must still give the scalar bits (a lane of the 4-factor form
+// that also took the next block's factors fails this).
+std::shared_ptr<BakedRig> mixed_slerp_rig(int joints) {
+  Rig rig = test::chain_rig(joints);
+  const float step_deg[4] = {20.0f, 70.0f, 175.0f, 40.0f};
+  for (int c = 0; c < 2; ++c) {
+    Clip clip;
+    clip.name = "c" + std::to_string(c);
+    clip.duration = 1.0f;
+    for (int j = 0; j < joints; ++j) {
+      JointTrack tr;
+      tr.joint_name = "j" + std::to_string(j);
+      tr.rotation.interpolation = Interpolation::kLinear;
+      const glm::vec3 axis = glm::normalize(glm::vec3(1.0f + static_cast<float>(j % 3), static_cast<float>(c), 0.5f));
+      float angle = 0.0f;
+      for (int k = 0; k < 6; ++k) {
+        tr.rotation.keys.push_back(test::key(0.2f * static_cast<float>(k), test::axis_angle(axis, angle)));
+        angle += glm::radians(step_deg[(j + k / 3 + c) % 4]);
+      }
+      clip.tracks.push_back(tr);
+    }
+    rig.clips.push_back(clip);
+  }
+  auto baked = std::make_shared<BakedRig>(test::bake_or_fail(rig));
+  baked->layers = {test::make_layer(LAYER_OVERRIDE, 2)};
+  return baked;
+}
+
+TEST(PoseSimd, SlerpSeriesFormsMixedAcrossLanesBitIdenticalToScalar) {
+  for (int joints : {4, 9, 13}) {
+    RigInstances r = test::make_instances(mixed_slerp_rig(joints), 11);
+    run_both_and_compare(r, 12, [](RigInstances& x, int t) {
+      for (std::uint32_t unit = 0; unit < x.unit_count; ++unit) {
+        const float phase = 0.083f * static_cast<float>(t) + 0.037f * static_cast<float>(unit);
+        // Write defaults: the fused path's slerp_x4, 4 channels per vector; without: one at a time.
+        x.contributors[unit * 2] = {0u, phase - std::floor(phase), 0.6f, CONTRIB_WRITE_DEFAULTS};
+        x.contributors[unit * 2 + 1] = {1u, 1.0f - (phase - std::floor(phase)), 0.4f, 0u};
+        x.pose_requests[unit] = {2u, 0.0f, 0u, 1.0f};
+      }
+    });
   }
 }
 

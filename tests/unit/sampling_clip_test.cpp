@@ -1,7 +1,9 @@
 // Clip sampling: K2 segment lookup, K3 steps, K4 Hermite polynomial, K7 normalization, slerp.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -158,6 +160,56 @@ TEST(Sampling, SlerpPolynomialMatchesDoubleSlerp) {
     for (int i = 0; i < 4; ++i) worst = std::max(worst, std::fabs(dr[i] - r[i]));
   }
   EXPECT_LT(worst, 1e-6) << "max component error " << worst;
+}
+
+// The 16-factor series in float, as pmath::slerp_factor computed it for every angle before the
+// shorter forms.
+float slerp_factor_16(float u, float xm1) {
+  float acc = 1.0f;
+  for (int i = pmath::kSlerpTerms - 1; i >= 0; --i) acc = 1.0f + (pmath::kSlerp.u[i] * (u * u) - pmath::kSlerp.v[i]) * xm1 * acc;
+  return u * acc;
+}
+
+TEST(Sampling, SlerpSeriesTakesFourEightOrSixteenFactorsByAngle) {
+  EXPECT_EQ(pmath::slerp_term_count(0.0f), 4);
+  EXPECT_EQ(pmath::slerp_term_count(pmath::kSlerpMinXm1For4Terms), 4);
+  EXPECT_EQ(pmath::slerp_term_count(std::nextafter(pmath::kSlerpMinXm1For4Terms, -1.0f)), 8);
+  EXPECT_EQ(pmath::slerp_term_count(pmath::kSlerpMinXm1For8Terms), 8);
+  EXPECT_EQ(pmath::slerp_term_count(std::nextafter(pmath::kSlerpMinXm1For8Terms, -1.0f)), 16);
+  EXPECT_EQ(pmath::slerp_term_count(-1.0f), 16);
+  EXPECT_EQ(pmath::slerp_term_count(std::nanf("")), 16);
+}
+
+// The shorter forms cost no accuracy. Over each form's range of x - 1 (densest on both sides of
+// the bounds) and every u in [0, 1], sin(u·θ)/sin θ stays as close to the double value as the
+// full series does, give or take the 3e-8 that the dropped factors may add, and within 2 float
+// ulps of the full series. (A 4-factor form down to x - 1 = -0.2 errs by 1.4e-6.)
+TEST(Sampling, SlerpSeriesShortFormsAsAccurateAsTheFullSeries) {
+  std::vector<float> xs;
+  for (int i = 0; i <= 4000; ++i) xs.push_back(-static_cast<float>(i) / 4000.0f);
+  for (float bound : {pmath::kSlerpMinXm1For4Terms, pmath::kSlerpMinXm1For8Terms}) {
+    float x = bound;
+    for (int i = 0; i < 64; ++i) x = std::nextafter(x, 0.0f);
+    for (int i = 0; i < 128; ++i, x = std::nextafter(x, -1.0f)) xs.push_back(x);
+  }
+  double worst_short[3] = {}, worst_full[3] = {}, worst_vs_full = 0.0;  // by form: 4, 8, 16 factors
+  for (float xm1 : xs) {
+    const int form = pmath::slerp_term_count(xm1) == 4 ? 0 : pmath::slerp_term_count(xm1) == 8 ? 1 : 2;
+    const double th = std::acos(1.0 + static_cast<double>(xm1));
+    for (int k = 0; k <= 64; ++k) {
+      const float u = static_cast<float>(k) / 64.0f;
+      const double exact = th > 1e-12 ? std::sin(u * th) / std::sin(th) : u;
+      const float f = pmath::slerp_factor(u, xm1), f16 = slerp_factor_16(u, xm1);
+      worst_short[form] = std::max(worst_short[form], std::fabs(f - exact));
+      worst_full[form] = std::max(worst_full[form], std::fabs(f16 - exact));
+      worst_vs_full = std::max(worst_vs_full, static_cast<double>(std::fabs(f - f16)));
+    }
+  }
+  for (int form = 0; form < 3; ++form)
+    EXPECT_LE(worst_short[form], worst_full[form] + 3e-8)
+        << "form " << form << ": " << worst_short[form] << " against the full series' " << worst_full[form];
+  EXPECT_EQ(worst_short[2], worst_full[2]);  // the 16-factor form is the full series
+  EXPECT_LT(worst_vs_full, 2.0 * std::numeric_limits<float>::epsilon()) << worst_vs_full;
 }
 
 TEST(Sampling, SlerpChannelForGltfLinearRotation) {

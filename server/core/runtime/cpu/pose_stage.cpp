@@ -452,12 +452,31 @@ void slerp_x4(const float* coeffs, const PlanChannel* e, const SegmentRef* segs,
   const __m128 xm1 = _mm_sub_ps(x, one);
   const __m128 u1 = _mm_load_ps(s), u0 = _mm_sub_ps(one, u1);
   const __m128 uu0 = _mm_mul_ps(u0, u0), uu1 = _mm_mul_ps(u1, u1);
+  // pmath::slerp_term_count per lane: a lane starts its series at 1 where its form begins, so each
+  // block of factors runs where any lane needs it and the others keep 1 (NaN lanes take all 16).
+  const __m128 past8 = _mm_cmpnge_ps(xm1, _mm_set1_ps(pmath::kSlerpMinXm1For8Terms));
+  const __m128 past4 = _mm_cmpnge_ps(xm1, _mm_set1_ps(pmath::kSlerpMinXm1For4Terms));
   __m128 acc0 = one, acc1 = one;
-  for (int i = pmath::kSlerpTerms - 1; i >= 0; --i) {
-    const __m128 ku = _mm_set1_ps(pmath::kSlerp.u[i]), kv = _mm_set1_ps(pmath::kSlerp.v[i]);
-    acc0 = _mm_add_ps(one, _mm_mul_ps(_mm_mul_ps(_mm_sub_ps(_mm_mul_ps(ku, uu0), kv), xm1), acc0));
-    acc1 = _mm_add_ps(one, _mm_mul_ps(_mm_mul_ps(_mm_sub_ps(_mm_mul_ps(ku, uu1), kv), xm1), acc1));
+  const auto factors = [&](int from, int to) {
+    for (int i = from - 1; i >= to; --i) {
+      const __m128 ku = _mm_set1_ps(pmath::kSlerp.u[i]), kv = _mm_set1_ps(pmath::kSlerp.v[i]);
+      acc0 = _mm_add_ps(one, _mm_mul_ps(_mm_mul_ps(_mm_sub_ps(_mm_mul_ps(ku, uu0), kv), xm1), acc0));
+      acc1 = _mm_add_ps(one, _mm_mul_ps(_mm_mul_ps(_mm_sub_ps(_mm_mul_ps(ku, uu1), kv), xm1), acc1));
+    }
+  };
+  static_assert(pmath::kSlerpTerms == 16);
+  if (_mm_movemask_ps(past8) != 0) {
+    factors(16, 8);
+    acc0 = select(past8, acc0, one);
+    acc1 = select(past8, acc1, one);
   }
+  if (_mm_movemask_ps(past4) != 0) {
+    const __m128 a0 = acc0, a1 = acc1;
+    factors(8, 4);
+    acc0 = select(past4, acc0, a0);
+    acc1 = select(past4, acc1, a1);
+  }
+  factors(4, 0);
   const __m128 c0 = _mm_mul_ps(u0, acc0);
   const __m128 c1 = _mm_mul_ps(sign, _mm_mul_ps(u1, acc1));
   __m128 r[4];

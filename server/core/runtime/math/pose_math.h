@@ -92,10 +92,23 @@ inline constexpr bool slerp_shader_constants_match() {
 }
 static_assert(slerp_shader_constants_match(), "slerp_series.h differs from make_slerp_constants()");
 
+// Fewer factors for nearer quaternions: the factors past the n-th change the product by less than
+// the 16-term fit's own error (3e-8 in double, all u) where xm1 >= kSlerpMinXm1For<n>Terms, and
+// keyed rotations rarely turn far between keys (of the shipped models' 3,372 linear rotation
+// segments, 8 turn past 49°, none past 102°). So the series runs 4, 8 or 16 factors; each form
+// starts from 1 at its last factor and goes on as the 16 do (the 16-term result is unchanged), and
+// the choice is a comparison of the same float on every backend, so the same bits (D4). A NaN
+// takes all 16.
+inline constexpr float kSlerpMinXm1For4Terms = PC_SLERP_MIN_XM1_FOR_4_TERMS;  // turns of up to ~49° between keys
+inline constexpr float kSlerpMinXm1For8Terms = PC_SLERP_MIN_XM1_FOR_8_TERMS;  // up to ~102°
+inline constexpr int slerp_term_count(float xm1) {
+  return xm1 >= kSlerpMinXm1For4Terms ? 4 : xm1 >= kSlerpMinXm1For8Terms ? 8 : kSlerpTerms;
+}
+
 // sin(u·θ)/sin θ for xm1 = cos θ − 1.
 inline float slerp_factor(float u, float xm1) {
   float acc = 1.0f;
-  for (int i = kSlerpTerms - 1; i >= 0; --i) acc = 1.0f + (kSlerp.u[i] * (u * u) - kSlerp.v[i]) * xm1 * acc;
+  for (int i = slerp_term_count(xm1) - 1; i >= 0; --i) acc = 1.0f + (kSlerp.u[i] * (u * u) - kSlerp.v[i]) * xm1 * acc;
   return u * acc;
 }
 

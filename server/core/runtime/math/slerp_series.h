@@ -17,4 +17,9 @@
   0.481481493f, 0.482758611f, 0.483870953f, 0.929454625f
 // clang-format on
 
+// The series' shorter forms (pose_math.h, slerp_term_count): 4 factors where x - 1 >= the first,
+// 8 where >= the second, else 16.
+#define PC_SLERP_MIN_XM1_FOR_4_TERMS (-0.09f)
+#define PC_SLERP_MIN_XM1_FOR_8_TERMS (-0.37f)
+
 #endif  // POSECAST_SLERP_SERIES_H
