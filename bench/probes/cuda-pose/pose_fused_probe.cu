@@ -115,9 +115,11 @@ __device__ __forceinline__ float quat_dot(float4 a, float4 b) { return a.x * b.x
 
 constexpr int kSlerpTerms = 16;
 __constant__ float kSlerpU[kSlerpTerms], kSlerpV[kSlerpTerms];
+// 4, 8 or 16 factors by angle, as pmath::slerp_term_count (slerp_series.h's bounds).
 __device__ float slerp_factor(float u, float xm1) {
+  const int n = xm1 >= -0.09f ? 4 : xm1 >= -0.37f ? 8 : kSlerpTerms;
   float acc = 1.0f;
-  for (int i = kSlerpTerms - 1; i >= 0; --i) acc = 1.0f + (kSlerpU[i] * (u * u) - kSlerpV[i]) * xm1 * acc;
+  for (int i = n - 1; i >= 0; --i) acc = 1.0f + (kSlerpU[i] * (u * u) - kSlerpV[i]) * xm1 * acc;
   return u * acc;
 }
 __device__ float4 quat_slerp(float4 q0, float4 q1, float s) {
