@@ -51,12 +51,13 @@ inline __m128 quat_slerp(const float* q0p, const float* q1p, float s) {
     sign = -1.0f;
   }
   if (x > 1.0f) x = 1.0f;
-  const __m128 xm1 = _mm_set1_ps(x - 1.0f);
+  const float xm1s = x - 1.0f;
+  const __m128 xm1 = _mm_set1_ps(xm1s);
   const __m128 u = _mm_setr_ps(1.0f - s, s, 0.0f, 0.0f);
   const __m128 uu = _mm_mul_ps(u, u);
   const __m128 one = _mm_set1_ps(1.0f);
   __m128 acc = one;
-  for (int i = pmath::slerp_term_count(x - 1.0f) - 1; i >= 0; --i) {
+  for (int i = pmath::slerp_term_count(xm1s) - 1; i >= 0; --i) {
     const __m128 t = _mm_mul_ps(_mm_sub_ps(_mm_mul_ps(_mm_set1_ps(pmath::kSlerp.u[i]), uu), _mm_set1_ps(pmath::kSlerp.v[i])), xm1);
     acc = _mm_add_ps(one, _mm_mul_ps(t, acc));
   }
