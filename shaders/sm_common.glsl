@@ -19,7 +19,7 @@ layout(std430, set = 0, binding = 12) buffer ParamsInBuf { uint params_in[]; }; 
 layout(std430, set = 0, binding = 13) buffer ParamsOutBuf { uint params_out[]; };   // after trigger clearing
 layout(std430, set = 0, binding = 16) buffer ConsumedBuf { uint consumed[]; };      // per unit and parameter
 layout(std430, set = 0, binding = 19) buffer FiredBuf { FiredEvent fired[]; };
-layout(std430, set = 0, binding = 20) buffer FiredSeqBuf { uint fired_seq[]; };     // per event: its rank in its unit
+layout(std430, set = 0, binding = 20) buffer FiredSeqBuf { uint fired_seq[]; };     // per event: 1 + its rank in its unit
 layout(std430, set = 0, binding = 21) buffer CounterBuf { uint fired_count; };      // may exceed the capacity
 layout(std430, set = 0, binding = 22) readonly buffer WritesBuf { uint writes[]; }; // (word index, bits) pairs
 layout(std430, set = 0, binding = 23) buffer BlendWeightsBuf { float blend_weights[]; };  // unit * child_count + child

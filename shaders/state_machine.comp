@@ -823,12 +823,14 @@ float clip_time(BakedClip clip, float phase) {
   return r;
 }
 
-// Events (E2-E6): appended to the compact list with this unit's running rank.
+// Events (E2-E6): appended to the compact list, which lives in host-visible memory, with this
+// unit's running rank + 1: the host takes the entries up to the first rank of 0 (it zeroes the
+// ranks it read), so that no copy and no count need follow the pass (GpuStateMachine::finish).
 void fire(uint kind, uint layer, uint state, uint clip, uint event_index, float weight, float layer_weight) {
   uint at = atomicAdd(fired_count, 1u);
   if (at < pc.event_capacity) {
     fired[at] = FiredEvent(g_unit, kind, layer, state, clip, event_index, weight, layer_weight);
-    fired_seq[at] = g_seq;
+    fired_seq[at] = g_seq + 1u;
   }
   ++g_seq;
 }

@@ -41,13 +41,14 @@ if(TARGET posecast)
      echo \"$out\" | grep -qF 'FAILED: 1 error(s)'")
   set_tests_properties(tool_validate_bake_error PROPERTIES LABELS tool)
   if(POSECAST_WITH_VULKAN)
-    # bench vulkan's record: the event copy timed as a pass of its own, the submission's latency
+    # bench vulkan's record: the pose passes right after the state machines (the events need no
+    # copy: the state machines write them into host-visible memory), the submission's latency
     # where the device calibrates its clock (lavapipe does), the warm-up it ran, the state
     # machines' blend weights up front (the default form).
     add_test(NAME tool_bench_vulkan_json COMMAND sh -c
       "out=$($<TARGET_FILE:posecast> bench vulkan --workload fox --fox '${CMAKE_SOURCE_DIR}/assets/fox/rig.json' --units 50 --seconds 0.2 --warmup-seconds 0.1 --json 2>&1); rc=$?; echo \"$out\"; \
        [ $rc -eq 0 ] && \
-       echo \"$out\" | grep -qE '\"passes\": \\{\"upload\": [0-9.]+, \"state_machine\": [0-9.]+, \"event_copy\": [0-9.]+' && \
+       echo \"$out\" | grep -qE '\"passes\": \\{\"upload\": [0-9.]+, \"state_machine\": [0-9.]+, \"segments\": [0-9.]+' && \
        echo \"$out\" | grep -qE '\"latency_ms\": \\{\"to_gpu_start\": -?[0-9.]+, \"gpu_span\": [0-9.]+, \"after_gpu_end\": -?[0-9.]+\\}' && \
        echo \"$out\" | grep -qF '\"warmup_seconds\": 0.10' && \
        echo \"$out\" | grep -qF '\"state_machine_lazy_weights\": false'")

@@ -508,7 +508,7 @@ VkStatus GpuPoseEvaluator::record(const PoseRunOptions& o, bool upload_inputs) {
   if (o.before != nullptr) {
     o.before->record(cb);  // ends with its writes made visible to compute reads
     // Its own timestamps time it; this interval keeps its commands out of the pose passes'.
-    // Bottom of pipe: its last commands may be copies (the event lists), not dispatches.
+    // Bottom of pipe: its last commands may be copies (the state, with readback_state), not dispatches.
     stamp(VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, kBeforeInterval);
   }
 

@@ -286,9 +286,6 @@ VkStatus GpuStateMachine::init(std::shared_ptr<const BakedRig> rig, std::uint32_
                       ? initial_event_capacity
                       : std::max<std::uint32_t>(1024, std::min<std::uint32_t>(capacity_, 1u << 20)));
   if (!s.ok()) return s;
-  min_copy_ = std::min<std::uint32_t>(event_capacity_, 4096);
-  s = grow_readback(min_copy_);
-  if (!s.ok()) return s;
 
   auto pool = ctx_.create_descriptor_pool(2, 2 * kBindingCount, "state-machine descriptor pool");
   if (!pool.ok()) return pool.status();
@@ -311,26 +308,21 @@ VkStatus GpuStateMachine::grow_events(std::uint32_t capacity) {
   const VkDeviceSize range = ctx_.limits().maxStorageBufferRange;
   const VkDeviceSize max_events = range / sizeof(baked::FiredEvent);
   if (capacity > max_events) capacity = static_cast<std::uint32_t>(max_events);
+  // In host-visible memory: the pass writes the few events of a tick (a few kilobytes) across the
+  // link itself, where copying them after it cost a fixed ~0.03 ms of GPU time per tick on an H100
+  // (docs/performance.md). The ranks start zeroed: finish() reads up to the first 0.
   VkExpected<Buffer> f = ctx_.create_buffer(VkDeviceSize{capacity} * sizeof(baked::FiredEvent), kStorage,
-                                            MemoryKind::kDevice, "fired events");
+                                            MemoryKind::kReadback, "fired events");
   if (!f.ok()) return f.status();
   VkExpected<Buffer> q = ctx_.create_buffer(VkDeviceSize{capacity} * sizeof(std::uint32_t), kStorage,
-                                            MemoryKind::kDevice, "fired event ranks");
+                                            MemoryKind::kReadback, "fired event ranks");
   if (!q.ok()) return q.status();
+  std::memset(q.value().mapped(), 0, VkDeviceSize{capacity} * sizeof(std::uint32_t));
+  if (VkStatus fl = q.value().flush(); !fl.ok()) return fl;
   fired_ = f.take();
   fired_seq_ = q.take();
   event_capacity_ = capacity;
   if (sets_[0] != VK_NULL_HANDLE) write_sets();
-  return {};
-}
-
-VkStatus GpuStateMachine::grow_readback(std::uint32_t events) {
-  const VkDeviceSize bytes = 16 + VkDeviceSize{events} * (sizeof(baked::FiredEvent) + sizeof(std::uint32_t));
-  VkExpected<Buffer> b = ctx_.create_buffer(bytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryKind::kReadback,
-                                            "fired event readback");
-  if (!b.ok()) return b.status();
-  event_readback_ = b.take();
-  readback_capacity_ = copy_hint_ = events;
   return {};
 }
 
@@ -479,22 +471,11 @@ void GpuStateMachine::record(VkCommandBuffer cb) {
   // Pass "state_machine".
   record_state_machine(cb);
   stamp(VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT);
-  // Pass "event_copy": the count and the first copy_hint_ entries of the list, to the host.
-  // Contributors/requests feed sample_blend; the event list and state go to the host.
+  // Contributors/requests feed the pose passes; the state goes to the host by copies, the event
+  // list, in host-visible memory, directly.
   memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
-          VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
-          VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT);
-  const VkBufferCopy count_copy{0, 0, sizeof(std::uint32_t)};
-  vkCmdCopyBuffer(cb, counter_.get(), event_readback_.get(), 1, &count_copy);
-  const std::uint32_t n = std::min(copy_hint_, event_capacity_);
-  if (n > 0) {
-    const VkBufferCopy ev{0, 16, VkDeviceSize{n} * sizeof(baked::FiredEvent)};
-    vkCmdCopyBuffer(cb, fired_.get(), event_readback_.get(), 1, &ev);
-    const VkBufferCopy seq{0, 16 + VkDeviceSize{copy_hint_} * sizeof(baked::FiredEvent),
-                           VkDeviceSize{n} * sizeof(std::uint32_t)};
-    vkCmdCopyBuffer(cb, fired_seq_.get(), event_readback_.get(), 1, &seq);
-  }
-  stamp(VK_PIPELINE_STAGE_TRANSFER_BIT);
+          VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_HOST_BIT,
+          VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT | VK_ACCESS_HOST_READ_BIT);
   if (readback_state_) {
     // The tick's outputs, each array compact (unit_count_ units), in readback_arrays' order.
     VkDeviceSize at = 0;
@@ -506,8 +487,16 @@ void GpuStateMachine::record(VkCommandBuffer cb) {
   // The pose evaluator ends the command buffer with transfer -> host.
 }
 
+std::uint32_t GpuStateMachine::listed_events() const {
+  const auto* seq = static_cast<const std::uint32_t*>(fired_seq_.mapped());
+  std::uint32_t n = 0;
+  while (n < event_capacity_ && seq[n] != 0) ++n;
+  return n;
+}
+
 VkStatus GpuStateMachine::finish(std::vector<baked::FiredEvent>& fired) {
-  VkStatus s = event_readback_.invalidate();
+  VkStatus s = fired_seq_.invalidate();
+  if (s.ok()) s = fired_.invalidate();
   if (s.ok() && readback_state_) s = state_readback_.invalidate();
   if (!s.ok()) return s;
   timings_.clear();
@@ -519,78 +508,57 @@ VkStatus GpuStateMachine::finish(std::vector<baked::FiredEvent>& fired) {
     const double ns = static_cast<double>(ctx_.info().timestamp_period_ns);
     timings_.push_back({"upload", static_cast<double>(stamps[1] - stamps[0]) * ns * 1e-6});
     timings_.push_back({"state_machine", static_cast<double>(stamps[2] - stamps[1]) * ns * 1e-6});
-    timings_.push_back({"event_copy", static_cast<double>(stamps[3] - stamps[2]) * ns * 1e-6});
   }
-  std::uint32_t count = 0;
-  std::memcpy(&count, event_readback_.mapped(), sizeof count);
-  if (count > event_capacity_) {
-    // The list overflowed: grow it and re-run the pass on the same (double-buffered) inputs; it
-    // rewrites the same outputs and the complete list.
-    ++overflow_reruns_;
-    s = grow_events(std::max(count + count / 2, 2 * event_capacity_));
+  // The appends took consecutive entries from 0: the list ends at the first rank of 0. A full list
+  // may have dropped events: the counter (downloaded only then) says how many fired. If more than
+  // it holds, grow it and re-run the pass on the same (double-buffered) inputs, which rewrites the
+  // same outputs and the complete list.
+  std::uint32_t count = listed_events();
+  if (count == event_capacity_ && count > 0) {
+    std::uint32_t fired_count = 0;
+    s = ctx_.download(counter_, 0, &fired_count, sizeof fired_count, "fired event counter");
     if (!s.ok()) return s;
-    if (count > event_capacity_) {
-      return VkStatus::failure(VK_ERROR_OUT_OF_DEVICE_MEMORY,
-                               "GpuStateMachine: " + std::to_string(count) + " events exceed the largest list");
+    if (fired_count > event_capacity_) {
+      ++overflow_reruns_;
+      s = grow_events(std::max(fired_count + fired_count / 2, 2 * event_capacity_));
+      if (!s.ok()) return s;
+      if (fired_count > event_capacity_) {
+        return VkStatus::failure(VK_ERROR_OUT_OF_DEVICE_MEMORY, "GpuStateMachine: " + std::to_string(fired_count) +
+                                                                    " events exceed the largest list");
+      }
+      VkCommandBuffer cb = slot_.cmd.handle;
+      s = slot_.begin("state-machine re-run");
+      if (!s.ok()) return s;
+      vkCmdFillBuffer(cb, counter_.get(), 0, sizeof(std::uint32_t), 0u);
+      memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
+                     VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
+      record_state_machine(cb);
+      memory_barrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
+                     VK_ACCESS_HOST_READ_BIT);
+      s = slot_.end("state-machine re-run");
+      if (s.ok()) s = ctx_.submit(slot_.cmd, slot_.fence, "state-machine re-run");
+      if (s.ok()) s = ctx_.wait_and_reset(slot_.fence, UINT64_MAX, "state-machine re-run");
+      if (s.ok()) s = fired_seq_.invalidate();
+      if (s.ok()) s = fired_.invalidate();
+      if (!s.ok()) return s;
+      count = listed_events();
+      if (count != fired_count) {
+        return VkStatus::failure(VK_ERROR_UNKNOWN, "GpuStateMachine: the re-run listed " + std::to_string(count) +
+                                                       " events of " + std::to_string(fired_count));
+      }
     }
-    VkCommandBuffer cb = slot_.cmd.handle;
-    s = slot_.begin("state-machine re-run");
-    if (!s.ok()) return s;
-    vkCmdFillBuffer(cb, counter_.get(), 0, sizeof(std::uint32_t), 0u);
-    memory_barrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
-            VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
-    record_state_machine(cb);
-    s = slot_.end("state-machine re-run");
-    if (s.ok()) s = ctx_.submit(slot_.cmd, slot_.fence, "state-machine re-run");
-    if (s.ok()) s = ctx_.wait_and_reset(slot_.fence, UINT64_MAX, "state-machine re-run");
-    if (!s.ok()) return s;
-    copy_hint_ = 0;  // everything comes through the download below
   }
-  // Events beyond what the tick's submission copied back are downloaded now (rare: the hint grows).
-  const std::uint32_t in_readback = std::min(count, copy_hint_);
-  const auto* bytes = static_cast<const unsigned char*>(event_readback_.mapped());
-  const auto* ev = reinterpret_cast<const baked::FiredEvent*>(bytes + 16);
-  const auto* seq = reinterpret_cast<const std::uint32_t*>(bytes + 16 + VkDeviceSize{copy_hint_} * sizeof(baked::FiredEvent));
-  extra_events_.clear();
-  extra_seq_.clear();
-  if (count > in_readback) {
-    const std::uint32_t extra = count - in_readback;
-    extra_events_.resize(extra);
-    extra_seq_.resize(extra);
-    s = ctx_.download(fired_, VkDeviceSize{in_readback} * sizeof(baked::FiredEvent), extra_events_.data(),
-                      VkDeviceSize{extra} * sizeof(baked::FiredEvent), "fired events");
-    if (s.ok())
-      s = ctx_.download(fired_seq_, VkDeviceSize{in_readback} * sizeof(std::uint32_t), extra_seq_.data(),
-                        VkDeviceSize{extra} * sizeof(std::uint32_t), "fired event ranks");
-    if (!s.ok()) return s;
-  }
+  const auto* ev = static_cast<const baked::FiredEvent*>(fired_.mapped());
+  auto* seq = static_cast<std::uint32_t*>(fired_seq_.mapped());
   order_.clear();
-  for (std::uint32_t i = 0; i < count; ++i) {
-    const baked::FiredEvent& e = i < in_readback ? ev[i] : extra_events_[i - in_readback];
-    const std::uint32_t rank = i < in_readback ? seq[i] : extra_seq_[i - in_readback];
-    order_.push_back({std::uint64_t{e.unit} << 32 | rank, i});
-  }
+  for (std::uint32_t i = 0; i < count; ++i) order_.push_back({std::uint64_t{ev[i].unit} << 32 | (seq[i] - 1), i});
   std::sort(order_.begin(), order_.end());
   fired.clear();
-  for (const auto& [key, i] : order_) fired.push_back(i < in_readback ? ev[i] : extra_events_[i - in_readback]);
-  // The copy in the tick's own submission follows recent counts: it grows with a burst (every
-  // unit entering a state at once) and shrinks back once the burst has passed. Copying a
-  // once-seen peak every tick cost 1.2 ms per tick of a million units on an H100 (38 MB across
-  // PCIe), more than the state machines themselves.
-  event_peak_ = std::max(count, event_peak_ - event_peak_ / 16);
-  if (count > copy_hint_) {
-    ++event_downloads_;
-    const std::uint32_t want = std::min(event_capacity_, std::max(count + count / 2, 2 * copy_hint_));
-    if (want > readback_capacity_) {
-      s = grow_readback(want);
-      if (!s.ok()) return s;
-    } else {
-      copy_hint_ = want;
-    }
-  } else {
-    const std::uint32_t want = std::min(event_capacity_, std::max(min_copy_, event_peak_ + event_peak_ / 2));
-    if (want < copy_hint_ / 2) copy_hint_ = want;
-  }
+  for (const auto& [key, i] : order_) fired.push_back(ev[i]);
+  // The next tick's list ends where its own appends end.
+  std::memset(seq, 0, std::size_t{count} * sizeof(std::uint32_t));
+  s = fired_seq_.flush();
+  if (!s.ok()) return s;
   cur_ = 1 - cur_;
   return {};
 }

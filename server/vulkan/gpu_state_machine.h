@@ -5,7 +5,8 @@
 // evaluator's command buffer (PassRecorder), so a tick is one submission:
 //   upload    - the parameter and layer-weight writes of this tick (deduplicated, last wins, P8)
 //   state_machine - U2 per unit and layer; consumed triggers cleared (P7); fired events appended
-//               to a compact list (atomic counter + array + per-unit sequence numbers)
+//               to a compact list in host-visible memory (atomic counter + array + per-unit
+//               sequence numbers), which the host reads after the fence: no copy follows
 // Layer states and parameters are double buffered (read `in`, write `out`, swapped per tick), so
 // an event list that overflows its capacity is regenerated exactly by re-running the pass on the
 // same inputs with a larger list.
@@ -132,14 +133,10 @@ class GpuStateMachine final : public PassRecorder {
   void copy_state(std::span<std::uint32_t> params, std::span<baked::LayerState> layer_states,
                   std::span<baked::Contributor> contributors, std::span<baked::LayerPoseRequest> requests) const;
 
-  // GPU times of "upload", "state_machine" and "event_copy" of the last tick (timestamps; empty
-  // without).
+  // GPU times of "upload" and "state_machine" of the last tick (timestamps; empty without). The
+  // pass writes the fired events straight into host-visible memory: no copy follows it.
   const std::vector<PassTiming>& timings() const { return timings_; }
   std::uint32_t event_capacity() const { return event_capacity_; }
-  // Events the next tick's own submission copies back (more are downloaded after it if fired).
-  std::uint32_t event_copy_size() const { return copy_hint_; }
-  // How many ticks fired more events than their submission copied (each one extra download).
-  std::uint32_t event_downloads() const { return event_downloads_; }
   std::uint32_t overflow_reruns() const { return overflow_reruns_; }  // how often the list was too small
 
  private:
@@ -153,7 +150,7 @@ class GpuStateMachine final : public PassRecorder {
   std::array<UnitArray, 4> readback_arrays() const;    // what prepare(readback_state) copies back
   friend struct GpuStateMachinePipelines;
   VkStatus grow_events(std::uint32_t capacity);
-  VkStatus grow_readback(std::uint32_t events);
+  std::uint32_t listed_events() const;  // entries of the list up to its first rank of 0
   void dispatch(VkCommandBuffer cb, VkPipeline p, std::uint32_t local_size, std::uint32_t invocations,
                 std::uint32_t param_writes, std::uint32_t weight_writes);
   void record_state_machine(VkCommandBuffer cb);
@@ -164,7 +161,7 @@ class GpuStateMachine final : public PassRecorder {
     kSyncedMotions, kClips, kEvents, kParamsIn, kParamsOut, kStatesIn, kStatesOut, kConsumed, kContributors,
     kRequests, kFired, kFiredSeq, kCounter, kWrites, kBlendWeights, kBindingCount
   };
-  static constexpr std::uint32_t kTimestampCount = 4;
+  static constexpr std::uint32_t kTimestampCount = 3;
 
   VulkanContext& ctx_;
   std::shared_ptr<const BakedRig> rig_;
@@ -177,7 +174,9 @@ class GpuStateMachine final : public PassRecorder {
   Buffer params_[2], states_[2];        // double buffered: [cur_] is this tick's input
   Buffer consumed_;
   Buffer blend_weights_;                // per unit: every blend child's weight this update
-  Buffer fired_, fired_seq_, counter_;  // host-visible: the shader appends, the host reads
+  // The compact event list, host-visible (the shader appends, the host reads and zeroes the ranks
+  // it read), and its device-local append counter.
+  Buffer fired_, fired_seq_, counter_;
   Buffer writes_;                       // host-visible upload of the deduplicated writes
   Buffer edit_staging_;                 // created units' rows (edit_units), kept for the next edits
   std::uint32_t writes_capacity_ = 0;   // (index, bits) pairs
@@ -188,12 +187,6 @@ class GpuStateMachine final : public PassRecorder {
   const Buffer* contributors_ = nullptr;  // the pose evaluator's (outlives this object)
   const Buffer* requests_ = nullptr;
   VkDeviceSize contributor_bytes_ = 0, request_bytes_ = 0;
-  Buffer event_readback_;               // counter, then copy_hint_ events and their ranks
-  std::uint32_t readback_capacity_ = 0;  // events event_readback_ has room for
-  std::uint32_t copy_hint_ = 0;         // events copied back in the tick's own submission (<= capacity)
-  std::uint32_t min_copy_ = 0;          // copy_hint_ never shrinks below this
-  std::uint32_t event_peak_ = 0;        // recent event counts' peak, decaying by 1/16 per tick
-  std::uint32_t event_downloads_ = 0;
   bool readback_state_ = false;
   Buffer state_readback_;  // params, layer states, contributors, requests after the tick
   std::shared_ptr<const GpuStateMachinePipelines> pipelines_;
@@ -207,8 +200,6 @@ class GpuStateMachine final : public PassRecorder {
   std::vector<std::uint32_t> last_param_write_;   // per parameter word: 1 + index of its last write (dedupe)
   std::vector<std::uint32_t> last_weight_write_;  // per layer-weight word: ditto
   std::vector<std::pair<std::uint64_t, std::uint32_t>> order_;  // ((unit << 32 | rank), event) to sort
-  std::vector<baked::FiredEvent> extra_events_;  // events beyond copy_hint_, downloaded on demand
-  std::vector<std::uint32_t> extra_seq_;
 };
 
 }  // namespace posecast::vk

@@ -631,14 +631,9 @@ std::uint32_t VulkanBackend::event_overflow_reruns(std::uint32_t rig) const {
   return rigs_[rig]->sm->overflow_reruns();
 }
 
-std::uint32_t VulkanBackend::event_copy_size(std::uint32_t rig) const {
+std::uint32_t VulkanBackend::event_capacity(std::uint32_t rig) const {
   if (rig >= rigs_.size() || !rigs_[rig] || !rigs_[rig]->sm) return 0;
-  return rigs_[rig]->sm->event_copy_size();
-}
-
-std::uint32_t VulkanBackend::event_downloads(std::uint32_t rig) const {
-  if (rig >= rigs_.size() || !rigs_[rig] || !rigs_[rig]->sm) return 0;
-  return rigs_[rig]->sm->event_downloads();
+  return rigs_[rig]->sm->event_capacity();
 }
 
 std::uint32_t VulkanBackend::fused_workgroup_cap(std::uint32_t rig) const {

@@ -162,10 +162,8 @@ class VulkanBackend final : public Backend {
   bool state_machine_builtin_division() const;
   // How often rig `rig`'s event list overflowed and its state-machine pass was re-run.
   std::uint32_t event_overflow_reruns(std::uint32_t rig) const;
-  // Events rig `rig`'s next tick copies back in its own submission, and how many ticks fired more
-  // (each one extra download); GpuStateMachine::event_copy_size / event_downloads.
-  std::uint32_t event_copy_size(std::uint32_t rig) const;
-  std::uint32_t event_downloads(std::uint32_t rig) const;
+  // Entries rig `rig`'s event list holds (it grows on overflow).
+  std::uint32_t event_capacity(std::uint32_t rig) const;
 
   const VulkanContext& context() const { return *ctx_; }
 

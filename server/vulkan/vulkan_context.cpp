@@ -311,6 +311,18 @@ VkStatus Buffer::invalidate() const {
   return {};
 }
 
+VkStatus Buffer::flush() const {
+  if (coherent_ || memory_ == VK_NULL_HANDLE) return {};
+  VkMappedMemoryRange range{};
+  range.sType = VK_STRUCTURE_TYPE_MAPPED_MEMORY_RANGE;
+  range.memory = memory_;
+  range.offset = 0;
+  range.size = VK_WHOLE_SIZE;
+  VkResult r = vkFlushMappedMemoryRanges(device_, 1, &range);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, "vkFlushMappedMemoryRanges");
+  return {};
+}
+
 // ---------------------------------------------------------------------------------------------
 // VulkanContext
 

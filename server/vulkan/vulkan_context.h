@@ -173,6 +173,8 @@ class Buffer {
   bool coherent() const { return coherent_; }
   // For non-coherent readback memory: make GPU writes visible to the host before reading.
   VkStatus invalidate() const;
+  // For non-coherent mapped memory: make host writes visible to the GPU after writing.
+  VkStatus flush() const;
 
  private:
   friend class VulkanContext;

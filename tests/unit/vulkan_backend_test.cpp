@@ -283,7 +283,7 @@ TEST_F(VulkanTest, BackendTimesEachPassOnceByName) {
     }
     // The Fox's poses take the fused form on every device: pose_fused.comp on GPUs, the one-layer
     // pass (one override layer, one time group per clip) on CPU devices as well.
-    std::vector<std::string> want = {"upload", "state_machine", "event_copy"};
+    std::vector<std::string> want = {"upload", "state_machine"};  // no event copy: see GpuStateMachine
     if (poses) want.insert(want.end(), {"segments", "pose"});
     want.push_back("readback");
     EXPECT_EQ(got, want);
@@ -499,11 +499,12 @@ TEST_F(VulkanTest, BackendEventListOverflowRerunsTheTickExactly) {
   EXPECT_EQ(gpu.world.backend_name(), "vulkan");
 }
 
-// The events a tick's own submission copies back follow recent counts: the copy grows with a
-// burst and shrinks back after it (a once-seen peak copied every tick cost 1.2 ms per tick of 1M
-// units on an H100), and a tick that fires more than the copy holds downloads the rest; events
-// and state stay exactly the CPU's throughout (E6 order included).
-TEST_F(VulkanTest, BackendEventCopyFollowsRecentCountsExactly) {
+// The event list lives in host-visible memory, where the state machines write it, and ends at
+// the first zero rank: the host zeroes the ranks it read, so that a tick firing fewer events than
+// the one before reads none of the earlier tick's. Counts rise and fall here (a burst past the
+// initial list of 4, which grows, then quieter ticks), and events and state stay exactly the CPU's
+// throughout (E6 order included).
+TEST_F(VulkanTest, BackendEventListEndsWithTheTicksOwnEventsExactly) {
   auto rig = load_baked(test::data_path("controllers/interrupts/rig.json"));
   ASSERT_TRUE(rig);
   Driven ref(rig, 200, 23), gpu(rig, 200, 23);
@@ -511,28 +512,22 @@ TEST_F(VulkanTest, BackendEventCopyFollowsRecentCountsExactly) {
   parity::Tolerance tol;
   tol.metres_per_unit = 0.01f;
   const float dt = 1.0f / 30.0f;
-  std::uint32_t largest = 0, shrinks = 0, regrowths = 0, previous = vb->event_copy_size(0);
-  std::size_t burst = 0, last_count = 0;
+  std::size_t burst = 0, previous = 0, drops = 0;
   for (std::uint64_t t = 0; t < 240; ++t) {
     ref.tick(t, dt);
     gpu.tick(t, dt);
     const parity::Divergence d = parity::compare(ref.world.data().rigs[0], gpu.world.data().rigs[0], tol);
     ASSERT_FALSE(d.found) << "tick " << t << " unit slot " << d.slot << ": " << d.what;
-    const std::uint32_t copy = vb->event_copy_size(0);
     const std::size_t fired = ref.world.data().rigs[0].fired.size();
+    ASSERT_EQ(gpu.world.data().rigs[0].fired.size(), fired) << "tick " << t;
     burst = std::max(burst, fired);
-    last_count = fired;
-    if (copy < previous) ++shrinks;
-    if (copy > previous && shrinks > 0) ++regrowths;
-    largest = std::max(largest, copy);
-    previous = copy;
+    drops += fired < previous;
+    previous = fired;
   }
-  EXPECT_GE(largest, burst) << "the copy never grew to the largest tick's events";
-  EXPECT_GT(shrinks, 0u) << "the copy kept its peak size (largest " << largest << ", now " << previous << ")";
-  EXPECT_LT(previous, largest);
-  EXPECT_GE(previous, std::min<std::size_t>(last_count, 4));
-  EXPECT_GT(regrowths, 0u) << "no tick fired more than a shrunk copy: the download path went untested";
-  EXPECT_GT(vb->event_downloads(0), 1u);
+  EXPECT_GT(burst, 4u) << "no tick fired more events than the initial list holds";
+  EXPECT_GE(vb->event_capacity(0), burst);
+  EXPECT_GT(vb->event_overflow_reruns(0), 0u);
+  EXPECT_GT(drops, 10u) << "the counts never fell: stale entries went untested";
   EXPECT_EQ(gpu.world.backend_name(), "vulkan");
 }
 

@@ -158,13 +158,16 @@ std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, const vk::State
   m["upload"] = {writes_per_tick * 8.0, writes_per_tick * 4.0, writes_per_tick * 8.0};
   // state_machine: parameters in/out, layer states in/out, consumed triggers and blend weights
   // (scratch, where the shader keeps them in device memory: StateMachineShape), contributors (all
-  // slots, upper bound) and pose requests, plus the compact event list.
+  // slots, upper bound) and pose requests, plus the compact event list, which it writes across the
+  // link into host-visible memory (the tick's events and their ranks).
   const double scratch = (sm_shape.private_consumed_words > 0 ? 0.0 : p * 4) +
                          (sm_shape.private_weights > 0 ? 0.0 : children * 4);
+  const double event_bytes = events_per_tick * (sizeof(baked::FiredEvent) + 4);
   m["state_machine"] = {all * (p * 4 + l * sizeof(baked::LayerState) + scratch),
                         all * (p * 4 + l * sizeof(baked::LayerState) + scratch + slots * sizeof(baked::Contributor) +
                                l * sizeof(baked::LayerPoseRequest)) +
-                            events_per_tick * (sizeof(baked::FiredEvent) + 4)};
+                            event_bytes,
+                        event_bytes};
   const double u = read_units_only ? sub : all;  // units whose poses the pose passes evaluate
   const double flags = all * 4.0;  // matrix_units: one uint per unit, read by the fused pass's groups
   const double previous_pose = layer0_overwrites_every_joint(rig) ? 0.0 : u * j * pose;  // L6 pass-through
@@ -184,9 +187,6 @@ std::map<std::string, PassBytes> pass_bytes(const BakedRig& rig, const vk::State
   m["pose"] = {u * (slots * sizeof(baked::Contributor) + l * sizeof(baked::LayerPoseRequest)) + previous_pose + segments +
                    flags,
                u * j * pose + sub * j * 2 * mat};
-  // event_copy: the tick's events (and their ranks), device -> host-visible memory.
-  const double event_bytes = events_per_tick * (sizeof(baked::FiredEvent) + 4);
-  m["event_copy"] = {event_bytes, event_bytes, event_bytes};
   // The subscribed units' local, model and skinning poses, device -> host-visible memory.
   m["readback"] = {sub * j * (pose + 2 * mat), sub * j * (pose + 2 * mat), sub * j * (pose + 2 * mat)};
   return m;
