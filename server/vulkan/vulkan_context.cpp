@@ -299,28 +299,31 @@ void Buffer::release() {
   mapped_ = nullptr;
 }
 
-VkStatus Buffer::invalidate() const {
-  if (coherent_ || memory_ == VK_NULL_HANDLE) return {};
+namespace {
+
+// vkInvalidateMappedMemoryRanges / vkFlushMappedMemoryRanges over all of a non-coherent mapping.
+VkStatus sync_whole_mapping(VkDevice device, VkDeviceMemory memory,
+                            VkResult (*sync)(VkDevice, std::uint32_t, const VkMappedMemoryRange*), const char* what) {
   VkMappedMemoryRange range{};
   range.sType = VK_STRUCTURE_TYPE_MAPPED_MEMORY_RANGE;
-  range.memory = memory_;
+  range.memory = memory;
   range.offset = 0;
   range.size = VK_WHOLE_SIZE;
-  VkResult r = vkInvalidateMappedMemoryRanges(device_, 1, &range);
-  if (r != VK_SUCCESS) return VkStatus::failure(r, "vkInvalidateMappedMemoryRanges");
+  VkResult r = sync(device, 1, &range);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, what);
   return {};
+}
+
+}  // namespace
+
+VkStatus Buffer::invalidate() const {
+  if (coherent_ || memory_ == VK_NULL_HANDLE) return {};
+  return sync_whole_mapping(device_, memory_, vkInvalidateMappedMemoryRanges, "vkInvalidateMappedMemoryRanges");
 }
 
 VkStatus Buffer::flush() const {
   if (coherent_ || memory_ == VK_NULL_HANDLE) return {};
-  VkMappedMemoryRange range{};
-  range.sType = VK_STRUCTURE_TYPE_MAPPED_MEMORY_RANGE;
-  range.memory = memory_;
-  range.offset = 0;
-  range.size = VK_WHOLE_SIZE;
-  VkResult r = vkFlushMappedMemoryRanges(device_, 1, &range);
-  if (r != VK_SUCCESS) return VkStatus::failure(r, "vkFlushMappedMemoryRanges");
-  return {};
+  return sync_whole_mapping(device_, memory_, vkFlushMappedMemoryRanges, "vkFlushMappedMemoryRanges");
 }
 
 // ---------------------------------------------------------------------------------------------
