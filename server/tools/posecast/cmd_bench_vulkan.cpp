@@ -68,7 +68,7 @@ struct VulkanBenchOptions {
   std::string device;
   double bandwidth_gbs = 3350.0;
   double link_gbs = 64.0;  // PCIe 5.0 x16, one direction
-  std::string fox_manifest = std::string(POSECAST_SOURCE_DIR) + "/assets/fox/rig.json";
+  std::string fox_manifest = repo_file("assets/fox/rig.json");
 };
 
 // dense64 with a controller: Move = 1D tree (clip0, clip1) on "blend"; Other = 1D tree (clip2,
@@ -562,7 +562,7 @@ void add_bench_vulkan_command(CLI::App* bench, int& exit_code) {
   cmd->add_option("--bandwidth", o->bandwidth_gbs, "memory bandwidth for the roofline, GB/s (H100: 3350)");
   cmd->add_option("--link-bandwidth", o->link_gbs,
                   "host link bandwidth for the upload/readback rooflines, GB/s (PCIe 5.0 x16: 64)");
-  cmd->add_option("--fox", o->fox_manifest, "rig manifest of the fox workload");
+  cmd->add_option("--fox", o->fox_manifest, "rig manifest of the fox workload (default: assets/fox/rig.json)");
   cmd->add_flag("--state-machines-only", o->state_machines_only, "run only the upload and state-machine passes");
   cmd->add_flag("--compare-cpu", o->compare_cpu, "also time the same world on the CPU backend (all cores)");
   cmd->add_option("--readback-threads", o->readback_threads,

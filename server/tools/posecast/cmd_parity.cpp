@@ -26,7 +26,7 @@ namespace {
 
 struct ParityCli {
   std::string device;
-  std::string rig = std::string(POSECAST_SOURCE_DIR) + "/assets/fox/rig.json";
+  std::string rig = repo_file("assets/fox/rig.json");
   std::uint32_t units = 1000;
   std::uint64_t ticks = 1000;
   std::uint64_t seed = 1;

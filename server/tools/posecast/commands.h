@@ -3,8 +3,19 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <filesystem>
+#include <string>
 
 namespace posecast::tool {
+
+// A file of this repository (e.g. "assets/fox/rig.json") as a default argument: in the source tree
+// the binary was built from, or, where that is not on this machine (a binary copied to a GPU
+// host), relative to the working directory (the repository root there).
+inline std::string repo_file(const std::string& relative) {
+  std::string built = std::string(POSECAST_SOURCE_DIR) + "/" + relative;
+  std::error_code ec;
+  return std::filesystem::exists(built, ec) ? built : relative;
+}
 
 void add_inspect_command(CLI::App& app, int& exit_code);
 void add_validate_command(CLI::App& app, int& exit_code);
