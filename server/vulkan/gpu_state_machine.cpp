@@ -310,15 +310,16 @@ VkStatus GpuStateMachine::grow_events(std::uint32_t capacity) {
   if (capacity > max_events) capacity = static_cast<std::uint32_t>(max_events);
   // In host-visible memory: the pass writes the few events of a tick (a few kilobytes) across the
   // link itself, where copying them after it cost a fixed ~0.03 ms of GPU time per tick on an H100
-  // (docs/performance.md). The ranks start zeroed: finish() reads up to the first 0.
+  // (docs/performance.md). Coherent, so that no tick flushes or invalidates the whole list (up to
+  // 36 MB) on devices whose cached host memory is not. The ranks start zeroed: finish() reads up
+  // to the first 0.
   VkExpected<Buffer> f = ctx_.create_buffer(VkDeviceSize{capacity} * sizeof(baked::FiredEvent), kStorage,
-                                            MemoryKind::kReadback, "fired events");
+                                            MemoryKind::kShared, "fired events");
   if (!f.ok()) return f.status();
   VkExpected<Buffer> q = ctx_.create_buffer(VkDeviceSize{capacity} * sizeof(std::uint32_t), kStorage,
-                                            MemoryKind::kReadback, "fired event ranks");
+                                            MemoryKind::kShared, "fired event ranks");
   if (!q.ok()) return q.status();
   std::memset(q.value().mapped(), 0, VkDeviceSize{capacity} * sizeof(std::uint32_t));
-  if (VkStatus fl = q.value().flush(); !fl.ok()) return fl;
   fired_ = f.take();
   fired_seq_ = q.take();
   event_capacity_ = capacity;
@@ -495,9 +496,8 @@ std::uint32_t GpuStateMachine::listed_events() const {
 }
 
 VkStatus GpuStateMachine::finish(std::vector<baked::FiredEvent>& fired) {
-  VkStatus s = fired_seq_.invalidate();
-  if (s.ok()) s = fired_.invalidate();
-  if (s.ok() && readback_state_) s = state_readback_.invalidate();
+  VkStatus s;
+  if (readback_state_) s = state_readback_.invalidate();
   if (!s.ok()) return s;
   timings_.clear();
   if (slot_.has_timestamps()) {
@@ -538,8 +538,6 @@ VkStatus GpuStateMachine::finish(std::vector<baked::FiredEvent>& fired) {
       s = slot_.end("state-machine re-run");
       if (s.ok()) s = ctx_.submit(slot_.cmd, slot_.fence, "state-machine re-run");
       if (s.ok()) s = ctx_.wait_and_reset(slot_.fence, UINT64_MAX, "state-machine re-run");
-      if (s.ok()) s = fired_seq_.invalidate();
-      if (s.ok()) s = fired_.invalidate();
       if (!s.ok()) return s;
       count = listed_events();
       if (count != fired_count) {
@@ -557,8 +555,6 @@ VkStatus GpuStateMachine::finish(std::vector<baked::FiredEvent>& fired) {
   for (const auto& [key, i] : order_) fired.push_back(ev[i]);
   // The next tick's list ends where its own appends end.
   std::memset(seq, 0, std::size_t{count} * sizeof(std::uint32_t));
-  s = fired_seq_.flush();
-  if (!s.ok()) return s;
   cur_ = 1 - cur_;
   return {};
 }

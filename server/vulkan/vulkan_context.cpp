@@ -299,31 +299,16 @@ void Buffer::release() {
   mapped_ = nullptr;
 }
 
-namespace {
-
-// vkInvalidateMappedMemoryRanges / vkFlushMappedMemoryRanges over all of a non-coherent mapping.
-VkStatus sync_whole_mapping(VkDevice device, VkDeviceMemory memory,
-                            VkResult (*sync)(VkDevice, std::uint32_t, const VkMappedMemoryRange*), const char* what) {
-  VkMappedMemoryRange range{};
-  range.sType = VK_STRUCTURE_TYPE_MAPPED_MEMORY_RANGE;
-  range.memory = memory;
-  range.offset = 0;
-  range.size = VK_WHOLE_SIZE;
-  VkResult r = sync(device, 1, &range);
-  if (r != VK_SUCCESS) return VkStatus::failure(r, what);
-  return {};
-}
-
-}  // namespace
-
 VkStatus Buffer::invalidate() const {
   if (coherent_ || memory_ == VK_NULL_HANDLE) return {};
-  return sync_whole_mapping(device_, memory_, vkInvalidateMappedMemoryRanges, "vkInvalidateMappedMemoryRanges");
-}
-
-VkStatus Buffer::flush() const {
-  if (coherent_ || memory_ == VK_NULL_HANDLE) return {};
-  return sync_whole_mapping(device_, memory_, vkFlushMappedMemoryRanges, "vkFlushMappedMemoryRanges");
+  VkMappedMemoryRange range{};
+  range.sType = VK_STRUCTURE_TYPE_MAPPED_MEMORY_RANGE;
+  range.memory = memory_;
+  range.offset = 0;
+  range.size = VK_WHOLE_SIZE;
+  VkResult r = vkInvalidateMappedMemoryRanges(device_, 1, &range);
+  if (r != VK_SUCCESS) return VkStatus::failure(r, "vkInvalidateMappedMemoryRanges");
+  return {};
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -494,6 +479,10 @@ VkExpected<Buffer> VulkanContext::create_buffer(VkDeviceSize size, VkBufferUsage
       break;
     case MemoryKind::kReadback:
       required = VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT;
+      preferred = VK_MEMORY_PROPERTY_HOST_CACHED_BIT;
+      break;
+    case MemoryKind::kShared:
+      required = VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
       preferred = VK_MEMORY_PROPERTY_HOST_CACHED_BIT;
       break;
   }

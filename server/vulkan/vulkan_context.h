@@ -155,6 +155,9 @@ enum class MemoryKind {
   kDevice,    // device-local, not mapped; reached through copies
   kUpload,    // host-visible + coherent, mapped; host writes, GPU reads (staging or direct)
   kReadback,  // host-visible (+cached when offered), mapped; GPU writes, host reads
+  // host-visible + coherent (+cached when offered), mapped: the GPU writes and the host reads and
+  // writes in place, with no flush or invalidate (every device offers coherent host memory)
+  kShared,
 };
 
 // A VkBuffer with its own VkDeviceMemory (persistently mapped for kUpload/kReadback).
@@ -173,8 +176,6 @@ class Buffer {
   bool coherent() const { return coherent_; }
   // For non-coherent readback memory: make GPU writes visible to the host before reading.
   VkStatus invalidate() const;
-  // For non-coherent mapped memory: make host writes visible to the GPU after writing.
-  VkStatus flush() const;
 
  private:
   friend class VulkanContext;
