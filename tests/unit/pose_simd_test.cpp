@@ -173,8 +173,8 @@ TEST(PoseSimd, FusedPathBitIdenticalToScalar) {
 // The slerp series' 4-, 8- and 16-factor forms (pmath::slerp_term_count) side by side in each
 // vector of 4 slerp channels: joint j's keys turn 20°, 70°, 175° or 40° apart (x - 1 of about
 // -0.015, -0.18, -0.96, -0.06), by (j + c) % 4 for clip c's first three keys and shifted by one
-// after them, so that the forms move between lanes over the clip. Every lane must still give the scalar bits (a lane of the 4-factor form
-// that also took the next block's factors fails this).
+// after them, so that the forms move between lanes over the clip. Every lane must still give the
+// scalar bits (a lane of the 4-factor form that also took the next block's factors fails this).
 std::shared_ptr<BakedRig> mixed_slerp_rig(int joints) {
   Rig rig = test::chain_rig(joints);
   const float step_deg[4] = {20.0f, 70.0f, 175.0f, 40.0f};
