@@ -8,8 +8,8 @@
 // list, from pose_fused.comp built on these local poses (kFromLocalPoses) or, on CPU devices, the
 // hierarchy and skinning passes (GpuPoseEvaluator::record). Against pose_fused.comp
 // on an H200, 1M dense64 units' `pose` took 0.80x the time, 0.71x with the slerp code compiled out
-// (kChannelModes); the same packing inside pose_fused.comp gained nothing (docs/performance.md,
-// 2026-12-24). Transcribed from the CUDA probe's pose_lean (bench/probes/cuda-pose).
+// (kChannelModes, now kPropertyModes); the same packing inside pose_fused.comp gained nothing
+// (docs/performance.md, 2026-12-24). Transcribed from the CUDA probe's pose_lean (bench/probes/cuda-pose).
 #extension GL_GOOGLE_include_directive : require
 #include "pose_common.glsl"
 
@@ -17,19 +17,27 @@
 // 24 joints: 96 invocations, 4 units, no lane idle in 32-wide subgroups; dense64: 64).
 layout(local_size_x = 64, local_size_x_id = 1) in;
 layout(constant_id = 4) const uint kJointCount = 0u;
-layout(constant_id = 5) const uint kChannelModes = 3u;
+// The modes of each property's channel records over the rig's clips, 2 bits a property (bits 0-1
+// translation, 2-3 rotation, 4-5 scale; bit 0 Hermite, bit 1 slerp, 0: constant only), so that
+// each lean_eval holds only the paths its property can take: the Fox's translations Hermite, its
+// rotations slerp, its scales constant (GpuPoseEvaluator::one_layer_property_modes).
+layout(constant_id = 5) const uint kPropertyModes = 0x3Fu;
+const uint kTranslationModes = kPropertyModes & 3u;
+const uint kRotationModes = (kPropertyModes >> 2u) & 3u;
+const uint kScaleModes = (kPropertyModes >> 4u) & 3u;
 
 #include "pose_math.glsl"
 #include "pose_accumulate.glsl"
 
 // eval_segment's operations (pose_sample_blend.glsl) for a joint_channels word and its contributor's
 // segment (k, k1, bits of s, coeff_stride): constant, Hermite (K4) or slerp, then K7 for the rotation.
-vec4 lean_eval(uint word, uvec4 seg, bool rotation) {
+// `modes`: the property's modes (kPropertyModes), a constant after specialization.
+vec4 lean_eval(uint word, uvec4 seg, bool rotation, uint modes) {
   uint i = word & JOINT_CHANNEL_COEFF_MASK;
   uint mode = word >> JOINT_CHANNEL_MODE_SHIFT;
-  if (mode == CHANNEL_MODE_CONSTANT) return coeffs4[i];
+  if (modes == 0u || mode == CHANNEL_MODE_CONSTANT) return coeffs4[i];
   precise vec4 y;
-  if (kChannelModes == 1u || (kChannelModes != 2u && mode == CHANNEL_MODE_HERMITE)) {
+  if (modes == 1u || (modes != 2u && mode == CHANNEL_MODE_HERMITE)) {
     uint stride = seg.w;
     uint base = i + 4u * stride * seg.x;
     vec4 a = coeffs4[base], b = coeffs4[base + stride], m0 = coeffs4[base + 2u * stride],
@@ -79,7 +87,7 @@ void main() {
         bool wd = (con.flags & CONTRIB_WRITE_DEFAULTS) != 0u;
         float w = con.weight;
         if ((words.x & JOINT_CHANNEL_ANIMATED) != 0u || wd) {
-          vec4 v = lean_eval(words.x, seg, false);
+          vec4 v = lean_eval(words.x, seg, false, kTranslationModes);
           wr_t = true;
           at = add_linear(at, v.xyz, w, first);
         } else {
@@ -87,7 +95,7 @@ void main() {
           at = add_linear(at, out_t, w, first);
         }
         if ((words.y & JOINT_CHANNEL_ANIMATED) != 0u || wd) {
-          vec4 v = lean_eval(words.y, seg, true);
+          vec4 v = lean_eval(words.y, seg, true, kRotationModes);
           wr_r = true;
           ar = add_rotation(ar, v, w, first);
         } else {
@@ -95,7 +103,7 @@ void main() {
           ar = add_rotation(ar, out_r, w, first);
         }
         if ((words.z & JOINT_CHANNEL_ANIMATED) != 0u || wd) {
-          vec4 v = lean_eval(words.z, seg, false);
+          vec4 v = lean_eval(words.z, seg, false, kScaleModes);
           wr_s = true;
           as = add_linear(as, v.xyz, w, first);
         } else {

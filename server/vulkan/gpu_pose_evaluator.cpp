@@ -88,6 +88,20 @@ bool pack_joint_channels(const BakedRig& r, std::uint32_t joints, std::vector<st
   return fits;
 }
 
+// pose_one_layer.comp's kPropertyModes from the packed records: per slot (translation, rotation,
+// scale) 2 bits, bit 0 where a record of that slot is Hermite, bit 1 where one is slerp.
+std::uint32_t property_modes_of(const std::vector<std::array<std::uint32_t, 4>>& joint_channels) {
+  std::uint32_t modes = 0;
+  for (const std::array<std::uint32_t, 4>& w : joint_channels) {
+    for (std::uint32_t k = 0; k < baked::CHANNELS_PER_JOINT; ++k) {
+      const std::uint32_t mode = w[k] >> baked::JOINT_CHANNEL_MODE_SHIFT;
+      if (mode == baked::CHANNEL_MODE_HERMITE) modes |= 1u << (2 * k);
+      if (mode == baked::CHANNEL_MODE_SLERP) modes |= 2u << (2 * k);
+    }
+  }
+  return modes;
+}
+
 }  // namespace
 
 std::uint32_t GpuPoseEvaluator::fused_local_size_for(std::uint32_t joints, std::uint32_t subgroup_size) {
@@ -385,7 +399,22 @@ VkStatus GpuPoseEvaluator::init(std::shared_ptr<const BakedRig> rig, std::uint32
     // 0.71x with the rig's channel modes compiled in (2026-12-24); POSECAST_GPU_POSE_ONE_LAYER=0:
     // pose_fused.comp. Workgroups of fused_local_size_ invocations, whole units.
     if (one_layer_fits) {
-      const std::uint32_t one_layer_spec[] = {0u, fused_local_size_, 0u, 0u, joints, rig_modes != 0 ? rig_modes : 3u};
+      // Each property's modes compiled in, so that a rig mixing Hermite and slerp channels (the
+      // Fox) compiles one path per property: on an H100 the Fox's pass took 0.90x the time. On GPUs
+      // a rig of one mode keeps it for every property: dense64's constant scales compiled as
+      // constants cost it 1.04x there (the driver fit the module into 56 registers and 1,280 B of
+      // shared memory, against 64 and none), where lavapipe took 0.92x (docs/performance.md,
+      // 2026-12-25). POSECAST_GPU_POSE_PROPERTY_MODES=0|1: either form on any device (the same
+      // bits).
+      const std::uint32_t rig_each = (rig_modes != 0 ? rig_modes : 3u) * 0x15u;
+      const bool by_property = env_on("POSECAST_GPU_POSE_PROPERTY_MODES") ||
+                               ((cpu_device || rig_modes == 3u) && !env_off("POSECAST_GPU_POSE_PROPERTY_MODES"));
+      property_modes_ = by_property ? property_modes_of(joint_channels) : rig_each;
+      // Modes added to those (benchmarks: which property's paths cost what); only more paths, so
+      // the same bits.
+      if (const char* add = std::getenv("POSECAST_GPU_POSE_PROPERTY_MODES_ADD"); add != nullptr)
+        property_modes_ |= static_cast<std::uint32_t>(std::strtoul(add, nullptr, 0)) & 0x3Fu;
+      const std::uint32_t one_layer_spec[] = {0u, fused_local_size_, 0u, 0u, joints, property_modes_};
       auto p6 = ctx_.create_compute_pipeline(pipeline_layout_, spirv::pose_one_layer_code(), "pose_one_layer",
                                              one_layer_spec);
       if (!p6.ok()) return p6.status();

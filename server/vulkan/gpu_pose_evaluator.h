@@ -210,6 +210,12 @@ class GpuPoseEvaluator {
   // (bit 0 Hermite, bit 1 slerp; 3: both, the general form) and whether a contributor's three
   // properties go through one channel evaluation in a loop. By default specialized on CPU devices.
   std::uint32_t channel_modes() const { return channel_modes_; }
+  // The one-layer pass's modes per property (pose_one_layer.comp's kPropertyModes: 2 bits each for
+  // translation, rotation and scale, as channel_modes; the Fox 0x09: Hermite translations, slerp
+  // rotations, constant scales). Each property's own on CPU devices and for rigs that mix Hermite
+  // and slerp channels; on GPUs a rig of one mode keeps it for each (dense64: 0x15).
+  // POSECAST_GPU_POSE_PROPERTY_MODES=0|1 chooses either form. 0 unless one_layer_pass().
+  std::uint32_t one_layer_property_modes() const { return one_layer_pass_ ? property_modes_ : 0u; }
   bool channel_loop() const { return channel_loop_; }
   // Where the rig's local poses are memoryless (local_poses_memoryless: no later tick reads
   // them), a run evaluates only the units it reads back (fused or separate passes); the others' are
@@ -276,6 +282,7 @@ class GpuPoseEvaluator {
   std::uint32_t segment_groups_ = 0;  // time groups per contributor slot in kSegments, 0 = off
   bool one_override_layer_ = false;  // the fused pipeline is specialized for one plain layer
   std::uint32_t channel_modes_ = 3;  // kChannelModes of the sampling pipelines
+  std::uint32_t property_modes_ = 0x3F;  // kPropertyModes of pose_one_layer.comp
   bool channel_loop_ = false;        // kChannelLoop of the sampling pipelines
   bool segment_per_contributor_ = false;  // the fused pipeline is specialized for one time group
   bool one_layer_pass_ = false;           // fused_pipeline_ is pose_one_layer.comp

@@ -644,8 +644,9 @@ std::uint32_t VulkanBackend::fused_workgroup_cap(std::uint32_t rig) const {
 VulkanBackend::PosePassForm VulkanBackend::pose_pass_form(std::uint32_t rig) const {
   if (rig >= rigs_.size() || !rigs_[rig] || !rigs_[rig]->pose) return {};
   const GpuPoseEvaluator& e = *rigs_[rig]->pose;
-  if (!e.fused()) return {"separate", 0, false};
-  return {e.one_layer_pass() ? "pose_one_layer" : "pose_fused", e.fused_local_size(), e.list_matrices_pass()};
+  if (!e.fused()) return {"separate", 0, false, 0};
+  return {e.one_layer_pass() ? "pose_one_layer" : "pose_fused", e.fused_local_size(), e.list_matrices_pass(),
+          e.one_layer_property_modes()};
 }
 
 bool VulkanBackend::poses_of_read_units_only(std::uint32_t rig) const {

@@ -144,11 +144,13 @@ class VulkanBackend final : public Backend {
   // Which pose shaders rig `rig` runs, for benchmark records: `shader` "pose_one_layer",
   // "pose_fused" or "separate" (empty: no pose evaluator), its workgroup size where fused, and
   // whether the read units' matrices after the one-layer pass come from pose_fused.comp over
-  // their list (GpuPoseEvaluator::list_matrices_pass) rather than the hierarchy and skinning passes.
+  // their list (GpuPoseEvaluator::list_matrices_pass) rather than the hierarchy and skinning passes,
+  // and the one-layer pass's modes per property (GpuPoseEvaluator::one_layer_property_modes).
   struct PosePassForm {
     const char* shader = "";
     std::uint32_t local_size = 0;
     bool list_matrices = false;
+    std::uint32_t property_modes = 0;
   };
   PosePassForm pose_pass_form(std::uint32_t rig) const;
   // Whether rig `rig`'s ticks evaluate only its read-back units' poses

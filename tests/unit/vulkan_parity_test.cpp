@@ -326,6 +326,7 @@ struct FusedForm {
   bool one_layer_pass = false;  // pose_one_layer.comp in the fused pass's place
   std::uint32_t local_size = 0;  // invocations per workgroup of the fused or one-layer pass
   bool list_matrices = false;    // the read units' matrices by pose_fused.comp over their list
+  std::uint32_t property_modes = 0;  // the one-layer pass's modes per property (0 where not run)
 };
 
 // Runs `ticks` ticks on both backends from the same state and compares every unit each tick.
@@ -343,7 +344,8 @@ void run_parity(vk::VulkanContext& ctx, std::shared_ptr<const BakedRig> rig, std
   vk::GpuPoseEvaluator& gpu = *created.value();
   if (form != nullptr)
     *form = {gpu.one_override_layer(), gpu.segment_groups(), gpu.segment_per_contributor(), gpu.channel_modes(),
-             gpu.channel_loop(), gpu.one_layer_pass(), gpu.fused_local_size(), gpu.list_matrices_pass()};
+             gpu.channel_loop(), gpu.one_layer_pass(), gpu.fused_local_size(), gpu.list_matrices_pass(),
+             gpu.one_layer_property_modes()};
   ASSERT_TRUE(gpu.upload_state(cpu.local_poses, cpu.frozen_poses).ok());
   std::vector<std::uint32_t> all(units);
   for (std::uint32_t u = 0; u < units; ++u) all[u] = u;
@@ -441,13 +443,16 @@ void use_one_override_layer(BakedRig& rig) {
 // unit and 16 idle lanes, which wrote the next unit's first joints while one unit a workgroup
 // meant every lane's; the authored rig's 20 joints at 24 do so in pose_fused.comp),
 // the read units' matrices from the hierarchy and skinning passes and from pose_fused.comp over
-// their list (every unit is read here).
+// their list (every unit is read here), and with each property's channel modes compiled in (the
+// Fox: Hermite translations, slerp rotations, constant scales) or the rig's modes for all three
+// (POSECAST_GPU_POSE_PROPERTY_MODES=0).
 TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
   struct Form {
     const char* what;
     bool one_layer;
     const char* local_size;  // POSECAST_GPU_POSE_LOCAL_SIZE, nullptr: the fitted size
     bool list_matrices;
+    bool property_modes = true;  // false: POSECAST_GPU_POSE_PROPERTY_MODES=0
   };
   for (bool segments : {true, false}) {
     SCOPED_TRACE(segments ? "segments pass" : "joints locate");
@@ -456,12 +461,14 @@ TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
                          Form{"one-layer pass of 24 invocations, matrices over the list", true, "24", true},
                          Form{"one-layer pass of 64 invocations: 2 units, 16 lanes idle", true, "64", false},
                          Form{"one-layer pass of 40 invocations: 1 unit, 16 lanes idle", true, "40", false},
+                         Form{"one-layer pass, the rig's modes for every property", true, nullptr, false, false},
                          Form{"fused pass", false, nullptr, false}}) {
       SCOPED_TRACE(f.what);
       const bool one_layer = f.one_layer;
       test::ScopedEnv pass("POSECAST_GPU_POSE_ONE_LAYER", "0", !one_layer);
       test::ScopedEnv size("POSECAST_GPU_POSE_LOCAL_SIZE", f.local_size != nullptr ? f.local_size : "", f.local_size != nullptr);
       test::ScopedEnv list("POSECAST_GPU_POSE_LIST_MATRICES", f.list_matrices ? "1" : "0");
+      test::ScopedEnv modes("POSECAST_GPU_POSE_PROPERTY_MODES", "0", !f.property_modes);
       std::mt19937 rng(31);
       for (bool fox : {true, false}) {
         SCOPED_TRACE(fox ? "Fox" : "authored");
@@ -481,6 +488,13 @@ TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
         if (fox && f.local_size != nullptr) {
           EXPECT_EQ(form.local_size, std::strtoul(f.local_size, nullptr, 10));
         }
+        if (form.one_layer_pass) {
+          // The Fox's clips: Hermite translations (bits 0-1: 1), slerp rotations (bits 2-3: 2),
+          // no animated scale (bits 4-5: 0); with the form off, the rig's modes (3) for each.
+          EXPECT_EQ(form.property_modes, f.property_modes ? 0x09u : 0x3Fu);
+        } else {
+          EXPECT_EQ(form.property_modes, 0u);
+        }
       }
     }
   }
@@ -488,26 +502,34 @@ TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
 
 // dense64's clips have one time group each (every joint's keys at the same times), so the fused
 // pass loads each contributor's segment once instead of once per channel (kOneSegmentGroup), and
-// pose_one_layer.comp takes its place (a joint's channel records from one joint_channels word);
-// against the CPU in that form, in pose_fused.comp's with 64-bit stores of the local pose
-// (POSECAST_GPU_POSE_ONE_LAYER=0), and without either (POSECAST_GPU_POSE_HOIST=0,
-// POSECAST_GPU_POSE_STORE64=0).
+// pose_one_layer.comp takes its place (a joint's channel records from one joint_channels word),
+// with each property's channel modes compiled in (POSECAST_GPU_POSE_PROPERTY_MODES=1) and the
+// rig's for all three (=0); against the CPU in those forms, in pose_fused.comp's with 64-bit
+// stores of the local pose (POSECAST_GPU_POSE_ONE_LAYER=0), and without either
+// (POSECAST_GPU_POSE_HOIST=0, POSECAST_GPU_POSE_STORE64=0).
 TEST_F(VulkanTest, FusedPoseWithOneSegmentPerContributorMatchesTheCpu) {
   std::shared_ptr<BakedRig> rig = baked_dense64();
   ASSERT_TRUE(rig);
   use_one_override_layer(*rig);
+  const bool cpu_device = ctx_->info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
   struct Form {
     const char* what;
     bool hoist, one_layer;
+    const char* property_modes;  // POSECAST_GPU_POSE_PROPERTY_MODES, nullptr: the device's default
   };
-  for (const Form f : {Form{"pose_one_layer.comp", true, true}, Form{"pose_fused.comp, segment per contributor", true, false},
-                       Form{"pose_fused.comp, segment per channel", false, false}}) {
+  for (const Form f : {Form{"pose_one_layer.comp", true, true, nullptr},
+                       Form{"pose_one_layer.comp, each property's modes", true, true, "1"},
+                       Form{"pose_one_layer.comp, the rig's modes for every property", true, true, "0"},
+                       Form{"pose_fused.comp, segment per contributor", true, false, nullptr},
+                       Form{"pose_fused.comp, segment per channel", false, false, nullptr}}) {
     SCOPED_TRACE(f.what);
     // The read units' matrices after the one-layer pass by pose_fused.comp over their list.
     test::ScopedEnv list("POSECAST_GPU_POSE_LIST_MATRICES", "1");
     test::ScopedEnv env("POSECAST_GPU_POSE_HOIST", "0", !f.hoist);
     test::ScopedEnv stores("POSECAST_GPU_POSE_STORE64", "0", !f.hoist);
     test::ScopedEnv pass("POSECAST_GPU_POSE_ONE_LAYER", "0", !f.one_layer);
+    test::ScopedEnv modes("POSECAST_GPU_POSE_PROPERTY_MODES", f.property_modes != nullptr ? f.property_modes : "",
+                          f.property_modes != nullptr);
     FusedForm form;
     BitParity bits;
     run_parity(*ctx_, rig, 300, 6, 43u, 1.0f, vk::PosePasses::kFused, &form, &bits);
@@ -517,6 +539,11 @@ TEST_F(VulkanTest, FusedPoseWithOneSegmentPerContributorMatchesTheCpu) {
     EXPECT_EQ(form.segment_per_contributor, f.hoist);
     EXPECT_EQ(form.one_layer_pass, f.one_layer);
     EXPECT_EQ(form.list_matrices, f.one_layer);
+    // dense64's own modes: Hermite translations and rotations, constant scales (0x05). By
+    // default on CPU devices; on GPUs a rig of one mode keeps it for every property (0x15),
+    // measured faster on an H100.
+    const bool own = f.property_modes != nullptr ? f.property_modes[0] == '1' : cpu_device;
+    EXPECT_EQ(form.property_modes, !f.one_layer ? 0u : own ? 0x05u : 0x15u);
   }
 }
 
@@ -651,6 +678,10 @@ TEST_F(VulkanTest, D4_EverySamplingFormGivesTheCpusBits) {
           EXPECT_EQ(form.channel_modes, modes ? c.modes : 3u);
           EXPECT_EQ(form.channel_loop, loop);
           EXPECT_EQ(form.one_layer_pass, form_index == 1 && form.one_override_layer && form.segment_per_contributor);
+          // Each property's modes are among the rig's.
+          if (form.one_layer_pass) {
+            EXPECT_EQ(form.property_modes & ~(c.modes * 0x15u), 0u);
+          }
           EXPECT_GT(bits.compared, 0u);
           EXPECT_EQ(bits.local, 0u) << "of " << bits.compared << " local poses";
           EXPECT_EQ(bits.matrices, 0u) << "of " << bits.compared << " model / skinning matrices";

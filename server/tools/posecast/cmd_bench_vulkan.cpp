@@ -449,9 +449,10 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
                   latency_sum.to_gpu_start / ln, latency_sum.gpu_span / ln, latency_sum.after_gpu_end / ln);
     }
     std::printf(", \"fused_workgroups\": %u, \"state_machine_local_size\": %u", fused_workgroups, sm_local_size);
-    std::printf(", \"pose_pass\": {\"shader\": \"%s\", \"local_size\": %u, \"read_units_matrices\": \"%s\"}",
+    std::printf(", \"pose_pass\": {\"shader\": \"%s\", \"local_size\": %u, \"read_units_matrices\": \"%s\", "
+                "\"property_modes\": %u}",
                 pose_form.shader, pose_form.local_size,
-                pose_form.list_matrices ? "pose_fused" : "hierarchy+skinning");
+                pose_form.list_matrices ? "pose_fused" : "hierarchy+skinning", pose_form.property_modes);
     std::printf(", \"poses_of_read_units_only\": %s", read_units_only ? "true" : "false");
     if (sm_local_size > 0)
       std::printf(", \"state_machine_features\": %u, \"state_machine_builtin_division\": %s, "
