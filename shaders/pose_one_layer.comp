@@ -30,7 +30,7 @@ const uint kScaleModes = (kPropertyModes >> 4u) & 3u;
 #include "pose_accumulate.glsl"
 
 // eval_segment's operations (pose_sample_blend.glsl) for a joint_channels word and its contributor's
-// segment (k, k1, bits of s, coeff_stride): constant, Hermite (K4) or slerp, then K7 for the rotation.
+// segment (k, k1, bits of s, coeff_stride): constant, Hermite (K4; then K7 for a rotation) or slerp.
 // `modes`: the property's modes (kPropertyModes), a constant after specialization.
 vec4 lean_eval(uint word, uvec4 seg, bool rotation, uint modes) {
   uint i = word & JOINT_CHANNEL_COEFF_MASK;
@@ -44,10 +44,11 @@ vec4 lean_eval(uint word, uvec4 seg, bool rotation, uint modes) {
          v0 = coeffs4[base + 3u * stride];
     float s = uintBitsToFloat(seg.z);
     for (uint c = 0u; c < 4u; ++c) y[c] = hermite(a[c], b[c], m0[c], v0[c], s);
+    if (rotation) y = quat_normalize(y);  // K7
   } else {
+    // Not normalized: keys baked normalized stay unit (cpu::eval_channel).
     y = quat_slerp(coeffs4[i + seg.x], coeffs4[i + seg.y], uintBitsToFloat(seg.z));
   }
-  if (rotation) y = quat_normalize(y);
   return y;
 }
 

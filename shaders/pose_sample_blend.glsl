@@ -60,7 +60,8 @@ vec4 eval_segment(BakedChannel ch, Segment seg) {
   } else {
     y = quat_slerp(load4(ch.first_coeff + 4u * seg.k), load4(ch.first_coeff + 4u * seg.k1), seg.s);
   }
-  if ((ch.flags & CHANNEL_FLAG_ROTATION) != 0u) y = quat_normalize(y);  // K7
+  // K7 for Hermite rotations; slerp keys are baked normalized and stay unit (cpu::eval_channel).
+  if (hermite_keys && (ch.flags & CHANNEL_FLAG_ROTATION) != 0u) y = quat_normalize(y);
   return y;
 }
 

@@ -162,6 +162,57 @@ TEST(Sampling, SlerpPolynomialMatchesDoubleSlerp) {
   EXPECT_LT(worst, 1e-6) << "max component error " << worst;
 }
 
+// Slerp channels are not normalized after evaluation (docs/pipeline.md; K7 is the rule for
+// component-wise quaternion curves): their keys are baked normalized, and the slerp of two unit
+// keys is unit within 3e-7 at any angle (normalizing in float itself leaves 1.7e-7 here), which
+// the layer's Q3 normalization follows anyway. sample_clip returns the slerp's value as is.
+TEST(Sampling, SlerpOfUnitKeysStaysUnitSoItIsNotNormalizedAgain) {
+  std::mt19937 rng(11);
+  std::normal_distribution<float> n(0.0f, 1.0f);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  double worst = 0;
+  for (int it = 0; it < 400000; ++it) {
+    float a[4], b[4];
+    for (int i = 0; i < 4; ++i) {
+      a[i] = n(rng);
+      b[i] = n(rng);
+    }
+    if (it % 4 == 0)  // nearly equal
+      for (int i = 0; i < 4; ++i) b[i] = a[i] + 1e-3f * n(rng);
+    if (it % 4 == 1)  // nearly opposite: the shorter arc is short, the 16-factor form's bound too
+      for (int i = 0; i < 4; ++i) b[i] = -a[i] + 1e-2f * n(rng);
+    pmath::quat_normalize(a);
+    pmath::quat_normalize(b);
+    float r[4];
+    pmath::quat_slerp(a, b, u(rng), r);
+    double n2 = 0;
+    for (float c : r) n2 += static_cast<double>(c) * c;
+    worst = std::max(worst, std::fabs(std::sqrt(n2) - 1.0));
+  }
+  EXPECT_LT(worst, 3e-7) << "max | |slerp| - 1 | " << worst;
+
+  Rig rig = chain_rig(1);
+  Clip c;
+  c.name = "c";
+  c.duration = 1.0f;
+  JointTrack tr;
+  tr.joint_name = "j0";
+  tr.rotation = channel(Interpolation::kLinear, {key(0, axis_angle({0, 0, 1}, 0.3f)), key(1, axis_angle({1, 0, 0}, 2.0f))});
+  c.tracks.push_back(tr);
+  rig.clips = {c};
+  const BakedRig b = bake_or_fail(rig);
+  const baked::BakedChannel& ch = b.channels[b.clips[0].first_channel + baked::CHANNEL_SLOT_ROTATION];
+  ASSERT_EQ(ch.mode, baked::CHANNEL_MODE_SLERP);
+  const float* keys = b.coeffs.data() + ch.first_coeff;
+  for (float t : {0.1f, 0.37f, 0.5f, 0.9f}) {
+    baked::PoseTransform p[1];
+    cpu::sample_clip(b, 0, t, p);
+    float r[4];
+    pmath::quat_slerp(keys, keys + 4, t, r);  // one segment over [0, 1]: s = t
+    for (int i = 0; i < 4; ++i) EXPECT_EQ(p[0].r[i], r[i]) << "t " << t << ", component " << i;
+  }
+}
+
 // The 16-factor series in float, as pmath::slerp_factor computed it for every angle before the
 // shorter forms.
 float slerp_factor_16(float u, float xm1) {

@@ -136,9 +136,10 @@ __attribute__((always_inline)) inline __m128 eval_raw(const BakedRig& rig, const
   }
   return _mm_loadu_ps(c);
 }
-// Whether eval_channel normalizes this channel's value (constants are baked normalized).
+// Whether eval_channel normalizes this channel's value: Hermite rotations (K7). Constants are
+// baked normalized, and slerp keys too, which the slerp keeps unit (docs/pipeline.md).
 inline bool normalizes(const BakedChannel& ch) {
-  return ch.mode != CHANNEL_MODE_CONSTANT && (ch.flags & CHANNEL_FLAG_ROTATION) != 0;
+  return ch.mode == CHANNEL_MODE_HERMITE && (ch.flags & CHANNEL_FLAG_ROTATION) != 0;
 }
 __attribute__((always_inline)) inline __m128 eval(const BakedRig& rig, const BakedChannel& ch, const SegmentRef* segs,
                                                   std::uint32_t first_group) {
@@ -522,7 +523,7 @@ void build_plan(const std::shared_ptr<const BakedRig>& rig_ptr, PosePlan& plan) 
       const std::uint32_t j = p / CHANNELS_PER_JOINT, slot = p % CHANNELS_PER_JOINT;
       const bool anim = (c.flags & CHANNEL_FLAG_ANIMATED) != 0;
       if (c.mode != CHANNEL_MODE_CONSTANT && c.mode != CHANNEL_MODE_HERMITE && c.mode != CHANNEL_MODE_SLERP) pc.fused = false;
-      // eval() normalizes any non-constant channel flagged ROTATION; the fused path does that
+      // eval() normalizes any Hermite channel flagged ROTATION; the fused path does that
       // for the rotation slot only (4 joints at once), so other slots must not carry the flag.
       if (slot != CHANNEL_SLOT_ROTATION && (c.flags & CHANNEL_FLAG_ROTATION)) pc.fused = false;
       if (slot == CHANNEL_SLOT_ROTATION && normalizes(c)) {

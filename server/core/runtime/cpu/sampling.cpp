@@ -30,11 +30,12 @@ void eval_at(const BakedRig& rig, const BakedChannel& ch, SegmentRef seg, float 
     const std::uint32_t n = rig.time_groups[ch.time_group].key_count;
     const std::uint32_t k1 = seg.key + 1 < n ? seg.key + 1 : seg.key;
     pmath::quat_slerp(c + 4u * seg.key, c + 4u * k1, seg.s, out);
+    return;  // of keys baked normalized, unit within 3e-7: not normalized again (docs/pipeline.md)
   } else {
     for (int i = 0; i < 4; ++i) out[i] = c[i];
     return;  // constants are baked normalized
   }
-  if (ch.flags & CHANNEL_FLAG_ROTATION) pmath::quat_normalize(out);
+  if (ch.flags & CHANNEL_FLAG_ROTATION) pmath::quat_normalize(out);  // K7: component-wise Hermite
 }
 
 void eval_channel_direct(const BakedRig& rig, const BakedChannel& ch, float time, float out[4]) {
