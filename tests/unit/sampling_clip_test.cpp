@@ -132,21 +132,43 @@ void slerp_double(const double a[4], const double b[4], double s, double out[4])
   for (int i = 0; i < 4; ++i) out[i] = c0 * a[i] + sign * c1 * b[i];
 }
 
+// Pair `it` of unit quaternions: random, every fourth nearly equal, every fourth nearly opposite
+// (the slerp flips one: the shorter arc).
+void random_unit_pair(std::mt19937& rng, int it, float a[4], float b[4]) {
+  std::normal_distribution<float> n(0.0f, 1.0f);
+  for (int i = 0; i < 4; ++i) {
+    a[i] = n(rng);
+    b[i] = n(rng);
+  }
+  if (it % 4 == 0)
+    for (int i = 0; i < 4; ++i) b[i] = a[i] + 1e-3f * n(rng);
+  if (it % 4 == 1)
+    for (int i = 0; i < 4; ++i) b[i] = -a[i] + 1e-2f * n(rng);
+  pmath::quat_normalize(a);
+  pmath::quat_normalize(b);
+}
+
+// One joint whose rotation is a linear (slerp) channel from q0 at t = 0 to q1 at t = 1.
+BakedRig one_slerp_rig(glm::vec4 q0, glm::vec4 q1) {
+  Rig rig = chain_rig(1);
+  Clip c;
+  c.name = "c";
+  c.duration = 1.0f;
+  JointTrack tr;
+  tr.joint_name = "j0";
+  tr.rotation = channel(Interpolation::kLinear, {key(0, q0), key(1, q1)});
+  c.tracks.push_back(tr);
+  rig.clips = {c};
+  return bake_or_fail(rig);
+}
+
 TEST(Sampling, SlerpPolynomialMatchesDoubleSlerp) {
   std::mt19937 rng(7);
-  std::normal_distribution<float> n(0.0f, 1.0f);
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
   double worst = 0;
   for (int it = 0; it < 200000; ++it) {
     float a[4], b[4];
-    for (int i = 0; i < 4; ++i) {
-      a[i] = n(rng);
-      b[i] = n(rng);
-    }
-    if (it % 4 == 0)  // many nearly equal pairs too
-      for (int i = 0; i < 4; ++i) b[i] = a[i] + 1e-3f * n(rng);
-    pmath::quat_normalize(a);
-    pmath::quat_normalize(b);
+    random_unit_pair(rng, it, a, b);
     const float s = it % 50 == 0 ? static_cast<float>(it % 3) * 0.5f : u(rng);
     float r[4];
     pmath::quat_slerp(a, b, s, r);
@@ -168,21 +190,11 @@ TEST(Sampling, SlerpPolynomialMatchesDoubleSlerp) {
 // the layer's Q3 normalization follows anyway. sample_clip returns the slerp's value as is.
 TEST(Sampling, SlerpOfUnitKeysStaysUnitSoItIsNotNormalizedAgain) {
   std::mt19937 rng(11);
-  std::normal_distribution<float> n(0.0f, 1.0f);
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
   double worst = 0;
   for (int it = 0; it < 400000; ++it) {
     float a[4], b[4];
-    for (int i = 0; i < 4; ++i) {
-      a[i] = n(rng);
-      b[i] = n(rng);
-    }
-    if (it % 4 == 0)  // nearly equal
-      for (int i = 0; i < 4; ++i) b[i] = a[i] + 1e-3f * n(rng);
-    if (it % 4 == 1)  // nearly opposite: the shorter arc is short, the 16-factor form's bound too
-      for (int i = 0; i < 4; ++i) b[i] = -a[i] + 1e-2f * n(rng);
-    pmath::quat_normalize(a);
-    pmath::quat_normalize(b);
+    random_unit_pair(rng, it, a, b);
     float r[4];
     pmath::quat_slerp(a, b, u(rng), r);
     double n2 = 0;
@@ -191,16 +203,7 @@ TEST(Sampling, SlerpOfUnitKeysStaysUnitSoItIsNotNormalizedAgain) {
   }
   EXPECT_LT(worst, 3e-7) << "max | |slerp| - 1 | " << worst;
 
-  Rig rig = chain_rig(1);
-  Clip c;
-  c.name = "c";
-  c.duration = 1.0f;
-  JointTrack tr;
-  tr.joint_name = "j0";
-  tr.rotation = channel(Interpolation::kLinear, {key(0, axis_angle({0, 0, 1}, 0.3f)), key(1, axis_angle({1, 0, 0}, 2.0f))});
-  c.tracks.push_back(tr);
-  rig.clips = {c};
-  const BakedRig b = bake_or_fail(rig);
+  const BakedRig b = one_slerp_rig(axis_angle({0, 0, 1}, 0.3f), axis_angle({1, 0, 0}, 2.0f));
   const baked::BakedChannel& ch = b.channels[b.clips[0].first_channel + baked::CHANNEL_SLOT_ROTATION];
   ASSERT_EQ(ch.mode, baked::CHANNEL_MODE_SLERP);
   const float* keys = b.coeffs.data() + ch.first_coeff;
@@ -264,16 +267,7 @@ TEST(Sampling, SlerpSeriesShortFormsAsAccurateAsTheFullSeries) {
 }
 
 TEST(Sampling, SlerpChannelForGltfLinearRotation) {
-  Rig rig = chain_rig(1);
-  Clip c;
-  c.name = "c";
-  c.duration = 1.0f;
-  JointTrack tr;
-  tr.joint_name = "j0";
-  tr.rotation = channel(Interpolation::kLinear, {key(0, axis_angle({0, 0, 1}, 0.0f)), key(1, axis_angle({0, 0, 1}, 2.5f))});
-  c.tracks.push_back(tr);
-  rig.clips = {c};
-  const BakedRig b = bake_or_fail(rig);
+  const BakedRig b = one_slerp_rig(axis_angle({0, 0, 1}, 0.0f), axis_angle({0, 0, 1}, 2.5f));
   EXPECT_EQ(b.channels[b.clips[0].first_channel + baked::CHANNEL_SLOT_ROTATION].mode, baked::CHANNEL_MODE_SLERP);
   baked::PoseTransform p[1];
   for (float t : {0.0f, 0.25f, 0.5f, 0.9f, 1.0f}) {
