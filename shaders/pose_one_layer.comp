@@ -9,7 +9,8 @@
 // hierarchy and skinning passes (GpuPoseEvaluator::record). Against pose_fused.comp
 // on an H200, 1M dense64 units' `pose` took 0.80x the time, 0.71x with the slerp code compiled out
 // (kChannelModes, now kPropertyModes); the same packing inside pose_fused.comp gained nothing
-// (docs/performance.md, 2026-12-24). Transcribed from the CUDA probe's pose_lean (bench/probes/cuda-pose).
+// (docs/performance.md, 2026-12-24). Transcribed from the CUDA probe's pose_lean
+// (bench/probes/cuda-pose).
 #extension GL_GOOGLE_include_directive : require
 #include "pose_common.glsl"
 
@@ -29,8 +30,9 @@ const uint kScaleModes = (kPropertyModes >> 4u) & 3u;
 #include "pose_math.glsl"
 #include "pose_accumulate.glsl"
 
-// eval_segment's operations (pose_sample_blend.glsl) for a joint_channels word and its contributor's
-// segment (k, k1, bits of s, coeff_stride): constant, Hermite (K4; then K7 for a rotation) or slerp.
+// eval_segment's operations (pose_sample_blend.glsl) for a joint_channels word and its
+// contributor's segment (k, k1, bits of s, coeff_stride): constant, Hermite (K4; then K7 for a
+// rotation) or slerp.
 // `modes`: the property's modes (kPropertyModes), a constant after specialization.
 vec4 lean_eval(uint word, uvec4 seg, bool rotation, uint modes) {
   uint i = word & JOINT_CHANNEL_COEFF_MASK;
