@@ -160,7 +160,7 @@ enum class MemoryKind {
   kShared,
 };
 
-// A VkBuffer with its own VkDeviceMemory (persistently mapped for kUpload/kReadback).
+// A VkBuffer with its own VkDeviceMemory (persistently mapped for every kind but kDevice).
 class Buffer {
  public:
   Buffer() = default;
