@@ -57,6 +57,7 @@ VkExpected<std::unique_ptr<VulkanBackend>> VulkanBackend::create(VulkanBackendOp
   co.device_selector = options.device_selector;
   co.validation = options.validation;
   co.shader_statistics = options.shader_statistics;
+  co.fence_poll_us = options.fence_poll_us;
   auto ctx = VulkanContext::create(co);
   if (!ctx.ok()) return ctx.status();
   std::unique_ptr<VulkanContext> owned = ctx.take();

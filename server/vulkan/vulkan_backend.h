@@ -45,6 +45,7 @@ struct VulkanBackendOptions {
   std::string device_selector;  // see ContextOptions (used when the backend creates its context)
   bool validation = false;      // ditto
   bool shader_statistics = false;  // ditto (ContextOptions::shader_statistics; benchmarks)
+  std::int32_t fence_poll_us = ContextOptions::kAutoFencePoll;  // ditto (ContextOptions::fence_poll_us)
   StateMachineStage state_machines = StateMachineStage::kGpu;
   Readback readback = Readback::kEvents;  // never the whole world unless asked for
   // false: state machines only (benchmarks): no pose passes and no pose buffers on the device;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <chrono>
 #include <cstdlib>
 #include <cstring>
 
@@ -33,6 +34,11 @@ bool calibrateable(VkInstance instance, VkPhysicalDevice pd) {
   if (domains_of(pd, &n, domains.data()) != VK_SUCCESS) return false;
   auto has = [&](VkTimeDomainEXT d) { return std::find(domains.begin(), domains.end(), d) != domains.end(); };
   return has(VK_TIME_DOMAIN_DEVICE_EXT) && has(VK_TIME_DOMAIN_CLOCK_MONOTONIC_EXT);
+}
+
+std::uint64_t steady_ns() {
+  return static_cast<std::uint64_t>(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch()).count());
 }
 
 bool env_flag(const char* name) {
@@ -369,6 +375,16 @@ VkStatus VulkanContext::init(const ContextOptions& options) {
   if (!pick) return VkStatus::failure(VK_ERROR_INITIALIZATION_FAILED, "device selection: " + why);
   physical_ = pds[*pick];
   info_ = infos[*pick];
+  std::int32_t poll_us = options.fence_poll_us;
+  if (poll_us < 0) {
+    const char* env = std::getenv("POSECAST_VULKAN_FENCE_POLL_US");
+    if (env != nullptr && *env != '\0') {
+      poll_us = static_cast<std::int32_t>(std::clamp(std::strtol(env, nullptr, 10), 0L, 100000L));
+    } else {
+      poll_us = info_.type == VK_PHYSICAL_DEVICE_TYPE_CPU ? 0 : ContextOptions::kDefaultFencePollUs;
+    }
+  }
+  fence_poll_ns_ = static_cast<std::uint32_t>(std::min(poll_us, 100000)) * 1000u;
   VkPhysicalDeviceProperties props{};
   vkGetPhysicalDeviceProperties(physical_, &props);
   limits_ = props.limits;
@@ -716,12 +732,64 @@ VkStatus VulkanContext::submit(CommandBuffer cmd, const Fence& fence, const char
   si.pCommandBuffers = &cmd.handle;
   VkResult r = vkQueueSubmit(queue_, 1, &si, fence.get());
   if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkQueueSubmit (") + what + ")");
+  if (fence_poll_ns_ > 0) {
+    const std::uint64_t now = steady_ns();
+    std::lock_guard<std::mutex> lock(fence_timing_mutex_);
+    auto it = std::find_if(fence_timing_.begin(), fence_timing_.end(), [&](const auto& e) { return e.first == fence.get(); });
+    if (it == fence_timing_.end()) {
+      // One-off copies submit fences of their own: keep the most recent few, the stages' among them.
+      constexpr std::size_t kKeep = 32;
+      if (fence_timing_.size() >= kKeep) {
+        fence_timing_.erase(std::min_element(fence_timing_.begin(), fence_timing_.end(), [](const auto& a, const auto& b) {
+          return a.second.submitted_ns < b.second.submitted_ns;
+        }));
+      }
+      it = fence_timing_.insert(fence_timing_.end(), {fence.get(), FenceTiming{}});
+    }
+    it->second.submitted_ns = now;
+  }
   return {};
 }
 
 VkStatus VulkanContext::wait_and_reset(const Fence& fence, std::uint64_t timeout_ns, const char* what) {
   VkFence f = fence.get();
-  VkResult r = vkWaitForFences(device_, 1, &f, VK_TRUE, timeout_ns);
+  VkResult r = VK_NOT_READY;
+  if (fence_poll_ns_ > 0) {
+    FenceTiming timing;
+    {
+      std::lock_guard<std::mutex> lock(fence_timing_mutex_);
+      for (const auto& e : fence_timing_)
+        if (e.first == f) timing = e.second;
+    }
+    const std::uint64_t start = steady_ns();
+    if (timing.last_ns >= 0 && timing.submitted_ns != 0) {
+      // Sleep until the window before the expected end; a fence signaled sooner wakes it.
+      const std::int64_t sleep = static_cast<std::int64_t>(timing.submitted_ns) + timing.last_ns -
+                                 static_cast<std::int64_t>(fence_poll_ns_) - static_cast<std::int64_t>(start);
+      if (sleep > 0) {
+        r = vkWaitForFences(device_, 1, &f, VK_TRUE, std::min<std::uint64_t>(static_cast<std::uint64_t>(sleep), timeout_ns));
+        if (r != VK_SUCCESS && r != VK_TIMEOUT)
+          return VkStatus::failure(r, std::string("vkWaitForFences (") + what + ")");
+      }
+    }
+    if (r != VK_SUCCESS) {
+      const std::uint64_t until = steady_ns() + 2ull * fence_poll_ns_;
+      do {
+        r = vkGetFenceStatus(device_, f);
+      } while (r == VK_NOT_READY && steady_ns() < until);
+      if (r != VK_SUCCESS && r != VK_NOT_READY)
+        return VkStatus::failure(r, std::string("vkGetFenceStatus (") + what + ")");
+    }
+    if (r != VK_SUCCESS) r = vkWaitForFences(device_, 1, &f, VK_TRUE, timeout_ns);
+    if (r == VK_SUCCESS && timing.submitted_ns != 0) {
+      const std::int64_t took = static_cast<std::int64_t>(steady_ns() - timing.submitted_ns);
+      std::lock_guard<std::mutex> lock(fence_timing_mutex_);
+      for (auto& e : fence_timing_)
+        if (e.first == f) e.second.last_ns = took;
+    }
+  } else {
+    r = vkWaitForFences(device_, 1, &f, VK_TRUE, timeout_ns);
+  }
   if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkWaitForFences (") + what + ")");
   r = vkResetFences(device_, 1, &f);
   if (r != VK_SUCCESS) return VkStatus::failure(r, std::string("vkResetFences (") + what + ")");

@@ -86,6 +86,17 @@ struct ContextOptions {
   // registers, local memory, ... as the driver names them) for benchmarks; ignored where the
   // extension is absent (lavapipe). VulkanContext::shader_statistics() returns them.
   bool shader_statistics = false;
+  // How long, in microseconds, wait_and_reset polls a fence around the moment its work is
+  // expected to end, instead of blocking on it: a host blocked in vkWaitForFences wakes 0.03-0.2
+  // ms after the GPU signals (NVIDIA H100, driver 580), time by which every tick's wall time
+  // grows and the GPU idles (docs/vulkan-backend.md, "Waiting for the GPU"). The wait first sleeps until this long before the expected end (that
+  // fence's previous submission-to-signal time), then polls for up to twice as long, then
+  // blocks. So the waiting thread's core is busy for about this long per wait. 0: always block.
+  // -1 (kAutoFencePoll): POSECAST_VULKAN_FENCE_POLL_US where set, else kDefaultFencePollUs on
+  // GPUs and 0 on CPU devices (lavapipe), whose own threads need the cores a poll would take.
+  static constexpr std::int32_t kAutoFencePoll = -1;
+  static constexpr std::int32_t kDefaultFencePollUs = 300;
+  std::int32_t fence_poll_us = kAutoFencePoll;
 };
 
 // One statistic of one compiled pipeline, as the driver reports it.
@@ -260,8 +271,11 @@ class VulkanContext {
 
   // Submits one command buffer and signals fence.
   VkStatus submit(CommandBuffer cmd, const Fence& fence, const char* what);
-  // Waits for fence (timeout in ns) and resets it.
+  // Waits for fence (timeout in ns) and resets it; sleeps, then polls, around the expected end
+  // (ContextOptions::fence_poll_us).
   VkStatus wait_and_reset(const Fence& fence, std::uint64_t timeout_ns, const char* what);
+  // The poll window in microseconds after ContextOptions::fence_poll_us was resolved (0: blocks).
+  std::uint32_t fence_poll_us() const { return fence_poll_ns_ / 1000u; }
 
   // One reading of the device's timestamp clock and the host's CLOCK_MONOTONIC taken together
   // (VK_EXT_calibrated_timestamps), to place GPU timestamps on the host's time line; nullopt where
@@ -297,6 +311,15 @@ class VulkanContext {
   VkPhysicalDeviceLimits limits_{};
   VkPhysicalDeviceMemoryProperties memory_{};
   bool validation_enabled_ = false;
+  std::uint32_t fence_poll_ns_ = 0;
+  // Per fence: when it was last submitted and how long that submission took to signal (as the
+  // host saw it; negative before the first), for the poll around the expected end.
+  struct FenceTiming {
+    std::uint64_t submitted_ns = 0;
+    std::int64_t last_ns = -1;
+  };
+  std::mutex fence_timing_mutex_;
+  std::vector<std::pair<VkFence, FenceTiming>> fence_timing_;
   bool statistics_enabled_ = false;
   std::vector<PipelineStatistics> statistics_;
   PFN_vkGetCalibratedTimestampsEXT get_calibrated_timestamps_ = nullptr;  // null: no calibration

@@ -154,6 +154,19 @@ TEST_F(VulkanTest, BackendDoubleBufferedTicksMatchCpuTickForTickCpuStateMachines
   run_double_buffered(*ctx_, test::source_path("assets/fox/rig-layers.json"), vk::StateMachineStage::kCpu);
 }
 
+// The tick's fences polled around their expected end (ContextOptions::fence_poll_us, on by
+// default on GPUs; here forced on lavapipe, whose own default is to block): the same ticks.
+TEST_F(VulkanTest, BackendDoubleBufferedTicksMatchCpuTickForTickWithPolledFences) {
+  vk::ContextOptions o;
+  o.validation = true;
+  o.fence_poll_us = 300;
+  auto polled = vk::VulkanContext::create(o);
+  ASSERT_TRUE(polled.ok()) << polled.status().message;
+  ASSERT_EQ(polled.value()->fence_poll_us(), 300u);
+  run_double_buffered(*polled.value(), test::source_path("assets/fox/rig-layers.json"), vk::StateMachineStage::kGpu);
+  for (const std::string& m : polled.value()->validation_messages()) ADD_FAILURE() << m;
+}
+
 // L2: layer weights set by the host (World::set_layer_weight, posecastd's UpdateUnits) reach the
 // GPU's layer states through sm_apply_writes, into their record planes (word 2 of the layer's
 // state, planes as wide as the buffers' room), and the world ticks as the CPU's: states, events,

@@ -70,36 +70,85 @@ TEST_F(VulkanTest, UnknownSelectorIsAnErrorValue) {
   EXPECT_NE(created.status().message.find("no-such-device-name"), std::string::npos) << created.status().message;
 }
 
-TEST_F(VulkanTest, UploadAndCopyRoundTrip) {
+// Uploads `seed`-derived data, copies it on the GPU into host-visible memory through a command
+// buffer of its own and checks what the host reads after the fence's wait.
+void copy_round_trip(vk::VulkanContext& ctx, std::uint32_t seed) {
   std::vector<std::uint32_t> data(1000);
-  for (std::uint32_t i = 0; i < data.size(); ++i) data[i] = i * 2654435761u;
   const VkDeviceSize bytes = data.size() * sizeof(std::uint32_t);
-  auto device = ctx_->create_buffer(bytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
-                                    vk::MemoryKind::kDevice, "test device");
+  auto device = ctx.create_buffer(bytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
+                                  vk::MemoryKind::kDevice, "test device");
   ASSERT_TRUE(device.ok()) << device.status().message;
-  auto readback = ctx_->create_buffer(bytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, vk::MemoryKind::kReadback, "test rb");
+  auto readback = ctx.create_buffer(bytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, vk::MemoryKind::kReadback, "test rb");
   ASSERT_TRUE(readback.ok()) << readback.status().message;
-  ASSERT_TRUE(ctx_->upload(device.value(), 0, data.data(), bytes, "test upload").ok());
 
-  auto pool = ctx_->create_command_pool("test");
+  auto pool = ctx.create_command_pool("test");
   ASSERT_TRUE(pool.ok());
-  auto cmd = ctx_->allocate_command_buffer(pool.value(), "test");
+  auto cmd = ctx.allocate_command_buffer(pool.value(), "test");
   ASSERT_TRUE(cmd.ok());
-  auto fence = ctx_->create_fence("test");
+  auto fence = ctx.create_fence("test");
   ASSERT_TRUE(fence.ok());
-  VkCommandBufferBeginInfo bi{};
-  bi.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
-  ASSERT_EQ(vkBeginCommandBuffer(cmd.value().handle, &bi), VK_SUCCESS);
-  VkBufferCopy region{0, 0, bytes};
-  vkCmdCopyBuffer(cmd.value().handle, device.value().get(), readback.value().get(), 1, &region);
-  VkMemoryBarrier b{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_TRANSFER_WRITE_BIT, VK_ACCESS_HOST_READ_BIT};
-  vkCmdPipelineBarrier(cmd.value().handle, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &b, 0,
-                       nullptr, 0, nullptr);
-  ASSERT_EQ(vkEndCommandBuffer(cmd.value().handle), VK_SUCCESS);
-  ASSERT_TRUE(ctx_->submit(cmd.value(), fence.value(), "test").ok());
-  ASSERT_TRUE(ctx_->wait_and_reset(fence.value(), UINT64_MAX, "test").ok());
-  ASSERT_TRUE(readback.value().invalidate().ok());
-  EXPECT_EQ(std::memcmp(readback.value().mapped(), data.data(), bytes), 0);
+  // Twice through the same fence, with new data (a wait that returned early would read the
+  // last round's): the second wait has the first's time to predict its end from.
+  for (std::uint32_t round = 0; round < 2; ++round) {
+    for (std::uint32_t i = 0; i < data.size(); ++i) data[i] = (i + seed + round * 1000u) * 2654435761u;
+    ASSERT_TRUE(ctx.upload(device.value(), 0, data.data(), bytes, "test upload").ok());
+    ASSERT_EQ(vkResetCommandBuffer(cmd.value().handle, 0), VK_SUCCESS);
+    VkCommandBufferBeginInfo bi{};
+    bi.sType = VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO;
+    ASSERT_EQ(vkBeginCommandBuffer(cmd.value().handle, &bi), VK_SUCCESS);
+    VkBufferCopy region{0, 0, bytes};
+    vkCmdCopyBuffer(cmd.value().handle, device.value().get(), readback.value().get(), 1, &region);
+    VkMemoryBarrier b{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_TRANSFER_WRITE_BIT, VK_ACCESS_HOST_READ_BIT};
+    vkCmdPipelineBarrier(cmd.value().handle, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &b, 0,
+                         nullptr, 0, nullptr);
+    ASSERT_EQ(vkEndCommandBuffer(cmd.value().handle), VK_SUCCESS);
+    ASSERT_TRUE(ctx.submit(cmd.value(), fence.value(), "test").ok());
+    ASSERT_TRUE(ctx.wait_and_reset(fence.value(), UINT64_MAX, "test").ok());
+    ASSERT_EQ(vkGetFenceStatus(ctx.device(), fence.value().get()), VK_NOT_READY) << "the wait resets the fence";
+    ASSERT_TRUE(readback.value().invalidate().ok());
+    EXPECT_EQ(std::memcmp(readback.value().mapped(), data.data(), bytes), 0) << "seed " << seed << " round " << round;
+  }
+}
+
+TEST_F(VulkanTest, UploadAndCopyRoundTrip) { copy_round_trip(*ctx_, 0); }
+
+// ContextOptions::fence_poll_us: -1 takes POSECAST_VULKAN_FENCE_POLL_US, else polls on GPUs only
+// (a poll on a CPU device takes a core from its own threads); an explicit value wins.
+TEST_F(VulkanTest, FencePollWindowByDeviceTypeOptionAndEnvironment) {
+  const bool cpu_device = ctx_->info().type == VK_PHYSICAL_DEVICE_TYPE_CPU;
+  auto window = [](std::int32_t option) -> std::uint32_t {
+    vk::ContextOptions o;
+    o.fence_poll_us = option;
+    auto c = vk::VulkanContext::create(o);
+    EXPECT_TRUE(c.ok()) << c.status().message;
+    return c.ok() ? c.value()->fence_poll_us() : 12345u;
+  };
+  {
+    test::ScopedEnv unset("POSECAST_VULKAN_FENCE_POLL_US", "");
+    EXPECT_EQ(window(vk::ContextOptions::kAutoFencePoll),
+              cpu_device ? 0u : static_cast<std::uint32_t>(vk::ContextOptions::kDefaultFencePollUs));
+    EXPECT_EQ(window(250), 250u);
+    EXPECT_EQ(window(0), 0u);
+    EXPECT_EQ(window(1000000), 100000u) << "at most 0.1 s";
+  }
+  test::ScopedEnv env("POSECAST_VULKAN_FENCE_POLL_US", "120");
+  EXPECT_EQ(window(vk::ContextOptions::kAutoFencePoll), 120u);
+  EXPECT_EQ(window(0), 0u) << "an explicit option wins over the environment";
+}
+
+// With polling on, each wait still returns only once the GPU's work is done and the fence reset:
+// windows from 1 us (the poll runs out and the wait blocks) to 50 ms (the copy ends within it).
+TEST_F(VulkanTest, PolledFenceWaitsSeeTheWorkDone) {
+  for (std::int32_t us : {1, 200, 50000}) {
+    vk::ContextOptions o;
+    o.validation = true;
+    o.fence_poll_us = us;
+    auto c = vk::VulkanContext::create(o);
+    ASSERT_TRUE(c.ok()) << c.status().message;
+    ASSERT_EQ(c.value()->fence_poll_us(), static_cast<std::uint32_t>(us));
+    for (std::uint32_t seed = 1; seed <= 3; ++seed) copy_round_trip(*c.value(), seed * 7u + static_cast<std::uint32_t>(us));
+    EXPECT_TRUE(c.value()->validation_messages().empty());
+  }
 }
 
 TEST_F(VulkanTest, EmbeddedShadersBuildPipelines) {

@@ -63,6 +63,7 @@ struct VulkanBenchOptions {
   std::string poses = "every";
   std::string pose_passes = "auto";  // VulkanBackendOptions::pose_passes: auto | fused | separate
   unsigned readback_threads = 0;  // VulkanBackendOptions::readback_threads
+  std::int32_t fence_poll_us = -1;  // VulkanBackendOptions::fence_poll_us (-1: auto)
   bool shader_stats = false;  // print the driver's statistics of each pipeline (registers, spills, ...)
   std::uint32_t churn = 0;  // after the measurement: ticks that each create and destroy this many units
   std::string device;
@@ -220,6 +221,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   bo.readback = vk::Readback::kEvents;
   bo.evaluate_poses = !o.state_machines_only;
   bo.shader_statistics = o.shader_stats;
+  bo.fence_poll_us = o.fence_poll_us;
   bo.readback_threads = o.readback_threads;
   bo.evaluate_every_pose = o.poses == "every";
   bo.pose_passes = o.pose_passes == "fused"      ? vk::PosePasses::kFused
@@ -235,6 +237,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
   std::unique_ptr<vk::VulkanBackend> backend = created.take();
   vk::VulkanBackend* vb = backend.get();
   const vk::DeviceInfo device = vb->context().info();
+  const std::uint32_t fence_poll_us = vb->context().fence_poll_us();
   const auto limits = vb->context().limits();
 
   constexpr float kDt = 1.0f / 30.0f;
@@ -448,7 +451,8 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
       std::printf(", \"latency_ms\": {\"to_gpu_start\": %.4f, \"gpu_span\": %.4f, \"after_gpu_end\": %.4f}",
                   latency_sum.to_gpu_start / ln, latency_sum.gpu_span / ln, latency_sum.after_gpu_end / ln);
     }
-    std::printf(", \"fused_workgroups\": %u, \"state_machine_local_size\": %u", fused_workgroups, sm_local_size);
+    std::printf(", \"fused_workgroups\": %u, \"state_machine_local_size\": %u, \"fence_poll_us\": %u", fused_workgroups,
+                sm_local_size, fence_poll_us);
     std::printf(", \"pose_pass\": {\"shader\": \"%s\", \"local_size\": %u, \"read_units_matrices\": \"%s\", "
                 "\"property_modes\": %u}",
                 pose_form.shader, pose_form.local_size,
@@ -512,6 +516,7 @@ int run_vulkan_bench(const VulkanBenchOptions& o) {
       std::printf("  submission: %.3f ms to the GPU's first timestamp, %.3f ms timestamped, %.3f ms from the last to the host\n",
                   latency_sum.to_gpu_start / ln, latency_sum.gpu_span / ln, latency_sum.after_gpu_end / ln);
     }
+    if (fence_poll_us > 0) std::printf("  fence: polled for %u us around each tick's expected end\n", fence_poll_us);
     if (fused_workgroups > 0) std::printf("  fused pose pass: at most %u workgroups per dispatch\n", fused_workgroups);
     if (pose_form.local_size > 0)
       std::printf("  pose shader: %s, workgroups of %u invocations%s\n", pose_form.shader, pose_form.local_size,
@@ -581,6 +586,10 @@ void add_bench_vulkan_command(CLI::App* bench, int& exit_code) {
   cmd->add_flag("--serial", o->serial, "no double buffering: the host writes the parameters, then the tick runs");
   cmd->add_flag("--no-writes", o->no_writes,
                 "measured ticks write no parameters: wall time is the GPU's (state machines and poses still run for every unit)");
+  cmd->add_option("--fence-poll-us", o->fence_poll_us,
+                  "poll each tick's fence for this long around its expected end instead of blocking (0: block; -1: "
+                  "auto, 300 on GPUs and 0 on CPU devices)")
+      ->check(CLI::Range(-1, 100000));
   cmd->add_flag("--shader-stats", o->shader_stats,
                "print the driver's statistics of each compute pipeline (VK_KHR_pipeline_executable_properties)");
   cmd->add_option("--churn", o->churn,
