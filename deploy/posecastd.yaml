@@ -20,6 +20,9 @@ backend: "cpu"
 device: ""
 # With backend vulkan: "streamed" reads back the poses of subscribed units only; "all" the world.
 gpu_readback: "streamed"
+# With backend vulkan: microseconds each tick polls the GPU's fence around its expected end instead
+# of blocking, for a tick up to ~0.1 ms shorter (-1 = auto: 300 on GPUs, 0 on CPU devices; 0 = block).
+gpu_fence_poll_us: -1
 # CPU backend worker threads (0 = every core, at most 1024).
 threads: 0
 # With backend cpu: "all" evaluates every unit's poses each tick (QueryPose answers for any unit);

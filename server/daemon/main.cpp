@@ -34,6 +34,9 @@ int main(int argc, char** argv) {
   app.add_option("--cpu-poses", o.cpu_poses,
                  "with --backend cpu: all (every unit's poses each tick) or streamed (where a rig's poses are "
                  "memoryless, only the units subscriptions hold)");
+  app.add_option("--gpu-fence-poll-us", o.gpu_fence_poll_us,
+                 "with --backend vulkan: microseconds each tick polls the GPU's fence around its expected end "
+                 "instead of blocking (-1: auto, 300 on GPUs and 0 on CPU devices; 0: always block)");
   // Parse once for --config, then apply the file and parse the command line again over it.
   try {
     app.parse(argc, argv);

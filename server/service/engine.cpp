@@ -247,6 +247,7 @@ Status Engine::start(std::vector<PreparedRig> rigs) {
     const bool streamed = options_.gpu_readback != "all";
     bo.readback = streamed ? vk::Readback::kEvents : vk::Readback::kEverything;
     bo.fallback_threads = options_.threads;
+    bo.fence_poll_us = options_.gpu_fence_poll_us;
     bo.log = [](const std::string& line) { std::fprintf(stderr, "posecastd: %s\n", line.c_str()); };
     auto backend = vk::VulkanBackend::create(bo);
     if (!backend.ok()) return error(kFailedPrecondition, "--backend vulkan: " + backend.status().message);

@@ -91,12 +91,13 @@ bool read_all(const Reader& r, const std::string& path, ServiceOptions& o, std::
          num("max_subscribers", o.max_subscribers, 0, kMaxU32) &&
          num("max_event_streams", o.max_event_streams, 0, kMaxU32) &&
          num("history_seconds", o.history_seconds, 0.0, 3600.0) && str("gpu_readback", o.gpu_readback) &&
-         str("cpu_poses", o.cpu_poses);
+         str("cpu_poses", o.cpu_poses) && num("gpu_fence_poll_us", o.gpu_fence_poll_us, -1, 100000);
 }
 
 const char* const kKeys[] = {"listen", "rigs", "tick_hz", "backend", "device", "threads", "demo", "demo_rig",
                              "max_message_bytes", "max_units_per_request", "max_subscribers",
-                             "max_event_streams", "history_seconds", "gpu_readback", "cpu_poses"};
+                             "max_event_streams", "history_seconds", "gpu_readback", "cpu_poses",
+                             "gpu_fence_poll_us"};
 
 bool known_key(const std::string& k) {
   for (const char* key : kKeys)
@@ -200,6 +201,10 @@ bool validate_options(const ServiceOptions& o, std::string& error) {
   // 0 slots (undefined behaviour), and the first tick divided by that size.
   if (!std::isfinite(o.history_seconds) || o.history_seconds < 0.0 || o.history_seconds > 3600.0) {
     error = "--history-seconds: must be in [0, 3600]";
+    return false;
+  }
+  if (o.gpu_fence_poll_us < -1 || o.gpu_fence_poll_us > 100000) {
+    error = "--gpu-fence-poll-us: must be in [-1, 100000] (-1: auto)";
     return false;
   }
   if (o.listen.empty()) {

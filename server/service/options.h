@@ -28,12 +28,17 @@ struct ServiceOptions {
   // rig's poses are memoryless (local_poses_memoryless), only those of the units some
   // subscription's interest holds (QueryPose history keeps those), as the GPU does.
   std::string cpu_poses = "all";
+  // --backend vulkan: how long, in microseconds, a tick's wait polls the GPU's fence around its
+  // expected end instead of blocking (vk::ContextOptions::fence_poll_us): -1 (auto) 300 on GPUs
+  // and 0 on CPU devices; 0 always blocks. Each tick then ends up to ~0.1 ms sooner, for about
+  // this long of one core's time per tick.
+  std::int32_t gpu_fence_poll_us = -1;
 };
 
 // Reads a YAML or JSON file (chosen by content: JSON if it starts with '{') holding any of the
 // keys above (listen, rigs, tick_hz, backend, device, threads, demo, demo_rig, max_message_bytes,
 // max_units_per_request, max_subscribers, max_event_streams, history_seconds, gpu_readback,
-// cpu_poses) into `out`.
+// cpu_poses, gpu_fence_poll_us) into `out`.
 // On error returns false with a message naming the file and key; `out` is then unchanged.
 bool load_config(const std::string& path, ServiceOptions& out, std::string& error);
 

@@ -48,6 +48,7 @@ TEST(ServiceOptions, DeployExampleConfigHoldsTheDefaults) {
   o.history_seconds = 9;
   o.gpu_readback = "all";
   o.cpu_poses = "streamed";
+  o.gpu_fence_poll_us = 7;
   std::string error;
   ASSERT_TRUE(service::load_config(std::string(POSECAST_SOURCE_DIR) + "/deploy/posecastd.yaml", o, error)) << error;
   const service::ServiceOptions d;
@@ -66,6 +67,7 @@ TEST(ServiceOptions, DeployExampleConfigHoldsTheDefaults) {
   EXPECT_EQ(o.history_seconds, d.history_seconds);
   EXPECT_EQ(o.gpu_readback, d.gpu_readback);
   EXPECT_EQ(o.cpu_poses, d.cpu_poses);
+  EXPECT_EQ(o.gpu_fence_poll_us, d.gpu_fence_poll_us);
   EXPECT_TRUE(service::validate_options(o, error)) << error;
 }
 
@@ -99,6 +101,16 @@ TEST(ServiceOptions, BadConfigsNameTheKeyAndChangeNothing) {
   ASSERT_TRUE(service::load_config(write_temp("c.json", R"({"cpu_poses": "streamed"})"), c, error)) << error;
   EXPECT_EQ(c.cpu_poses, "streamed");
   EXPECT_TRUE(service::validate_options(c, error)) << error;
+  service::ServiceOptions f;
+  f.gpu_fence_poll_us = -2;
+  EXPECT_FALSE(service::validate_options(f, error));
+  EXPECT_NE(error.find("--gpu-fence-poll-us: must be in [-1, 100000]"), std::string::npos) << error;
+  EXPECT_FALSE(service::load_config(write_temp("f.yaml", "gpu_fence_poll_us: 200000\n"), f, error));
+  EXPECT_NE(error.find("gpu_fence_poll_us: expected a number in [-1, 100000]"), std::string::npos) << error;
+  EXPECT_EQ(f.gpu_fence_poll_us, -2) << "a rejected file changes nothing";
+  ASSERT_TRUE(service::load_config(write_temp("f.json", R"({"gpu_fence_poll_us": 0})"), f, error)) << error;
+  EXPECT_EQ(f.gpu_fence_poll_us, 0);
+  EXPECT_TRUE(service::validate_options(f, error)) << error;
   // The command line gets the config file's ranges (a history of 1e30 s would not fit memory).
   service::ServiceOptions h;
   h.history_seconds = 1e30;
