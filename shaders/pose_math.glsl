@@ -1,10 +1,27 @@
 // pose_math.glsl — line-by-line GLSL transcription of server/core/runtime/math/pose_math.h (the
-// CPU's definition of the evaluation order, branch `pose`): only +, -, *, /, comparisons, sqrt
-// and fixed loops; no transcendental functions (D2); every result `precise` (no FMA, D1).
+// CPU's definition of the evaluation order, branch `pose`): only +, -, *, comparisons, integer
+// bit operations and fixed loops; no division, square root or transcendental function (D2);
+// every result `precise` (no FMA, D1). So every device gives the CPU's bits (D4).
 
-// D2: the runtime's one square root. TODO: correctly rounded like IEEE sqrt (built-in + one
-// Newton step and fix-up) for bit-identical CPU/GPU results; the built-in is within ~1 ulp.
-float pc_sqrt(float x) { return sqrt(x); }
+// pmath::inv_sqrt: 1/sqrt(x) for normal x > 0 from a first guess in the bits of x, two Newton
+// steps and a correction step, as the CPU. NVIDIA's `/` and sqrt, which the shaders used until
+// 2026-12-25, are not correctly rounded, and poses there differed from the CPU's in their last bits.
+float inv_sqrt(float x) {
+  precise float y = uintBitsToFloat(0x5f375a86u - (floatBitsToUint(x) >> 1u));
+  precise float h = 0.5 * x;
+  for (int k = 0; k < 2; ++k) {
+    precise float hy = h * y;
+    precise float t = hy * y;
+    precise float u = 1.5 - t;
+    y = y * u;
+  }
+  precise float hy = h * y;
+  precise float t = hy * y;
+  precise float r = 0.5 - t;
+  precise float c = y * r;
+  precise float o = y + c;
+  return o;
+}
 
 float pc_clamp(float x, float lo, float hi) {
   // NaN-safe: a NaN input yields lo.
@@ -27,12 +44,11 @@ float hermite(float a, float b, float m0, float v0, float s) {
   return y;
 }
 
-// K7: q · (1/|q|), as pmath::quat_normalize: one division, then four products (the CPU's order
-// since 23396ce; this port divided four times until 2026-12-23).
+// K7: q · inv_sqrt(|q|²), as pmath::quat_normalize.
 vec4 quat_normalize(vec4 q) {
   precise float n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
   if (n2 > 1e-24) {
-    precise float inv = 1.0 / pc_sqrt(n2);
+    precise float inv = inv_sqrt(n2);
     precise vec4 o = vec4(q[0] * inv, q[1] * inv, q[2] * inv, q[3] * inv);
     return o;
   }

@@ -1,9 +1,12 @@
 // Pose stage: Q2/Q3 contributor blending, L4/L5 layers, L6 write defaults, L7 masks, I6 frozen.
 #include <cmath>
+#include <cstring>
+#include <random>
 
 #include <gtest/gtest.h>
 
 #include "core/runtime/cpu/hierarchy.h"
+#include "core/runtime/cpu/pose_simd.h"
 #include "core/runtime/cpu/pose_stage.h"
 #include "core/runtime/math/pose_math.h"
 #include "pose_test_util.h"
@@ -51,6 +54,37 @@ struct Fixture {
 };
 
 Contributor contrib(std::uint32_t clip, float w, std::uint32_t flags = 0, float time = 0.5f) { return {clip, time, w, flags}; }
+
+// D2: the pose math's one root, pmath::inv_sqrt (+, -, * and integer operations only, so every
+// device gives its bits), within 1 ulp of 1/sqrt(x) over the range normalization meets, and
+// exact where the root is a power of two, so K7 leaves an identity quaternion as it is. The SSE
+// form (simd::inv_sqrt, the CPU pose stage's) gives the same bits.
+TEST(PoseBlend, D2_InverseSquareRootWithinOneUlpExactAtPowersOfFour) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> wide(-24.0f, 24.0f);
+  std::uniform_real_distribution<float> near_one(0.99f, 1.01f);
+  std::uint64_t exact = 0, n = 0;
+  for (int i = 0; i < 400000; ++i) {
+    const float x = i % 2 ? std::exp2(wide(rng)) : near_one(rng);
+    const float y = pmath::inv_sqrt(x);
+    const float ref = static_cast<float>(1.0 / std::sqrt(static_cast<double>(x)));
+    ASSERT_LE(std::fabs(static_cast<double>(y) - ref), std::nextafter(ref, INFINITY) - ref) << "x = " << x;
+    exact += y == ref;
+    ++n;
+    alignas(16) float lanes[4];
+    _mm_store_ps(lanes, cpu::simd::inv_sqrt(_mm_set1_ps(x)));
+    ASSERT_EQ(std::memcmp(&lanes[0], &y, sizeof y), 0) << "x = " << x;
+  }
+  EXPECT_GT(static_cast<double>(exact) / static_cast<double>(n), 0.8) << "correctly rounded for most x";
+  for (int k = -20; k <= 20; ++k) {
+    const float x = std::ldexp(1.0f, 2 * k);
+    EXPECT_EQ(pmath::inv_sqrt(x), std::ldexp(1.0f, -k)) << "x = 4^" << k;
+  }
+  float q[4] = {0.0f, 0.0f, 0.0f, 1.0f};
+  pmath::quat_normalize(q);
+  EXPECT_EQ(q[3], 1.0f);
+  EXPECT_EQ(q[0], 0.0f);
+}
 
 TEST(PoseBlend, Q2_WeightSumBelowOneFillsWithDefault) {
   Rig rig = chain_rig(1);  // bind t = (1,2,3)

@@ -286,13 +286,8 @@ struct BitParity {
   std::uint64_t local = 0, matrices = 0, compared = 0;
 };
 
-// D4: where division and square root are correctly rounded (lavapipe), the pose passes give the
-// CPU's bits; elsewhere (NVIDIA's built-ins) only within the tolerances.
-bool bits_expected(const vk::VulkanContext& ctx) {
-  return ctx.info().driver_name == "llvmpipe" || ctx.info().name.find("llvmpipe") != std::string::npos;
-}
-void expect_same_bits(const vk::VulkanContext& ctx, const BitParity& bits) {
-  if (!bits_expected(ctx)) return;
+// D4: the pose passes give the CPU's bits on every device.
+void expect_same_bits(const BitParity& bits) {
   EXPECT_GT(bits.compared, 0u);
   EXPECT_EQ(bits.local, 0u) << "of " << bits.compared << " local poses differ from the CPU's bits (D4)";
   EXPECT_EQ(bits.matrices, 0u) << "of " << bits.compared << " model / skinning matrices differ from the CPU's (D4)";
@@ -478,7 +473,7 @@ TEST_F(VulkanTest, FusedPoseOfOneOverrideLayerMatchesTheCpu) {
         FusedForm form;
         BitParity bits;
         run_parity(*ctx_, rig, 400, 6, fox ? 41u : 42u, fox ? 0.01f : 1.0f, vk::PosePasses::kFused, &form, &bits);
-        expect_same_bits(*ctx_, bits);
+        expect_same_bits(bits);
         EXPECT_TRUE(form.one_override_layer);
         EXPECT_EQ(form.segment_groups > 0, segments);
         // The Fox's clips have one time group each; the authored rig's several.
@@ -533,7 +528,7 @@ TEST_F(VulkanTest, FusedPoseWithOneSegmentPerContributorMatchesTheCpu) {
     FusedForm form;
     BitParity bits;
     run_parity(*ctx_, rig, 300, 6, 43u, 1.0f, vk::PosePasses::kFused, &form, &bits);
-    expect_same_bits(*ctx_, bits);
+    expect_same_bits(bits);
     EXPECT_TRUE(form.one_override_layer);
     EXPECT_EQ(form.segment_groups, 1u);
     EXPECT_EQ(form.segment_per_contributor, f.hoist);
@@ -593,22 +588,21 @@ TEST_F(VulkanTest, OneLayerPassNeedsChannelRecordsThatPack) {
   FusedForm form;
   BitParity bits;
   run_parity(*ctx_, rig, 200, 6, 44u, 1.0f, vk::PosePasses::kFused, &form, &bits);
-  expect_same_bits(*ctx_, bits);
+  expect_same_bits(bits);
   EXPECT_TRUE(form.one_override_layer);
   EXPECT_TRUE(form.segment_per_contributor);
   EXPECT_FALSE(form.one_layer_pass);
 }
 
 // D4 (bit-identical poses between CPU and GPU): the pose shaders make the CPU's operations in the
-// CPU's order (pose_math.glsl transcribes pose_math.h), so on a device whose division and square
-// root are correctly rounded, as lavapipe's are (the GLSL built-ins the pose shaders use; Vulkan
-// allows 2.5 and 3 ulp, and NVIDIA's differ), every local pose is the CPU's bit for bit and every
-// model and skinning matrix the CPU's value, in every pass form. The GPU's normalization divided
-// four times where the CPU multiplies by one reciprocal until 2026-12-23: 42,927 of 60,000 of the
-// Fox's local poses here then differed in their last bits, within the tolerances above.
-TEST_F(VulkanTest, D4_PosesAreTheCpusBitForBitWhereDivisionAndSqrtAreCorrectlyRounded) {
-  if (!bits_expected(*ctx_))
-    GTEST_SKIP() << ctx_->info().name << ": division and square root not known to be correctly rounded";
+// CPU's order (pose_math.glsl transcribes pose_math.h), and only operations that every device
+// rounds alike (+, -, * and integer operations: D2's inv_sqrt, no `/` or sqrt), so on every device
+// every local pose is the CPU's bit for bit and every model and skinning matrix the CPU's value,
+// in every pass form. Until 2026-12-25 the normalization took the built-in `/` and sqrt, which
+// NVIDIA does not round correctly (this test ran on lavapipe only); until 2026-12-23 it divided
+// four times where the CPU multiplies by one reciprocal (42,927 of 60,000 of the Fox's local
+// poses here then differed in their last bits, within the tolerances above).
+TEST_F(VulkanTest, D4_PosesAreTheCpusBitForBit) {
   auto check = [&](const char* what, std::shared_ptr<const BakedRig> rig, float metres_per_unit, vk::PosePasses passes) {
     SCOPED_TRACE(what);
     BitParity bits;
@@ -641,8 +635,6 @@ TEST_F(VulkanTest, D4_PosesAreTheCpusBitForBitWhereDivisionAndSqrtAreCorrectlyRo
 // above), fused and separate, on rigs of Hermite keys only (dense64), of slerp keys only (the Fox,
 // its three Hermite channels made constant) and of both (the authored rig).
 TEST_F(VulkanTest, D4_EverySamplingFormGivesTheCpusBits) {
-  if (!bits_expected(*ctx_))
-    GTEST_SKIP() << ctx_->info().name << ": division and square root not known to be correctly rounded";
   std::mt19937 rng(61);
   std::shared_ptr<BakedRig> dense = baked_dense64();
   ASSERT_TRUE(dense);

@@ -26,10 +26,18 @@ inline __m128 dot4_ss(__m128 a, __m128 b) {
   return _mm_add_ss(_mm_add_ss(_mm_add_ss(p, lane(p, 1)), lane(p, 2)), lane(p, 3));
 }
 
+// pmath::inv_sqrt on each lane: the same bits.
+inline __m128 inv_sqrt(__m128 x) {
+  __m128 y = _mm_castsi128_ps(_mm_sub_epi32(_mm_set1_epi32(0x5f375a86), _mm_srli_epi32(_mm_castps_si128(x), 1)));
+  const __m128 h = _mm_mul_ps(_mm_set1_ps(0.5f), x);
+  for (int k = 0; k < 2; ++k) y = _mm_mul_ps(y, _mm_sub_ps(_mm_set1_ps(1.5f), _mm_mul_ps(_mm_mul_ps(h, y), y)));
+  return _mm_add_ps(y, _mm_mul_ps(y, _mm_sub_ps(_mm_set1_ps(0.5f), _mm_mul_ps(_mm_mul_ps(h, y), y))));
+}
+
 // pmath::quat_normalize.
 inline __m128 quat_normalize(__m128 q) {
   const __m128 n2 = dot4_ss(q, q);
-  if (_mm_cvtss_f32(n2) > 1e-24f) return _mm_mul_ps(q, splat0(_mm_div_ss(_mm_set_ss(1.0f), _mm_sqrt_ss(n2))));
+  if (_mm_cvtss_f32(n2) > 1e-24f) return _mm_mul_ps(q, inv_sqrt(splat0(n2)));
   return _mm_setr_ps(0.0f, 0.0f, 0.0f, 1.0f);
 }
 

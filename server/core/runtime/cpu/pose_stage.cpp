@@ -153,7 +153,7 @@ inline __m128 select(__m128 mask, __m128 a, __m128 b) { return _mm_or_ps(_mm_and
 inline void normalize_soa(__m128& x, __m128& y, __m128& z, __m128& w) {
   const __m128 n2 = _mm_add_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(x, x), _mm_mul_ps(y, y)), _mm_mul_ps(z, z)), _mm_mul_ps(w, w));
   const __m128 ok = _mm_cmpgt_ps(n2, _mm_set1_ps(1e-24f));
-  const __m128 inv = _mm_div_ps(_mm_set1_ps(1.0f), _mm_sqrt_ps(n2));
+  const __m128 inv = simd::inv_sqrt(n2);
   x = _mm_and_ps(ok, _mm_mul_ps(x, inv));
   y = _mm_and_ps(ok, _mm_mul_ps(y, inv));
   z = _mm_and_ps(ok, _mm_mul_ps(z, inv));

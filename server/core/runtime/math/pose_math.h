@@ -1,10 +1,13 @@
 // pose_math.h — the scalar float math of clip sampling and blending, written so that the GLSL
-// port is a line-by-line transcription: only +, -, *, /, comparisons, sqrt (pc_sqrt) and plain
-// loops over fixed-size arrays; no transcendental functions (spec D2), no FMA (D1).
+// port is a line-by-line transcription: only +, -, *, comparisons, integer bit operations and
+// plain loops over fixed-size arrays; no division, square root or transcendental function (spec
+// D2: GPUs round neither `/` nor sqrt correctly, so the one inverse square root, inv_sqrt, is
+// built from operations every device rounds alike), no FMA (D1).
 // Every function here is the *definition* of the evaluation order; SIMD code elsewhere must
 // perform exactly the same operations per component.
 #pragma once
 
+#include <bit>
 #include <cmath>
 #include <cstdint>
 
@@ -12,9 +15,20 @@
 
 namespace posecast::pmath {
 
-// The one square root of the runtime (D2). IEEE sqrt is correctly rounded; a GLSL port must
-// produce the same correctly rounded result (refine the built-in by one Newton step + fix-up).
-inline float pc_sqrt(float x) { return std::sqrt(x); }
+// 1/sqrt(x) for normal x > 0 (D2: the pose math's one root), the same bits on every device,
+// whose +, −, × and integer operations are all exact or correctly rounded (GPUs' `/` and sqrt
+// are not: Vulkan allows 2.5 and 3 ulp, and NVIDIA's differ from IEEE). A first guess from the
+// bits of x (the exponent halved and negated, 0x5f375a86: within 3.5 %), two Newton steps
+// y·(1.5 − (x/2·y)·y), each squaring the error, and a third as a correction y + y·(0.5 − (x/2·y)·y),
+// which the last rounding spoils least: within 1 ulp of 1/√x and correctly rounded for 85 % of
+// x (1/sqrt(x) in two roundings: 73 %), exact where 1/√x is a power of two (x = 1 gives 1).
+inline float inv_sqrt(float x) {
+  const std::uint32_t i = 0x5f375a86u - (std::bit_cast<std::uint32_t>(x) >> 1);
+  float y = std::bit_cast<float>(i);
+  const float h = 0.5f * x;
+  for (int k = 0; k < 2; ++k) y = y * (1.5f - (h * y) * y);
+  return y + y * (0.5f - (h * y) * y);
+}
 
 inline float pc_clamp(float x, float lo, float hi) {
   // NaN-safe: a NaN input yields lo.
@@ -36,12 +50,11 @@ inline float segment_param(float t, float t_k, float inv_dt) { return pc_clamp((
 // K4: y = ((a*s + b)*s + m0)*s + v0.
 inline float hermite(float a, float b, float m0, float v0, float s) { return ((a * s + b) * s + m0) * s + v0; }
 
-// K7: q · (1/|q|), identity when |q| is ~0. One division, then products (cheaper than four
-// divisions on every target; the order is part of the definition).
+// K7: q · inv_sqrt(|q|²), identity when |q| is ~0 (the order is part of the definition).
 inline void quat_normalize(float q[4]) {
   float n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
   if (n2 > 1e-24f) {
-    float inv = 1.0f / pc_sqrt(n2);
+    float inv = inv_sqrt(n2);
     q[0] = q[0] * inv;
     q[1] = q[1] * inv;
     q[2] = q[2] * inv;
