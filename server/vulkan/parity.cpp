@@ -30,6 +30,16 @@ struct Checker {
     return false;
   }
   template <class What>
+  bool bits(float a, float b, std::uint32_t slot, What&& what) {
+    if (d.found) return false;
+    if (std::memcmp(&a, &b, sizeof a) == 0) return true;
+    std::ostringstream s;
+    s.precision(9);
+    s << what() << ": " << a << " vs " << b << " (bit for bit)";
+    fail(slot, s.str());
+    return false;
+  }
+  template <class What>
   bool words(std::uint32_t a, std::uint32_t b, std::uint32_t slot, What&& what) {
     if (d.found) return false;
     if (a == b) return true;
@@ -146,6 +156,13 @@ Divergence compare(const RigInstances& a, const RigInstances& b, const Tolerance
       };
       const PoseTransform& x = a.local_poses[at];
       const PoseTransform& y = b.local_poses[at];
+      if (tol.exact_poses) {  // D4: the bounds below are then 0 (a zero's sign aside for matrices)
+        for (int i = 0; i < 3; ++i) c.bits(x.t[i], y.t[i], u, [&] { return J("local t", i); });
+        for (int i = 0; i < 4; ++i) c.bits(x.r[i], y.r[i], u, [&] { return J("local r", i); });
+        for (int i = 0; i < 3; ++i) c.bits(x.s[i], y.s[i], u, [&] { return J("local s", i); });
+        for (int i = 0; i < 12; ++i) c.near(a.model_poses[at].m[i], b.model_poses[at].m[i], 0.0f, u, [&] { return J("model m", i); });
+        for (int i = 0; i < 12; ++i) c.near(a.skinning[at].m[i], b.skinning[at].m[i], 0.0f, u, [&] { return J("skin m", i); });
+      }
       for (int i = 0; i < 3; ++i) c.near(x.t[i], y.t[i], translation_bound(tol_t, x.t[i]), u, [&] { return J("local t", i); });
       for (int i = 0; i < 4; ++i) c.near(x.r[i], y.r[i], tol.rotation, u, [&] { return J("local r", i); });
       for (int i = 0; i < 3; ++i) c.near(x.s[i], y.s[i], tol.rotation, u, [&] { return J("local s", i); });

@@ -4,7 +4,7 @@
 // weights, contributor times) identical bit for bit when `bitwise`, else within `float_tol`;
 // poses within issue 3's bounds (1e-4 on quaternion components and matrix basis entries
 // relative to the joint's scale, 1e-4 m on translations in rig units, or 8 ulp of a translation
-// far from the origin, where fp32 cannot hold 1e-4 m).
+// far from the origin, where fp32 cannot hold 1e-4 m), or exactly (`exact_poses`, D4).
 #pragma once
 
 #include <cstdint>
@@ -20,6 +20,10 @@ struct Tolerance {
   float rotation = 1e-4f;       // quaternion components, matrix basis entries (relative to scale)
   float metres = 1e-4f;         // translations (or 8 ulp of the value, whichever is coarser)
   float metres_per_unit = 1.0f; // the rig's length unit in metres (the Fox: 0.01)
+  // Poses as D4 asks, instead of within the bounds above: local poses bit for bit, model and
+  // skinning matrices equal in value (a zero's sign may differ: the hierarchy's forms multiply a
+  // root's identity parent differently). Float curves keep their bound.
+  bool exact_poses = false;
 };
 
 struct Divergence {

@@ -33,6 +33,7 @@ struct ParityCli {
   float metres_per_unit = 0.01f;
   bool cpu_state_machines = false;
   bool tolerant = false;
+  bool exact_poses = false;
   std::uint32_t sync_every = 0;
 };
 
@@ -54,6 +55,7 @@ int run_parity_cli(const ParityCli& o) {
   ro.seed = o.seed;
   ro.tol.metres_per_unit = o.metres_per_unit;
   ro.tol.bitwise = !o.tolerant;
+  ro.tol.exact_poses = o.exact_poses;
   ro.backend.device_selector = o.device;
   ro.backend.state_machines = o.cpu_state_machines ? vk::StateMachineStage::kCpu : vk::StateMachineStage::kGpu;
   ro.sync_every = o.sync_every;
@@ -73,9 +75,10 @@ int run_parity_cli(const ParityCli& o) {
                 r.what.c_str());
     return 1;
   }
-  std::printf("identical (%llu events: %llu state enters, %llu animation events; %llu interruptions)\n",
+  std::printf("identical (%llu events: %llu state enters, %llu animation events; %llu interruptions)%s\n",
               static_cast<unsigned long long>(r.events), static_cast<unsigned long long>(r.state_enters),
-              static_cast<unsigned long long>(r.animation_events), static_cast<unsigned long long>(r.interruptions));
+              static_cast<unsigned long long>(r.animation_events), static_cast<unsigned long long>(r.interruptions),
+              o.exact_poses ? "; poses bit for bit" : "; poses within 1e-4");
   return 0;
 }
 
@@ -92,6 +95,9 @@ void add_parity_command(CLI::App& app, int& exit_code) {
   cmd->add_option("--metres-per-unit", o->metres_per_unit, "rig length unit in metres (Fox: 0.01)");
   cmd->add_flag("--cpu-state-machines", o->cpu_state_machines, "state machines on the CPU, poses on the GPU");
   cmd->add_flag("--tolerant", o->tolerant, "compare float state within 1e-5 instead of bit for bit");
+  cmd->add_flag("--exact-poses", o->exact_poses,
+                "compare poses as D4 asks: local poses bit for bit, model and skinning matrices equal in value "
+                "(default: within 1e-4)");
   cmd->add_option("--sync-every", o->sync_every,
                   "read back only events and three units' poses per tick, as a server does, and compare the whole "
                   "world every N ticks after a sync (0: everything, every tick)");
