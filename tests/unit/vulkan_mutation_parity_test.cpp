@@ -6,6 +6,7 @@
 // two implementations of the same rules drift apart.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <string>
@@ -127,6 +128,33 @@ TEST(ParityCompare, TranslationBoundIsTheToleranceOrEightUlp) {
   tol.metres_per_unit = 0.01f;  // centimetres: 1e-4 m is 0.01 units
   EXPECT_FALSE(diverges(1.0f, 1.0f + 0.009f));
   EXPECT_TRUE(diverges(1.0f, 1.0f + 0.011f));
+}
+
+// Tolerance::exact_poses (posecast parity --exact-poses, D4): one ulp of a local pose diverges
+// and names the component; a matrix zero of the other sign does not (value equality).
+TEST(ParityCompare, D4_ExactPosesTakeLocalPosesBitForBitAndMatricesByValue) {
+  World world(WorldOptions{.threads = 1});
+  Diagnostics diag;
+  const RigId id = world.add_rig(bake_rig(test::make_chain_rig(), diag));
+  world.create_unit(id);
+  world.tick(0.1f);
+  const RigInstances& a = world.data().rigs.at(id);
+  parity::Tolerance exact;
+  exact.exact_poses = true;
+  RigInstances x = a, y = a;
+  EXPECT_FALSE(parity::compare(x, y, exact).found);
+  y.local_poses[1].r[2] = std::nextafter(x.local_poses[1].r[2], 2.0f);
+  EXPECT_FALSE(parity::compare(x, y, parity::Tolerance{}).found) << "one ulp is within 1e-4";
+  const parity::Divergence d = parity::compare(x, y, exact);
+  ASSERT_TRUE(d.found);
+  EXPECT_NE(d.what.find("local r[2]"), std::string::npos) << d.what;
+  y = a;
+  y.model_poses[1].m[0] = std::nextafter(x.model_poses[1].m[0], 2.0f);
+  EXPECT_TRUE(parity::compare(x, y, exact).found);
+  y = a;
+  x.skinning[1].m[1] = 0.0f;
+  y.skinning[1].m[1] = -0.0f;
+  EXPECT_FALSE(parity::compare(x, y, exact).found) << "matrices by value: -0 == 0";
 }
 
 }  // namespace
