@@ -104,15 +104,20 @@ TEST_F(VulkanTest, ParityOnMutatedLayeredFox) {
                            case_count(120));
 }
 
-// The translation bound that seed 65 of the test above called for: 1e-4 m near the origin,
-// 8 ulp of the value far from it (one ulp is 0.03125 at 3e5).
-TEST(ParityCompare, TranslationBoundIsTheToleranceOrEightUlp) {
+// One unit of the chain rig after a tick: state and poses for the comparisons below to edit.
+RigInstances ticked_chain_unit() {
   World world(WorldOptions{.threads = 1});
   Diagnostics diag;
   const RigId id = world.add_rig(bake_rig(test::make_chain_rig(), diag));
   world.create_unit(id);
   world.tick(0.1f);
-  const RigInstances& a = world.data().rigs.at(id);
+  return world.data().rigs.at(id);
+}
+
+// The translation bound that seed 65 of the test above called for: 1e-4 m near the origin,
+// 8 ulp of the value far from it (one ulp is 0.03125 at 3e5).
+TEST(ParityCompare, TranslationBoundIsTheToleranceOrEightUlp) {
+  const RigInstances a = ticked_chain_unit();
   parity::Tolerance tol;  // 1e-4 m, rig units = metres
   const auto diverges = [&](float value, float other) {
     RigInstances x = a, y = a;
@@ -133,12 +138,7 @@ TEST(ParityCompare, TranslationBoundIsTheToleranceOrEightUlp) {
 // Tolerance::exact_poses (posecast parity --exact-poses, D4): one ulp of a local pose diverges
 // and names the component; a matrix zero of the other sign does not (value equality).
 TEST(ParityCompare, D4_ExactPosesTakeLocalPosesBitForBitAndMatricesByValue) {
-  World world(WorldOptions{.threads = 1});
-  Diagnostics diag;
-  const RigId id = world.add_rig(bake_rig(test::make_chain_rig(), diag));
-  world.create_unit(id);
-  world.tick(0.1f);
-  const RigInstances& a = world.data().rigs.at(id);
+  const RigInstances a = ticked_chain_unit();
   parity::Tolerance exact;
   exact.exact_poses = true;
   RigInstances x = a, y = a;
