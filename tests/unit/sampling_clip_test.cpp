@@ -16,18 +16,23 @@ namespace {
 
 using namespace test;
 
-// One joint whose translation x is the channel under test.
-BakedRig one_channel_rig(Channel ch) {
+// A one-joint rig whose one clip, of `duration` seconds, animates that joint by `tr`.
+BakedRig one_track_rig(JointTrack tr, float duration) {
   Rig rig = chain_rig(1);
   Clip c;
   c.name = "c";
-  c.duration = 4.0f;
-  JointTrack tr;
+  c.duration = duration;
   tr.joint_name = "j0";
-  tr.translation = std::move(ch);
-  c.tracks.push_back(tr);
-  rig.clips.push_back(c);
+  c.tracks.push_back(std::move(tr));
+  rig.clips = {c};
   return bake_or_fail(rig);
+}
+
+// One joint whose translation x is the channel under test.
+BakedRig one_channel_rig(Channel ch) {
+  JointTrack tr;
+  tr.translation = std::move(ch);
+  return one_track_rig(std::move(tr), 4.0f);
 }
 
 float sample_x(const BakedRig& b, float t) {
@@ -150,16 +155,9 @@ void random_unit_pair(std::mt19937& rng, int it, float a[4], float b[4]) {
 
 // One joint whose rotation is a linear (slerp) channel from q0 at t = 0 to q1 at t = 1.
 BakedRig one_slerp_rig(glm::vec4 q0, glm::vec4 q1) {
-  Rig rig = chain_rig(1);
-  Clip c;
-  c.name = "c";
-  c.duration = 1.0f;
   JointTrack tr;
-  tr.joint_name = "j0";
   tr.rotation = channel(Interpolation::kLinear, {key(0, q0), key(1, q1)});
-  c.tracks.push_back(tr);
-  rig.clips = {c};
-  return bake_or_fail(rig);
+  return one_track_rig(std::move(tr), 1.0f);
 }
 
 TEST(Sampling, SlerpPolynomialMatchesDoubleSlerp) {
